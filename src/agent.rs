@@ -1,0 +1,66 @@
+//! The one trait every evader implements, from the hand-written baselines to the learners.
+
+use crate::sim::{Action, World};
+use rand::RngCore;
+
+/// What an evader perceives at a decision: the observation vector its learner is trained on, and
+/// the world it encodes (hand-written evaders read positions directly; the paper's observation holds
+/// the same information, normalised).
+#[derive(Debug, Clone, Copy)]
+pub struct Percept<'a> {
+    pub observation: &'a [f32],
+    pub world: &'a World,
+}
+
+/// Whether an action may explore.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActMode {
+    /// The learner's best action (evaluation, replay of a saved policy).
+    Greedy,
+    /// The learner's behaviour policy (epsilon-greedy during training).
+    Explore,
+}
+
+/// One step of experience, as a learner stores it.
+#[derive(Debug, Clone, Copy)]
+pub struct Transition<'a> {
+    pub observation: &'a [f32],
+    pub action: Action,
+    pub reward: f64,
+    pub next_observation: &'a [f32],
+    /// The task ended (captured, escaped, timeout): the target does not bootstrap.
+    pub terminated: bool,
+    /// Cut off from outside the task (a step budget): the target still bootstraps.
+    pub truncated: bool,
+}
+
+/// What one learning call reports, for metrics.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LearnReport {
+    /// TD loss of the update (or |TD error| for the table), if an update happened.
+    pub td_loss: Option<f64>,
+    /// Mean Q of the updated entries / batch, if an update happened.
+    pub q_mean: Option<f64>,
+}
+
+/// An evader.
+pub trait Agent: Send {
+    /// A short name (`flee`, `qtable`, `dqn`).
+    fn name(&self) -> &str;
+
+    /// Chooses an action. Exploration draws from `rng`, which the caller owns and seeds.
+    fn act(&mut self, percept: &Percept<'_>, mode: ActMode, rng: &mut dyn RngCore) -> Action;
+
+    /// Learns from one transition; hand-written evaders ignore it.
+    fn learn(&mut self, _transition: &Transition<'_>, _rng: &mut dyn RngCore) -> LearnReport {
+        LearnReport::default()
+    }
+
+    /// Marks the end of an episode (exploration schedules step here).
+    fn end_episode(&mut self) {}
+
+    /// The exploration rate now (0 for agents that do not explore).
+    fn epsilon(&self) -> f64 {
+        0.0
+    }
+}

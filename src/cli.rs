@@ -1,0 +1,121 @@
+//! The command line: a thin layer of argument parsing over the library.
+
+use crate::agent::ActMode;
+use crate::calibrate;
+use crate::evaders::{baseline, BASELINES};
+use crate::rollout::record_episode;
+use crate::scenario::{builtin_names, Scenario};
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::path::PathBuf;
+
+#[derive(Debug, Parser)]
+#[command(name = "evasion", version, about = "Pursuit-evasion reinforcement learning: simulate, train, evaluate, compare")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Record one episode of a baseline evader as a trajectory CSV (+ FILE.meta.json).
+    Rollout {
+        /// Built-in scenario name or path to a .toml file.
+        #[arg(long, default_value = crate::scenario::DEFAULT_SCENARIO)]
+        scenario: String,
+        /// Override the number of pursuers (3..=8).
+        #[arg(long)]
+        pursuers: Option<usize>,
+        /// Evader: random, straight or flee.
+        #[arg(long, default_value = "flee")]
+        evader: String,
+        /// Episode seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output CSV path.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Play every baseline evader on every shipped scenario and print capture rates.
+    Calibrate {
+        /// Episodes per scenario and evader.
+        #[arg(long, default_value_t = 1000)]
+        episodes: u64,
+        /// Only these scenarios (default: all built-in).
+        #[arg(long, num_args = 1..)]
+        scenarios: Vec<String>,
+        /// Override the number of pursuers.
+        #[arg(long)]
+        pursuers: Option<usize>,
+    },
+    /// List the built-in scenarios.
+    Scenarios,
+}
+
+/// Loads a scenario and applies an optional pursuer-count override.
+pub fn load_scenario(name: &str, pursuers: Option<usize>) -> Result<Scenario> {
+    let s = Scenario::load(name)?;
+    Ok(match pursuers {
+        Some(n) => {
+            if !(3..=8).contains(&n) {
+                bail!("--pursuers must be in 3..=8, got {n}");
+            }
+            s.with_pursuers(n)?
+        }
+        None => s,
+    })
+}
+
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        None => bail!("the dashboard is not available in this build; try `evasion --help`"),
+        Some(Command::Scenarios) => {
+            for name in builtin_names() {
+                let s = Scenario::load(name)?;
+                println!("{name:<12} {}", s.description);
+            }
+            Ok(())
+        }
+        Some(Command::Rollout { scenario, pursuers, evader, seed, out }) => {
+            let s = load_scenario(&scenario, pursuers)?;
+            let mut agent = baseline(&evader, &s)
+                .with_context(|| format!("unknown evader `{evader}` (expected one of {})", BASELINES.join(", ")))?;
+            let mut env = crate::sim::Env::new(&s);
+            let mut rng = ChaCha8Rng::seed_from_u64(crate::seeds::agent_seed(seed));
+            let summary = record_episode(&mut env, agent.as_mut(), seed, ActMode::Greedy, &mut rng, &out)
+                .with_context(|| format!("cannot write {}", out.display()))?;
+            println!(
+                "{}: {} after {:.0} s (closest approach {:.1} m); wrote {} and {}",
+                s.name,
+                summary.outcome.as_str(),
+                summary.survival_s,
+                summary.closest_m,
+                out.display(),
+                crate::rollout::meta_path(&out).display()
+            );
+            Ok(())
+        }
+        Some(Command::Calibrate { episodes, scenarios, pursuers }) => {
+            if episodes == 0 {
+                bail!("--episodes must be >= 1");
+            }
+            let names: Vec<String> = if scenarios.is_empty() {
+                builtin_names().into_iter().map(String::from).collect()
+            } else {
+                scenarios
+            };
+            let list = names.iter().map(|n| load_scenario(n, pursuers)).collect::<Result<Vec<_>>>()?;
+            let rows = calibrate::calibrate(&list, episodes, 0);
+            print!("{}", calibrate::markdown(&rows));
+            println!();
+            for s in &list {
+                if let Some(ok) = calibrate::meets_rule(&rows, &s.name) {
+                    println!("{}: calibration rule {}", s.name, if ok { "met" } else { "NOT met" });
+                }
+            }
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! Recording one episode as a trajectory CSV with a JSON sidecar of the resolved scenario values.
+
+use crate::episode::{play_episode, EpisodeSummary};
+use crate::fsutil::write_atomic;
+use crate::scenario::Scenario;
+use crate::sim::reward::PhaseWeights;
+use crate::sim::{Action, Env, StepResult, World};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The trajectory header for `n` pursuers: the state after each step, then the action and the reward
+/// breakdown. `r_m` (the fast regime's mobility term) comes last so the paper's columns keep their order.
+pub fn header(n: usize) -> String {
+    let mut h = String::from("t,evader_x,evader_y,evader_vx,evader_vy");
+    for i in 1..=n {
+        let _ = write!(h, ",p{i}_x,p{i}_y,p{i}_vx,p{i}_vy");
+    }
+    h.push_str(",action,r_g,r_v,r_c,r_ce,r_su,d,reward,terminated,truncated,r_m");
+    h
+}
+
+/// Appends one CSV row: the world, then (except for the start row) the action and reward terms.
+pub fn push_row(out: &mut String, world: &World, step: Option<(Action, &StepResult)>) {
+    let e = &world.evader;
+    let _ = write!(out, "{},{},{},{},{}", world.time, e.pos.x, e.pos.y, e.vel.x, e.vel.y);
+    for p in world.pursuers() {
+        let _ = write!(out, ",{},{},{},{}", p.pos.x, p.pos.y, p.vel.x, p.vel.y);
+    }
+    match step {
+        None => out.push_str(",,,,,,,,,false,false,"),
+        Some((action, r)) => {
+            let b = &r.reward;
+            let _ = write!(
+                out,
+                ",{},{},{},{},{},{},{},{},{},{},{}",
+                action.index(),
+                b.r_g,
+                b.r_v,
+                b.r_c,
+                b.r_ce,
+                b.r_su,
+                b.bias,
+                b.total,
+                r.terminated,
+                r.truncated,
+                b.r_m
+            );
+        }
+    }
+    out.push('\n');
+}
+
+/// The sidecar: resolved scenario values under the paper's symbols, and the episode's outcome.
+#[derive(Debug, Serialize)]
+pub struct RolloutMeta {
+    pub scenario: String,
+    pub evader: String,
+    pub seed: u64,
+    #[serde(rename = "L")]
+    pub l: f64,
+    pub dt: f64,
+    #[serde(rename = "T")]
+    pub t: f64,
+    pub t_min: f64,
+    pub c: f64,
+    pub rho0: f64,
+    pub delta: f64,
+    pub beta: f64,
+    pub w: f64,
+    pub c1: f64,
+    pub c2: f64,
+    /// The weights this episode used, in eq. 31's order.
+    pub theta: [f64; 5],
+    pub mobility_weight: f64,
+    pub d: f64,
+    pub m: f64,
+    pub k_d: f64,
+    pub a_e: f64,
+    pub a_p: f64,
+    pub v_e_max: f64,
+    pub v_p_max: f64,
+    pub n: usize,
+    pub regime: &'static str,
+    pub strategy: &'static str,
+    pub shaping: crate::scenario::Shaping,
+    pub observation_layout: &'static str,
+    pub outcome: &'static str,
+    pub steps: u32,
+    pub survival_s: f64,
+    pub closest_m: f64,
+    pub episode_return: f64,
+}
+
+impl RolloutMeta {
+    pub fn new(s: &Scenario, evader: &str, seed: u64, weights: PhaseWeights, summary: &EpisodeSummary) -> Self {
+        let p = &s.physics;
+        let r = &s.reward;
+        RolloutMeta {
+            scenario: s.name.clone(),
+            evader: evader.to_string(),
+            seed,
+            l: s.arena.half_width,
+            dt: s.time.dt,
+            t: s.time.horizon,
+            t_min: s.time.min_play,
+            c: s.capture.radius,
+            rho0: r.influence_radius,
+            delta: r.position_gain,
+            beta: r.velocity_gain,
+            w: r.surround_weight,
+            c1: r.fail_penalty,
+            c2: r.success_bonus,
+            theta: weights.theta,
+            mobility_weight: weights.mobility,
+            d: s.bias(),
+            m: p.mass,
+            k_d: p.drag,
+            a_e: p.evader_thrust_ratio * p.gravity,
+            a_p: p.pursuer_thrust_ratio * p.gravity,
+            v_e_max: p.evader_max_speed,
+            v_p_max: p.pursuer_max_speed,
+            n: s.pursuers,
+            regime: s.regime.as_str(),
+            strategy: s.strategy.as_str(),
+            shaping: r.shaping,
+            observation_layout: s.observation.layout.as_str(),
+            outcome: summary.outcome.as_str(),
+            steps: summary.steps,
+            survival_s: summary.survival_s,
+            closest_m: summary.closest_m,
+            episode_return: summary.episode_return,
+        }
+    }
+}
+
+/// Where the sidecar of `csv_path` goes: `FILE.csv` -> `FILE.meta.json`.
+pub fn meta_path(csv_path: &Path) -> PathBuf {
+    csv_path.with_extension("meta.json")
+}
+
+/// Plays one episode with `agent` from `seed` and writes its trajectory and sidecar.
+pub fn record_episode(
+    env: &mut Env,
+    agent: &mut dyn crate::agent::Agent,
+    seed: u64,
+    mode: crate::agent::ActMode,
+    rng: &mut dyn rand::RngCore,
+    csv_path: &Path,
+) -> std::io::Result<EpisodeSummary> {
+    let mut text = header(env.world().pursuer_count());
+    text.push('\n');
+    let weights = env.weights();
+    let summary = play_episode(env, agent, seed, mode, rng, |world, step| push_row(&mut text, world, step));
+    let meta = RolloutMeta::new(env.scenario(), agent.name(), seed, weights, &summary);
+    write_atomic(csv_path, text.as_bytes())?;
+    let json = serde_json::to_string_pretty(&meta).expect("meta serializes");
+    write_atomic(&meta_path(csv_path), json.as_bytes())?;
+    Ok(summary)
+}

@@ -1,0 +1,383 @@
+//! The game loop: reset from a seed, step with one evader action, report the reward breakdown.
+//!
+//! Pure and seeded: the environment owns its RNG, does no I/O, and the same seed gives the same
+//! episode bit for bit. A step allocates nothing.
+
+use super::capture::swept_min_distance;
+use super::dynamics::{Dynamics, PointMass};
+use super::observation::ObservationSpec;
+use super::pursuit::{self, PursuitContext, PursuitStrategy};
+use super::reward::{
+    is_surrounded, position_potential, pursuit_centre, sparse_reward, surround_reward,
+    velocity_potential, PhaseWeights, RewardBreakdown,
+};
+use super::vec2::Vec2;
+use super::world::{AgentState, Outcome, World};
+use crate::scenario::{ActionFrame, Regime, Scenario, Shaping, MAX_PURSUERS};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The evader's five manoeuvres (eq. 20).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Action {
+    /// E0: no drive.
+    Idle = 0,
+    /// E1: forward (+y in the world frame).
+    Forward = 1,
+    /// E2: backward (-y).
+    Backward = 2,
+    /// E3: left (-x).
+    Left = 3,
+    /// E4: right (+x).
+    Right = 4,
+}
+
+impl Action {
+    /// Size of the action set.
+    pub const COUNT: usize = 5;
+    pub const ALL: [Action; 5] = [
+        Action::Idle,
+        Action::Forward,
+        Action::Backward,
+        Action::Left,
+        Action::Right,
+    ];
+
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The action with this index; panics past [`Action::COUNT`].
+    pub fn from_index(i: usize) -> Action {
+        Action::ALL[i]
+    }
+
+    /// The unit drive this action commands, in the world frame, for an evader moving with `vel`.
+    pub fn drive(self, frame: ActionFrame, vel: Vec2) -> Vec2 {
+        let (forward, left) = match frame {
+            ActionFrame::World => (Vec2::new(0.0, 1.0), Vec2::new(-1.0, 0.0)),
+            ActionFrame::Body => {
+                // Forward is along the velocity; at rest the body faces +y.
+                let f = if vel.norm() > 1e-9 { vel.normalized_or_zero() } else { Vec2::new(0.0, 1.0) };
+                (f, f.perp())
+            }
+        };
+        match self {
+            Action::Idle => Vec2::ZERO,
+            Action::Forward => forward,
+            Action::Backward => -forward,
+            Action::Left => left,
+            Action::Right => -left,
+        }
+    }
+}
+
+/// What one step reports (Gymnasium's `(reward, terminated, truncated, info)`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepResult {
+    pub reward: RewardBreakdown,
+    /// Set on the step that ended the episode.
+    pub outcome: Option<Outcome>,
+    /// The task ended (captured, escaped, timeout): do not bootstrap.
+    pub terminated: bool,
+    /// Cut off from outside the task; the game itself never truncates.
+    pub truncated: bool,
+    /// The smallest evader-pursuer distance during this step (swept).
+    pub min_distance: f64,
+}
+
+/// Potentials of one state, cached so each step computes them once (for s').
+#[derive(Debug, Clone, Copy, Default)]
+struct Potentials {
+    /// sum_i U_g^i (eq. 22).
+    position: f64,
+    /// sum_i U_v^i (eq. 24).
+    velocity: f64,
+    /// rho(g_e, g_ce) (eqs. 27-28).
+    centre_distance: f64,
+    /// rho_i for each pursuer.
+    distances: [f64; MAX_PURSUERS],
+}
+
+/// One game of the scenario, generic over the agents' body (the point mass by default).
+pub struct Env<D: Dynamics = PointMass> {
+    scenario: Scenario,
+    evader_body: D,
+    pursuer_body: D,
+    ctx: PursuitContext,
+    observation: ObservationSpec,
+    strategy: Box<dyn PursuitStrategy>,
+    world: World,
+    start_distances: [f64; MAX_PURSUERS],
+    potentials: Potentials,
+    weights: PhaseWeights,
+    outcome: Option<Outcome>,
+    closest: f64,
+    horizon_steps: u32,
+    min_play_steps: u32,
+    drives: [Vec2; MAX_PURSUERS],
+}
+
+impl Env<PointMass> {
+    /// A game of `scenario` with point-mass agents, in the start state of seed 0. The reward uses the
+    /// scenario schedule's first-phase weights until [`Env::set_weights`] says otherwise.
+    pub fn new(scenario: &Scenario) -> Self {
+        let p = &scenario.physics;
+        let drag_per_mass = p.drag / p.mass;
+        let evader = PointMass {
+            drive_accel: p.evader_thrust_ratio * p.gravity,
+            drag_per_mass,
+            max_speed: p.evader_max_speed,
+        };
+        let pursuer = PointMass {
+            drive_accel: p.pursuer_thrust_ratio * p.gravity,
+            drag_per_mass,
+            max_speed: p.pursuer_max_speed,
+        };
+        Env::with_bodies(scenario, evader, pursuer)
+    }
+}
+
+impl<D: Dynamics> Env<D> {
+    /// A game with the given bodies for the evader and the pursuers.
+    pub fn with_bodies(scenario: &Scenario, evader_body: D, pursuer_body: D) -> Self {
+        let ctx = PursuitContext::new(
+            scenario.arena.half_width,
+            scenario.time.dt,
+            scenario.capture.radius,
+            &evader_body,
+            &pursuer_body,
+        );
+        let observation = ObservationSpec {
+            layout: scenario.observation.layout,
+            time_aware: scenario.observation.time_aware,
+            half_width: scenario.arena.half_width,
+            evader_max_speed: evader_body.max_speed(),
+            pursuer_max_speed: pursuer_body.max_speed(),
+            horizon: scenario.time.horizon,
+        };
+        let schedule = &scenario.reward.schedule;
+        let weights = if scenario.reward.schedule.rule == crate::scenario::ScheduleRuleKind::SparseOnly {
+            schedule.sparse
+        } else {
+            schedule.dense
+        };
+        let placeholder = World::new(AgentState::default(), &vec![AgentState::default(); scenario.pursuers]);
+        let mut env = Env {
+            strategy: pursuit::build(scenario.strategy),
+            horizon_steps: scenario.horizon_steps(),
+            min_play_steps: (scenario.time.min_play / scenario.time.dt).ceil() as u32,
+            scenario: scenario.clone(),
+            evader_body,
+            pursuer_body,
+            ctx,
+            observation,
+            world: placeholder,
+            start_distances: [0.0; MAX_PURSUERS],
+            potentials: Potentials::default(),
+            weights,
+            outcome: None,
+            closest: f64::INFINITY,
+            drives: [Vec2::ZERO; MAX_PURSUERS],
+        };
+        env.reset(0);
+        env
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The outcome, once the episode has ended.
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.outcome
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.outcome.is_some()
+    }
+
+    /// The smallest evader-pursuer distance so far this episode (swept over steps).
+    pub fn closest_approach(&self) -> f64 {
+        self.closest
+    }
+
+    /// Length of the observation vector.
+    pub fn observation_size(&self) -> usize {
+        self.observation.size(self.world.pursuer_count())
+    }
+
+    pub fn observation_spec(&self) -> &ObservationSpec {
+        &self.observation
+    }
+
+    /// The weights the reward uses from now on (the schedule's current phase).
+    pub fn set_weights(&mut self, weights: PhaseWeights) {
+        self.weights = weights;
+    }
+
+    pub fn weights(&self) -> PhaseWeights {
+        self.weights
+    }
+
+    /// Starts a new episode from `seed`: positions uniform in the arena with every pursuer at least
+    /// the minimum start separation from the evader, everyone at rest.
+    pub fn reset(&mut self, seed: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let l = self.scenario.arena.half_width;
+        let min_sep = self.scenario.capture.min_start_separation;
+        let uniform = |rng: &mut ChaCha8Rng| Vec2::new(rng.random_range(-l..=l), rng.random_range(-l..=l));
+        let evader = AgentState::new(uniform(&mut rng), Vec2::ZERO);
+        let mut pursuers = [AgentState::default(); MAX_PURSUERS];
+        let n = self.scenario.pursuers;
+        for p in pursuers[..n].iter_mut() {
+            // Rejection sampling; validation keeps min_sep < L, so a valid spot always exists.
+            let pos = loop {
+                let candidate = uniform(&mut rng);
+                if candidate.distance(evader.pos) >= min_sep {
+                    break candidate;
+                }
+            };
+            *p = AgentState::new(pos, Vec2::ZERO);
+        }
+        self.set_world(World::new(evader, &pursuers[..n]));
+    }
+
+    /// Puts the game in a given state (time included) and clears the episode's bookkeeping; the
+    /// start distances of the fast-regime rule are taken from this state.
+    pub fn set_world(&mut self, world: World) {
+        assert_eq!(world.pursuer_count(), self.scenario.pursuers, "pursuer count must match the scenario");
+        self.world = world;
+        self.potentials = self.potentials_of(&self.world);
+        self.start_distances = self.potentials.distances;
+        self.outcome = None;
+        self.closest = self.world.nearest_distance();
+    }
+
+    /// Writes the current observation into `out` (length [`Env::observation_size`]).
+    pub fn observe(&self, out: &mut [f32]) {
+        self.observation.encode(&self.world, out);
+    }
+
+    /// Advances the game one step with the evader's `action`. Panics if the episode has ended.
+    pub fn step(&mut self, action: Action) -> StepResult {
+        assert!(self.outcome.is_none(), "step after the episode ended; call reset first");
+        let dt = self.scenario.time.dt;
+        let l = self.scenario.arena.half_width;
+        let before = self.world;
+        let n = before.pursuer_count();
+
+        // Everyone decides on the state s, then everyone moves.
+        self.strategy.drives(&before, &self.ctx, &mut self.drives[..n]);
+        let evader_drive = action.drive(self.scenario.physics.action_frame, before.evader.vel);
+        self.evader_body.advance(&mut self.world.evader, evader_drive, dt, l);
+        for (p, drive) in self.world.pursuers_mut().iter_mut().zip(&self.drives[..n]) {
+            self.pursuer_body.advance(p, *drive, dt, l);
+        }
+        self.world.step += 1;
+        self.world.time = self.world.step as f64 * dt;
+
+        // Swept capture check over the step (eqs. 3-4).
+        let mut min_distance = f64::INFINITY;
+        for (p0, p1) in before.pursuers().iter().zip(self.world.pursuers()) {
+            let d = swept_min_distance(p0.pos - before.evader.pos, p1.pos - self.world.evader.pos);
+            min_distance = min_distance.min(d);
+        }
+        self.closest = self.closest.min(min_distance);
+
+        let after = self.potentials_of(&self.world);
+        let outcome = if min_distance <= self.scenario.capture.radius {
+            Some(Outcome::Captured)
+        } else {
+            match self.scenario.regime {
+                Regime::Slow => (self.world.step >= self.horizon_steps).then_some(Outcome::Escaped),
+                Regime::Fast => {
+                    let farther = after.distances[..n]
+                        .iter()
+                        .zip(&self.start_distances[..n])
+                        .all(|(now, start)| now > start);
+                    if self.world.step >= self.min_play_steps && farther {
+                        Some(Outcome::Escaped)
+                    } else if self.world.step >= self.horizon_steps {
+                        Some(Outcome::Timeout)
+                    } else {
+                        None
+                    }
+                }
+            }
+        };
+        let reward = self.reward(&self.potentials, &after, outcome);
+        self.potentials = after;
+        self.outcome = outcome;
+        StepResult {
+            reward,
+            outcome,
+            terminated: outcome.is_some(),
+            truncated: false,
+            min_distance,
+        }
+    }
+
+    fn potentials_of(&self, world: &World) -> Potentials {
+        let r = &self.scenario.reward;
+        let c = self.scenario.capture.radius;
+        let mut pot = Potentials::default();
+        for (i, p) in world.pursuers().iter().enumerate() {
+            let rho = world.evader.pos.distance(p.pos);
+            pot.distances[i] = rho;
+            pot.position += position_potential(rho, r.influence_radius, r.position_gain, c);
+            pot.velocity += velocity_potential(&world.evader, p, r.influence_radius, r.velocity_gain);
+        }
+        pot.centre_distance = world.evader.pos.distance(pursuit_centre(world.pursuers()));
+        pot
+    }
+
+    /// Every term of eqs. 21-31 for the transition from `before` to `after`.
+    fn reward(&self, before: &Potentials, after: &Potentials, outcome: Option<Outcome>) -> RewardBreakdown {
+        let r = &self.scenario.reward;
+        let n = self.world.pursuer_count();
+        let (r_g, r_v) = match r.shaping {
+            // eqs. 23, 26: r = -sum_i (U^i(s') - U^i(s))
+            Shaping::Difference => (
+                -(after.position - before.position),
+                -(after.velocity - before.velocity),
+            ),
+            // gamma Phi(s') - Phi(s) with Phi = -U, and Phi = 0 once the episode has ended.
+            Shaping::PotentialBased => {
+                let gamma = if outcome.is_some() { 0.0 } else { r.shaping_discount };
+                (
+                    -(gamma * after.position - before.position),
+                    -(gamma * after.velocity - before.velocity),
+                )
+            }
+        };
+        let r_c = sparse_reward(outcome, r.fail_penalty, r.success_bonus); // eq. 21
+        let r_ce = after.centre_distance - before.centre_distance; // eq. 28
+        let r_su = surround_reward(is_surrounded(self.world.evader.pos, self.world.pursuers()), r.surround_weight); // eqs. 29-30
+        let r_m = if self.scenario.regime == Regime::Fast {
+            let opening: f64 = (0..n).map(|i| after.distances[i] - before.distances[i]).sum();
+            opening / (n as f64 * self.evader_body.max_speed() * self.scenario.time.dt)
+        } else {
+            0.0
+        };
+        let mut breakdown = RewardBreakdown {
+            r_g,
+            r_v,
+            r_c,
+            r_ce,
+            r_su,
+            r_m,
+            bias: self.scenario.bias(),
+            theta: self.weights.theta,
+            mobility_weight: self.weights.mobility,
+            total: 0.0,
+        };
+        breakdown.total = breakdown.weighted_total(); // eq. 31
+        breakdown
+    }
+}

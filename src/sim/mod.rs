@@ -1,0 +1,15 @@
+//! The game: a pure, seeded simulator of N pursuers against one evader (paper §II-IV).
+
+pub mod capture;
+pub mod dynamics;
+pub mod env;
+pub mod observation;
+pub mod pursuit;
+pub mod reward;
+pub mod vec2;
+pub mod voronoi;
+pub mod world;
+
+pub use env::{Action, Env, StepResult};
+pub use vec2::Vec2;
+pub use world::{AgentState, Outcome, World};

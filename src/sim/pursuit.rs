@@ -1,0 +1,182 @@
+//! Pursuit strategies: how the pursuers choose their drive each step. One trait, four strategies.
+
+use super::dynamics::Dynamics;
+use super::vec2::Vec2;
+use super::voronoi::voronoi_cell;
+use super::world::{AgentState, World};
+use crate::scenario::{StrategyKind, MAX_PURSUERS};
+
+/// What a strategy may know besides the world: the arena and the bodies' limits.
+#[derive(Debug, Clone, Copy)]
+pub struct PursuitContext {
+    pub half_width: f64,
+    pub dt: f64,
+    pub capture_radius: f64,
+    pub evader_max_speed: f64,
+    pub pursuer_max_speed: f64,
+    pub pursuer_drive_accel: f64,
+    pub pursuer_drag_per_mass: f64,
+}
+
+impl PursuitContext {
+    pub fn new(half_width: f64, dt: f64, capture_radius: f64, evader: &dyn Dynamics, pursuer: &dyn Dynamics) -> Self {
+        PursuitContext {
+            half_width,
+            dt,
+            capture_radius,
+            evader_max_speed: evader.max_speed(),
+            pursuer_max_speed: pursuer.max_speed(),
+            pursuer_drive_accel: pursuer.drive_accel(),
+            pursuer_drag_per_mass: pursuer.drag_per_mass(),
+        }
+    }
+
+    /// The drive that steers `p` towards flying at full speed straight for `target`: a velocity
+    /// tracker with drag feed-forward, saturated at |u| = 1.
+    pub fn steer_towards(&self, p: &AgentState, target: Vec2) -> Vec2 {
+        let desired = (target - p.pos).normalized_or_zero() * self.pursuer_max_speed;
+        let needed = (desired - p.vel) / self.dt + p.vel * self.pursuer_drag_per_mass;
+        (needed / self.pursuer_drive_accel).clamp_norm(1.0)
+    }
+
+    fn clamp_to_arena(&self, p: Vec2) -> Vec2 {
+        let h = self.half_width;
+        Vec2::new(p.x.clamp(-h, h), p.y.clamp(-h, h))
+    }
+
+    /// Where the evader will be when a pursuer at full speed from `from` could get there, assuming
+    /// the evader keeps its velocity (two fixed-point iterations of the time to go).
+    fn predicted_meeting(&self, from: Vec2, evader: &AgentState) -> Vec2 {
+        let mut t_go = from.distance(evader.pos) / self.pursuer_max_speed;
+        let mut aim = evader.pos;
+        for _ in 0..2 {
+            aim = self.clamp_to_arena(evader.pos + evader.vel * t_go);
+            t_go = from.distance(aim) / self.pursuer_max_speed;
+        }
+        aim
+    }
+}
+
+/// A pursuit strategy: fills `drives[i]` (|drive| <= 1, world frame) for every pursuer.
+pub trait PursuitStrategy: Send {
+    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]);
+}
+
+/// Builds the strategy a scenario names.
+pub fn build(kind: StrategyKind) -> Box<dyn PursuitStrategy> {
+    match kind {
+        StrategyKind::Pure => Box::new(Pure),
+        StrategyKind::Intercept => Box::new(Intercept),
+        StrategyKind::Encircle => Box::new(Encircle::default()),
+        StrategyKind::Voronoi => Box::new(VoronoiPursuit),
+    }
+}
+
+/// Pure pursuit: every pursuer heads for the evader's current position.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Pure;
+
+impl PursuitStrategy for Pure {
+    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]) {
+        for (d, p) in drives.iter_mut().zip(world.pursuers()) {
+            *d = ctx.steer_towards(p, world.evader.pos);
+        }
+    }
+}
+
+/// Interception: every pursuer heads for the evader's predicted position.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Intercept;
+
+impl PursuitStrategy for Intercept {
+    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]) {
+        for (d, p) in drives.iter_mut().zip(world.pursuers()) {
+            *d = ctx.steer_towards(p, ctx.predicted_meeting(p.pos, &world.evader));
+        }
+    }
+}
+
+/// Encirclement: pursuers keep their angular order around the evader, take evenly spread slots in
+/// that order, and aim at a point on their slot's ray at a fraction of their current range, so the
+/// ring tightens as it closes. Near the evader a pursuer intercepts directly.
+#[derive(Debug, Clone, Copy)]
+pub struct Encircle {
+    /// Fraction of its current range at which a pursuer aims along its slot's ray.
+    pub closing_fraction: f64,
+    /// Within this many capture radii a pursuer stops holding its slot and intercepts.
+    pub strike_radii: f64,
+}
+
+impl Default for Encircle {
+    fn default() -> Self {
+        Encircle {
+            closing_fraction: 0.6,
+            strike_radii: 8.0,
+        }
+    }
+}
+
+impl PursuitStrategy for Encircle {
+    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]) {
+        let e = world.evader.pos;
+        let pursuers = world.pursuers();
+        let n = pursuers.len();
+        let mut bearing = [0.0f64; MAX_PURSUERS];
+        let mut order = [0usize; MAX_PURSUERS];
+        for i in 0..n {
+            bearing[i] = (pursuers[i].pos - e).angle();
+            order[i] = i;
+        }
+        order[..n].sort_unstable_by(|&a, &b| bearing[a].total_cmp(&bearing[b]));
+        // Rotate the slot pattern to sit as close as possible to where the pursuers already are:
+        // the circular mean of (bearing of the k-th pursuer - 2 pi k / n).
+        let spacing = std::f64::consts::TAU / n as f64;
+        let mut phase = Vec2::ZERO;
+        for (k, &i) in order[..n].iter().enumerate() {
+            phase += Vec2::from_angle(bearing[i] - spacing * k as f64);
+        }
+        let phase = phase.angle();
+        for (k, &i) in order[..n].iter().enumerate() {
+            let p = &pursuers[i];
+            let range = p.pos.distance(e);
+            let target = if range < self.strike_radii * ctx.capture_radius {
+                ctx.predicted_meeting(p.pos, &world.evader)
+            } else {
+                let slot = Vec2::from_angle(phase + spacing * k as f64);
+                ctx.clamp_to_arena(e + slot * (self.closing_fraction * range))
+            };
+            drives[i] = ctx.steer_towards(p, target);
+        }
+    }
+}
+
+/// Voronoi pursuit: a pursuer whose Voronoi cell borders the evader's heads for the centroid of the
+/// evader's cell (clipped to the arena), which shrinks that cell; a pursuer not bordering it heads
+/// for the evader.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct VoronoiPursuit;
+
+impl PursuitStrategy for VoronoiPursuit {
+    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]) {
+        let pursuers = world.pursuers();
+        let mut sites = [Vec2::ZERO; MAX_PURSUERS + 1];
+        sites[0] = world.evader.pos;
+        for (s, p) in sites[1..].iter_mut().zip(pursuers) {
+            *s = p.pos;
+        }
+        let sites = &sites[..=pursuers.len()];
+        let cell = voronoi_cell(sites, 0, ctx.half_width);
+        let centroid = cell.centroid();
+        for (i, p) in pursuers.iter().enumerate() {
+            // Close to the evader, the centroid and the evader nearly coincide; aim at the evader
+            // itself so the last metres are not spent on a shrinking cell.
+            let near = p.pos.distance(world.evader.pos) < 4.0 * ctx.capture_radius;
+            let target = if !near && cell.has_edge_tagged((i + 1) as u8) {
+                centroid
+            } else {
+                world.evader.pos
+            };
+            drives[i] = ctx.steer_towards(p, target);
+        }
+    }
+}

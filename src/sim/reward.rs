@@ -1,0 +1,282 @@
+//! The evader's reward (eqs. 21-31): each term as a pure function, the per-step breakdown, and the
+//! dense-to-sparse schedule (contribution iii) that the training loop drives.
+
+use super::vec2::Vec2;
+use super::world::{AgentState, Outcome};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// The weights one reward phase uses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseWeights {
+    /// theta_1..theta_5 of eq. 31, in its order: r_g (r_a), r_v, r_c, r_ce, r_su.
+    pub theta: [f64; 5],
+    /// Weight of the fast regime's dense mobility reward r_m (0 in the slow regime).
+    #[serde(default)]
+    pub mobility: f64,
+}
+
+/// One step's reward, every term before weighting, the weights and the total (eq. 31).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct RewardBreakdown {
+    /// r_g = -sum_i dU_g^i, the position-potential term (eq. 23; eq. 31's r_a).
+    pub r_g: f64,
+    /// r_v = -sum_i dU_v^i, the velocity-potential term (eq. 26).
+    pub r_v: f64,
+    /// r_c in {-c_1, +c_2, 0}, the sparse term (eq. 21).
+    pub r_c: f64,
+    /// r_ce = d rho(g_e, g_ce), the pursuit-centre term (eq. 28).
+    pub r_ce: f64,
+    /// r_su in {-w, +w}, the surrounded term (eq. 30).
+    pub r_su: f64,
+    /// r_m: fast-regime mobility, mean opening speed from the pursuers over v_e,max (in [-2, 2]-ish).
+    pub r_m: f64,
+    /// d, the bias (eq. 31).
+    pub bias: f64,
+    /// theta_1..theta_5 used for this step.
+    pub theta: [f64; 5],
+    /// Weight of r_m used for this step.
+    pub mobility_weight: f64,
+    /// r = theta . (r_g, r_v, r_c, r_ce, r_su) + mobility_weight * r_m + d.
+    pub total: f64,
+}
+
+impl RewardBreakdown {
+    /// Weighted sum of the terms (eq. 31, plus the mobility term).
+    pub fn weighted_total(&self) -> f64 {
+        let terms = [self.r_g, self.r_v, self.r_c, self.r_ce, self.r_su];
+        let mut total = self.bias + self.mobility_weight * self.r_m;
+        for (t, w) in terms.iter().zip(self.theta) {
+            total += t * w;
+        }
+        total
+    }
+}
+
+/// U_g for one pursuer (eq. 22): `delta (1/rho - 1/rho_0)` inside rho_0, else 0; rho clamped below at
+/// the capture radius so the potential stays finite.
+pub fn position_potential(rho: f64, influence_radius: f64, gain: f64, capture_radius: f64) -> f64 {
+    if rho <= influence_radius {
+        let rho = rho.max(capture_radius);
+        gain * (1.0 / rho - 1.0 / influence_radius)
+    } else {
+        0.0
+    }
+}
+
+/// U_v for one pursuer (eqs. 24-25): `beta |v_re| cos(theta_re)` inside rho_0, with
+/// `v_re = v_p - v_e` and `cos(theta_re) = (g_e - g_p).(v_p - v_e) / (|g_e - g_p| |v_p - v_e|)`,
+/// taken as 0 where either length is 0. Positive when the pursuer closes in.
+pub fn velocity_potential(
+    evader: &AgentState,
+    pursuer: &AgentState,
+    influence_radius: f64,
+    gain: f64,
+) -> f64 {
+    let offset = evader.pos - pursuer.pos;
+    let rho = offset.norm();
+    if rho > influence_radius {
+        return 0.0;
+    }
+    let v_re = pursuer.vel - evader.vel;
+    let speed = v_re.norm();
+    if speed == 0.0 || rho == 0.0 {
+        return 0.0;
+    }
+    let cos = offset.dot(v_re) / (rho * speed);
+    // eq. 24: |v_re| cos(theta_re) = (g_e - g_p).(v_p - v_e) / |g_e - g_p|
+    gain * speed * cos
+}
+
+/// g_ce, the mean pursuer position (eq. 27).
+pub fn pursuit_centre(pursuers: &[AgentState]) -> Vec2 {
+    let mut sum = Vec2::ZERO;
+    for p in pursuers {
+        sum += p.pos;
+    }
+    sum / pursuers.len() as f64
+}
+
+/// Whether the evader lies inside the axis-aligned box of the pursuers' positions (eq. 29).
+pub fn is_surrounded(evader: Vec2, pursuers: &[AgentState]) -> bool {
+    let (mut lo, mut hi) = (Vec2::new(f64::MAX, f64::MAX), Vec2::new(f64::MIN, f64::MIN));
+    for p in pursuers {
+        lo.x = lo.x.min(p.pos.x);
+        lo.y = lo.y.min(p.pos.y);
+        hi.x = hi.x.max(p.pos.x);
+        hi.y = hi.y.max(p.pos.y);
+    }
+    lo.x <= evader.x && evader.x <= hi.x && lo.y <= evader.y && evader.y <= hi.y
+}
+
+/// r_su (eq. 30): -w when surrounded, +w otherwise.
+pub fn surround_reward(surrounded: bool, weight: f64) -> f64 {
+    if surrounded {
+        -weight
+    } else {
+        weight
+    }
+}
+
+/// r_c (eq. 21): -c_1 on failure, +c_2 on success, 0 while the episode goes on.
+pub fn sparse_reward(outcome: Option<Outcome>, fail_penalty: f64, success_bonus: f64) -> f64 {
+    match outcome {
+        Some(Outcome::Escaped) => success_bonus,
+        Some(Outcome::Captured | Outcome::Timeout) => -fail_penalty,
+        None => 0.0,
+    }
+}
+
+/// The phase of the dense-to-sparse schedule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Phase {
+    Dense,
+    Sparse,
+}
+
+impl Phase {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Phase::Dense => "dense",
+            Phase::Sparse => "sparse",
+        }
+    }
+}
+
+/// When the schedule leaves the dense phase.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchRule {
+    /// Stay dense for the whole run.
+    DenseOnly,
+    /// Start, and stay, sparse.
+    SparseOnly,
+    /// Switch after a fixed number of episodes.
+    AfterEpisodes { episodes: u32 },
+    /// Switch once the rolling completion rate over `window` episodes reaches `threshold`, or after
+    /// `max_dense_episodes` at the latest.
+    Adaptive {
+        window: u32,
+        threshold: f64,
+        max_dense_episodes: u32,
+    },
+}
+
+/// The record of a switch, for the run's log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhaseSwitch {
+    /// Episodes finished when the switch happened.
+    pub episode: u64,
+    /// The rolling completion rate at that moment (adaptive rule), else the rate so far.
+    pub completion_rate: f64,
+    /// Why it switched, in words.
+    pub reason: String,
+}
+
+/// The dense-to-sparse schedule: a value the training loop owns and drives at episode ends.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RewardSchedule {
+    pub rule: SwitchRule,
+    pub dense: PhaseWeights,
+    pub sparse: PhaseWeights,
+    phase: Phase,
+    episodes: u64,
+    /// Completion (not captured) flags of the last `window` episodes.
+    recent: VecDeque<bool>,
+    switched_at: Option<PhaseSwitch>,
+}
+
+impl RewardSchedule {
+    pub fn new(rule: SwitchRule, dense: PhaseWeights, sparse: PhaseWeights) -> Self {
+        let phase = if rule == SwitchRule::SparseOnly {
+            Phase::Sparse
+        } else {
+            Phase::Dense
+        };
+        let window = match rule {
+            SwitchRule::Adaptive { window, .. } => window as usize,
+            _ => 0,
+        };
+        RewardSchedule {
+            rule,
+            dense,
+            sparse,
+            phase,
+            episodes: 0,
+            recent: VecDeque::with_capacity(window),
+            switched_at: None,
+        }
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The weights of the current phase.
+    pub fn weights(&self) -> PhaseWeights {
+        match self.phase {
+            Phase::Dense => self.dense,
+            Phase::Sparse => self.sparse,
+        }
+    }
+
+    /// The switch, once it has happened.
+    pub fn switched_at(&self) -> Option<&PhaseSwitch> {
+        self.switched_at.as_ref()
+    }
+
+    /// Rolling completion rate over the adaptive window (0 before any episode).
+    pub fn rolling_completion(&self) -> f64 {
+        if self.recent.is_empty() {
+            0.0
+        } else {
+            self.recent.iter().filter(|c| **c).count() as f64 / self.recent.len() as f64
+        }
+    }
+
+    /// Records one finished episode; returns the switch if this episode triggered it.
+    /// `completed` means the episode did not end in capture.
+    pub fn on_episode_end(&mut self, completed: bool) -> Option<PhaseSwitch> {
+        self.episodes += 1;
+        if let SwitchRule::Adaptive { window, .. } = self.rule {
+            if self.recent.len() == window as usize {
+                self.recent.pop_front();
+            }
+            self.recent.push_back(completed);
+        }
+        if self.phase == Phase::Sparse {
+            return None;
+        }
+        let reason = match self.rule {
+            SwitchRule::DenseOnly | SwitchRule::SparseOnly => None,
+            SwitchRule::AfterEpisodes { episodes } => (self.episodes >= u64::from(episodes))
+                .then(|| format!("after {episodes} episodes")),
+            SwitchRule::Adaptive {
+                window,
+                threshold,
+                max_dense_episodes,
+            } => {
+                let rate = self.rolling_completion();
+                if self.recent.len() == window as usize && rate >= threshold {
+                    Some(format!(
+                        "rolling completion {rate:.3} over {window} episodes reached {threshold}"
+                    ))
+                } else if self.episodes >= u64::from(max_dense_episodes) {
+                    Some(format!("dense phase capped at {max_dense_episodes} episodes"))
+                } else {
+                    None
+                }
+            }
+        }?;
+        self.phase = Phase::Sparse;
+        let switch = PhaseSwitch {
+            episode: self.episodes,
+            completion_rate: self.rolling_completion(),
+            reason,
+        };
+        self.switched_at = Some(switch.clone());
+        Some(switch)
+    }
+}

@@ -1,0 +1,148 @@
+//! Voronoi cells clipped to the arena, computed by cutting the arena square with one bisector
+//! half-plane per other site. Fixed capacity: no heap allocation.
+
+use super::vec2::Vec2;
+
+/// Vertex capacity: 4 arena corners plus one new vertex per cut (at most 8 pursuers + 1 evader).
+const CAPACITY: usize = 16;
+
+/// Tag of an edge that lies on the arena wall rather than on a bisector.
+pub const WALL: u8 = u8::MAX;
+
+/// A convex polygon, counter-clockwise, whose edge `i` (from vertex `i` to `i + 1`) carries a tag:
+/// the index of the site whose bisector it lies on, or [`WALL`].
+#[derive(Debug, Clone, Copy)]
+pub struct ConvexPolygon {
+    vertices: [Vec2; CAPACITY],
+    tags: [u8; CAPACITY],
+    len: usize,
+}
+
+impl ConvexPolygon {
+    /// The square `[-half_width, half_width]^2`.
+    pub fn square(half_width: f64) -> Self {
+        let h = half_width;
+        let mut p = ConvexPolygon {
+            vertices: [Vec2::ZERO; CAPACITY],
+            tags: [WALL; CAPACITY],
+            len: 4,
+        };
+        p.vertices[..4].copy_from_slice(&[
+            Vec2::new(-h, -h),
+            Vec2::new(h, -h),
+            Vec2::new(h, h),
+            Vec2::new(-h, h),
+        ]);
+        p
+    }
+
+    pub fn vertices(&self) -> &[Vec2] {
+        &self.vertices[..self.len]
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len < 3
+    }
+
+    /// Keeps the part where `normal . x <= offset`; the new edge along the cut is tagged `tag`.
+    pub fn clip(&mut self, normal: Vec2, offset: f64, tag: u8) {
+        let n = self.len;
+        if n == 0 {
+            return;
+        }
+        let mut out_v = [Vec2::ZERO; CAPACITY];
+        let mut out_t = [WALL; CAPACITY];
+        let mut m = 0;
+        let side = |p: Vec2| normal.dot(p) - offset;
+        for i in 0..n {
+            let a = self.vertices[i];
+            let b = self.vertices[(i + 1) % n];
+            let (sa, sb) = (side(a), side(b));
+            let edge_tag = self.tags[i];
+            if sa <= 0.0 {
+                // `a` is kept; the edge leaving it keeps its tag whether or not it is cut short.
+                out_v[m] = a;
+                out_t[m] = edge_tag;
+                m += 1;
+                if sb > 0.0 {
+                    // Leaving the half-plane: the cut edge starts at the crossing.
+                    out_v[m] = a + (b - a) * (sa / (sa - sb));
+                    out_t[m] = tag;
+                    m += 1;
+                }
+            } else if sb <= 0.0 {
+                // Entering the half-plane: the crossing continues the original edge towards `b`.
+                out_v[m] = a + (b - a) * (sa / (sa - sb));
+                out_t[m] = edge_tag;
+                m += 1;
+            }
+        }
+        self.vertices = out_v;
+        self.tags = out_t;
+        self.len = m;
+    }
+
+    /// Signed area (positive for counter-clockwise), shoelace formula.
+    pub fn area(&self) -> f64 {
+        let v = self.vertices();
+        let mut a = 0.0;
+        for i in 0..v.len() {
+            a += v[i].cross(v[(i + 1) % v.len()]);
+        }
+        a * 0.5
+    }
+
+    /// Area centroid; the vertex mean for a degenerate polygon.
+    pub fn centroid(&self) -> Vec2 {
+        let v = self.vertices();
+        let mut c = Vec2::ZERO;
+        let mut a = 0.0;
+        for i in 0..v.len() {
+            let (p, q) = (v[i], v[(i + 1) % v.len()]);
+            let w = p.cross(q);
+            a += w;
+            c += (p + q) * w;
+        }
+        if a.abs() < 1e-12 {
+            let mut mean = Vec2::ZERO;
+            for p in v {
+                mean += *p;
+            }
+            return mean / v.len().max(1) as f64;
+        }
+        c / (3.0 * a)
+    }
+
+    /// Whether an edge of positive length lies on site `tag`'s bisector.
+    pub fn has_edge_tagged(&self, tag: u8) -> bool {
+        let v = self.vertices();
+        (0..v.len()).any(|i| self.tags[i] == tag && v[i].distance(v[(i + 1) % v.len()]) > 1e-9)
+    }
+
+    /// Whether `p` lies inside or on the polygon.
+    pub fn contains(&self, p: Vec2, tolerance: f64) -> bool {
+        let v = self.vertices();
+        (0..v.len()).all(|i| {
+            let (a, b) = (v[i], v[(i + 1) % v.len()]);
+            let edge = b - a;
+            edge.cross(p - a) >= -tolerance * edge.norm()
+        })
+    }
+}
+
+/// The Voronoi cell of `sites[index]` among `sites`, clipped to the arena. Edges on the bisector with
+/// site `j` carry tag `j`.
+pub fn voronoi_cell(sites: &[Vec2], index: usize, half_width: f64) -> ConvexPolygon {
+    let mut cell = ConvexPolygon::square(half_width);
+    let me = sites[index];
+    for (j, &other) in sites.iter().enumerate() {
+        if j == index || other == me {
+            continue;
+        }
+        // Points no farther from `me` than from `other`: 2 x.(other - me) <= |other|^2 - |me|^2.
+        let normal = other - me;
+        let offset = 0.5 * (other.norm_sq() - me.norm_sq());
+        cell.clip(normal, offset, j as u8);
+    }
+    cell
+}

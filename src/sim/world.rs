@@ -1,0 +1,103 @@
+//! The game state: one evader, up to [`MAX_PURSUERS`] pursuers, the clock.
+
+use super::vec2::Vec2;
+use crate::scenario::MAX_PURSUERS;
+use serde::{Deserialize, Serialize};
+
+/// One point-mass agent: position g (m) and velocity v (m/s), eqs. 17-18.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct AgentState {
+    pub pos: Vec2,
+    pub vel: Vec2,
+}
+
+impl AgentState {
+    pub const fn new(pos: Vec2, vel: Vec2) -> Self {
+        AgentState { pos, vel }
+    }
+}
+
+/// How an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    /// A pursuer came within the capture radius (failure).
+    Captured,
+    /// The regime's success: survived to T (slow), or got farther from every pursuer than at the
+    /// start after t_min (fast).
+    Escaped,
+    /// Fast regime only: T reached without success (failure).
+    Timeout,
+}
+
+impl Outcome {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Captured => "captured",
+            Outcome::Escaped => "escaped",
+            Outcome::Timeout => "timeout",
+        }
+    }
+
+    pub fn is_success(self) -> bool {
+        self == Outcome::Escaped
+    }
+}
+
+/// Everything that moves, at one instant. Fixed-size so a step never allocates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct World {
+    pub evader: AgentState,
+    pursuers: [AgentState; MAX_PURSUERS],
+    n: usize,
+    /// Steps taken since the start.
+    pub step: u32,
+    /// Seconds since the start, `step * dt`.
+    pub time: f64,
+}
+
+impl World {
+    /// A world at time 0; `pursuers.len()` must be at most [`MAX_PURSUERS`].
+    pub fn new(evader: AgentState, pursuers: &[AgentState]) -> Self {
+        assert!(
+            !pursuers.is_empty() && pursuers.len() <= MAX_PURSUERS,
+            "1..={MAX_PURSUERS} pursuers"
+        );
+        let mut all = [AgentState::default(); MAX_PURSUERS];
+        all[..pursuers.len()].copy_from_slice(pursuers);
+        World {
+            evader,
+            pursuers: all,
+            n: pursuers.len(),
+            step: 0,
+            time: 0.0,
+        }
+    }
+
+    pub fn pursuers(&self) -> &[AgentState] {
+        &self.pursuers[..self.n]
+    }
+
+    pub fn pursuers_mut(&mut self) -> &mut [AgentState] {
+        &mut self.pursuers[..self.n]
+    }
+
+    pub fn pursuer_count(&self) -> usize {
+        self.n
+    }
+
+    /// rho_i for every pursuer (eq. 4), into `out[..n]`.
+    pub fn distances(&self, out: &mut [f64; MAX_PURSUERS]) {
+        for (d, p) in out.iter_mut().zip(self.pursuers()) {
+            *d = self.evader.pos.distance(p.pos);
+        }
+    }
+
+    /// The smallest evader-pursuer distance now.
+    pub fn nearest_distance(&self) -> f64 {
+        self.pursuers()
+            .iter()
+            .map(|p| self.evader.pos.distance(p.pos))
+            .fold(f64::INFINITY, f64::min)
+    }
+}
