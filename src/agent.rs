@@ -64,3 +64,39 @@ pub trait Agent: Send {
         0.0
     }
 }
+
+/// Live numbers a learner reports to metrics and the dashboard.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LearnerStats {
+    /// Current exploration rate.
+    pub epsilon: f64,
+    /// Parameter updates so far.
+    pub updates: u64,
+    /// Share of table states visited at least once (tabular learners only).
+    pub coverage: Option<f64>,
+}
+
+/// Why a checkpoint or policy could not be restored.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct RestoreError(pub String);
+
+/// An evader that learns, and can be saved as a policy and checkpointed whole.
+pub trait Learner: Agent {
+    /// The greedy policy as a file (settings, scenario facts, parameters).
+    fn policy(
+        &self,
+        facts: crate::policy::ScenarioFacts,
+        provenance: crate::policy::Provenance,
+    ) -> crate::policy::PolicyFile;
+
+    /// Everything this learner's future depends on (weights, target network, optimiser moments,
+    /// replay buffer, table and visit counts, exploration and update counters), as bytes.
+    fn checkpoint(&self) -> Vec<u8>;
+
+    /// Restores a [`Learner::checkpoint`] taken from a learner built with the same settings.
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError>;
+
+    /// Live statistics.
+    fn stats(&self) -> LearnerStats;
+}

@@ -39,7 +39,12 @@ impl CalibrationRow {
 
 /// Plays `episodes` held-out episodes of `evader` on `scenario` (episodes spread over rayon's pool;
 /// each episode's RNGs come from its index, so the result does not depend on the thread count).
-pub fn calibrate_one(scenario: &Scenario, evader: &str, episodes: u64, seed_base: u64) -> CalibrationRow {
+pub fn calibrate_one(
+    scenario: &Scenario,
+    evader: &str,
+    episodes: u64,
+    seed_base: u64,
+) -> CalibrationRow {
     let results: Vec<(Outcome, f64)> = (0..episodes)
         .into_par_iter()
         .map_init(
@@ -48,7 +53,14 @@ pub fn calibrate_one(scenario: &Scenario, evader: &str, episodes: u64, seed_base
                 let mut agent = baseline(evader, scenario).expect("a baseline name");
                 let seed = eval_episode_seed(seed_base, i);
                 let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A0_E7A0);
-                let s = play_episode(env, agent.as_mut(), seed, ActMode::Greedy, &mut rng, |_, _| {});
+                let s = play_episode(
+                    env,
+                    agent.as_mut(),
+                    seed,
+                    ActMode::Greedy,
+                    &mut rng,
+                    |_, _| {},
+                );
                 (s.outcome, s.survival_s)
             },
         )
@@ -103,7 +115,10 @@ pub fn markdown(rows: &[CalibrationRow]) -> String {
 /// The calibration rule for one scenario (SPEC §2): random caught in at least 90% of episodes, and
 /// `flee` neither always succeeds nor always fails. `None` when the rows lack either evader.
 pub fn meets_rule(rows: &[CalibrationRow], scenario: &str) -> Option<bool> {
-    let find = |e: &str| rows.iter().find(|r| r.scenario == scenario && r.evader == e);
+    let find = |e: &str| {
+        rows.iter()
+            .find(|r| r.scenario == scenario && r.evader == e)
+    };
     let (random, flee) = (find("random")?, find("flee")?);
     Some(random.capture_rate() >= 0.9 && flee.escaped > 0 && flee.escaped < flee.episodes)
 }

@@ -12,7 +12,11 @@ use rand_chacha::ChaCha8Rng;
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
-#[command(name = "evasion", version, about = "Pursuit-evasion reinforcement learning: simulate, train, evaluate, compare")]
+#[command(
+    name = "evasion",
+    version,
+    about = "Pursuit-evasion reinforcement learning: simulate, train, evaluate, compare"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -78,14 +82,31 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Some(Command::Rollout { scenario, pursuers, evader, seed, out }) => {
+        Some(Command::Rollout {
+            scenario,
+            pursuers,
+            evader,
+            seed,
+            out,
+        }) => {
             let s = load_scenario(&scenario, pursuers)?;
-            let mut agent = baseline(&evader, &s)
-                .with_context(|| format!("unknown evader `{evader}` (expected one of {})", BASELINES.join(", ")))?;
+            let mut agent = baseline(&evader, &s).with_context(|| {
+                format!(
+                    "unknown evader `{evader}` (expected one of {})",
+                    BASELINES.join(", ")
+                )
+            })?;
             let mut env = crate::sim::Env::new(&s);
             let mut rng = ChaCha8Rng::seed_from_u64(crate::seeds::agent_seed(seed));
-            let summary = record_episode(&mut env, agent.as_mut(), seed, ActMode::Greedy, &mut rng, &out)
-                .with_context(|| format!("cannot write {}", out.display()))?;
+            let summary = record_episode(
+                &mut env,
+                agent.as_mut(),
+                seed,
+                ActMode::Greedy,
+                &mut rng,
+                &out,
+            )
+            .with_context(|| format!("cannot write {}", out.display()))?;
             println!(
                 "{}: {} after {:.0} s (closest approach {:.1} m); wrote {} and {}",
                 s.name,
@@ -97,7 +118,11 @@ pub fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Some(Command::Calibrate { episodes, scenarios, pursuers }) => {
+        Some(Command::Calibrate {
+            episodes,
+            scenarios,
+            pursuers,
+        }) => {
             if episodes == 0 {
                 bail!("--episodes must be >= 1");
             }
@@ -106,13 +131,20 @@ pub fn run(cli: Cli) -> Result<()> {
             } else {
                 scenarios
             };
-            let list = names.iter().map(|n| load_scenario(n, pursuers)).collect::<Result<Vec<_>>>()?;
+            let list = names
+                .iter()
+                .map(|n| load_scenario(n, pursuers))
+                .collect::<Result<Vec<_>>>()?;
             let rows = calibrate::calibrate(&list, episodes, 0);
             print!("{}", calibrate::markdown(&rows));
             println!();
             for s in &list {
                 if let Some(ok) = calibrate::meets_rule(&rows, &s.name) {
-                    println!("{}: calibration rule {}", s.name, if ok { "met" } else { "NOT met" });
+                    println!(
+                        "{}: calibration rule {}",
+                        s.name,
+                        if ok { "met" } else { "NOT met" }
+                    );
                 }
             }
             Ok(())

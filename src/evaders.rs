@@ -48,7 +48,8 @@ impl Motion {
         let mut best = (Action::Idle, f64::NEG_INFINITY);
         for a in Action::ALL {
             let u = a.drive(self.frame, evader.vel);
-            let next = evader.vel + (u * self.drive_accel - evader.vel * self.drag_per_mass) * self.dt;
+            let next =
+                evader.vel + (u * self.drive_accel - evader.vel * self.drag_per_mass) * self.dt;
             // Score by the velocity gained along `wanted`; a tiny preference for actually driving
             // keeps the evader from coasting when two actions tie.
             let score = next.dot(wanted) + 1e-9 * u.norm();
@@ -191,6 +192,7 @@ impl Agent for FleeEvader {
 
     fn act(&mut self, percept: &Percept<'_>, _mode: ActMode, _rng: &mut dyn RngCore) -> Action {
         let w = percept.world;
-        self.motion.best_action(&w.evader, self.heading(&w.evader, w.pursuers()))
+        self.motion
+            .best_action(&w.evader, self.heading(&w.evader, w.pursuers()))
     }
 }

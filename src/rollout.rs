@@ -23,7 +23,11 @@ pub fn header(n: usize) -> String {
 /// Appends one CSV row: the world, then (except for the start row) the action and reward terms.
 pub fn push_row(out: &mut String, world: &World, step: Option<(Action, &StepResult)>) {
     let e = &world.evader;
-    let _ = write!(out, "{},{},{},{},{}", world.time, e.pos.x, e.pos.y, e.vel.x, e.vel.y);
+    let _ = write!(
+        out,
+        "{},{},{},{},{}",
+        world.time, e.pos.x, e.pos.y, e.vel.x, e.vel.y
+    );
     for p in world.pursuers() {
         let _ = write!(out, ",{},{},{},{}", p.pos.x, p.pos.y, p.vel.x, p.vel.y);
     }
@@ -93,7 +97,13 @@ pub struct RolloutMeta {
 }
 
 impl RolloutMeta {
-    pub fn new(s: &Scenario, evader: &str, seed: u64, weights: PhaseWeights, summary: &EpisodeSummary) -> Self {
+    pub fn new(
+        s: &Scenario,
+        evader: &str,
+        seed: u64,
+        weights: PhaseWeights,
+        summary: &EpisodeSummary,
+    ) -> Self {
         let p = &s.physics;
         let r = &s.reward;
         RolloutMeta {
@@ -151,7 +161,9 @@ pub fn record_episode(
     let mut text = header(env.world().pursuer_count());
     text.push('\n');
     let weights = env.weights();
-    let summary = play_episode(env, agent, seed, mode, rng, |world, step| push_row(&mut text, world, step));
+    let summary = play_episode(env, agent, seed, mode, rng, |world, step| {
+        push_row(&mut text, world, step)
+    });
     let meta = RolloutMeta::new(env.scenario(), agent.name(), seed, weights, &summary);
     write_atomic(csv_path, text.as_bytes())?;
     let json = serde_json::to_string_pretty(&meta).expect("meta serializes");

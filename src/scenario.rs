@@ -13,8 +13,14 @@ pub const MAX_PURSUERS: usize = 8;
 
 /// The shipped scenarios, embedded at build time: (name, TOML text).
 pub const BUILTIN: &[(&str, &str)] = &[
-    ("paper-slow", include_str!("../data/scenarios/paper-slow.toml")),
-    ("paper-fast", include_str!("../data/scenarios/paper-fast.toml")),
+    (
+        "paper-slow",
+        include_str!("../data/scenarios/paper-slow.toml"),
+    ),
+    (
+        "paper-fast",
+        include_str!("../data/scenarios/paper-fast.toml"),
+    ),
     ("slow-3", include_str!("../data/scenarios/slow-3.toml")),
     ("slow-4", include_str!("../data/scenarios/slow-4.toml")),
     ("fast-3", include_str!("../data/scenarios/fast-3.toml")),
@@ -424,13 +430,19 @@ impl Scenario {
         if self.time.dt > self.time.horizon {
             return Err(bad(
                 "time.dt",
-                format!("must not exceed time.horizon ({}), got {}", self.time.horizon, self.time.dt),
+                format!(
+                    "must not exceed time.horizon ({}), got {}",
+                    self.time.horizon, self.time.dt
+                ),
             ));
         }
         if self.time.min_play >= self.time.horizon {
             return Err(bad(
                 "time.min_play",
-                format!("must be < time.horizon ({}), got {}", self.time.horizon, self.time.min_play),
+                format!(
+                    "must be < time.horizon ({}), got {}",
+                    self.time.horizon, self.time.min_play
+                ),
             ));
         }
         let p = &self.physics;
@@ -442,7 +454,10 @@ impl Scenario {
         positive("physics.evader_max_speed", p.evader_max_speed)?;
         positive("physics.pursuer_max_speed", p.pursuer_max_speed)?;
         positive("capture.radius", self.capture.radius)?;
-        non_negative("capture.min_start_separation", self.capture.min_start_separation)?;
+        non_negative(
+            "capture.min_start_separation",
+            self.capture.min_start_separation,
+        )?;
         if self.capture.min_start_separation <= self.capture.radius {
             return Err(bad(
                 "capture.min_start_separation",

@@ -20,7 +20,12 @@ pub fn train_episode_seed(run_seed: u64, episode: u64) -> u64 {
 /// Start-state seed of held-out evaluation episode `index` from `seed_base`: the top bit is set, so
 /// it is disjoint from every training episode seed by construction.
 pub fn eval_episode_seed(seed_base: u64, index: u64) -> u64 {
-    mix64(seed_base.wrapping_add(index).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x5EED) | EVAL_BIT
+    mix64(
+        seed_base
+            .wrapping_add(index)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ 0x5EED,
+    ) | EVAL_BIT
 }
 
 /// Seed of an agent's own RNG (exploration, replay sampling, initialisation) in a run.

@@ -59,7 +59,11 @@ impl Action {
             ActionFrame::World => (Vec2::new(0.0, 1.0), Vec2::new(-1.0, 0.0)),
             ActionFrame::Body => {
                 // Forward is along the velocity; at rest the body faces +y.
-                let f = if vel.norm() > 1e-9 { vel.normalized_or_zero() } else { Vec2::new(0.0, 1.0) };
+                let f = if vel.norm() > 1e-9 {
+                    vel.normalized_or_zero()
+                } else {
+                    Vec2::new(0.0, 1.0)
+                };
                 (f, f.perp())
             }
         };
@@ -158,12 +162,16 @@ impl<D: Dynamics> Env<D> {
             horizon: scenario.time.horizon,
         };
         let schedule = &scenario.reward.schedule;
-        let weights = if scenario.reward.schedule.rule == crate::scenario::ScheduleRuleKind::SparseOnly {
-            schedule.sparse
-        } else {
-            schedule.dense
-        };
-        let placeholder = World::new(AgentState::default(), &vec![AgentState::default(); scenario.pursuers]);
+        let weights =
+            if scenario.reward.schedule.rule == crate::scenario::ScheduleRuleKind::SparseOnly {
+                schedule.sparse
+            } else {
+                schedule.dense
+            };
+        let placeholder = World::new(
+            AgentState::default(),
+            &vec![AgentState::default(); scenario.pursuers],
+        );
         let mut env = Env {
             strategy: pursuit::build(scenario.strategy),
             horizon_steps: scenario.horizon_steps(),
@@ -231,7 +239,8 @@ impl<D: Dynamics> Env<D> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let l = self.scenario.arena.half_width;
         let min_sep = self.scenario.capture.min_start_separation;
-        let uniform = |rng: &mut ChaCha8Rng| Vec2::new(rng.random_range(-l..=l), rng.random_range(-l..=l));
+        let uniform =
+            |rng: &mut ChaCha8Rng| Vec2::new(rng.random_range(-l..=l), rng.random_range(-l..=l));
         let evader = AgentState::new(uniform(&mut rng), Vec2::ZERO);
         let mut pursuers = [AgentState::default(); MAX_PURSUERS];
         let n = self.scenario.pursuers;
@@ -251,12 +260,30 @@ impl<D: Dynamics> Env<D> {
     /// Puts the game in a given state (time included) and clears the episode's bookkeeping; the
     /// start distances of the fast-regime rule are taken from this state.
     pub fn set_world(&mut self, world: World) {
-        assert_eq!(world.pursuer_count(), self.scenario.pursuers, "pursuer count must match the scenario");
+        assert_eq!(
+            world.pursuer_count(),
+            self.scenario.pursuers,
+            "pursuer count must match the scenario"
+        );
         self.world = world;
         self.potentials = self.potentials_of(&self.world);
         self.start_distances = self.potentials.distances;
         self.outcome = None;
         self.closest = self.world.nearest_distance();
+    }
+
+    /// Puts back a mid-episode state saved from this same episode (after [`Env::reset`] with its
+    /// seed): the start distances of the fast-regime rule are kept from that reset.
+    pub fn restore_mid_episode(&mut self, world: World) {
+        assert_eq!(
+            world.pursuer_count(),
+            self.scenario.pursuers,
+            "pursuer count must match the scenario"
+        );
+        self.world = world;
+        self.potentials = self.potentials_of(&self.world);
+        self.outcome = None;
+        self.closest = self.closest.min(self.world.nearest_distance());
     }
 
     /// Writes the current observation into `out` (length [`Env::observation_size`]).
@@ -266,16 +293,21 @@ impl<D: Dynamics> Env<D> {
 
     /// Advances the game one step with the evader's `action`. Panics if the episode has ended.
     pub fn step(&mut self, action: Action) -> StepResult {
-        assert!(self.outcome.is_none(), "step after the episode ended; call reset first");
+        assert!(
+            self.outcome.is_none(),
+            "step after the episode ended; call reset first"
+        );
         let dt = self.scenario.time.dt;
         let l = self.scenario.arena.half_width;
         let before = self.world;
         let n = before.pursuer_count();
 
         // Everyone decides on the state s, then everyone moves.
-        self.strategy.drives(&before, &self.ctx, &mut self.drives[..n]);
+        self.strategy
+            .drives(&before, &self.ctx, &mut self.drives[..n]);
         let evader_drive = action.drive(self.scenario.physics.action_frame, before.evader.vel);
-        self.evader_body.advance(&mut self.world.evader, evader_drive, dt, l);
+        self.evader_body
+            .advance(&mut self.world.evader, evader_drive, dt, l);
         for (p, drive) in self.world.pursuers_mut().iter_mut().zip(&self.drives[..n]) {
             self.pursuer_body.advance(p, *drive, dt, l);
         }
@@ -331,14 +363,20 @@ impl<D: Dynamics> Env<D> {
             let rho = world.evader.pos.distance(p.pos);
             pot.distances[i] = rho;
             pot.position += position_potential(rho, r.influence_radius, r.position_gain, c);
-            pot.velocity += velocity_potential(&world.evader, p, r.influence_radius, r.velocity_gain);
+            pot.velocity +=
+                velocity_potential(&world.evader, p, r.influence_radius, r.velocity_gain);
         }
         pot.centre_distance = world.evader.pos.distance(pursuit_centre(world.pursuers()));
         pot
     }
 
     /// Every term of eqs. 21-31 for the transition from `before` to `after`.
-    fn reward(&self, before: &Potentials, after: &Potentials, outcome: Option<Outcome>) -> RewardBreakdown {
+    fn reward(
+        &self,
+        before: &Potentials,
+        after: &Potentials,
+        outcome: Option<Outcome>,
+    ) -> RewardBreakdown {
         let r = &self.scenario.reward;
         let n = self.world.pursuer_count();
         let (r_g, r_v) = match r.shaping {
@@ -349,7 +387,11 @@ impl<D: Dynamics> Env<D> {
             ),
             // gamma Phi(s') - Phi(s) with Phi = -U, and Phi = 0 once the episode has ended.
             Shaping::PotentialBased => {
-                let gamma = if outcome.is_some() { 0.0 } else { r.shaping_discount };
+                let gamma = if outcome.is_some() {
+                    0.0
+                } else {
+                    r.shaping_discount
+                };
                 (
                     -(gamma * after.position - before.position),
                     -(gamma * after.velocity - before.velocity),
@@ -358,9 +400,14 @@ impl<D: Dynamics> Env<D> {
         };
         let r_c = sparse_reward(outcome, r.fail_penalty, r.success_bonus); // eq. 21
         let r_ce = after.centre_distance - before.centre_distance; // eq. 28
-        let r_su = surround_reward(is_surrounded(self.world.evader.pos, self.world.pursuers()), r.surround_weight); // eqs. 29-30
+        let r_su = surround_reward(
+            is_surrounded(self.world.evader.pos, self.world.pursuers()),
+            r.surround_weight,
+        ); // eqs. 29-30
         let r_m = if self.scenario.regime == Regime::Fast {
-            let opening: f64 = (0..n).map(|i| after.distances[i] - before.distances[i]).sum();
+            let opening: f64 = (0..n)
+                .map(|i| after.distances[i] - before.distances[i])
+                .sum();
             opening / (n as f64 * self.evader_body.max_speed() * self.scenario.time.dt)
         } else {
             0.0

@@ -67,7 +67,8 @@ impl ObservationSpec {
                     dist[i] = p.pos.distance(e.pos);
                 }
                 // Nearest first, ties by index, so the layout does not depend on pursuer numbering.
-                order[..pursuers.len()].sort_unstable_by(|&a, &b| dist[a].total_cmp(&dist[b]).then(a.cmp(&b)));
+                order[..pursuers.len()]
+                    .sort_unstable_by(|&a, &b| dist[a].total_cmp(&dist[b]).then(a.cmp(&b)));
                 let rel_speed = self.evader_max_speed + self.pursuer_max_speed;
                 for &i in &order[..pursuers.len()] {
                     let p = &pursuers[i];

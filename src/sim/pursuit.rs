@@ -19,7 +19,13 @@ pub struct PursuitContext {
 }
 
 impl PursuitContext {
-    pub fn new(half_width: f64, dt: f64, capture_radius: f64, evader: &dyn Dynamics, pursuer: &dyn Dynamics) -> Self {
+    pub fn new(
+        half_width: f64,
+        dt: f64,
+        capture_radius: f64,
+        evader: &dyn Dynamics,
+        pursuer: &dyn Dynamics,
+    ) -> Self {
         PursuitContext {
             half_width,
             dt,

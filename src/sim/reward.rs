@@ -251,8 +251,9 @@ impl RewardSchedule {
         }
         let reason = match self.rule {
             SwitchRule::DenseOnly | SwitchRule::SparseOnly => None,
-            SwitchRule::AfterEpisodes { episodes } => (self.episodes >= u64::from(episodes))
-                .then(|| format!("after {episodes} episodes")),
+            SwitchRule::AfterEpisodes { episodes } => {
+                (self.episodes >= u64::from(episodes)).then(|| format!("after {episodes} episodes"))
+            }
             SwitchRule::Adaptive {
                 window,
                 threshold,
@@ -264,7 +265,9 @@ impl RewardSchedule {
                         "rolling completion {rate:.3} over {window} episodes reached {threshold}"
                     ))
                 } else if self.episodes >= u64::from(max_dense_episodes) {
-                    Some(format!("dense phase capped at {max_dense_episodes} episodes"))
+                    Some(format!(
+                        "dense phase capped at {max_dense_episodes} episodes"
+                    ))
                 } else {
                     None
                 }

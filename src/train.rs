@@ -1,0 +1,228 @@
+//! The training loop, one env step at a time, so the headless runner and the dashboard drive the
+//! same code. It owns everything a run's future depends on: the environment, the learner, the
+//! reward schedule, the agent RNG and the counters.
+
+use crate::agent::{ActMode, Learner, Percept, Transition};
+use crate::scenario::Scenario;
+use crate::seeds::{agent_seed, train_episode_seed};
+use crate::sim::reward::{PhaseSwitch, RewardSchedule};
+use crate::sim::{Action, Env, Outcome};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// One finished training episode, as metrics.csv records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// 0-based episode index.
+    pub episode: u64,
+    /// Env steps so far, this episode included.
+    pub env_steps: u64,
+    #[serde(rename = "return")]
+    pub episode_return: f64,
+    /// Steps in this episode.
+    pub length: u32,
+    /// `captured`, `escaped`, `timeout`, or `truncated` (cut off by the step budget).
+    pub outcome: String,
+    pub epsilon: f64,
+    /// Mean TD loss over the episode's updates (empty if none).
+    pub td_loss: Option<f64>,
+    /// Mean Q of the episode's updates (empty if none).
+    pub q_mean: Option<f64>,
+    /// Reward phase the episode was played in.
+    pub phase: String,
+}
+
+/// What one call to [`Trainer::step`] produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepEvent {
+    /// Set when this step ended an episode.
+    pub episode_end: Option<EpisodeRecord>,
+    /// Set when that episode end switched the reward phase.
+    pub phase_switch: Option<PhaseSwitch>,
+}
+
+/// The counters and RNG of a run, everything besides the learner that a checkpoint must hold.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TrainerState {
+    pub run_seed: u64,
+    pub env_steps: u64,
+    pub episodes: u64,
+    pub schedule: RewardSchedule,
+    pub rng: ChaCha8Rng,
+    /// Episode in progress: its steps, return, loss sums, and the env's world.
+    pub episode_steps: u32,
+    pub episode_return: f64,
+    pub loss_sum: f64,
+    pub q_sum: f64,
+    pub updates_in_episode: u64,
+    pub world: crate::sim::World,
+    /// The env's closest approach and start distances are recomputed from `world` on restore; the
+    /// start distances of the fast-regime rule come from the episode's seed.
+    pub episode_seed: u64,
+}
+
+/// A training run in progress.
+pub struct Trainer {
+    pub env: Env,
+    pub learner: Box<dyn Learner>,
+    pub state: TrainerState,
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+}
+
+impl Trainer {
+    /// A fresh run of `learner` on `scenario` from `run_seed`.
+    pub fn new(scenario: &Scenario, learner: Box<dyn Learner>, run_seed: u64) -> Self {
+        let mut env = Env::new(scenario);
+        let r = &scenario.reward.schedule;
+        let schedule = RewardSchedule::new(scenario.switch_rule(), r.dense, r.sparse);
+        env.set_weights(schedule.weights());
+        let episode_seed = train_episode_seed(run_seed, 0);
+        env.reset(episode_seed);
+        let n = env.observation_size();
+        let state = TrainerState {
+            run_seed,
+            env_steps: 0,
+            episodes: 0,
+            schedule,
+            rng: ChaCha8Rng::seed_from_u64(agent_seed(run_seed)),
+            episode_steps: 0,
+            episode_return: 0.0,
+            loss_sum: 0.0,
+            q_sum: 0.0,
+            updates_in_episode: 0,
+            world: *env.world(),
+            episode_seed,
+        };
+        let mut t = Trainer {
+            env,
+            learner,
+            state,
+            obs: vec![0.0; n],
+            next_obs: vec![0.0; n],
+        };
+        t.env.observe(&mut t.obs);
+        t
+    }
+
+    /// Resumes from a saved state: the episode in progress is replayed from its seed to the saved
+    /// step count so the environment's bookkeeping (start distances, closest approach) is exact.
+    pub fn resume(scenario: &Scenario, learner: Box<dyn Learner>, state: TrainerState) -> Self {
+        let mut env = Env::new(scenario);
+        env.set_weights(state.schedule.weights());
+        env.reset(state.episode_seed);
+        let n = env.observation_size();
+        let mut t = Trainer {
+            env,
+            learner,
+            state,
+            obs: vec![0.0; n],
+            next_obs: vec![0.0; n],
+        };
+        t.restore_episode_world();
+        t.env.observe(&mut t.obs);
+        t
+    }
+
+    fn restore_episode_world(&mut self) {
+        // The fast-regime rule compares with the distances at the episode's start, which `reset`
+        // recomputed; the mid-episode state itself is then put back as saved.
+        if self.state.world.step > 0 {
+            self.env.restore_mid_episode(self.state.world);
+        }
+    }
+
+    /// One env step: act (exploring), step, learn, and on an episode end advance the schedule and
+    /// start the next episode.
+    pub fn step(&mut self) -> StepEvent {
+        let action = self.learner.act(
+            &Percept {
+                observation: &self.obs,
+                world: self.env.world(),
+            },
+            ActMode::Explore,
+            &mut self.state.rng,
+        );
+        let result = self.env.step(action);
+        self.env.observe(&mut self.next_obs);
+        let report = self.learner.learn(
+            &Transition {
+                observation: &self.obs,
+                action,
+                reward: result.reward.total,
+                next_observation: &self.next_obs,
+                terminated: result.terminated,
+                truncated: result.truncated,
+            },
+            &mut self.state.rng,
+        );
+        std::mem::swap(&mut self.obs, &mut self.next_obs); // obs = next_obs
+        let s = &mut self.state;
+        s.env_steps += 1;
+        s.episode_steps += 1;
+        s.episode_return += result.reward.total;
+        if let Some(loss) = report.td_loss {
+            s.loss_sum += loss;
+            s.q_sum += report.q_mean.unwrap_or(0.0);
+            s.updates_in_episode += 1;
+        }
+        let mut event = StepEvent {
+            episode_end: None,
+            phase_switch: None,
+        };
+        if let Some(outcome) = result.outcome {
+            self.learner.end_episode();
+            let record = self.finish_episode(outcome.as_str());
+            event.phase_switch = self
+                .state
+                .schedule
+                .on_episode_end(outcome != Outcome::Captured);
+            self.env.set_weights(self.state.schedule.weights());
+            event.episode_end = Some(record);
+            self.start_episode();
+        }
+        self.state.world = *self.env.world();
+        event
+    }
+
+    /// Closes the episode in progress as cut off by the step budget (`truncated`), if it has steps.
+    pub fn truncate(&mut self) -> Option<EpisodeRecord> {
+        (self.state.episode_steps > 0).then(|| self.finish_episode("truncated"))
+    }
+
+    fn finish_episode(&mut self, outcome: &str) -> EpisodeRecord {
+        let s = &mut self.state;
+        let updates = s.updates_in_episode;
+        let record = EpisodeRecord {
+            episode: s.episodes,
+            env_steps: s.env_steps,
+            episode_return: s.episode_return,
+            length: s.episode_steps,
+            outcome: outcome.to_string(),
+            epsilon: self.learner.epsilon(),
+            td_loss: (updates > 0).then(|| s.loss_sum / updates as f64),
+            q_mean: (updates > 0).then(|| s.q_sum / updates as f64),
+            phase: s.schedule.phase().as_str().to_string(),
+        };
+        s.episodes += 1;
+        record
+    }
+
+    fn start_episode(&mut self) {
+        let s = &mut self.state;
+        s.episode_steps = 0;
+        s.episode_return = 0.0;
+        s.loss_sum = 0.0;
+        s.q_sum = 0.0;
+        s.updates_in_episode = 0;
+        s.episode_seed = train_episode_seed(s.run_seed, s.episodes);
+        self.env.reset(s.episode_seed);
+        self.env.observe(&mut self.obs);
+    }
+
+    /// The last action's index space, for UIs.
+    pub fn action_count(&self) -> usize {
+        Action::COUNT
+    }
+}
