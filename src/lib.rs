@@ -1,3 +1,4 @@
 //! evasion
 
+pub mod report;
 pub mod stats;
