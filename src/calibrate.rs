@@ -7,13 +7,13 @@ use crate::evaders::{baseline, BASELINES};
 use crate::scenario::Scenario;
 use crate::seeds::eval_episode_seed;
 use crate::sim::{Env, Outcome};
-use crate::stats::wilson_interval;
+use crate::stats::{wilson_interval, Z_95};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 /// z for a two-sided 95% interval.
-pub const Z95: f64 = 1.959_963_984_540_054;
+pub const Z95: f64 = Z_95;
 
 /// One evader on one scenario over many episodes.
 #[derive(Debug, Clone, PartialEq)]

@@ -39,7 +39,8 @@ pub const Z_95: f64 = 1.959963984540054;
 /// rates that are often exactly 0 or 1. Use `z = `[`Z_95`] for a 95% interval.
 ///
 /// With `n == 0` there is no information, so the interval is the whole range
-/// `(0.0, 1.0)`. The bounds are clamped to `[0, 1]` to absorb rounding.
+/// `(0.0, 1.0)`. The bounds are clamped to `[0, 1]` to absorb rounding, and are
+/// exactly 0 at `successes == 0` and exactly 1 at `successes == n`.
 ///
 /// # Panics
 /// If `successes > n`.
@@ -57,7 +58,20 @@ pub fn wilson_interval(successes: u64, n: u64, z: f64) -> (f64, f64) {
     let denom = 1.0 + z2 / n_f;
     let centre = (p + z2 / (2.0 * n_f)) / denom;
     let half = z / denom * (p * (1.0 - p) / n_f + z2 / (4.0 * n_f * n_f)).sqrt();
-    ((centre - half).max(0.0), (centre + half).min(1.0))
+    // At p̂ = 0 the lower bound is exactly 0 (centre and halfwidth both equal
+    // z²/(2n)/(1 + z²/n)), and symmetrically the upper bound at p̂ = 1 is exactly
+    // 1; set them directly so rounding cannot report 0.9999999999999999.
+    let low = if successes == 0 {
+        0.0
+    } else {
+        (centre - half).max(0.0)
+    };
+    let high = if successes == n {
+        1.0
+    } else {
+        (centre + half).min(1.0)
+    };
+    (low, high)
 }
 
 /// Interquartile mean: the 25% trimmed mean, with exactly the semantics of
