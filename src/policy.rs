@@ -169,7 +169,7 @@ pub struct PolicyFile {
 }
 
 /// FNV-1a, 64-bit: enough to catch a flipped or missing byte; this is not a security boundary.
-fn fnv1a64(bytes: &[u8]) -> u64 {
+pub(crate) fn fnv1a64(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in bytes {
         h ^= u64::from(*b);
