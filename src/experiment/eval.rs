@@ -1,0 +1,275 @@
+//! Held-out evaluation: greedy play on episode seeds that no training run can draw
+//! ([`crate::seeds::eval_episode_seed`] sets the top bit that training seeds clear).
+//!
+//! Episodes run in parallel on rayon's current pool; each episode's start state and agent RNG
+//! come from its index alone, and results are reduced in index order, so the numbers do not depend
+//! on the thread count.
+
+use super::ExperimentError;
+use crate::agent::{ActMode, Agent};
+use crate::episode::{play_episode, EpisodeSummary};
+use crate::evaders::{baseline, BASELINES};
+use crate::learners::agent_from_policy;
+use crate::policy::PolicyFile;
+use crate::rollout::record_episode;
+use crate::scenario::Scenario;
+use crate::seeds::{agent_seed, eval_episode_seed};
+use crate::sim::{Env, Outcome};
+use crate::stats::{wilson_interval, Z_95};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// What to evaluate: a policy file, or a hand-written baseline by name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum EvalAgent {
+    Policy(PathBuf),
+    Baseline(String),
+}
+
+impl EvalAgent {
+    /// `random`, `straight` and `flee` name baselines; anything else is a policy path.
+    pub fn parse(arg: &str) -> EvalAgent {
+        if BASELINES.contains(&arg) {
+            EvalAgent::Baseline(arg.to_string())
+        } else {
+            EvalAgent::Policy(PathBuf::from(arg))
+        }
+    }
+}
+
+/// How to evaluate.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EvalSettings {
+    /// Number of held-out episodes, M.
+    pub episodes: u64,
+    /// Seed base of the held-out stream: episode i starts from `eval_episode_seed(seed_base, i)`.
+    pub seed_base: u64,
+    /// Write every episode as `episode_<i>.csv` (+ `.meta.json`) into this folder.
+    pub record: Option<PathBuf>,
+}
+
+/// The result of an evaluation (what `evasion eval --json` prints).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalSummary {
+    /// The agent: `random`/`straight`/`flee`, or the policy's learner.
+    pub agent: String,
+    pub scenario: String,
+    pub episodes: u64,
+    pub seed_base: u64,
+    pub escaped: u64,
+    pub captured: u64,
+    pub timeout: u64,
+    /// escaped / episodes.
+    pub success_rate: f64,
+    /// 95% Wilson score interval of the success rate.
+    pub wilson_low: f64,
+    pub wilson_high: f64,
+    /// Mean time survived (episode length), seconds.
+    pub mean_survival_s: f64,
+    /// Mean over episodes of the smallest evader-pursuer distance, metres.
+    pub mean_closest_m: f64,
+    pub mean_return: f64,
+}
+
+impl EvalSummary {
+    fn from_episodes(
+        agent: &str,
+        scenario: &Scenario,
+        seed_base: u64,
+        eps: &[EpisodeSummary],
+    ) -> Self {
+        let count = |o: Outcome| eps.iter().filter(|e| e.outcome == o).count() as u64;
+        let n = eps.len() as u64;
+        let escaped = count(Outcome::Escaped);
+        let (wilson_low, wilson_high) = wilson_interval(escaped, n, Z_95);
+        let mean = |f: fn(&EpisodeSummary) -> f64| eps.iter().map(f).sum::<f64>() / n as f64;
+        EvalSummary {
+            agent: agent.to_string(),
+            scenario: scenario.name.clone(),
+            episodes: n,
+            seed_base,
+            escaped,
+            captured: count(Outcome::Captured),
+            timeout: count(Outcome::Timeout),
+            success_rate: escaped as f64 / n as f64,
+            wilson_low,
+            wilson_high,
+            mean_survival_s: mean(|e| e.survival_s),
+            mean_closest_m: mean(|e| e.closest_m),
+            mean_return: mean(|e| e.episode_return),
+        }
+    }
+
+    /// The human-readable lines of `evasion eval`.
+    pub fn text(&self) -> String {
+        format!(
+            "{} on {}: {} held-out episodes (seed base {})\n\
+             success rate {:.3} (95% Wilson {:.3}-{:.3}): {} escaped, {} captured, {} timeout\n\
+             mean survival {:.1} s, mean closest approach {:.1} m\n",
+            self.agent,
+            self.scenario,
+            self.episodes,
+            self.seed_base,
+            self.success_rate,
+            self.wilson_low,
+            self.wilson_high,
+            self.escaped,
+            self.captured,
+            self.timeout,
+            self.mean_survival_s,
+            self.mean_closest_m
+        )
+    }
+}
+
+fn check_settings(settings: &EvalSettings) -> Result<(), ExperimentError> {
+    if settings.episodes == 0 {
+        return Err(ExperimentError::Invalid {
+            key: "--episodes",
+            message: "must be >= 1, got 0".into(),
+        });
+    }
+    if let Some(dir) = &settings.record {
+        // Recording into a folder that already holds files could overwrite an earlier recording.
+        if dir.exists()
+            && std::fs::read_dir(dir)
+                .map_err(|e| ExperimentError::io(dir, e))?
+                .next()
+                .is_some()
+        {
+            return Err(ExperimentError::NotEmpty(dir.display().to_string()));
+        }
+        std::fs::create_dir_all(dir).map_err(|e| ExperimentError::io(dir, e))?;
+    }
+    Ok(())
+}
+
+/// Evaluates agents made by `make_agent` (called once per worker thread; agents act greedily and
+/// keep nothing between episodes that changes their choices).
+pub fn evaluate_with(
+    make_agent: &(dyn Fn() -> Box<dyn Agent> + Sync),
+    label: &str,
+    scenario: &Scenario,
+    settings: &EvalSettings,
+) -> Result<EvalSummary, ExperimentError> {
+    check_settings(settings)?;
+    let episodes: Vec<EpisodeSummary> = (0..settings.episodes)
+        .into_par_iter()
+        .map_init(
+            || (Env::new(scenario), make_agent()),
+            |(env, agent), i| {
+                let seed = eval_episode_seed(settings.seed_base, i);
+                let mut rng = ChaCha8Rng::seed_from_u64(agent_seed(seed));
+                match &settings.record {
+                    Some(dir) => {
+                        let path = dir.join(format!("episode_{i}.csv"));
+                        record_episode(env, agent.as_mut(), seed, ActMode::Greedy, &mut rng, &path)
+                            .map_err(|e| ExperimentError::io(&path, e))
+                    }
+                    None => Ok(play_episode(
+                        env,
+                        agent.as_mut(),
+                        seed,
+                        ActMode::Greedy,
+                        &mut rng,
+                        |_, _| {},
+                    )),
+                }
+            },
+        )
+        .collect::<Result<_, _>>()?;
+    let summary = EvalSummary::from_episodes(label, scenario, settings.seed_base, &episodes);
+    if let Some(dir) = &settings.record {
+        let path = dir.join("summary.json");
+        let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
+        crate::fsutil::write_atomic(&path, json.as_bytes())
+            .map_err(|e| ExperimentError::io(&path, e))?;
+    }
+    Ok(summary)
+}
+
+/// Evaluates a loaded policy on `scenario`; a policy that does not fit the scenario is refused
+/// before any episode is played.
+pub fn evaluate_policy(
+    file: &PolicyFile,
+    origin: &str,
+    scenario: &Scenario,
+    settings: &EvalSettings,
+) -> Result<EvalSummary, ExperimentError> {
+    // Built once here so a mismatch is an error, not a panic in a worker.
+    agent_from_policy(file, scenario, origin)?;
+    let make = || agent_from_policy(file, scenario, origin).expect("checked above");
+    evaluate_with(&make, &file.learner, scenario, settings)
+}
+
+/// Evaluates the policy file at `path`.
+pub fn evaluate_policy_file(
+    path: &Path,
+    scenario: &Scenario,
+    settings: &EvalSettings,
+) -> Result<EvalSummary, ExperimentError> {
+    let file = PolicyFile::load(path)?;
+    evaluate_policy(&file, &path.display().to_string(), scenario, settings)
+}
+
+/// Evaluates a hand-written baseline.
+pub fn evaluate_baseline(
+    name: &str,
+    scenario: &Scenario,
+    settings: &EvalSettings,
+) -> Result<EvalSummary, ExperimentError> {
+    if baseline(name, scenario).is_none() {
+        return Err(ExperimentError::UnknownAgent(name.to_string()));
+    }
+    let make = || baseline(name, scenario).expect("checked above");
+    evaluate_with(&make, name, scenario, settings)
+}
+
+/// Evaluates either kind of [`EvalAgent`].
+pub fn evaluate(
+    agent: &EvalAgent,
+    scenario: &Scenario,
+    settings: &EvalSettings,
+) -> Result<EvalSummary, ExperimentError> {
+    match agent {
+        EvalAgent::Policy(path) => evaluate_policy_file(path, scenario, settings),
+        EvalAgent::Baseline(name) => evaluate_baseline(name, scenario, settings),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let s = Scenario::load("slow-3").unwrap();
+        let settings = EvalSettings {
+            episodes: 12,
+            seed_base: 5,
+            record: None,
+        };
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| evaluate_baseline("random", &s, &settings).unwrap())
+        };
+        assert_eq!(run(1), run(3));
+    }
+
+    #[test]
+    fn zero_episodes_is_refused() {
+        let s = Scenario::load("slow-3").unwrap();
+        let settings = EvalSettings {
+            episodes: 0,
+            seed_base: 0,
+            record: None,
+        };
+        assert!(evaluate_baseline("flee", &s, &settings).is_err());
+    }
+}

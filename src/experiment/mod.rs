@@ -1,0 +1,68 @@
+//! Batch experiments: training runs in self-contained run folders, held-out evaluation, and the
+//! scenario x agent x seed comparison with its report (SPEC §5).
+//!
+//! Everything here is library code so that tests reach it; `src/cli.rs` only parses arguments,
+//! installs the Ctrl-C handler and picks how progress is shown.
+
+pub mod compare;
+pub mod eval;
+pub mod progress;
+pub mod run;
+mod utc;
+
+pub use compare::{compare, AgentSpec, CompareOutcome, CompareSpec};
+pub use eval::{evaluate_baseline, evaluate_policy_file, EvalAgent, EvalSettings, EvalSummary};
+pub use progress::{Progress, RunObserver};
+pub use run::{RunConfig, RunOutcome, RunRequest, RunSettings, RunSummary};
+pub use utc::utc_stamp;
+
+use crate::learners::LearnerError;
+use crate::policy::PolicyError;
+use crate::report::PlotError;
+use crate::scenario::ScenarioError;
+
+/// Why an experiment could not go on. Each message is one line naming the problem and, where there
+/// is one, what to do about it.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Learner(#[from] LearnerError),
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    /// A file of a run folder exists but cannot be used.
+    #[error("{path}: {message}")]
+    BadRunFile { path: String, message: String },
+    #[error("{0} is not a run folder (it has no config.toml)")]
+    NotARun(String),
+    #[error("{0} already holds this run; continue it with `evasion train --resume {0}`")]
+    SameRunExists(String),
+    #[error("{dir} already holds a different run ({difference}); choose another --out")]
+    OtherRunExists { dir: String, difference: String },
+    #[error("{0} exists, is not empty and holds no run; choose another --out")]
+    NotEmpty(String),
+    /// A setting out of its range, named as on the command line.
+    #[error("{key} {message}")]
+    Invalid { key: &'static str, message: String },
+    #[error("unknown agent `{0}` (expected one of qtable, qtable-grid, qtable-kmeans, dqn, random, straight, flee)")]
+    UnknownAgent(String),
+    #[error("{count} run(s) failed; first: {first}")]
+    RunsFailed { count: usize, first: String },
+}
+
+impl ExperimentError {
+    pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+        ExperimentError::Io {
+            path: path.display().to_string(),
+            source,
+        }
+    }
+}

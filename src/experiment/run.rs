@@ -1,0 +1,870 @@
+//! One training run: one learner, one scenario, one seed, a budget in env steps, in its own folder.
+//!
+//! A run folder holds
+//! - `config.toml`: the resolved scenario, learner settings and run settings ([`RunConfig`]),
+//!   everything `--resume` needs;
+//! - `metrics.csv`: one row per finished episode ([`MetricsRow`]);
+//! - `checkpoint.bin`: the trainer's counters and RNG plus the learner's own checkpoint, written
+//!   every `checkpoint_every` env steps with [`write_atomic`], so a kill at any moment leaves the
+//!   previous checkpoint whole;
+//! - `policy.bin`: the final greedy policy, written last (its presence marks a finished run);
+//! - `log.txt`: start, resume, interrupt and finish lines, and the reward-schedule switch.
+//!
+//! Rows and log lines are appended as they happen and flushed to disk before each checkpoint; the
+//! checkpoint records how many of each it vouches for, and a resume cuts both files back to those
+//! counts. So a resumed run ends with the same files, wall-time column aside, as an uninterrupted
+//! one: checkpoints fall on fixed env steps and never touch an RNG.
+
+use super::progress::{Progress, RunObserver};
+use super::ExperimentError;
+use crate::fsutil::write_atomic;
+use crate::learners::{build_learner, DiscretizerKind, LearnerConfig, LearnerKind};
+use crate::policy::{PolicyFile, Provenance, ScenarioFacts};
+use crate::scenario::Scenario;
+use crate::train::{EpisodeRecord, Trainer, TrainerState};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::fs::{self, File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+pub const CONFIG_FILE: &str = "config.toml";
+pub const METRICS_FILE: &str = "metrics.csv";
+pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
+pub const POLICY_FILE: &str = "policy.bin";
+pub const LOG_FILE: &str = "log.txt";
+
+/// Env steps between checkpoints unless `--checkpoint-every` says otherwise.
+pub const DEFAULT_CHECKPOINT_EVERY: u64 = 20_000;
+
+/// Episodes in the rolling training success rate shown while training and used for the
+/// time-to-threshold measure of `compare`. Short, because small budgets have few episodes.
+pub const ROLLING_WINDOW: usize = 20;
+
+/// Env steps between two progress reports.
+const PROGRESS_EVERY: u64 = 256;
+
+/// The settings of a run besides its scenario and learner settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSettings {
+    /// The learner trained.
+    pub agent: LearnerKind,
+    /// The run seed; every random draw of the run derives from it ([`crate::seeds`]).
+    pub seed: u64,
+    /// Budget in env steps.
+    pub steps: u64,
+    /// Env steps between checkpoints (does not change the results).
+    pub checkpoint_every: u64,
+    /// The `evasion train` command that regenerates this run; it is the provenance of `policy.bin`,
+    /// so output and display flags are left out and the same run gives the same policy bytes
+    /// wherever it is written.
+    pub command: String,
+    /// `CARGO_PKG_VERSION` of the build that created the run.
+    pub code_version: String,
+}
+
+/// A run folder's `config.toml`: everything the run's numbers depend on, resolved.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    pub run: RunSettings,
+    pub scenario: Scenario,
+    pub learner: LearnerConfig,
+}
+
+impl RunConfig {
+    /// The agent's name in folder names and reports: `dqn`, or `qtable-<discretizer>`.
+    pub fn label(&self) -> String {
+        agent_label(self.run.agent, &self.learner)
+    }
+
+    /// The TOML text of `config.toml`.
+    pub fn to_toml(&self) -> String {
+        let body = toml::to_string_pretty(self).expect("a run config always serializes");
+        format!("# evasion run: resolved scenario, learner and run settings (read by `evasion train --resume`)\n{body}")
+    }
+
+    /// Parses and validates `config.toml` text; `origin` names it in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<RunConfig, ExperimentError> {
+        let config: RunConfig = toml::from_str(text).map_err(|e| ExperimentError::BadRunFile {
+            path: origin.to_string(),
+            message: e.message().replace('\n', " "),
+        })?;
+        config.scenario.validate(origin)?;
+        config.learner.validate()?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads the `config.toml` of run folder `dir`.
+    pub fn load(dir: &Path) -> Result<RunConfig, ExperimentError> {
+        let path = dir.join(CONFIG_FILE);
+        if !path.is_file() {
+            return Err(ExperimentError::NotARun(dir.display().to_string()));
+        }
+        let text = fs::read_to_string(&path).map_err(|e| ExperimentError::io(&path, e))?;
+        RunConfig::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Checks the run settings.
+    pub fn validate(&self) -> Result<(), ExperimentError> {
+        if self.run.steps == 0 {
+            return Err(ExperimentError::Invalid {
+                key: "--steps",
+                message: "must be >= 1, got 0".into(),
+            });
+        }
+        if self.run.checkpoint_every == 0 {
+            return Err(ExperimentError::Invalid {
+                key: "--checkpoint-every",
+                message: "must be >= 1, got 0".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The first setting that makes `other` a different run from this one (the command line and
+    /// checkpoint interval do not change the results and are not compared).
+    pub fn difference(&self, other: &RunConfig) -> Option<String> {
+        let (a, b) = (&self.run, &other.run);
+        if a.agent != b.agent {
+            Some(format!(
+                "agent {} vs {}",
+                a.agent.as_str(),
+                b.agent.as_str()
+            ))
+        } else if a.seed != b.seed {
+            Some(format!("seed {} vs {}", a.seed, b.seed))
+        } else if a.steps != b.steps {
+            Some(format!("steps {} vs {}", a.steps, b.steps))
+        } else if self.scenario != other.scenario {
+            Some(format!(
+                "scenario `{}` vs `{}` (or its settings)",
+                self.scenario.name, other.scenario.name
+            ))
+        } else if self.learner != other.learner {
+            Some("learner settings differ".into())
+        } else {
+            None
+        }
+    }
+}
+
+/// The agent's name in folder names and reports.
+pub fn agent_label(kind: LearnerKind, learner: &LearnerConfig) -> String {
+    match kind {
+        LearnerKind::Qtable => format!(
+            "qtable-{}",
+            discretizer_name(learner.qtable.discretizer.kind)
+        ),
+        LearnerKind::Dqn => "dqn".into(),
+    }
+}
+
+/// The CLI spelling of a discretizer kind.
+pub fn discretizer_name(kind: DiscretizerKind) -> String {
+    use clap::ValueEnum;
+    kind.to_possible_value()
+        .map(|v| v.get_name().to_string())
+        .unwrap_or_else(|| format!("{kind:?}").to_lowercase())
+}
+
+/// What the user asked `evasion train` (or one cell of `compare`) to run, before resolving.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRequest {
+    /// Built-in scenario name or path to a TOML file, as given.
+    pub scenario: String,
+    /// Pursuer-count override.
+    pub pursuers: Option<usize>,
+    pub agent: LearnerKind,
+    /// Overrides the Q-table discretizer kind of the learner config.
+    pub discretizer: Option<DiscretizerKind>,
+    /// A TOML file with `[qtable]` / `[dqn]` tables.
+    pub config: Option<PathBuf>,
+    pub seed: u64,
+    pub steps: u64,
+    pub checkpoint_every: u64,
+}
+
+impl RunRequest {
+    /// Loads the scenario and learner settings and checks every value.
+    pub fn resolve(&self) -> Result<RunConfig, ExperimentError> {
+        let scenario = load_scenario(&self.scenario, self.pursuers)?;
+        let mut learner = match &self.config {
+            Some(path) => {
+                let text = fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
+                LearnerConfig::from_toml(&text, &path.display().to_string())?
+            }
+            None => LearnerConfig::default(),
+        };
+        if let Some(kind) = self.discretizer {
+            if self.agent != LearnerKind::Qtable {
+                return Err(ExperimentError::Invalid {
+                    key: "--discretizer",
+                    message: "applies to the qtable agent only".into(),
+                });
+            }
+            learner.qtable.discretizer.kind = kind;
+        }
+        learner.validate()?;
+        let config = RunConfig {
+            run: RunSettings {
+                agent: self.agent,
+                seed: self.seed,
+                steps: self.steps,
+                checkpoint_every: self.checkpoint_every,
+                command: self.command(),
+                code_version: env!("CARGO_PKG_VERSION").to_string(),
+            },
+            scenario,
+            learner,
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The canonical `evasion train` command of this request (see [`RunSettings::command`]).
+    pub fn command(&self) -> String {
+        let mut c = format!("evasion train --scenario {}", shell_word(&self.scenario));
+        if let Some(n) = self.pursuers {
+            c.push_str(&format!(" --pursuers {n}"));
+        }
+        c.push_str(&format!(" --agent {}", self.agent.as_str()));
+        if let Some(d) = self.discretizer {
+            c.push_str(&format!(" --discretizer {}", discretizer_name(d)));
+        }
+        c.push_str(&format!(" --seed {} --steps {}", self.seed, self.steps));
+        if let Some(p) = &self.config {
+            c.push_str(&format!(
+                " --config {}",
+                shell_word(&p.display().to_string())
+            ));
+        }
+        c
+    }
+}
+
+/// `word`, quoted if a shell would split or expand it.
+fn shell_word(word: &str) -> String {
+    if !word.is_empty()
+        && word
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./@=:+,".contains(c))
+    {
+        word.to_string()
+    } else {
+        format!("'{}'", word.replace('\'', r"'\''"))
+    }
+}
+
+/// A scenario by name or path, with an optional pursuer count.
+pub fn load_scenario(name: &str, pursuers: Option<usize>) -> Result<Scenario, ExperimentError> {
+    let s = Scenario::load(name)?;
+    Ok(match pursuers {
+        Some(n) => s.with_pursuers(n)?,
+        None => s,
+    })
+}
+
+/// The default folder of a new run under `root`: `<scenario>__<agent>__<seed>__<UTC time>`,
+/// with `_2`, `_3`, ... appended if that name is taken.
+pub fn default_run_dir(root: &Path, config: &RunConfig) -> PathBuf {
+    let base = format!(
+        "{}__{}__{}__{}",
+        config.scenario.name,
+        config.label(),
+        config.run.seed,
+        super::utc_stamp(std::time::SystemTime::now())
+    );
+    let mut dir = root.join(&base);
+    let mut k = 2;
+    while dir.exists() {
+        dir = root.join(format!("{base}_{k}"));
+        k += 1;
+    }
+    dir
+}
+
+/// What a folder holds, as far as a new run in it is concerned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Existing {
+    /// Nothing (missing or empty): the run can start there.
+    Nothing,
+    /// The same run (finished or not).
+    SameRun,
+}
+
+/// Checks whether `config` can live in `dir`: refuses a folder that holds a different run or other
+/// files, so nothing already written is overwritten.
+pub fn check_dir(dir: &Path, config: &RunConfig) -> Result<Existing, ExperimentError> {
+    if !dir.exists() {
+        return Ok(Existing::Nothing);
+    }
+    if !dir.is_dir() {
+        return Err(ExperimentError::NotEmpty(dir.display().to_string()));
+    }
+    if dir.join(CONFIG_FILE).exists() {
+        let there = RunConfig::load(dir)?;
+        return match there.difference(config) {
+            None => Ok(Existing::SameRun),
+            Some(difference) => Err(ExperimentError::OtherRunExists {
+                dir: dir.display().to_string(),
+                difference,
+            }),
+        };
+    }
+    let mut entries = fs::read_dir(dir).map_err(|e| ExperimentError::io(dir, e))?;
+    if entries.next().is_some() {
+        return Err(ExperimentError::NotEmpty(dir.display().to_string()));
+    }
+    Ok(Existing::Nothing)
+}
+
+/// Creates run folder `dir` for `config` (writes `config.toml`), refusing any folder that already
+/// holds something — the same run included, which is continued with `--resume` instead.
+pub fn create_run(dir: &Path, config: &RunConfig) -> Result<(), ExperimentError> {
+    match check_dir(dir, config)? {
+        Existing::SameRun => Err(ExperimentError::SameRunExists(dir.display().to_string())),
+        Existing::Nothing => write_config(dir, config),
+    }
+}
+
+/// Writes `config.toml` into `dir` (created if missing), checking that it reads back identically,
+/// so a resume sees exactly the settings the run started with.
+pub(crate) fn write_config(dir: &Path, config: &RunConfig) -> Result<(), ExperimentError> {
+    fs::create_dir_all(dir).map_err(|e| ExperimentError::io(dir, e))?;
+    let path = dir.join(CONFIG_FILE);
+    let text = config.to_toml();
+    let back = RunConfig::from_toml(&text, &path.display().to_string())?;
+    if back != *config {
+        return Err(ExperimentError::BadRunFile {
+            path: path.display().to_string(),
+            message: "the resolved config does not survive a TOML round trip".into(),
+        });
+    }
+    write_atomic(&path, text.as_bytes()).map_err(|e| ExperimentError::io(&path, e))
+}
+
+/// One `metrics.csv` row: a finished episode and the wall time at its end.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MetricsRow {
+    pub episode: u64,
+    /// Env steps so far, this episode included.
+    pub env_steps: u64,
+    #[serde(rename = "return")]
+    pub episode_return: f64,
+    pub length: u32,
+    /// `captured`, `escaped`, `timeout`, or `truncated` (the budget ended it).
+    pub outcome: String,
+    pub epsilon: f64,
+    pub td_loss: Option<f64>,
+    pub q_mean: Option<f64>,
+    pub phase: String,
+    /// Seconds of training so far (summed over resumed sessions), to the millisecond. The one
+    /// column that differs between two runs of the same command.
+    pub wall_s: f64,
+}
+
+/// The header line of `metrics.csv`, in [`MetricsRow`]'s field order.
+pub const METRICS_HEADER: &str =
+    "episode,env_steps,return,length,outcome,epsilon,td_loss,q_mean,phase,wall_s";
+
+impl MetricsRow {
+    fn new(r: EpisodeRecord, wall_s: f64) -> Self {
+        MetricsRow {
+            episode: r.episode,
+            env_steps: r.env_steps,
+            episode_return: r.episode_return,
+            length: r.length,
+            outcome: r.outcome,
+            epsilon: r.epsilon,
+            td_loss: r.td_loss,
+            q_mean: r.q_mean,
+            phase: r.phase,
+            wall_s: (wall_s * 1000.0).round() / 1000.0,
+        }
+    }
+
+    /// The episode reached the regime's success (`escaped`).
+    pub fn is_success(&self) -> bool {
+        self.outcome == "escaped"
+    }
+
+    /// The episode ended inside the task (not cut off by the budget), so it counts in rates.
+    pub fn is_complete(&self) -> bool {
+        self.outcome != "truncated"
+    }
+}
+
+/// Reads a run's `metrics.csv`.
+pub fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>, ExperimentError> {
+    let bad = |message: String| ExperimentError::BadRunFile {
+        path: path.display().to_string(),
+        message,
+    };
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    reader
+        .deserialize()
+        .collect::<Result<Vec<MetricsRow>, _>>()
+        .map_err(|e| bad(e.to_string()))
+}
+
+const CHECKPOINT_MAGIC: &[u8; 8] = b"EVASIONK";
+const CHECKPOINT_VERSION: u32 = 1;
+const CHECKPOINT_PREAMBLE: usize = 8 + 4 + 8 + 8;
+
+/// `checkpoint.bin`: everything the rest of the run depends on.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Checkpoint {
+    trainer: TrainerState,
+    /// [`crate::agent::Learner::checkpoint`] bytes.
+    learner: Vec<u8>,
+    /// Rows of `metrics.csv` (after the header) that belong to this state.
+    metrics_rows: u64,
+    /// Lines of `log.txt` that belong to this state.
+    log_lines: u64,
+    /// Training wall time up to this checkpoint.
+    wall_s: f64,
+    /// The budget was reached and the last episode closed; only the policy may be missing.
+    complete: bool,
+}
+
+impl Checkpoint {
+    /// Magic, version, body length, FNV-1a checksum, then the bincode body: a file copied or
+    /// truncated by hand is refused instead of resuming from garbage.
+    fn to_bytes(&self) -> Vec<u8> {
+        let body = bincode::serialize(self).expect("a checkpoint always encodes");
+        let mut out = Vec::with_capacity(CHECKPOINT_PREAMBLE + body.len());
+        out.extend_from_slice(CHECKPOINT_MAGIC);
+        out.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        out.extend_from_slice(&crate::policy::fnv1a64(&body).to_le_bytes());
+        out.extend_from_slice(&body);
+        out
+    }
+
+    fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Checkpoint, ExperimentError> {
+        let bad = |message: &str| ExperimentError::BadRunFile {
+            path: origin.display().to_string(),
+            message: message.to_string(),
+        };
+        if bytes.len() < CHECKPOINT_PREAMBLE || &bytes[..8] != CHECKPOINT_MAGIC {
+            return Err(bad("not an evasion checkpoint"));
+        }
+        let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+        if version != CHECKPOINT_VERSION {
+            return Err(bad(&format!(
+                "checkpoint format {version}, this build reads {CHECKPOINT_VERSION}"
+            )));
+        }
+        let len = u64::from_le_bytes(bytes[12..20].try_into().expect("8 bytes"));
+        let sum = u64::from_le_bytes(bytes[20..28].try_into().expect("8 bytes"));
+        let body = &bytes[CHECKPOINT_PREAMBLE..];
+        if body.len() as u64 != len {
+            return Err(bad("truncated checkpoint"));
+        }
+        if crate::policy::fnv1a64(body) != sum {
+            return Err(bad("corrupt checkpoint (checksum mismatch)"));
+        }
+        bincode::deserialize(body).map_err(|e| bad(&format!("cannot decode checkpoint: {e}")))
+    }
+
+    fn load(dir: &Path) -> Result<Option<Checkpoint>, ExperimentError> {
+        let path = dir.join(CHECKPOINT_FILE);
+        match fs::read(&path) {
+            Ok(bytes) => Checkpoint::from_bytes(&bytes, &path).map(Some),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(ExperimentError::io(&path, e)),
+        }
+    }
+}
+
+/// How a call to [`train`] ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunOutcome {
+    /// The budget was reached and `policy.bin` written.
+    Finished(RunSummary),
+    /// Stopped on request; a checkpoint at `env_steps` was written.
+    Interrupted { env_steps: u64 },
+}
+
+/// A finished run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    pub dir: PathBuf,
+    pub env_steps: u64,
+    pub episodes: u64,
+    /// Training wall time over all sessions.
+    pub wall_s: f64,
+    /// The run was already finished before this call.
+    pub already_finished: bool,
+}
+
+/// Whether run folder `dir` holds a finished run.
+pub fn is_finished(dir: &Path) -> bool {
+    dir.join(POLICY_FILE).is_file()
+        && Checkpoint::load(dir)
+            .ok()
+            .flatten()
+            .is_some_and(|c| c.complete)
+}
+
+/// Appends to `metrics.csv` and `log.txt`, counting what it wrote.
+struct RunFiles {
+    dir: PathBuf,
+    metrics: csv::Writer<File>,
+    metrics_rows: u64,
+    log: File,
+    log_lines: u64,
+}
+
+impl RunFiles {
+    fn open(dir: &Path, metrics_rows: u64, log_lines: u64) -> Result<RunFiles, ExperimentError> {
+        let append = |name: &str| {
+            let path = dir.join(name);
+            OpenOptions::new()
+                .append(true)
+                .create(true)
+                .open(&path)
+                .map_err(|e| ExperimentError::io(&path, e))
+        };
+        Ok(RunFiles {
+            dir: dir.to_path_buf(),
+            metrics: csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(append(METRICS_FILE)?),
+            metrics_rows,
+            log: append(LOG_FILE)?,
+            log_lines,
+        })
+    }
+
+    fn row(&mut self, row: &MetricsRow) -> Result<(), ExperimentError> {
+        self.metrics
+            .serialize(row)
+            .map_err(|e| self.metrics_error(std::io::Error::other(e)))?;
+        self.metrics_rows += 1;
+        Ok(())
+    }
+
+    fn log(&mut self, line: &str) -> Result<(), ExperimentError> {
+        let path = self.dir.join(LOG_FILE);
+        writeln!(self.log, "{line}").map_err(|e| ExperimentError::io(&path, e))?;
+        self.log_lines += 1;
+        Ok(())
+    }
+
+    fn metrics_error(&self, e: std::io::Error) -> ExperimentError {
+        ExperimentError::io(&self.dir.join(METRICS_FILE), e)
+    }
+
+    /// Puts every row and line written so far on disk, before a checkpoint vouches for them.
+    fn sync(&mut self) -> Result<(), ExperimentError> {
+        self.metrics.flush().map_err(|e| self.metrics_error(e))?;
+        self.metrics
+            .get_ref()
+            .sync_data()
+            .map_err(|e| self.metrics_error(e))?;
+        let path = self.dir.join(LOG_FILE);
+        self.log
+            .sync_data()
+            .map_err(|e| ExperimentError::io(&path, e))
+    }
+}
+
+/// Keeps the header and the first `rows` lines of `metrics.csv` (or the first `rows` lines of the
+/// log), dropping what was written after the checkpoint, including a half-written last line.
+fn cut_file(path: &Path, keep: u64, header: bool) -> Result<(), ExperimentError> {
+    let text = fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
+    let want = keep as usize + usize::from(header);
+    let mut end = 0;
+    for _ in 0..want {
+        match text[end..].find('\n') {
+            Some(i) => end += i + 1,
+            None => {
+                return Err(ExperimentError::BadRunFile {
+                    path: path.display().to_string(),
+                    message: format!(
+                        "has fewer lines than the checkpoint records ({keep}{})",
+                        if header { " rows" } else { "" }
+                    ),
+                })
+            }
+        }
+    }
+    if end < text.len() {
+        write_atomic(path, &text.as_bytes()[..end]).map_err(|e| ExperimentError::io(path, e))?;
+    }
+    Ok(())
+}
+
+/// Trains the run in folder `dir` to its budget: from its last checkpoint if it has one, else from
+/// the start. Stops early, writing a checkpoint, once `stop` is set.
+pub fn train(
+    dir: &Path,
+    observer: &mut dyn RunObserver,
+    stop: &AtomicBool,
+) -> Result<RunOutcome, ExperimentError> {
+    let config = RunConfig::load(dir)?;
+    let checkpoint = Checkpoint::load(dir)?;
+    if let Some(ck) = checkpoint.as_ref().filter(|c| c.complete) {
+        if dir.join(POLICY_FILE).is_file() {
+            return Ok(RunOutcome::Finished(RunSummary {
+                dir: dir.to_path_buf(),
+                env_steps: ck.trainer.env_steps,
+                episodes: ck.trainer.episodes,
+                wall_s: ck.wall_s,
+                already_finished: true,
+            }));
+        }
+    }
+    let scenario = &config.scenario;
+    let mut learner = build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?;
+    let session = Instant::now();
+    let mut recent: VecDeque<bool> = VecDeque::with_capacity(ROLLING_WINDOW);
+    let (mut trainer, mut files, wall_offset, complete) = match checkpoint {
+        Some(ck) => {
+            learner
+                .restore(&ck.learner)
+                .map_err(|e| ExperimentError::BadRunFile {
+                    path: dir.join(CHECKPOINT_FILE).display().to_string(),
+                    message: format!("learner checkpoint: {e}"),
+                })?;
+            let metrics_path = dir.join(METRICS_FILE);
+            cut_file(&metrics_path, ck.metrics_rows, true)?;
+            cut_file(&dir.join(LOG_FILE), ck.log_lines, false)?;
+            for row in read_metrics(&metrics_path)?
+                .iter()
+                .filter(|r| r.is_complete())
+            {
+                push_recent(&mut recent, row.is_success());
+            }
+            let mut files = RunFiles::open(dir, ck.metrics_rows, ck.log_lines)?;
+            files.log(&format!(
+                "resumed at env step {} (episode {})",
+                ck.trainer.env_steps, ck.trainer.episodes
+            ))?;
+            let trainer = Trainer::resume(scenario, learner, ck.trainer);
+            (trainer, files, ck.wall_s, ck.complete)
+        }
+        None => {
+            let metrics_path = dir.join(METRICS_FILE);
+            write_atomic(&metrics_path, format!("{METRICS_HEADER}\n").as_bytes())
+                .map_err(|e| ExperimentError::io(&metrics_path, e))?;
+            let log_path = dir.join(LOG_FILE);
+            write_atomic(&log_path, b"").map_err(|e| ExperimentError::io(&log_path, e))?;
+            let mut files = RunFiles::open(dir, 0, 0)?;
+            files.log(&format!(
+                "started: {} (evasion {}), checkpoint every {} env steps",
+                config.run.command,
+                env!("CARGO_PKG_VERSION"),
+                config.run.checkpoint_every
+            ))?;
+            let trainer = Trainer::new(scenario, learner, config.run.seed);
+            (trainer, files, 0.0, false)
+        }
+    };
+    let wall = |session: &Instant| wall_offset + session.elapsed().as_secs_f64();
+    let start_steps = trainer.state.env_steps;
+    let budget = config.run.steps;
+    let snapshot = |t: &Trainer, recent: &VecDeque<bool>| Progress {
+        env_steps: t.state.env_steps,
+        total_steps: budget,
+        episodes: t.state.episodes,
+        rolling_success: rolling(recent),
+        session_steps: t.state.env_steps - start_steps,
+        session_s: session.elapsed().as_secs_f64(),
+    };
+    observer.started(&snapshot(&trainer, &recent));
+
+    if !complete {
+        while trainer.state.env_steps < budget {
+            if stop.load(Ordering::Relaxed) {
+                let at = trainer.state.env_steps;
+                files.log(&format!("interrupted at env step {at}; checkpoint written"))?;
+                write_checkpoint(dir, &trainer, &mut files, wall(&session), false)?;
+                observer.finished(&snapshot(&trainer, &recent));
+                return Ok(RunOutcome::Interrupted { env_steps: at });
+            }
+            let event = trainer.step();
+            if let Some(record) = event.episode_end {
+                let row = MetricsRow::new(record, wall(&session));
+                push_recent(&mut recent, row.is_success());
+                files.row(&row)?;
+            }
+            if let Some(switch) = event.phase_switch {
+                let line = format!(
+                    "reward schedule switched dense -> sparse after episode {} (env step {}): {}; completion rate {:.3}",
+                    switch.episode, trainer.state.env_steps, switch.reason, switch.completion_rate
+                );
+                files.log(&line)?;
+                observer.message(&line);
+            }
+            let steps = trainer.state.env_steps;
+            if steps % config.run.checkpoint_every == 0 && steps < budget {
+                write_checkpoint(dir, &trainer, &mut files, wall(&session), false)?;
+            }
+            if steps % PROGRESS_EVERY == 0 {
+                observer.progress(&snapshot(&trainer, &recent));
+            }
+        }
+        if let Some(record) = trainer.truncate() {
+            files.row(&MetricsRow::new(record, wall(&session)))?;
+        }
+        write_checkpoint(dir, &trainer, &mut files, wall(&session), true)?;
+    }
+
+    let policy = trainer.learner.policy(
+        ScenarioFacts::of(scenario),
+        Provenance {
+            command: config.run.command.clone(),
+            seed: config.run.seed,
+            env_steps: budget,
+            code_version: env!("CARGO_PKG_VERSION").to_string(),
+        },
+    );
+    let policy_path = dir.join(POLICY_FILE);
+    policy.save(&policy_path)?;
+    let wall_s = wall(&session);
+    files.log(&format!(
+        "finished: {} env steps, {} episodes, {wall_s:.1} s of training; wrote {POLICY_FILE}",
+        trainer.state.env_steps, trainer.state.episodes
+    ))?;
+    files.sync()?;
+    observer.finished(&snapshot(&trainer, &recent));
+    Ok(RunOutcome::Finished(RunSummary {
+        dir: dir.to_path_buf(),
+        env_steps: trainer.state.env_steps,
+        episodes: trainer.state.episodes,
+        wall_s,
+        already_finished: false,
+    }))
+}
+
+fn push_recent(recent: &mut VecDeque<bool>, success: bool) {
+    if recent.len() == ROLLING_WINDOW {
+        recent.pop_front();
+    }
+    recent.push_back(success);
+}
+
+fn rolling(recent: &VecDeque<bool>) -> Option<f64> {
+    (!recent.is_empty()).then(|| recent.iter().filter(|s| **s).count() as f64 / recent.len() as f64)
+}
+
+/// Syncs the rows and log lines so far, then replaces `checkpoint.bin` atomically.
+fn write_checkpoint(
+    dir: &Path,
+    trainer: &Trainer,
+    files: &mut RunFiles,
+    wall_s: f64,
+    complete: bool,
+) -> Result<(), ExperimentError> {
+    files.sync()?;
+    let ck = Checkpoint {
+        trainer: trainer.state.clone(),
+        learner: trainer.learner.checkpoint(),
+        metrics_rows: files.metrics_rows,
+        log_lines: files.log_lines,
+        wall_s,
+        complete,
+    };
+    let path = dir.join(CHECKPOINT_FILE);
+    write_atomic(&path, &ck.to_bytes()).map_err(|e| ExperimentError::io(&path, e))
+}
+
+/// Loads the final policy of a finished run.
+pub fn load_policy(dir: &Path) -> Result<PolicyFile, ExperimentError> {
+    Ok(PolicyFile::load(&dir.join(POLICY_FILE))?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn request() -> RunRequest {
+        RunRequest {
+            scenario: "slow-3".into(),
+            pursuers: None,
+            agent: LearnerKind::Qtable,
+            discretizer: None,
+            config: None,
+            seed: 3,
+            steps: 1500,
+            checkpoint_every: 500,
+        }
+    }
+
+    #[test]
+    fn config_round_trips_through_toml() {
+        let c = request().resolve().unwrap();
+        assert_eq!(
+            RunConfig::from_toml(&c.to_toml(), "config.toml").unwrap(),
+            c
+        );
+    }
+
+    #[test]
+    fn metrics_header_matches_the_row_type() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(METRICS_FILE);
+        let row = MetricsRow {
+            episode: 0,
+            env_steps: 10,
+            episode_return: -1.5,
+            length: 10,
+            outcome: "captured".into(),
+            epsilon: 0.5,
+            td_loss: None,
+            q_mean: Some(0.25),
+            phase: "dense".into(),
+            wall_s: 0.001,
+        };
+        let mut w = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(Vec::new());
+        w.serialize(&row).unwrap();
+        let body = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        fs::write(&p, format!("{METRICS_HEADER}\n{body}")).unwrap();
+        assert_eq!(read_metrics(&p).unwrap(), vec![row]);
+    }
+
+    #[test]
+    fn cut_file_keeps_whole_lines_and_refuses_too_few() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.csv");
+        fs::write(&p, "h\na\nb\nc,par").unwrap();
+        cut_file(&p, 2, true).unwrap();
+        assert_eq!(fs::read_to_string(&p).unwrap(), "h\na\nb\n");
+        assert!(cut_file(&p, 3, true).is_err());
+    }
+
+    #[test]
+    fn checkpoint_refuses_corruption() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = request().resolve().unwrap();
+        write_config(dir.path(), &c).unwrap();
+        train(
+            dir.path(),
+            &mut super::super::progress::Silent,
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+        let path = dir.path().join(CHECKPOINT_FILE);
+        let mut bytes = fs::read(&path).unwrap();
+        assert!(Checkpoint::from_bytes(&bytes, &path).unwrap().complete);
+        let last = bytes.len() - 1;
+        bytes[last] ^= 1;
+        assert!(Checkpoint::from_bytes(&bytes, &path)
+            .unwrap_err()
+            .to_string()
+            .contains("checksum"));
+        assert!(Checkpoint::from_bytes(&bytes[..40], &path)
+            .unwrap_err()
+            .to_string()
+            .contains("truncated"));
+    }
+}
