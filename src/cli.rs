@@ -3,13 +3,19 @@
 use crate::agent::ActMode;
 use crate::calibrate;
 use crate::evaders::{baseline, BASELINES};
+use crate::experiment::{
+    self, compare::AgentSpec, eval::EvalAgent, progress, run, CompareOutcome, CompareSpec,
+    EvalSettings, RunOutcome, RunRequest,
+};
+use crate::learners::{DiscretizerKind, LearnerKind};
 use crate::rollout::record_episode;
 use crate::scenario::{builtin_names, Scenario};
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -56,6 +62,272 @@ pub enum Command {
     },
     /// List the built-in scenarios.
     Scenarios,
+    /// Train one learner on one scenario from one seed, in a run folder (or continue one).
+    Train(TrainArgs),
+    /// Play a policy (or a baseline) greedily on held-out episodes and report its success rate.
+    Eval(EvalArgs),
+    /// Train and evaluate the grid scenarios x agents x seeds and write a report.
+    Compare(CompareArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct TrainArgs {
+    /// Continue the run in this folder from its last checkpoint to its original --steps.
+    #[arg(long, value_name = "DIR", conflicts_with_all = [
+        "scenario", "agent", "discretizer", "pursuers", "seed", "steps", "config", "out",
+    ])]
+    pub resume: Option<PathBuf>,
+    /// Built-in scenario name or path to a .toml file.
+    #[arg(long, required_unless_present = "resume")]
+    pub scenario: Option<String>,
+    /// The learner.
+    #[arg(long, value_enum, required_unless_present = "resume")]
+    pub agent: Option<LearnerKind>,
+    /// The Q-table's state discretizer (default: the learner config's).
+    #[arg(long, value_enum)]
+    pub discretizer: Option<DiscretizerKind>,
+    /// Override the number of pursuers.
+    #[arg(long)]
+    pub pursuers: Option<usize>,
+    /// Run seed.
+    #[arg(long, required_unless_present = "resume")]
+    pub seed: Option<u64>,
+    /// Budget in env steps.
+    #[arg(long, required_unless_present = "resume")]
+    pub steps: Option<u64>,
+    /// Learner settings: a TOML file with [qtable] and/or [dqn] tables.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Run folder (default data/runs/<scenario>__<agent>__<seed>__<UTC time>/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Env steps between checkpoints.
+    #[arg(long, value_name = "STEPS", default_value_t = run::DEFAULT_CHECKPOINT_EVERY)]
+    pub checkpoint_every: u64,
+    /// Plain progress lines instead of a live bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// A policy file, or a baseline: random, straight, flee.
+    #[arg(long, value_name = "FILE|random|straight|flee")]
+    pub policy: String,
+    /// Built-in scenario name or path to a .toml file.
+    #[arg(long)]
+    pub scenario: String,
+    /// Override the number of pursuers.
+    #[arg(long)]
+    pub pursuers: Option<usize>,
+    /// Held-out episodes.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: u64,
+    /// Base of the held-out episode seeds.
+    #[arg(long, default_value_t = 0)]
+    pub seed_base: u64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Write every episode as DIR/episode_<i>.csv (+ .meta.json); DIR must be new or empty.
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// Scenarios (built-in names or .toml paths).
+    #[arg(long, num_args = 1.., required = true)]
+    pub scenarios: Vec<String>,
+    /// Agents: qtable, qtable-grid, qtable-kmeans, dqn (trained); random, straight, flee
+    /// (evaluated only).
+    #[arg(long, num_args = 1.., default_values_t = ["qtable".to_string(), "dqn".to_string()])]
+    pub agents: Vec<String>,
+    /// Pursuer counts applied to every scenario (default: each scenario's own).
+    #[arg(long, num_args = 1..)]
+    pub pursuers: Vec<usize>,
+    /// Training seeds per learner (seeds 0..K).
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
+    /// Env-step budget of every learner run.
+    #[arg(long)]
+    pub steps: u64,
+    /// Worker threads, one run each at a time (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output folder (default data/runs/compare__<hash of the grid settings>/, so that the same
+    /// command finds it again).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Held-out evaluation episodes per final policy.
+    #[arg(long, default_value_t = 100)]
+    pub eval_episodes: u64,
+    /// Base of the held-out episode seeds.
+    #[arg(long, default_value_t = 0)]
+    pub seed_base: u64,
+    /// Rolling training success rate that counts as reaching the goal.
+    #[arg(long, default_value_t = 0.5)]
+    pub threshold: f64,
+    /// Learner settings: a TOML file with [qtable] and/or [dqn] tables.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Env steps between checkpoints of each run.
+    #[arg(long, value_name = "STEPS", default_value_t = run::DEFAULT_CHECKPOINT_EVERY)]
+    pub checkpoint_every: u64,
+    /// Plain progress lines instead of a live bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Set by Ctrl-C; training loops poll it and stop at the next step with a checkpoint.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Installs the Ctrl-C handler: the first press asks the runs to checkpoint and stop, a second one
+/// exits at once (the last checkpoint still stands).
+fn install_ctrlc() -> Result<&'static AtomicBool> {
+    ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    })
+    .context("cannot install the Ctrl-C handler")?;
+    Ok(&STOP)
+}
+
+/// The command line as typed, for reports.
+fn command_line() -> String {
+    std::iter::once("evasion".to_string())
+        .chain(std::env::args().skip(1))
+        .map(|a| {
+            if !a.is_empty()
+                && a.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_./@=:+,".contains(c))
+            {
+                a
+            } else {
+                format!("'{}'", a.replace('\'', r"'\''"))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn train(args: TrainArgs) -> Result<()> {
+    let dir = match &args.resume {
+        Some(dir) => {
+            // Refuse early, before any file is touched.
+            run::RunConfig::load(dir)?;
+            dir.clone()
+        }
+        None => {
+            let request = RunRequest {
+                scenario: args.scenario.clone().expect("required by clap"),
+                pursuers: args.pursuers,
+                agent: args.agent.expect("required by clap"),
+                discretizer: args.discretizer,
+                config: args.config.clone(),
+                seed: args.seed.expect("required by clap"),
+                steps: args.steps.expect("required by clap"),
+                checkpoint_every: args.checkpoint_every,
+            };
+            let config = request.resolve()?;
+            let dir = match &args.out {
+                Some(d) => d.clone(),
+                None => run::default_run_dir(Path::new("data/runs"), &config),
+            };
+            run::create_run(&dir, &config)?;
+            dir
+        }
+    };
+    let stop = install_ctrlc()?;
+    let label = dir.file_name().map_or_else(
+        || dir.display().to_string(),
+        |n| n.to_string_lossy().to_string(),
+    );
+    let mut observer = progress::for_single_run(&label, args.quiet);
+    match run::train(&dir, observer.as_mut(), stop)? {
+        RunOutcome::Finished(s) if s.already_finished => {
+            eprintln!(
+                "{} is already finished ({} env steps, {} episodes); its policy is {}",
+                dir.display(),
+                s.env_steps,
+                s.episodes,
+                dir.join(run::POLICY_FILE).display()
+            );
+            Ok(())
+        }
+        RunOutcome::Finished(s) => {
+            eprintln!(
+                "finished {} env steps, {} episodes in {:.1} s; wrote {}",
+                s.env_steps,
+                s.episodes,
+                s.wall_s,
+                dir.join(run::POLICY_FILE).display()
+            );
+            Ok(())
+        }
+        RunOutcome::Interrupted { env_steps } => bail!(
+            "interrupted at env step {env_steps}, checkpoint written; continue with `evasion train --resume {}`",
+            dir.display()
+        ),
+    }
+}
+
+fn eval(args: EvalArgs) -> Result<()> {
+    let scenario = run::load_scenario(&args.scenario, args.pursuers)?;
+    let settings = EvalSettings {
+        episodes: args.episodes,
+        seed_base: args.seed_base,
+        record: args.record,
+    };
+    let summary =
+        experiment::eval::evaluate(&EvalAgent::parse(&args.policy), &scenario, &settings)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        print!("{}", summary.text());
+    }
+    Ok(())
+}
+
+fn compare(args: CompareArgs) -> Result<()> {
+    let agents = args
+        .agents
+        .iter()
+        .map(|a| AgentSpec::parse(a))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let mut spec = CompareSpec {
+        scenarios: args.scenarios,
+        pursuers: args.pursuers,
+        agents,
+        seeds: args.seeds,
+        steps: args.steps,
+        jobs: args
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        out: PathBuf::new(),
+        eval_episodes: args.eval_episodes,
+        eval_seed_base: args.seed_base,
+        threshold: args.threshold,
+        config: args.config,
+        checkpoint_every: args.checkpoint_every,
+        command: command_line(),
+    };
+    spec.out = args
+        .out
+        .unwrap_or_else(|| experiment::compare::default_out(Path::new("data/runs"), &spec));
+    let stop = install_ctrlc()?;
+    match experiment::compare(&spec, progress::use_bar(args.quiet), stop)? {
+        CompareOutcome::Finished { report, cells, wall_s } => {
+            print!("{}", experiment::compare::cells_table(&cells, spec.threshold));
+            eprintln!("compare finished in {wall_s:.1} s; wrote {}", report.display());
+            Ok(())
+        }
+        CompareOutcome::Interrupted => bail!(
+            "interrupted; unfinished runs in {} hold checkpoints; rerun the same command to continue",
+            spec.out.display()
+        ),
+    }
 }
 
 /// Loads a scenario and applies an optional pursuer-count override.
@@ -75,6 +347,9 @@ pub fn load_scenario(name: &str, pursuers: Option<usize>) -> Result<Scenario> {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         None => bail!("the dashboard is not available in this build; try `evasion --help`"),
+        Some(Command::Train(args)) => train(args),
+        Some(Command::Eval(args)) => eval(args),
+        Some(Command::Compare(args)) => compare(args),
         Some(Command::Scenarios) => {
             for name in builtin_names() {
                 let s = Scenario::load(name)?;
