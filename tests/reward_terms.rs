@@ -1,0 +1,257 @@
+//! Every reward term of eqs. 21-31, and one Euler step, against values computed by hand.
+
+use evasion::scenario::{Scenario, Shaping};
+use evasion::sim::dynamics::{Dynamics, PointMass};
+use evasion::sim::reward::{
+    is_surrounded, position_potential, pursuit_centre, sparse_reward, surround_reward,
+    velocity_potential, PhaseWeights,
+};
+use evasion::sim::{Action, AgentState, Env, Outcome, Vec2, World};
+
+fn agent(x: f64, y: f64, vx: f64, vy: f64) -> AgentState {
+    AgentState::new(Vec2::new(x, y), Vec2::new(vx, vy))
+}
+
+fn close(a: f64, b: f64) {
+    assert!((a - b).abs() < 1e-9, "{a} != {b}");
+}
+
+#[test]
+fn position_potential_inside_outside_and_clamped() {
+    // eq. 22 with delta = 20, rho_0 = 200: at rho = 100, 20 (1/100 - 1/200) = 0.1.
+    close(position_potential(100.0, 200.0, 20.0, 20.0), 0.1);
+    // On the boundary it is exactly 0, and outside it is 0.
+    close(position_potential(200.0, 200.0, 20.0, 20.0), 0.0);
+    close(position_potential(250.0, 200.0, 20.0, 20.0), 0.0);
+    // Below the capture radius the distance is clamped at c = 20: 20 (1/20 - 1/200) = 0.9.
+    close(position_potential(5.0, 200.0, 20.0, 20.0), 0.9);
+}
+
+#[test]
+fn velocity_potential_closing_opening_and_zero_relative_speed() {
+    // Pursuer 100 m west of the evader flying east at 10 m/s, evader at rest: the pursuer closes
+    // head-on, cos = 1, |v_re| = 10, U_v = beta * 10 = 0.2 with beta = 0.02.
+    let e = agent(0.0, 0.0, 0.0, 0.0);
+    let p = agent(-100.0, 0.0, 10.0, 0.0);
+    close(velocity_potential(&e, &p, 200.0, 0.02), 0.2);
+    // Flying away: cos = -1.
+    let away = agent(-100.0, 0.0, -10.0, 0.0);
+    close(velocity_potential(&e, &away, 200.0, 0.02), -0.2);
+    // Perpendicular 3-4-5 case: offset (100, 0) from p to e, v_re = (6, 8): cos = 0.6, |v_re| = 10.
+    let slant = agent(-100.0, 0.0, 6.0, 8.0);
+    close(
+        velocity_potential(&e, &slant, 200.0, 0.02),
+        0.02 * 10.0 * 0.6,
+    );
+    // |v_re| = 0: same velocity, the potential is 0 rather than NaN.
+    let same = agent(-100.0, 0.0, 3.0, 4.0);
+    let moving_e = agent(0.0, 0.0, 3.0, 4.0);
+    close(velocity_potential(&moving_e, &same, 200.0, 0.02), 0.0);
+    // Outside rho_0: 0.
+    let far = agent(-300.0, 0.0, 10.0, 0.0);
+    close(velocity_potential(&e, &far, 200.0, 0.02), 0.0);
+}
+
+#[test]
+fn centre_surrounded_and_sparse_terms() {
+    let ps = [
+        agent(-10.0, -10.0, 0.0, 0.0),
+        agent(10.0, -10.0, 0.0, 0.0),
+        agent(0.0, 20.0, 0.0, 0.0),
+    ];
+    let c = pursuit_centre(&ps);
+    close(c.x, 0.0);
+    close(c.y, 0.0);
+    // eq. 29: inside the pursuers' box [-10, 10] x [-10, 20].
+    assert!(is_surrounded(Vec2::new(0.0, 0.0), &ps));
+    assert!(
+        is_surrounded(Vec2::new(10.0, 20.0), &ps),
+        "the box is closed"
+    );
+    assert!(!is_surrounded(Vec2::new(11.0, 0.0), &ps));
+    assert!(!is_surrounded(Vec2::new(0.0, -10.5), &ps));
+    // eq. 30
+    close(surround_reward(true, 0.1), -0.1);
+    close(surround_reward(false, 0.1), 0.1);
+    // eq. 21
+    close(sparse_reward(Some(Outcome::Captured), 10.0, 7.0), -10.0);
+    close(sparse_reward(Some(Outcome::Timeout), 10.0, 7.0), -10.0);
+    close(sparse_reward(Some(Outcome::Escaped), 10.0, 7.0), 7.0);
+    close(sparse_reward(None, 10.0, 7.0), 0.0);
+}
+
+#[test]
+fn euler_step_with_drag_clamp_and_wall() {
+    // a_drive = 2, k_d/m = 0.1, v_max = 10, dt = 1.
+    let body = PointMass {
+        drive_accel: 2.0,
+        drag_per_mass: 0.1,
+        max_speed: 10.0,
+    };
+    // eq. 15: v' = v + (u a - k v) dt = (4, 0) + ((0, 2) - (0.4, 0)) = (3.6, 2).
+    // eq. 16: g' = g + v_old dt = (1, 1) + (4, 0) = (5, 1).
+    let mut a = agent(1.0, 1.0, 4.0, 0.0);
+    body.advance(&mut a, Vec2::new(0.0, 1.0), 1.0, 100.0);
+    close(a.pos.x, 5.0);
+    close(a.pos.y, 1.0);
+    close(a.vel.x, 3.6);
+    close(a.vel.y, 2.0);
+    // Clamp (eq. 2): v = (10, 0) + ((2, 0) - (1, 0)) = (11, 0) -> (10, 0).
+    let mut b = agent(0.0, 0.0, 10.0, 0.0);
+    body.advance(&mut b, Vec2::new(1.0, 0.0), 1.0, 100.0);
+    close(b.vel.x, 10.0);
+    close(b.pos.x, 10.0);
+    // Wall: from x = 95 with vx = 10 the agent would reach 105; it stops on the wall at 100 and
+    // loses the velocity into it, keeping the tangential part: v = (9, 2.7) (|v| < 10, no clamp),
+    // then vx = 0.
+    let mut c = agent(95.0, 0.0, 10.0, 3.0);
+    body.advance(&mut c, Vec2::ZERO, 1.0, 100.0);
+    close(c.pos.x, 100.0);
+    close(c.pos.y, 3.0);
+    close(c.vel.x, 0.0);
+    close(c.vel.y, 2.7);
+    // The clamp applies before the wall: v = (9, 4.5) has |v| > 10, so it is scaled to length 10
+    // first and then loses its x part: vy = 4.5 * 10 / |(9, 4.5)|.
+    let mut d = agent(95.0, 0.0, 10.0, 5.0);
+    body.advance(&mut d, Vec2::ZERO, 1.0, 100.0);
+    close(d.vel.x, 0.0);
+    close(d.vel.y, 4.5 * 10.0 / (81.0f64 + 20.25).sqrt());
+}
+
+/// The step's breakdown, each term recomputed by hand from the states before and after the step.
+#[test]
+fn step_breakdown_matches_terms_recomputed_from_the_two_states() {
+    for shaping in [Shaping::Difference, Shaping::PotentialBased] {
+        let mut s = Scenario::load("slow-3").unwrap();
+        s.reward.shaping = shaping;
+        let r = s.reward.clone();
+        let mut env = Env::new(&s);
+        let before = World::new(
+            agent(0.0, 0.0, 5.0, 0.0),
+            &[
+                agent(-150.0, 0.0, 10.0, 0.0),
+                agent(100.0, 120.0, 0.0, -8.0),
+                agent(60.0, -90.0, -3.0, 6.0),
+            ],
+        );
+        env.set_world(before);
+        let weights = PhaseWeights {
+            theta: [1.0, 2.0, 3.0, 4.0, 5.0],
+            mobility: 0.0,
+        };
+        env.set_weights(weights);
+        let step = env.step(Action::Right);
+        let after = *env.world();
+        let c = s.capture.radius;
+        let sum = |w: &World, f: &dyn Fn(&AgentState, &AgentState) -> f64| -> f64 {
+            w.pursuers().iter().map(|p| f(&w.evader, p)).sum()
+        };
+        let ug = |e: &AgentState, p: &AgentState| {
+            position_potential(
+                e.pos.distance(p.pos),
+                r.influence_radius,
+                r.position_gain,
+                c,
+            )
+        };
+        let uv = |e: &AgentState, p: &AgentState| {
+            velocity_potential(e, p, r.influence_radius, r.velocity_gain)
+        };
+        let gamma = if shaping == Shaping::PotentialBased {
+            r.shaping_discount
+        } else {
+            1.0
+        };
+        let b = step.reward;
+        close(b.r_g, -(gamma * sum(&after, &ug) - sum(&before, &ug)));
+        close(b.r_v, -(gamma * sum(&after, &uv) - sum(&before, &uv)));
+        let centre = |w: &World| w.evader.pos.distance(pursuit_centre(w.pursuers()));
+        close(b.r_ce, centre(&after) - centre(&before));
+        close(
+            b.r_su,
+            surround_reward(
+                is_surrounded(after.evader.pos, after.pursuers()),
+                r.surround_weight,
+            ),
+        );
+        close(b.r_c, 0.0);
+        close(b.bias, 1.5 / 3.0);
+        let expected = b.r_g + 2.0 * b.r_v + 3.0 * b.r_c + 4.0 * b.r_ce + 5.0 * b.r_su + 0.5;
+        close(b.total, expected);
+        assert!(
+            b.r_g != 0.0 && b.r_v != 0.0,
+            "the constructed state lies inside rho_0"
+        );
+    }
+}
+
+#[test]
+fn capture_ends_the_episode_with_the_failure_penalty() {
+    let s = Scenario::load("slow-3").unwrap();
+    let mut env = Env::new(&s);
+    // A pursuer 30 m away flying at the evader at full speed: captured within the step.
+    env.set_world(World::new(
+        agent(0.0, 0.0, 0.0, 0.0),
+        &[
+            agent(-30.0, 0.0, 16.0, 0.0),
+            agent(900.0, 900.0, 0.0, 0.0),
+            agent(-900.0, 900.0, 0.0, 0.0),
+        ],
+    ));
+    env.set_weights(PhaseWeights {
+        theta: [0.0, 0.0, 1.0, 0.0, 0.0],
+        mobility: 0.0,
+    });
+    let step = env.step(Action::Idle);
+    assert_eq!(step.outcome, Some(Outcome::Captured));
+    assert!(step.terminated && !step.truncated);
+    close(step.reward.r_c, -s.reward.fail_penalty);
+    close(step.reward.total, -s.reward.fail_penalty + 0.5);
+}
+
+#[test]
+fn slow_regime_escapes_at_the_horizon_and_fast_regime_times_out() {
+    let mut slow = Scenario::load("slow-3").unwrap();
+    slow.time.horizon = 3.0;
+    let mut env = Env::new(&slow);
+    env.set_world(World::new(
+        agent(0.0, 0.0, 0.0, 0.0),
+        &[
+            agent(-1400.0, 1400.0, 0.0, 0.0),
+            agent(1400.0, 1400.0, 0.0, 0.0),
+            agent(0.0, -1400.0, 0.0, 0.0),
+        ],
+    ));
+    let outcomes: Vec<_> = (0..3).map(|_| env.step(Action::Idle).outcome).collect();
+    assert_eq!(outcomes, vec![None, None, Some(Outcome::Escaped)]);
+
+    let mut fast = Scenario::load("fast-3").unwrap();
+    fast.time.horizon = 3.0;
+    fast.time.min_play = 1.0;
+    let mut env = Env::new(&fast);
+    // Pursuers converge, so no pursuer ends farther than it started: a timeout, not an escape.
+    env.set_world(World::new(
+        agent(0.0, 0.0, 0.0, 0.0),
+        &[
+            agent(-1000.0, 0.0, 16.0, 0.0),
+            agent(1000.0, 0.0, -16.0, 0.0),
+            agent(0.0, -1000.0, 0.0, 16.0),
+        ],
+    ));
+    let outcomes: Vec<_> = (0..3).map(|_| env.step(Action::Idle).outcome).collect();
+    assert_eq!(outcomes, vec![None, None, Some(Outcome::Timeout)]);
+    let mut env = Env::new(&fast);
+    // Pursuers flying away: eq. 16 moves them with their old velocity, so after one step every one
+    // is farther than at the start, and t = t_min = 1 s: escaped.
+    env.set_world(World::new(
+        agent(0.0, 0.0, 0.0, 0.0),
+        &[
+            agent(-1000.0, 0.0, -16.0, 0.0),
+            agent(1000.0, 0.0, 16.0, 0.0),
+            agent(0.0, -1000.0, 0.0, -16.0),
+        ],
+    ));
+    let first = env.step(Action::Idle);
+    assert_eq!(first.outcome, Some(Outcome::Escaped));
+    assert_eq!(first.reward.r_c, fast.reward.success_bonus);
+}
