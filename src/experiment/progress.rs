@@ -73,9 +73,15 @@ pub fn use_bar(quiet: bool) -> bool {
 
 fn bar_style() -> ProgressStyle {
     ProgressStyle::with_template(
-        "{prefix} [{bar:30.cyan/blue}] {human_pos}/{human_len} steps, {per_sec}, {msg}, ETA {eta}",
+        "{prefix} [{bar:30.cyan/blue}] {human_pos}/{human_len} steps, {rate}, {msg}, ETA {eta}",
     )
     .expect("a valid template")
+    .with_key(
+        "rate",
+        |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+            let _ = write!(w, "{:.0} steps/s", state.per_sec());
+        },
+    )
     .progress_chars("=> ")
 }
 
