@@ -10,6 +10,7 @@ pub mod episode;
 pub mod evaders;
 pub mod fsutil;
 pub mod policy;
+pub mod qtable;
 pub mod rollout;
 pub mod scenario;
 pub mod seeds;
