@@ -130,18 +130,71 @@ impl KMeansConfig {
     }
 }
 
-/// The fitted codebook: k centroids of dimension `dim`, row after row.
+/// The fitted codebook: k centroids of dimension `dim`. Serialized as the row-major centroids
+/// alone; the lookup layout is rebuilt on load.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "CodebookSnapshot", into = "CodebookSnapshot")]
 pub struct KMeansCodebook {
     dim: usize,
+    /// Row-major: centroid i is `centroids[i * dim..(i + 1) * dim]`.
     centroids: Vec<f32>,
+    /// The same numbers in blocks of [`LANES`] centroids, dimension-major within a block
+    /// (`blocked[block * dim + j][lane]`): one pass over a block computes LANES
+    /// distances side by side, which the compiler turns into SIMD arithmetic. Padded with
+    /// centroids at infinity.
+    blocked: Vec<[f32; LANES]>,
+}
+
+/// Centroids per block of the lookup layout.
+const LANES: usize = 8;
+
+/// What a codebook stores in a policy: its centroids.
+#[derive(Serialize, Deserialize)]
+struct CodebookSnapshot {
+    dim: usize,
+    centroids: Vec<f32>,
+}
+
+impl From<KMeansCodebook> for CodebookSnapshot {
+    fn from(book: KMeansCodebook) -> Self {
+        CodebookSnapshot {
+            dim: book.dim,
+            centroids: book.centroids,
+        }
+    }
+}
+
+impl TryFrom<CodebookSnapshot> for KMeansCodebook {
+    type Error = String;
+
+    fn try_from(s: CodebookSnapshot) -> Result<Self, String> {
+        let len = s.centroids.len();
+        KMeansCodebook::from_centroids(s.dim, s.centroids)
+            .ok_or_else(|| format!("{len} centroid values do not make rows of length {}", s.dim))
+    }
 }
 
 impl KMeansCodebook {
     /// A codebook from a flat row-major centroid array; `None` if it is empty or ragged.
     pub fn from_centroids(dim: usize, centroids: Vec<f32>) -> Option<Self> {
-        (dim > 0 && !centroids.is_empty() && centroids.len().is_multiple_of(dim))
-            .then_some(KMeansCodebook { dim, centroids })
+        if dim == 0 || centroids.is_empty() || !centroids.len().is_multiple_of(dim) {
+            return None;
+        }
+        let k = centroids.len() / dim;
+        let blocks = k.div_ceil(LANES);
+        // Padding centroids sit at infinity: never nearer than a real one.
+        let mut blocked = vec![[f32::INFINITY; LANES]; blocks * dim];
+        for (i, centroid) in centroids.chunks_exact(dim).enumerate() {
+            let (block, lane) = (i / LANES, i % LANES);
+            for (j, &c) in centroid.iter().enumerate() {
+                blocked[block * dim + j][lane] = c;
+            }
+        }
+        Some(KMeansCodebook {
+            dim,
+            centroids,
+            blocked,
+        })
     }
 
     /// Length of the observation vectors it reads.
@@ -160,18 +213,39 @@ impl KMeansCodebook {
     }
 
     /// Index of the centroid nearest to `obs` in Euclidean distance; ties go to the lower index.
+    /// Each squared distance is summed over dimensions in order, as a plain loop would.
     #[inline]
     pub fn nearest(&self, obs: &[f32]) -> usize {
         let obs = &obs[..self.dim];
+        // Lane l sees centroids l, l + LANES, l + 2 LANES, ...: keep each lane's best, branch-free,
+        // and pick among the lanes at the end.
+        let mut lane_d2 = [f32::INFINITY; LANES];
+        let mut lane_block = [0u32; LANES];
+        for (block, columns) in self.blocked.chunks_exact(self.dim).enumerate() {
+            let mut d2 = [0.0f32; LANES];
+            for (column, &o) in columns.iter().zip(obs) {
+                for lane in 0..LANES {
+                    let d = column[lane] - o;
+                    d2[lane] += d * d;
+                }
+            }
+            for lane in 0..LANES {
+                // Strict: within a lane the earlier block, so the lower index, wins a tie.
+                let closer = d2[lane] < lane_d2[lane];
+                lane_d2[lane] = if closer { d2[lane] } else { lane_d2[lane] };
+                lane_block[lane] = if closer {
+                    block as u32
+                } else {
+                    lane_block[lane]
+                };
+            }
+        }
         let mut best = (0, f32::INFINITY);
-        for (i, centroid) in self.centroids.chunks_exact(self.dim).enumerate() {
-            let d2: f32 = centroid
-                .iter()
-                .zip(obs)
-                .map(|(c, o)| (c - o) * (c - o))
-                .sum();
-            if d2 < best.1 {
-                best = (i, d2);
+        for lane in 0..LANES {
+            let i = lane_block[lane] as usize * LANES + lane;
+            let d = lane_d2[lane];
+            if d < best.1 || (d == best.1 && i < best.0) {
+                best = (i, d);
             }
         }
         best.0
@@ -329,6 +403,16 @@ mod tests {
             };
             let best = (0..k).min_by(|&a, &b| dist(a).total_cmp(&dist(b))).unwrap();
             let got = book.nearest(&p);
+            // Summed in the same order, f32 brute force agrees exactly.
+            let dist32 = |i: usize| -> f32 {
+                let mut d2 = 0.0f32;
+                for j in 0..dim {
+                    d2 += (centroids[i * dim + j] - p[j]) * (centroids[i * dim + j] - p[j]);
+                }
+                d2
+            };
+            let best32 = (0..k).fold(0, |b, i| if dist32(i) < dist32(b) { i } else { b });
+            assert_eq!(got, best32);
             assert!(
                 got == best || (dist(got) - dist(best)).abs() < 1e-5,
                 "got {got} at {}, nearest {best} at {}",
@@ -340,11 +424,37 @@ mod tests {
     }
 
     #[test]
+    fn codebooks_of_any_k_and_dim_round_trip_through_bincode() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for (k, dim) in [(1, 1), (7, 3), (9, 16), (17, 21)] {
+            let centroids: Vec<f32> = (0..k * dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let book = KMeansCodebook::from_centroids(dim, centroids.clone()).unwrap();
+            for i in 0..k {
+                assert_eq!(book.nearest(&centroids[i * dim..(i + 1) * dim]), i);
+            }
+            let bytes = bincode::serialize(&book).unwrap();
+            let back: KMeansCodebook = bincode::deserialize(&bytes).unwrap();
+            assert_eq!(back, book);
+        }
+        let ragged = bincode::serialize(&(3usize, vec![1.0f32; 4])).unwrap();
+        let err = bincode::deserialize::<KMeansCodebook>(&ragged).unwrap_err();
+        assert!(err.to_string().contains("rows of length 3"), "{err}");
+    }
+
+    #[test]
     fn ties_go_to_the_lowest_index_and_ragged_codebooks_are_refused() {
         let book = KMeansCodebook::from_centroids(2, vec![1.0, 0.0, -1.0, 0.0, 0.0, 5.0]).unwrap();
         assert_eq!(book.nearest(&[0.0, 0.0]), 0);
         assert_eq!(book.nearest(&[-0.9, 0.1]), 1);
         assert_eq!(book.nearest(&[0.0, 4.0]), 2);
+        // Duplicates in the same lane (0 and 8) and in different lanes (3 and 11).
+        let mut centroids: Vec<f32> = (0..12).flat_map(|i| [i as f32, 10.0]).collect();
+        centroids[16..18].copy_from_slice(&[0.0, 10.0]);
+        centroids[22..24].copy_from_slice(&[3.0, 10.0]);
+        let book = KMeansCodebook::from_centroids(2, centroids).unwrap();
+        assert_eq!(book.nearest(&[0.0, 10.0]), 0);
+        assert_eq!(book.nearest(&[3.1, 10.0]), 3);
+        assert_eq!(book.nearest(&[9.0, 10.0]), 9);
         assert!(KMeansCodebook::from_centroids(2, vec![1.0, 0.0, 3.0]).is_none());
         assert!(KMeansCodebook::from_centroids(0, vec![]).is_none());
     }
