@@ -111,12 +111,19 @@ const TAN_PI_8: f32 = 0.414_213_57;
 /// The bins of one observation, feature by feature (see the module table).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GridFeatures {
+    /// Sector of the nearest pursuer as seen from the evader, 0..8.
     pub nearest_bearing: usize,
+    /// Distance bin of the nearest pursuer, 0..=edges.
     pub nearest_distance: usize,
+    /// Sector of the second-nearest pursuer (0 when there is only one).
     pub second_bearing: usize,
+    /// Sector of the evader's velocity, or [`SLOW`].
     pub velocity: usize,
+    /// 0 away from the x walls, 1 near the west wall, 2 near the east wall.
     pub x_wall: usize,
+    /// 0 away from the y walls, 1 near the south wall, 2 near the north wall.
     pub y_wall: usize,
+    /// Elapsed-time bin (0 unless time-aware).
     pub time: usize,
 }
 

@@ -163,7 +163,9 @@ impl QTableConfig {
 /// A discretizer as fitted for one scenario: what a policy stores to reproduce the table's states.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum FittedDiscretizer {
+    /// The feature grid, with the scales it reads the scenario's observation with.
     Grid(GridDiscretizer),
+    /// The fitted centroids.
     KMeans(KMeansCodebook),
 }
 
