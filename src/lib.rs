@@ -12,6 +12,7 @@ pub mod experiment;
 pub mod fsutil;
 pub mod learners;
 pub mod policy;
+pub mod qtable;
 pub mod report;
 pub mod rollout;
 pub mod scenario;
