@@ -1,1 +1,3 @@
 //! evasion
+
+pub mod dqn;

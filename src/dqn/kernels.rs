@@ -1,0 +1,272 @@
+//! Element-wise inner loops of the MLP and Adam, compiled twice.
+//!
+//! The crate is built for baseline x86-64 (SSE2), where these loops vectorise
+//! 4 wide. faer picks AVX2/AVX-512 kernels at run time for its products; to
+//! do the same for the hand-written loops, each kernel here has a plain body
+//! (`#[inline(always)]`) that is also instantiated inside a
+//! `#[target_feature(enable = "avx2")]` wrapper, and the wrapper is used when
+//! the CPU reports AVX2. Only lane-wise operations are vectorised (no FMA
+//! contraction, no reassociation), so both versions give bit-identical
+//! results.
+
+use faer::Mat;
+
+/// Calls `$generic(args)` through its AVX2 instantiation `$avx2` when the CPU
+/// supports AVX2, else directly.
+macro_rules! dispatch {
+    ($avx2:ident, $generic:ident ( $($arg:expr),* $(,)? )) => {{
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the wrapper only enables AVX2, which the CPU was
+                // just reported to support.
+                return unsafe { $avx2($($arg),*) };
+            }
+        }
+        $generic($($arg),*)
+    }};
+}
+
+/// Declares `$avx2` as `$generic` compiled with AVX2 enabled.
+macro_rules! avx2_instance {
+    ($avx2:ident = $generic:ident ( $($arg:ident : $ty:ty),* ) $(-> $ret:ty)?) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        unsafe fn $avx2($($arg: $ty),*) $(-> $ret)? {
+            $generic($($arg),*)
+        }
+    };
+}
+
+#[inline(always)]
+fn relu(x: f32) -> f32 {
+    // A select that lets NaN through, so a diverging network shows up as NaN
+    // Q-values instead of silently clamped zeros.
+    if x < 0.0 {
+        0.0
+    } else {
+        x
+    }
+}
+
+/// One dense layer for a single sample: `y = W x + b`, then ReLU if `relu_out`.
+pub(crate) fn dense_single(w: &Mat<f32>, bias: &[f32], x: &[f32], y: &mut [f32], relu_out: bool) {
+    dispatch!(
+        dense_single_avx2,
+        dense_single_generic(w, bias, x, y, relu_out)
+    )
+}
+
+avx2_instance!(dense_single_avx2 = dense_single_generic(w: &Mat<f32>, bias: &[f32], x: &[f32], y: &mut [f32], relu_out: bool));
+
+#[inline(always)]
+fn dense_single_generic(w: &Mat<f32>, bias: &[f32], x: &[f32], y: &mut [f32], relu_out: bool) {
+    let y = &mut y[..w.nrows()];
+    y.copy_from_slice(bias);
+    // y += x_j * W[:, j]: contiguous column axpys, which vectorise; a zero
+    // input (about half of the ReLU outputs) skips its whole column.
+    for (j, &xj) in x[..w.ncols()].iter().enumerate() {
+        if xj == 0.0 {
+            continue;
+        }
+        for (y, &w) in y.iter_mut().zip(w.col_as_slice(j)) {
+            *y += w * xj;
+        }
+    }
+    if relu_out {
+        y.iter_mut().for_each(|y| *y = relu(*y));
+    }
+}
+
+/// Adds `bias` to the first `batch` columns of `z`, then applies ReLU if
+/// `relu_out`: the fused epilogue of a batched layer.
+pub(crate) fn bias_act(z: &mut Mat<f32>, bias: &[f32], batch: usize, relu_out: bool) {
+    dispatch!(bias_act_avx2, bias_act_generic(z, bias, batch, relu_out))
+}
+
+avx2_instance!(bias_act_avx2 = bias_act_generic(z: &mut Mat<f32>, bias: &[f32], batch: usize, relu_out: bool));
+
+#[inline(always)]
+fn bias_act_generic(z: &mut Mat<f32>, bias: &[f32], batch: usize, relu_out: bool) {
+    for j in 0..batch {
+        let col = z.col_as_slice_mut(j);
+        if relu_out {
+            for (z, &b) in col.iter_mut().zip(bias) {
+                *z = relu(*z + b);
+            }
+        } else {
+            for (z, &b) in col.iter_mut().zip(bias) {
+                *z += b;
+            }
+        }
+    }
+}
+
+/// Zeroes `delta` wherever the matching ReLU output `act` is not positive,
+/// for the first `batch` columns (relu'(z) = [z > 0] = [relu(z) > 0]).
+pub(crate) fn relu_mask(delta: &mut Mat<f32>, act: &Mat<f32>, batch: usize) {
+    dispatch!(relu_mask_avx2, relu_mask_generic(delta, act, batch))
+}
+
+avx2_instance!(relu_mask_avx2 = relu_mask_generic(delta: &mut Mat<f32>, act: &Mat<f32>, batch: usize));
+
+#[inline(always)]
+fn relu_mask_generic(delta: &mut Mat<f32>, act: &Mat<f32>, batch: usize) {
+    for j in 0..batch {
+        let a = act.col_as_slice(j);
+        for (d, &a) in delta.col_as_slice_mut(j).iter_mut().zip(a) {
+            *d = if a > 0.0 { *d } else { 0.0 };
+        }
+    }
+}
+
+/// Sum of squares in `f64`.
+pub(crate) fn sum_squares(xs: &[f32]) -> f64 {
+    dispatch!(sum_squares_avx2, sum_squares_generic(xs))
+}
+
+avx2_instance!(sum_squares_avx2 = sum_squares_generic(xs: &[f32]) -> f64);
+
+#[inline(always)]
+fn sum_squares_generic(xs: &[f32]) -> f64 {
+    // Eight independent accumulators: a single running sum is one long
+    // dependency chain the compiler may not reorder, so it cannot vectorise.
+    const LANES: usize = 8;
+    let mut acc = [0.0f64; LANES];
+    let chunks = xs.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for (a, &x) in acc.iter_mut().zip(chunk) {
+            let x = f64::from(x);
+            *a += x * x;
+        }
+    }
+    let tail: f64 = tail.iter().map(|&x| f64::from(x) * f64::from(x)).sum();
+    acc.iter().sum::<f64>() + tail
+}
+
+/// Multiplies every entry by `factor`.
+pub(crate) fn scale(xs: &mut [f32], factor: f32) {
+    dispatch!(scale_avx2, scale_generic(xs, factor))
+}
+
+avx2_instance!(scale_avx2 = scale_generic(xs: &mut [f32], factor: f32));
+
+#[inline(always)]
+fn scale_generic(xs: &mut [f32], factor: f32) {
+    xs.iter_mut().for_each(|x| *x *= factor);
+}
+
+/// Per-step constants of an Adam update.
+#[derive(Clone, Copy)]
+pub(crate) struct AdamCoefficients {
+    pub beta1: f32,
+    pub beta2: f32,
+    /// `lr / (1 - beta1^t)`.
+    pub step_size: f32,
+    /// `1 / sqrt(1 - beta2^t)`.
+    pub inv_sqrt_correction2: f32,
+    pub epsilon: f32,
+}
+
+/// One Adam update of a parameter slice and its moment slices.
+pub(crate) fn adam_update(
+    theta: &mut [f32],
+    grad: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    c: AdamCoefficients,
+) {
+    dispatch!(adam_update_avx2, adam_update_generic(theta, grad, m, v, c))
+}
+
+avx2_instance!(adam_update_avx2 = adam_update_generic(theta: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32], c: AdamCoefficients));
+
+/// Moments below this magnitude are stored as zero (see `adam_update_generic`).
+const MOMENT_FLUSH: f32 = 1e-30;
+
+#[inline(always)]
+fn adam_update_generic(
+    theta: &mut [f32],
+    grad: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    c: AdamCoefficients,
+) {
+    let n = theta.len();
+    let (grad, m, v) = (&grad[..n], &mut m[..n], &mut v[..n]);
+    for i in 0..n {
+        let g = grad[i];
+        let mi = c.beta1 * m[i] + (1.0 - c.beta1) * g;
+        let vi = c.beta2 * v[i] + (1.0 - c.beta2) * g * g;
+        // A parameter whose gradient stays zero (a dead ReLU unit) has its
+        // moments decay geometrically into subnormal floats, where rounding
+        // then keeps them stuck forever and every multiply takes a slow
+        // microcode path. Flushing them to zero changes the update by less
+        // than lr * 1e-22 and keeps the loop at full speed.
+        m[i] = if mi.abs() < MOMENT_FLUSH { 0.0 } else { mi };
+        v[i] = if vi < MOMENT_FLUSH { 0.0 } else { vi };
+        // lr * m_hat / (sqrt(v_hat) + eps), with m_hat's correction folded
+        // into step_size and v_hat's into inv_sqrt_correction2.
+        theta[i] -= c.step_size * m[i] / (v[i].sqrt() * c.inv_sqrt_correction2 + c.epsilon);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn avx2_and_plain_versions_agree_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let xs: Vec<f32> = (0..1003)
+                .map(|i| ((i * 37 % 101) as f32 - 50.0) / 7.0)
+                .collect();
+            // SAFETY: AVX2 support was just checked.
+            let fast = unsafe { sum_squares_avx2(&xs) };
+            assert_eq!(fast.to_bits(), sum_squares_generic(&xs).to_bits());
+
+            let c = AdamCoefficients {
+                beta1: 0.9,
+                beta2: 0.999,
+                step_size: 1e-3,
+                inv_sqrt_correction2: 3.0,
+                epsilon: 1e-8,
+            };
+            let (mut t1, mut m1, mut v1) = (xs.clone(), vec![0.1; 1003], vec![0.2; 1003]);
+            let (mut t2, mut m2, mut v2) = (t1.clone(), m1.clone(), v1.clone());
+            let g: Vec<f32> = xs.iter().map(|x| x.sin()).collect();
+            // SAFETY: as above.
+            unsafe { adam_update_avx2(&mut t1, &g, &mut m1, &mut v1, c) };
+            adam_update_generic(&mut t2, &g, &mut m2, &mut v2, c);
+            assert_eq!((t1, m1, v1), (t2, m2, v2));
+        }
+    }
+
+    #[test]
+    fn sum_squares_handles_tails() {
+        assert_eq!(sum_squares_generic(&[]), 0.0);
+        assert_eq!(sum_squares_generic(&[3.0]), 9.0);
+        let xs: Vec<f32> = (1..=10).map(|i| i as f32).collect();
+        assert_eq!(sum_squares_generic(&xs), 385.0);
+    }
+
+    #[test]
+    fn stuck_subnormal_moments_are_flushed() {
+        let c = AdamCoefficients {
+            beta1: 0.9,
+            beta2: 0.999,
+            step_size: 1e-3,
+            inv_sqrt_correction2: 1.0,
+            epsilon: 1e-8,
+        };
+        // 0.9 * (smallest subnormal) rounds back to itself: without the
+        // flush it would stay subnormal forever.
+        let tiny = f32::from_bits(1);
+        assert_eq!(0.9 * tiny, tiny);
+        let (mut theta, mut m, mut v) = ([1.0f32], [tiny], [tiny]);
+        adam_update_generic(&mut theta, &[0.0], &mut m, &mut v, c);
+        assert_eq!((m[0], v[0], theta[0]), (0.0, 0.0, 1.0));
+    }
+}

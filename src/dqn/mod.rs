@@ -1,0 +1,17 @@
+//! Numeric core of the DQN: a hand-written multilayer perceptron on `faer`, its
+//! Adam optimiser, the TD loss of the paper's eq. 14, and the replay buffer.
+//!
+//! Everything here is built around buffers that are allocated once (a
+//! [`mlp::Workspace`] per network and batch size, a [`mlp::Gradients`], the
+//! [`adam::Adam`] moments, a [`replay::Batch`]) so that acting and learning
+//! allocate nothing per step. Samples are laid out one per *column*
+//! (activations are `width x batch`), which is the layout faer's kernels like.
+//!
+//! The agent that ties these together (epsilon schedule, target sync cadence,
+//! Double-DQN switch) lives elsewhere; this module only provides the pieces.
+
+pub mod adam;
+mod kernels;
+pub mod loss;
+pub mod mlp;
+pub mod replay;
