@@ -1,0 +1,130 @@
+//! DQN numeric hot paths: one full update step, greedy action latency and
+//! replay sampling.
+//!
+//! Run: `cargo bench --bench dqn_update -- --warm-up-time 1 --measurement-time 3`
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use evasion::dqn::adam::{Adam, AdamConfig};
+use evasion::dqn::loss::{td_loss, td_targets, TdLoss};
+use evasion::dqn::mlp::{argmax, Gradients, Mlp, SingleWorkspace, Workspace};
+use evasion::dqn::replay::{Batch, ReplayBuffer};
+use faer::Mat;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const BATCH: usize = 64;
+
+fn random_mat(rows: usize, cols: usize, rng: &mut impl Rng) -> Mat<f32> {
+    Mat::from_fn(rows, cols, |_, _| rng.random_range(-1.0..1.0))
+}
+
+/// One update on a fixed minibatch: target-network forward on the next
+/// observations, TD targets (eq. 14), online forward, Huber loss, backward,
+/// global-norm clip and an Adam step.
+fn bench_update(c: &mut Criterion) {
+    let mut group = c.benchmark_group("update_batch64");
+    for sizes in [[20, 64, 64, 5], [20, 256, 256, 5]] {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut online = Mlp::new(&sizes, &mut rng).unwrap();
+        let target = online.clone();
+        let obs = random_mat(20, BATCH, &mut rng);
+        let next_obs = random_mat(20, BATCH, &mut rng);
+        let actions: Vec<u32> = (0..BATCH).map(|_| rng.random_range(0..5)).collect();
+        let rewards: Vec<f32> = (0..BATCH).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let terminated: Vec<bool> = (0..BATCH).map(|_| rng.random_bool(0.05)).collect();
+
+        let mut ws = Workspace::new(&online, BATCH);
+        let mut target_ws = Workspace::new(&target, BATCH);
+        let mut grads = Gradients::new(&online);
+        let mut adam = Adam::new(
+            &online,
+            AdamConfig {
+                // Small steps keep the network in a realistic regime over
+                // millions of benchmark iterations.
+                learning_rate: 1e-6,
+                ..AdamConfig::default()
+            },
+        );
+        let mut d_q = Mat::zeros(5, BATCH);
+        let mut targets = vec![0.0f32; BATCH];
+
+        let label = format!("{sizes:?}");
+        group.bench_function(BenchmarkId::from_parameter(label), |b| {
+            b.iter(|| {
+                target.forward(next_obs.as_ref(), &mut target_ws);
+                td_targets(
+                    target_ws.output(),
+                    None,
+                    &rewards,
+                    &terminated,
+                    0.9,
+                    &mut targets,
+                );
+                online.forward(obs.as_ref(), &mut ws);
+                let loss = td_loss(TdLoss::Huber, ws.output(), &actions, &targets, d_q.as_mut());
+                online.backward(&mut ws, d_q.as_ref(), &mut grads);
+                grads.clip_global_norm(10.0);
+                adam.step(&mut online, &grads);
+                black_box(loss)
+            })
+        });
+    }
+    group.finish();
+}
+
+/// Greedy action for one observation: the hand-written single path against
+/// the batched (faer matvec) path at batch 1.
+fn bench_greedy(c: &mut Criterion) {
+    let mut group = c.benchmark_group("greedy_action");
+    let sizes = [20, 64, 64, 5];
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mlp = Mlp::new(&sizes, &mut rng).unwrap();
+    let observations: Vec<[f32; 20]> = (0..64)
+        .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
+        .collect();
+
+    let mut single = SingleWorkspace::new(&mlp);
+    let mut k = 0;
+    group.bench_function("[20, 64, 64, 5]/hand_loop", |b| {
+        b.iter(|| {
+            k = (k + 1) % observations.len();
+            black_box(mlp.argmax(black_box(&observations[k]), &mut single))
+        })
+    });
+
+    let mut ws1 = Workspace::new(&mlp, 1);
+    let mut k = 0;
+    group.bench_function("[20, 64, 64, 5]/faer_batch1", |b| {
+        b.iter(|| {
+            k = (k + 1) % observations.len();
+            let obs = faer::MatRef::from_column_major_slice(black_box(&observations[k][..]), 20, 1);
+            mlp.forward(obs, &mut ws1);
+            let out = ws1.output();
+            let q: [f32; 5] = std::array::from_fn(|a| out[(a, 0)]);
+            black_box(argmax(&q))
+        })
+    });
+    group.finish();
+}
+
+/// Drawing a batch of 64 from a full 100k-transition buffer.
+fn bench_replay(c: &mut Criterion) {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut replay = ReplayBuffer::new(100_000, 20);
+    let obs: [f32; 20] = std::array::from_fn(|i| i as f32);
+    for k in 0..100_000u32 {
+        replay.push(&obs, k % 5, 0.0, &obs, false);
+    }
+    let mut batch = Batch::new(20, BATCH);
+    c.bench_function("replay_sample_64", |b| {
+        b.iter(|| {
+            replay.sample_into(&mut rng, BATCH, &mut batch);
+            black_box(batch.rewards()[0])
+        })
+    });
+}
+
+criterion_group!(benches, bench_update, bench_greedy, bench_replay);
+criterion_main!(benches);
