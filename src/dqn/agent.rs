@@ -1,0 +1,392 @@
+//! The DQN evader (paper eq. 14): an online and a target MLP, a replay buffer, epsilon-greedy
+//! exploration from the paper's 0.5, Adam on the TD loss with gradient-norm clipping, hard or
+//! Polyak target sync, and Double DQN as an option. Reads top to bottom: settings, construction,
+//! acting, learning (the one update function), saving.
+
+use super::adam::{Adam, AdamConfig};
+use super::loss::{td_loss, td_targets, TdLoss};
+use super::mlp::{Gradients, Mlp, MlpParams, SingleWorkspace, Workspace};
+use super::replay::{Batch, ReplayBuffer};
+use crate::agent::{ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition};
+use crate::policy::{PolicyError, PolicyFile, Provenance, ScenarioFacts};
+use crate::scenario::Scenario;
+use crate::sim::Action;
+use faer::Mat;
+use rand::{Rng, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// DQN settings. Every field has a default; unknown keys are refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DqnConfig {
+    /// Hidden layer widths (ReLU); input and output sizes come from the scenario.
+    pub hidden: Vec<usize>,
+    /// Adam step size.
+    pub learning_rate: f32,
+    /// omega, the discount of eq. 14 (paper: 0.9).
+    pub discount: f32,
+    /// Transitions per update.
+    pub batch_size: usize,
+    /// Replay ring capacity, transitions.
+    pub buffer_capacity: usize,
+    /// Env steps before the first update.
+    pub learning_starts: u64,
+    /// One update every this many env steps.
+    pub train_every: u64,
+    /// Hard target sync every this many updates (ignored when `polyak_tau` is set).
+    pub target_update_every: u64,
+    /// If set, Polyak-average the target after every update: target <- tau online + (1-tau) target.
+    pub polyak_tau: Option<f32>,
+    /// Double DQN targets (online network picks, target network evaluates).
+    pub double_dqn: bool,
+    /// `huber` or `mse` (eq. 14 as written).
+    pub loss: TdLoss,
+    /// Global gradient L2-norm clip.
+    pub grad_clip_norm: f32,
+    /// Exploration at the start (paper: 0.5).
+    pub epsilon_start: f64,
+    /// Exploration floor.
+    pub epsilon_end: f64,
+    /// Env steps over which epsilon falls linearly from start to end.
+    pub epsilon_decay_steps: u64,
+}
+
+impl Default for DqnConfig {
+    fn default() -> Self {
+        DqnConfig {
+            hidden: vec![64, 64],
+            learning_rate: 5e-4,
+            discount: 0.9,
+            batch_size: 64,
+            buffer_capacity: 100_000,
+            learning_starts: 1_000,
+            train_every: 4,
+            target_update_every: 250,
+            polyak_tau: None,
+            double_dqn: false,
+            loss: TdLoss::Huber,
+            grad_clip_norm: 10.0,
+            epsilon_start: 0.5,
+            epsilon_end: 0.02,
+            epsilon_decay_steps: 50_000,
+        }
+    }
+}
+
+/// A DQN setting that cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("dqn.{key} {message}")]
+pub struct DqnConfigError {
+    pub key: &'static str,
+    pub message: String,
+}
+
+impl DqnConfig {
+    /// Checks every value; the error names the key and the value.
+    pub fn validate(&self) -> Result<(), DqnConfigError> {
+        let bad = |key, message: String| Err(DqnConfigError { key, message });
+        if self.hidden.contains(&0) {
+            return bad("hidden", format!("widths must be >= 1, got {:?}", self.hidden));
+        }
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
+            return bad("learning_rate", format!("must be > 0, got {}", self.learning_rate));
+        }
+        if !(0.0..=1.0).contains(&self.discount) {
+            return bad("discount", format!("must be in [0, 1], got {}", self.discount));
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size", "must be >= 1, got 0".into());
+        }
+        if self.buffer_capacity < self.batch_size {
+            return bad(
+                "buffer_capacity",
+                format!("must be >= batch_size ({}), got {}", self.batch_size, self.buffer_capacity),
+            );
+        }
+        if self.train_every == 0 {
+            return bad("train_every", "must be >= 1, got 0".into());
+        }
+        if self.target_update_every == 0 {
+            return bad("target_update_every", "must be >= 1, got 0".into());
+        }
+        if let Some(tau) = self.polyak_tau {
+            if !(tau > 0.0 && tau <= 1.0) {
+                return bad("polyak_tau", format!("must be in (0, 1], got {tau}"));
+            }
+        }
+        if !(self.grad_clip_norm > 0.0) {
+            return bad("grad_clip_norm", format!("must be > 0, got {}", self.grad_clip_norm));
+        }
+        for (key, v) in [("epsilon_start", self.epsilon_start), ("epsilon_end", self.epsilon_end)] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(key, format!("must be in [0, 1], got {v}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Layer sizes for an observation of `inputs` numbers.
+    pub fn sizes(&self, inputs: usize) -> Vec<usize> {
+        let mut sizes = vec![inputs];
+        sizes.extend(&self.hidden);
+        sizes.push(Action::COUNT);
+        sizes
+    }
+}
+
+/// Everything a checkpoint holds.
+#[derive(Serialize, Deserialize)]
+struct DqnCheckpoint {
+    online: MlpParams,
+    target: MlpParams,
+    adam: Adam,
+    replay: ReplayBuffer,
+    env_steps: u64,
+    updates: u64,
+}
+
+/// The DQN learner.
+pub struct Dqn {
+    config: DqnConfig,
+    online: Mlp,
+    target: Mlp,
+    adam: Adam,
+    replay: ReplayBuffer,
+    // Buffers allocated once: the hot paths below allocate nothing.
+    batch: Batch,
+    online_ws: Workspace,
+    target_ws: Workspace,
+    online_next_ws: Workspace,
+    single_ws: SingleWorkspace,
+    grads: Gradients,
+    targets: Vec<f32>,
+    d_q: Mat<f32>,
+    env_steps: u64,
+    updates: u64,
+}
+
+impl Dqn {
+    /// A fresh learner for observations of `inputs` numbers; weights drawn from `seed`.
+    pub fn new(config: DqnConfig, inputs: usize, seed: u64) -> Result<Dqn, DqnConfigError> {
+        config.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let online = Mlp::new(&config.sizes(inputs), &mut rng).map_err(|e| DqnConfigError {
+            key: "hidden",
+            message: e.to_string(),
+        })?;
+        Ok(Dqn::from_network(config, online))
+    }
+
+    fn from_network(config: DqnConfig, online: Mlp) -> Dqn {
+        let inputs = online.n_inputs();
+        let b = config.batch_size;
+        let mut target = online.clone();
+        target.copy_from(&online);
+        Dqn {
+            adam: Adam::new(
+                &online,
+                AdamConfig {
+                    learning_rate: config.learning_rate,
+                    ..AdamConfig::default()
+                },
+            ),
+            replay: ReplayBuffer::new(config.buffer_capacity, inputs),
+            batch: Batch::new(inputs, b),
+            online_ws: Workspace::new(&online, b),
+            target_ws: Workspace::new(&online, b),
+            online_next_ws: Workspace::new(&online, b),
+            single_ws: SingleWorkspace::new(&online),
+            grads: Gradients::new(&online),
+            targets: vec![0.0; b],
+            d_q: Mat::zeros(Action::COUNT, b),
+            env_steps: 0,
+            updates: 0,
+            target,
+            online,
+            config,
+        }
+    }
+
+    /// A greedy learner from a policy file, checked against `scenario`.
+    pub fn from_policy(file: &PolicyFile, scenario: &Scenario, origin: &str) -> Result<Dqn, PolicyError> {
+        file.expect_learner("dqn", origin)?;
+        file.facts.check(scenario, origin)?;
+        let decode = |message: String| PolicyError::Decode {
+            path: origin.to_string(),
+            message,
+        };
+        let config: DqnConfig = toml::from_str(&file.settings).map_err(|e| decode(e.message().to_string()))?;
+        let params: MlpParams = bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
+        let online = Mlp::from_params(&params).map_err(|e| decode(e.to_string()))?;
+        if online.n_inputs() != scenario.observation_size() || online.n_outputs() != Action::COUNT {
+            return Err(decode(format!(
+                "network is {:?}, the scenario needs {} inputs and {} outputs",
+                online.sizes(),
+                scenario.observation_size(),
+                Action::COUNT
+            )));
+        }
+        let mut config = config;
+        // A policy only acts; a one-slot buffer keeps loading cheap.
+        config.buffer_capacity = config.batch_size;
+        Ok(Dqn::from_network(config, online))
+    }
+
+    pub fn config(&self) -> &DqnConfig {
+        &self.config
+    }
+
+    /// The online network.
+    pub fn network(&self) -> &Mlp {
+        &self.online
+    }
+
+    /// Q-values of one observation, into `out` (length 5).
+    pub fn q_values(&mut self, observation: &[f32], out: &mut [f32]) {
+        self.online.q_values(observation, &mut self.single_ws, out);
+    }
+
+    /// Linear decay over env steps, from the paper's 0.5 to the floor.
+    fn current_epsilon(&self) -> f64 {
+        let c = &self.config;
+        let frac = (self.env_steps as f64 / c.epsilon_decay_steps.max(1) as f64).min(1.0);
+        c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
+    }
+
+    /// One gradient step on a replayed minibatch (eq. 14); returns (TD loss, mean Q of the taken actions).
+    fn update(&mut self, mut rng: &mut dyn RngCore) -> (f64, f64) {
+        let b = self.config.batch_size;
+        self.replay.sample_into(&mut rng, b, &mut self.batch);
+
+        // Q_target = r + omega * max_a' Q(s', a'; lambda^-), no bootstrap past `terminated`.
+        self.target.forward(self.batch.next_obs(), &mut self.target_ws);
+        let online_next = if self.config.double_dqn {
+            self.online.forward(self.batch.next_obs(), &mut self.online_next_ws);
+            Some(self.online_next_ws.output())
+        } else {
+            None
+        };
+        td_targets(
+            self.target_ws.output(),
+            online_next,
+            self.batch.rewards(),
+            self.batch.terminated(),
+            self.config.discount,
+            &mut self.targets,
+        );
+
+        // L(theta) and dL/dQ on the taken actions, then backpropagate, clip, and step Adam.
+        self.online.forward(self.batch.obs(), &mut self.online_ws);
+        let loss = td_loss(
+            self.config.loss,
+            self.online_ws.output(),
+            self.batch.actions(),
+            &self.targets,
+            self.d_q.as_mut(),
+        );
+        let q = self.online_ws.output();
+        let q_mean = (0..b).map(|j| q[(self.batch.actions()[j] as usize, j)] as f64).sum::<f64>() / b as f64;
+        self.online.backward(&mut self.online_ws, self.d_q.as_ref(), &mut self.grads);
+        self.grads.clip_global_norm(self.config.grad_clip_norm);
+        self.adam.step(&mut self.online, &self.grads);
+        self.updates += 1;
+
+        // lambda^- follows theta: Polyak every update, or a hard copy every C updates.
+        match self.config.polyak_tau {
+            Some(tau) => self.target.polyak_from(&self.online, tau),
+            None if self.updates % self.config.target_update_every == 0 => self.target.copy_from(&self.online),
+            None => {}
+        }
+        (loss as f64, q_mean)
+    }
+}
+
+impl Agent for Dqn {
+    fn name(&self) -> &str {
+        "dqn"
+    }
+
+    fn act(&mut self, percept: &Percept<'_>, mode: ActMode, rng: &mut dyn RngCore) -> Action {
+        if mode == ActMode::Explore && rng.random::<f64>() < self.current_epsilon() {
+            return Action::from_index(rng.random_range(0..Action::COUNT));
+        }
+        Action::from_index(self.online.argmax(percept.observation, &mut self.single_ws))
+    }
+
+    fn learn(&mut self, t: &Transition<'_>, rng: &mut dyn RngCore) -> LearnReport {
+        // Only `terminated` is stored: a truncated transition still bootstraps.
+        self.replay.push(t.observation, t.action.index() as u32, t.reward as f32, t.next_observation, t.terminated);
+        self.env_steps += 1;
+        let c = &self.config;
+        if self.env_steps < c.learning_starts || self.env_steps % c.train_every != 0 || self.replay.len() < c.batch_size {
+            return LearnReport::default();
+        }
+        let (loss, q_mean) = self.update(rng);
+        LearnReport {
+            td_loss: Some(loss),
+            q_mean: Some(q_mean),
+        }
+    }
+
+    fn epsilon(&self) -> f64 {
+        self.current_epsilon()
+    }
+}
+
+impl Learner for Dqn {
+    fn policy(&self, facts: ScenarioFacts, provenance: Provenance) -> PolicyFile {
+        PolicyFile {
+            learner: "dqn".into(),
+            settings: toml::to_string(&self.config).expect("settings serialize"),
+            facts,
+            provenance,
+            payload: bincode::serialize(&self.online.to_params()).expect("weights serialize"),
+        }
+    }
+
+    fn checkpoint(&self) -> Vec<u8> {
+        let cp = DqnCheckpoint {
+            online: self.online.to_params(),
+            target: self.target.to_params(),
+            adam: self.adam.clone(),
+            replay: self.replay.clone(),
+            env_steps: self.env_steps,
+            updates: self.updates,
+        };
+        bincode::serialize(&cp).expect("checkpoint serializes")
+    }
+
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
+        let cp: DqnCheckpoint =
+            bincode::deserialize(bytes).map_err(|e| RestoreError(format!("dqn checkpoint does not decode: {e}")))?;
+        let online = Mlp::from_params(&cp.online).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        if online.sizes() != self.online.sizes() {
+            return Err(RestoreError(format!(
+                "dqn checkpoint network is {:?}, this run's is {:?}",
+                online.sizes(),
+                self.online.sizes()
+            )));
+        }
+        let target = Mlp::from_params(&cp.target).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        cp.adam.check_fits(&online).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        if cp.replay.obs_dim() != self.replay.obs_dim() || cp.replay.capacity() != self.replay.capacity() {
+            return Err(RestoreError("dqn checkpoint replay buffer does not match the settings".into()));
+        }
+        self.online = online;
+        self.target = target;
+        self.adam = cp.adam;
+        self.replay = cp.replay;
+        self.env_steps = cp.env_steps;
+        self.updates = cp.updates;
+        Ok(())
+    }
+
+    fn stats(&self) -> LearnerStats {
+        LearnerStats {
+            epsilon: self.current_epsilon(),
+            updates: self.updates,
+            coverage: None,
+        }
+    }
+}
