@@ -7,7 +7,9 @@ use super::adam::{Adam, AdamConfig};
 use super::loss::{td_loss, td_targets, TdLoss};
 use super::mlp::{Gradients, Mlp, MlpParams, SingleWorkspace, Workspace};
 use super::replay::{Batch, ReplayBuffer};
-use crate::agent::{ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition};
+use crate::agent::{
+    ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
+};
 use crate::policy::{PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::scenario::Scenario;
 use crate::sim::Action;
@@ -87,13 +89,22 @@ impl DqnConfig {
     pub fn validate(&self) -> Result<(), DqnConfigError> {
         let bad = |key, message: String| Err(DqnConfigError { key, message });
         if self.hidden.contains(&0) {
-            return bad("hidden", format!("widths must be >= 1, got {:?}", self.hidden));
+            return bad(
+                "hidden",
+                format!("widths must be >= 1, got {:?}", self.hidden),
+            );
         }
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
-            return bad("learning_rate", format!("must be > 0, got {}", self.learning_rate));
+            return bad(
+                "learning_rate",
+                format!("must be > 0, got {}", self.learning_rate),
+            );
         }
         if !(0.0..=1.0).contains(&self.discount) {
-            return bad("discount", format!("must be in [0, 1], got {}", self.discount));
+            return bad(
+                "discount",
+                format!("must be in [0, 1], got {}", self.discount),
+            );
         }
         if self.batch_size == 0 {
             return bad("batch_size", "must be >= 1, got 0".into());
@@ -101,7 +112,10 @@ impl DqnConfig {
         if self.buffer_capacity < self.batch_size {
             return bad(
                 "buffer_capacity",
-                format!("must be >= batch_size ({}), got {}", self.batch_size, self.buffer_capacity),
+                format!(
+                    "must be >= batch_size ({}), got {}",
+                    self.batch_size, self.buffer_capacity
+                ),
             );
         }
         if self.train_every == 0 {
@@ -116,9 +130,15 @@ impl DqnConfig {
             }
         }
         if !(self.grad_clip_norm > 0.0) {
-            return bad("grad_clip_norm", format!("must be > 0, got {}", self.grad_clip_norm));
+            return bad(
+                "grad_clip_norm",
+                format!("must be > 0, got {}", self.grad_clip_norm),
+            );
         }
-        for (key, v) in [("epsilon_start", self.epsilon_start), ("epsilon_end", self.epsilon_end)] {
+        for (key, v) in [
+            ("epsilon_start", self.epsilon_start),
+            ("epsilon_end", self.epsilon_end),
+        ] {
             if !(0.0..=1.0).contains(&v) {
                 return bad(key, format!("must be in [0, 1], got {v}"));
             }
@@ -178,6 +198,12 @@ impl Dqn {
         Ok(Dqn::from_network(config, online))
     }
 
+    /// A learner around a given network (its target starts as a copy), for tests and tools.
+    pub fn with_network(config: DqnConfig, online: Mlp) -> Result<Dqn, DqnConfigError> {
+        config.validate()?;
+        Ok(Dqn::from_network(config, online))
+    }
+
     fn from_network(config: DqnConfig, online: Mlp) -> Dqn {
         let inputs = online.n_inputs();
         let b = config.batch_size;
@@ -209,15 +235,21 @@ impl Dqn {
     }
 
     /// A greedy learner from a policy file, checked against `scenario`.
-    pub fn from_policy(file: &PolicyFile, scenario: &Scenario, origin: &str) -> Result<Dqn, PolicyError> {
+    pub fn from_policy(
+        file: &PolicyFile,
+        scenario: &Scenario,
+        origin: &str,
+    ) -> Result<Dqn, PolicyError> {
         file.expect_learner("dqn", origin)?;
         file.facts.check(scenario, origin)?;
         let decode = |message: String| PolicyError::Decode {
             path: origin.to_string(),
             message,
         };
-        let config: DqnConfig = toml::from_str(&file.settings).map_err(|e| decode(e.message().to_string()))?;
-        let params: MlpParams = bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
+        let config: DqnConfig =
+            toml::from_str(&file.settings).map_err(|e| decode(e.message().to_string()))?;
+        let params: MlpParams =
+            bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
         let online = Mlp::from_params(&params).map_err(|e| decode(e.to_string()))?;
         if online.n_inputs() != scenario.observation_size() || online.n_outputs() != Action::COUNT {
             return Err(decode(format!(
@@ -260,9 +292,11 @@ impl Dqn {
         self.replay.sample_into(&mut rng, b, &mut self.batch);
 
         // Q_target = r + omega * max_a' Q(s', a'; lambda^-), no bootstrap past `terminated`.
-        self.target.forward(self.batch.next_obs(), &mut self.target_ws);
+        self.target
+            .forward(self.batch.next_obs(), &mut self.target_ws);
         let online_next = if self.config.double_dqn {
-            self.online.forward(self.batch.next_obs(), &mut self.online_next_ws);
+            self.online
+                .forward(self.batch.next_obs(), &mut self.online_next_ws);
             Some(self.online_next_ws.output())
         } else {
             None
@@ -286,8 +320,12 @@ impl Dqn {
             self.d_q.as_mut(),
         );
         let q = self.online_ws.output();
-        let q_mean = (0..b).map(|j| q[(self.batch.actions()[j] as usize, j)] as f64).sum::<f64>() / b as f64;
-        self.online.backward(&mut self.online_ws, self.d_q.as_ref(), &mut self.grads);
+        let q_mean = (0..b)
+            .map(|j| q[(self.batch.actions()[j] as usize, j)] as f64)
+            .sum::<f64>()
+            / b as f64;
+        self.online
+            .backward(&mut self.online_ws, self.d_q.as_ref(), &mut self.grads);
         self.grads.clip_global_norm(self.config.grad_clip_norm);
         self.adam.step(&mut self.online, &self.grads);
         self.updates += 1;
@@ -295,7 +333,9 @@ impl Dqn {
         // lambda^- follows theta: Polyak every update, or a hard copy every C updates.
         match self.config.polyak_tau {
             Some(tau) => self.target.polyak_from(&self.online, tau),
-            None if self.updates % self.config.target_update_every == 0 => self.target.copy_from(&self.online),
+            None if self.updates % self.config.target_update_every == 0 => {
+                self.target.copy_from(&self.online)
+            }
             None => {}
         }
         (loss as f64, q_mean)
@@ -316,10 +356,19 @@ impl Agent for Dqn {
 
     fn learn(&mut self, t: &Transition<'_>, rng: &mut dyn RngCore) -> LearnReport {
         // Only `terminated` is stored: a truncated transition still bootstraps.
-        self.replay.push(t.observation, t.action.index() as u32, t.reward as f32, t.next_observation, t.terminated);
+        self.replay.push(
+            t.observation,
+            t.action.index() as u32,
+            t.reward as f32,
+            t.next_observation,
+            t.terminated,
+        );
         self.env_steps += 1;
         let c = &self.config;
-        if self.env_steps < c.learning_starts || self.env_steps % c.train_every != 0 || self.replay.len() < c.batch_size {
+        if self.env_steps < c.learning_starts
+            || self.env_steps % c.train_every != 0
+            || self.replay.len() < c.batch_size
+        {
             return LearnReport::default();
         }
         let (loss, q_mean) = self.update(rng);
@@ -358,9 +407,10 @@ impl Learner for Dqn {
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
-        let cp: DqnCheckpoint =
-            bincode::deserialize(bytes).map_err(|e| RestoreError(format!("dqn checkpoint does not decode: {e}")))?;
-        let online = Mlp::from_params(&cp.online).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        let cp: DqnCheckpoint = bincode::deserialize(bytes)
+            .map_err(|e| RestoreError(format!("dqn checkpoint does not decode: {e}")))?;
+        let online = Mlp::from_params(&cp.online)
+            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
         if online.sizes() != self.online.sizes() {
             return Err(RestoreError(format!(
                 "dqn checkpoint network is {:?}, this run's is {:?}",
@@ -368,10 +418,17 @@ impl Learner for Dqn {
                 self.online.sizes()
             )));
         }
-        let target = Mlp::from_params(&cp.target).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
-        cp.adam.check_fits(&online).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
-        if cp.replay.obs_dim() != self.replay.obs_dim() || cp.replay.capacity() != self.replay.capacity() {
-            return Err(RestoreError("dqn checkpoint replay buffer does not match the settings".into()));
+        let target = Mlp::from_params(&cp.target)
+            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        cp.adam
+            .check_fits(&online)
+            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        if cp.replay.obs_dim() != self.replay.obs_dim()
+            || cp.replay.capacity() != self.replay.capacity()
+        {
+            return Err(RestoreError(
+                "dqn checkpoint replay buffer does not match the settings".into(),
+            ));
         }
         self.online = online;
         self.target = target;

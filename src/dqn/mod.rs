@@ -11,8 +11,8 @@
 //! Double-DQN switch) lives elsewhere; this module only provides the pieces.
 
 pub mod adam;
+pub mod agent;
 mod kernels;
 pub mod loss;
 pub mod mlp;
 pub mod replay;
-pub mod agent;

@@ -1,0 +1,341 @@
+//! The DQN learner: one update by hand, learning a task with a known answer, policies and
+//! checkpoints round-tripping, and beating the random evader on slow-3 after a short budget.
+
+use evasion::agent::{ActMode, Agent, Learner, Percept, Transition};
+use evasion::dqn::agent::{Dqn, DqnConfig};
+use evasion::dqn::loss::TdLoss;
+use evasion::dqn::mlp::Mlp;
+use evasion::episode::play_episode;
+use evasion::evaders::RandomEvader;
+use evasion::policy::{PolicyFile, Provenance, ScenarioFacts};
+use evasion::scenario::Scenario;
+use evasion::seeds::eval_episode_seed;
+use evasion::sim::{Action, Env, World};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// A world for percepts where the learner only reads the observation.
+fn dummy_world() -> World {
+    let s = Scenario::load("slow-3").unwrap();
+    *Env::new(&s).world()
+}
+
+fn transition<'a>(
+    obs: &'a [f32],
+    action: Action,
+    reward: f64,
+    next: &'a [f32],
+    terminated: bool,
+) -> Transition<'a> {
+    Transition {
+        observation: obs,
+        action,
+        reward,
+        next_observation: next,
+        terminated,
+        truncated: false,
+    }
+}
+
+/// One update on a one-layer net (Q = W s + b, 2 inputs, 5 actions), MSE loss, batch 1, by hand.
+/// Adam's first step moves every parameter with a non-zero gradient by lr * sign(g) (m_hat = g,
+/// v_hat = g^2), and leaves the rest where they were.
+#[test]
+fn one_update_by_hand_on_a_one_layer_net() {
+    let mut net = Mlp::zeros(&[2, 5]).unwrap();
+    // W row a = (a, -a) / 10, b = 0.
+    for a in 0..5 {
+        net.weight_mut(0)[(a, 0)] = a as f32 / 10.0;
+        net.weight_mut(0)[(a, 1)] = -(a as f32) / 10.0;
+    }
+    let config = DqnConfig {
+        hidden: vec![],
+        learning_rate: 0.01,
+        discount: 0.9,
+        batch_size: 1,
+        buffer_capacity: 1,
+        learning_starts: 1,
+        train_every: 1,
+        target_update_every: 1000,
+        loss: TdLoss::Mse,
+        grad_clip_norm: 1e6,
+        ..DqnConfig::default()
+    };
+    let mut dqn = Dqn::with_network(config, net).unwrap();
+    let s = [1.0f32, 2.0];
+    let s2 = [3.0f32, 1.0];
+    // Q(s, E2) = 0.2 * 1 - 0.2 * 2 = -0.2. Target net = initial net: Q(s', a) = a (3 - 1) / 10 = 0.2 a,
+    // max at a = 4: 0.8. y = r + 0.9 * 0.8 = 1 + 0.72 = 1.72. delta = -0.2 - 1.72 = -1.92 < 0.
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let report = dqn.learn(&transition(&s, Action::Backward, 1.0, &s2, false), &mut rng);
+    let loss = report.td_loss.expect("an update ran");
+    assert!((loss - 1.92f64 * 1.92).abs() < 1e-5, "MSE loss {loss}");
+    assert!((report.q_mean.unwrap() + 0.2).abs() < 1e-6);
+    // dL/dQ = 2 delta < 0, so W[2] moves up by lr along sign(s) = (+, +), b[2] up by lr.
+    let w = dqn.network().weight(0);
+    assert!((w[(2, 0)] - (0.2 + 0.01)).abs() < 1e-6);
+    assert!((w[(2, 1)] - (-0.2 + 0.01)).abs() < 1e-6);
+    assert!((dqn.network().bias(0)[2] - 0.01).abs() < 1e-6);
+    // Rows of the actions not taken are untouched.
+    for a in [0usize, 1, 3, 4] {
+        assert_eq!(w[(a, 0)], a as f32 / 10.0);
+        assert_eq!(dqn.network().bias(0)[a], 0.0);
+    }
+    // A terminated transition does not bootstrap: y = r exactly.
+    let mut dqn2 = Dqn::with_network(dqn.config().clone(), Mlp::zeros(&[2, 5]).unwrap()).unwrap();
+    let report = dqn2.learn(&transition(&s, Action::Idle, 1.0, &s2, true), &mut rng);
+    assert!(
+        (report.td_loss.unwrap() - 1.0).abs() < 1e-6,
+        "delta = 0 - 1"
+    );
+}
+
+/// A corridor of 6 cells with a goal at the right end (+1, terminal) and a trap at the left end
+/// (-1, terminal), -0.01 per step; E4 moves right, E3 left, the rest stay. From every inner cell
+/// the optimal action is E4.
+struct Corridor {
+    cell: usize,
+}
+
+impl Corridor {
+    const CELLS: usize = 6;
+    fn obs(&self) -> [f32; 6] {
+        let mut o = [0.0; 6];
+        o[self.cell] = 1.0;
+        o
+    }
+    fn step(&mut self, a: Action) -> (f64, bool) {
+        match a {
+            Action::Right => self.cell += 1,
+            Action::Left => self.cell -= 1,
+            _ => {}
+        }
+        if self.cell == Self::CELLS - 1 {
+            (1.0, true)
+        } else if self.cell == 0 {
+            (-1.0, true)
+        } else {
+            (-0.01, false)
+        }
+    }
+}
+
+#[test]
+fn learns_the_optimal_policy_of_a_corridor() {
+    let config = DqnConfig {
+        hidden: vec![32],
+        learning_rate: 3e-3,
+        discount: 0.9,
+        batch_size: 32,
+        buffer_capacity: 5000,
+        learning_starts: 200,
+        train_every: 1,
+        target_update_every: 100,
+        epsilon_start: 0.5,
+        epsilon_end: 0.1,
+        epsilon_decay_steps: 2000,
+        ..DqnConfig::default()
+    };
+    let mut dqn = Dqn::new(config, 6, 3).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let world = dummy_world();
+    let mut env = Corridor { cell: 2 };
+    for step in 0..5000u64 {
+        let obs = env.obs();
+        let a = dqn.act(
+            &Percept {
+                observation: &obs,
+                world: &world,
+            },
+            ActMode::Explore,
+            &mut rng,
+        );
+        let (r, done) = env.step(a);
+        // Cut long wanderings off (truncated: still bootstraps).
+        let truncated = !done && step % 50 == 49;
+        let next = env.obs();
+        dqn.learn(
+            &Transition {
+                observation: &obs,
+                action: a,
+                reward: r,
+                next_observation: &next,
+                terminated: done,
+                truncated,
+            },
+            &mut rng,
+        );
+        if done || truncated {
+            env = Corridor {
+                cell: 1 + (step as usize % 4),
+            };
+        }
+    }
+    for cell in 1..Corridor::CELLS - 1 {
+        let obs = Corridor { cell }.obs();
+        let a = dqn.act(
+            &Percept {
+                observation: &obs,
+                world: &world,
+            },
+            ActMode::Greedy,
+            &mut rng,
+        );
+        assert_eq!(a, Action::Right, "cell {cell}");
+    }
+}
+
+fn trained_on_slow3(steps: u64) -> (Scenario, Dqn) {
+    let s = Scenario::load("slow-3").unwrap();
+    let config = DqnConfig {
+        learning_starts: 500,
+        epsilon_decay_steps: steps / 2,
+        ..DqnConfig::default()
+    };
+    let dqn = Dqn::new(config, s.observation_size(), 5).unwrap();
+    let mut trainer = evasion::train::Trainer::new(&s, Box::new(dqn), 5);
+    for _ in 0..steps {
+        trainer.step();
+    }
+    let bytes = trainer.learner.checkpoint();
+    let mut dqn = Dqn::new(
+        DqnConfig {
+            learning_starts: 500,
+            epsilon_decay_steps: steps / 2,
+            ..DqnConfig::default()
+        },
+        s.observation_size(),
+        5,
+    )
+    .unwrap();
+    dqn.restore(&bytes).unwrap();
+    (s, dqn)
+}
+
+fn mean_survival(s: &Scenario, agent: &mut dyn Agent, episodes: u64) -> f64 {
+    let mut env = Env::new(s);
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    (0..episodes)
+        .map(|i| {
+            play_episode(
+                &mut env,
+                agent,
+                eval_episode_seed(1000, i),
+                ActMode::Greedy,
+                &mut rng,
+                |_, _| {},
+            )
+            .survival_s
+        })
+        .sum::<f64>()
+        / episodes as f64
+}
+
+#[test]
+fn short_training_on_slow3_survives_longer_than_random() {
+    let (s, mut dqn) = trained_on_slow3(30_000);
+    let trained = mean_survival(&s, &mut dqn, 60);
+    let random = mean_survival(&s, &mut RandomEvader, 60);
+    assert!(
+        trained > random,
+        "dqn {trained:.1} s vs random {random:.1} s"
+    );
+}
+
+#[test]
+fn policy_round_trip_gives_identical_greedy_actions_and_checks_the_scenario() {
+    let (s, mut dqn) = trained_on_slow3(2_000);
+    let file = dqn.policy(ScenarioFacts::of(&s), Provenance::default());
+    let bytes = file.to_bytes();
+    let loaded_file = PolicyFile::from_bytes(&bytes, "mem").unwrap();
+    let mut loaded = Dqn::from_policy(&loaded_file, &s, "mem").unwrap();
+    let mut env = Env::new(&s);
+    let mut obs = vec![0.0; env.observation_size()];
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    for seed in 0..20 {
+        env.reset(seed);
+        for _ in 0..20 {
+            env.observe(&mut obs);
+            let p = Percept {
+                observation: &obs,
+                world: env.world(),
+            };
+            let a = dqn.act(&p, ActMode::Greedy, &mut rng);
+            assert_eq!(a, loaded.act(&p, ActMode::Greedy, &mut rng));
+            if env.step(a).terminated {
+                break;
+            }
+        }
+    }
+    let four = Scenario::load("slow-4").unwrap();
+    let err = Dqn::from_policy(&loaded_file, &four, "p.bin")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("pursuer count is 3 in the policy but 4 here"),
+        "{err}"
+    );
+    let mut wrong = loaded_file.clone();
+    wrong.learner = "qtable".into();
+    assert!(Dqn::from_policy(&wrong, &s, "p.bin").is_err());
+}
+
+/// Restoring a checkpoint and continuing gives bit-identical weights to never stopping.
+#[test]
+fn checkpoint_restore_continues_bit_identically() {
+    let s = Scenario::load("fast-3").unwrap();
+    let config = DqnConfig {
+        learning_starts: 200,
+        ..DqnConfig::default()
+    };
+    let make = || Box::new(Dqn::new(config.clone(), s.observation_size(), 8).unwrap());
+    let mut straight = evasion::train::Trainer::new(&s, make(), 8);
+    for _ in 0..3000 {
+        straight.step();
+    }
+    let mut first = evasion::train::Trainer::new(&s, make(), 8);
+    for _ in 0..1500 {
+        first.step();
+    }
+    let learner_bytes = first.learner.checkpoint();
+    let state = first.state.clone();
+    drop(first);
+    let mut learner = make();
+    learner.restore(&learner_bytes).unwrap();
+    let mut resumed = evasion::train::Trainer::resume(&s, learner, state);
+    for _ in 0..1500 {
+        resumed.step();
+    }
+    let a = straight
+        .learner
+        .policy(ScenarioFacts::of(&s), Provenance::default())
+        .to_bytes();
+    let b = resumed
+        .learner
+        .policy(ScenarioFacts::of(&s), Provenance::default())
+        .to_bytes();
+    assert_eq!(a, b);
+    assert_eq!(straight.learner.checkpoint(), resumed.learner.checkpoint());
+}
+
+#[test]
+fn bad_settings_name_the_key() {
+    let c = DqnConfig {
+        batch_size: 0,
+        ..DqnConfig::default()
+    };
+    assert_eq!(
+        c.validate().unwrap_err().to_string(),
+        "dqn.batch_size must be >= 1, got 0"
+    );
+    let c = DqnConfig {
+        polyak_tau: Some(1.5),
+        ..DqnConfig::default()
+    };
+    assert!(c
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("dqn.polyak_tau must be in (0, 1], got 1.5"));
+}
