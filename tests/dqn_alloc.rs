@@ -52,9 +52,13 @@ fn acting_and_learning_allocate_nothing() {
         let mut seed = 0;
         let mut updates = 0;
         env.observe(&mut obs);
-        COUNT.with(|c| c.set(0));
-        COUNTING.with(|c| c.set(true));
-        for _ in 0..3000 {
+        for i in 0..3200 {
+            // faer's x86 GEMM takes a per-thread scratch buffer on its first call; warm it up (the
+            // first updates start at step 100), then count.
+            if i == 200 {
+                COUNT.with(|c| c.set(0));
+                COUNTING.with(|c| c.set(true));
+            }
             let a = dqn.act(
                 &Percept {
                     observation: &obs,
@@ -85,7 +89,7 @@ fn acting_and_learning_allocate_nothing() {
             }
         }
         COUNTING.with(|c| c.set(false));
-        assert!(updates > 2500);
+        assert!(updates > 3000);
         assert_eq!(
             COUNT.with(|c| c.get()),
             0,
