@@ -173,11 +173,12 @@ impl PursuitStrategy for VoronoiPursuit {
         let sites = &sites[..=pursuers.len()];
         let cell = voronoi_cell(sites, 0, ctx.half_width);
         let centroid = cell.centroid();
+        let bordering = cell.bisector_mask();
         for (i, p) in pursuers.iter().enumerate() {
             // Close to the evader, the centroid and the evader nearly coincide; aim at the evader
             // itself so the last metres are not spent on a shrinking cell.
             let near = p.pos.distance(world.evader.pos) < 4.0 * ctx.capture_radius;
-            let target = if !near && cell.has_edge_tagged((i + 1) as u8) {
+            let target = if !near && bordering & (1 << (i + 1)) != 0 {
                 centroid
             } else {
                 world.evader.pos

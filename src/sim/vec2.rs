@@ -30,8 +30,10 @@ impl Vec2 {
         self.dot(self)
     }
 
+    /// Euclidean length. A plain square root: `hypot`'s overflow guard costs several times as
+    /// much and arena-scale values are nowhere near overflow.
     pub fn norm(self) -> f64 {
-        self.x.hypot(self.y)
+        self.norm_sq().sqrt()
     }
 
     /// The unit vector along `self`, or zero for a (near-)zero vector.

@@ -47,17 +47,23 @@ impl ConvexPolygon {
     /// Keeps the part where `normal . x <= offset`; the new edge along the cut is tagged `tag`.
     pub fn clip(&mut self, normal: Vec2, offset: f64, tag: u8) {
         let n = self.len;
-        if n == 0 {
+        let mut side = [0.0f64; CAPACITY];
+        let mut any_outside = false;
+        for i in 0..n {
+            side[i] = normal.dot(self.vertices[i]) - offset;
+            any_outside |= side[i] > 0.0;
+        }
+        // Most cuts by a far site miss the polygon entirely: nothing to do.
+        if !any_outside {
             return;
         }
         let mut out_v = [Vec2::ZERO; CAPACITY];
         let mut out_t = [WALL; CAPACITY];
         let mut m = 0;
-        let side = |p: Vec2| normal.dot(p) - offset;
         for i in 0..n {
-            let a = self.vertices[i];
-            let b = self.vertices[(i + 1) % n];
-            let (sa, sb) = (side(a), side(b));
+            let j = if i + 1 == n { 0 } else { i + 1 };
+            let (a, b) = (self.vertices[i], self.vertices[j]);
+            let (sa, sb) = (side[i], side[j]);
             let edge_tag = self.tags[i];
             if sa <= 0.0 {
                 // `a` is kept; the edge leaving it keeps its tag whether or not it is cut short.
@@ -77,8 +83,8 @@ impl ConvexPolygon {
                 m += 1;
             }
         }
-        self.vertices = out_v;
-        self.tags = out_t;
+        self.vertices[..m].copy_from_slice(&out_v[..m]);
+        self.tags[..m].copy_from_slice(&out_t[..m]);
         self.len = m;
     }
 
@@ -115,8 +121,22 @@ impl ConvexPolygon {
 
     /// Whether an edge of positive length lies on site `tag`'s bisector.
     pub fn has_edge_tagged(&self, tag: u8) -> bool {
+        tag < 64 && self.bisector_mask() & (1u64 << tag) != 0
+    }
+
+    /// Bit `j` is set when an edge of positive length lies on site `j`'s bisector (j < 64): the
+    /// sites whose cells border this one.
+    pub fn bisector_mask(&self) -> u64 {
         let v = self.vertices();
-        (0..v.len()).any(|i| self.tags[i] == tag && v[i].distance(v[(i + 1) % v.len()]) > 1e-9)
+        let mut mask = 0u64;
+        for i in 0..v.len() {
+            let t = self.tags[i];
+            let next = if i + 1 == v.len() { 0 } else { i + 1 };
+            if t < 64 && (v[next] - v[i]).norm_sq() > 1e-18 {
+                mask |= 1u64 << t;
+            }
+        }
+        mask
     }
 
     /// Whether `p` lies inside or on the polygon.
