@@ -3,11 +3,12 @@
 use crate::agent::ActMode;
 use crate::calibrate;
 use crate::evaders::{baseline, BASELINES};
+use crate::experiment::run::DiscretizerKind;
 use crate::experiment::{
     self, compare::AgentSpec, eval::EvalAgent, progress, run, CompareOutcome, CompareSpec,
     EvalSettings, RunOutcome, RunRequest,
 };
-use crate::learners::{DiscretizerKind, LearnerKind};
+use crate::learners::LearnerKind;
 use crate::rollout::record_episode;
 use crate::scenario::{builtin_names, Scenario};
 use anyhow::{bail, Context, Result};

@@ -1,23 +1,22 @@
-//! Learner factory (placeholder until the tabular and DQN learners land): builds learners by kind
-//! from a `[qtable]` / `[dqn]` config, and greedy agents from policy files.
-//!
-//! The learner here is a small hashed-grid Q-learner standing in for both kinds, so that the run,
-//! eval and compare machinery can be exercised end to end.
+//! Which learner to build, with which settings: the one place the CLI, the experiment engine and
+//! the dashboard get a learner or a trained policy from.
 
-use crate::agent::{
-    ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
-};
-use crate::policy::{PolicyError, PolicyFile, Provenance, ScenarioFacts};
+use crate::agent::{Agent, Learner};
+use crate::dqn::agent::{Dqn, DqnConfig, DqnConfigError};
+use crate::evaders::baseline;
+use crate::policy::{PolicyError, PolicyFile};
+use crate::qtable::{self, DiscretizerConfig, QTable, QTableConfig, QTableError};
 use crate::scenario::Scenario;
-use crate::sim::Action;
-use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
-/// Which learner to train.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+/// The two learners the project compares.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum LearnerKind {
+    /// Tabular Q-learning on a discretized state (eq. 13).
     Qtable,
+    /// Deep Q-network with a target network (eq. 14).
     Dqn,
 }
 
@@ -30,262 +29,110 @@ impl LearnerKind {
     }
 }
 
-/// Why a learner could not be built.
-#[derive(Debug, thiserror::Error)]
-pub enum LearnerError {
-    #[error("learner config {origin}: {message}")]
-    Parse { origin: String, message: String },
-    #[error("learner config: {key} {message}")]
-    Invalid { key: &'static str, message: String },
-    #[error(transparent)]
-    Policy(#[from] PolicyError),
-    #[error("{0}")]
-    Restore(String),
-}
-
-/// State discretizer family.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum DiscretizerKind {
-    Grid,
-    Kmeans,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DiscretizerConfig {
-    pub kind: DiscretizerKind,
-    pub bins: u32,
-}
-
-impl Default for DiscretizerConfig {
-    fn default() -> Self {
-        DiscretizerConfig {
-            kind: DiscretizerKind::Grid,
-            bins: 4,
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct QTableConfig {
-    pub learning_rate: f64,
-    pub discount: f64,
-    pub epsilon: f64,
-    pub discretizer: DiscretizerConfig,
-}
-
-impl Default for QTableConfig {
-    fn default() -> Self {
-        QTableConfig {
-            learning_rate: 0.1,
-            discount: 0.9,
-            epsilon: 0.5,
-            discretizer: DiscretizerConfig::default(),
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DqnConfig {
-    pub learning_rate: f64,
-    pub discount: f64,
-    pub epsilon: f64,
-}
-
-impl Default for DqnConfig {
-    fn default() -> Self {
-        DqnConfig {
-            learning_rate: 0.05,
-            discount: 0.9,
-            epsilon: 0.5,
-        }
-    }
-}
-
-/// `[qtable]` and `[dqn]` tables of a --config TOML file.
+/// Learner settings: the `[qtable]` and `[dqn]` tables of a `--config` file. Every field has a
+/// default; unknown keys are refused.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default, deny_unknown_fields)]
 pub struct LearnerConfig {
     pub qtable: QTableConfig,
     pub dqn: DqnConfig,
 }
 
+/// Why a learner could not be built or loaded. One line each.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnerError {
+    #[error("config {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("config: {0}")]
+    QTable(#[from] QTableError),
+    #[error("config: {0}")]
+    Dqn(#[from] DqnConfigError),
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
+}
+
 impl LearnerConfig {
+    /// Parses and validates a TOML config; `origin` names the source in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, LearnerError> {
-        let c: LearnerConfig = toml::from_str(text).map_err(|e| LearnerError::Parse {
+        let config: LearnerConfig = toml::from_str(text).map_err(|e| LearnerError::Parse {
             origin: origin.to_string(),
-            message: e.message().to_string(),
+            message: {
+                let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+                let msg = e.message().trim().replace('\n', " ");
+                match line {
+                    Some(l) => format!("line {l}: {msg}"),
+                    None => msg,
+                }
+            },
         })?;
-        c.validate()?;
-        Ok(c)
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads a config file.
+    pub fn load(path: &Path) -> Result<Self, LearnerError> {
+        let text = std::fs::read_to_string(path).map_err(|e| LearnerError::Parse {
+            origin: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        LearnerConfig::from_toml(&text, &path.display().to_string())
     }
 
     pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).expect("config serializes")
+        toml::to_string_pretty(self).expect("learner settings serialize")
     }
 
     pub fn validate(&self) -> Result<(), LearnerError> {
-        let unit = |key, v: f64| {
-            if (0.0..=1.0).contains(&v) {
-                Ok(())
-            } else {
-                Err(LearnerError::Invalid {
-                    key,
-                    message: format!("must be in [0, 1], got {v}"),
+        self.qtable.validate()?;
+        self.dqn.validate()?;
+        Ok(())
+    }
+
+    /// The same settings with the Q-table's discretizer switched to `kind` (`grid` or `kmeans`),
+    /// keeping its settings if it already is of that kind.
+    pub fn with_discretizer(mut self, kind: &str) -> Result<Self, LearnerError> {
+        let current = &self.qtable.discretizer;
+        self.qtable.discretizer = match (kind, current) {
+            ("grid", DiscretizerConfig::Grid(_)) | ("kmeans", DiscretizerConfig::KMeans(_)) => current.clone(),
+            ("grid", _) => DiscretizerConfig::Grid(Default::default()),
+            ("kmeans", _) => DiscretizerConfig::KMeans(Default::default()),
+            (other, _) => {
+                return Err(LearnerError::Parse {
+                    origin: "--discretizer".into(),
+                    message: format!("unknown discretizer `{other}` (expected grid or kmeans)"),
                 })
             }
         };
-        unit("qtable.learning_rate", self.qtable.learning_rate)?;
-        unit("qtable.discount", self.qtable.discount)?;
-        unit("qtable.epsilon", self.qtable.epsilon)?;
-        unit("dqn.learning_rate", self.dqn.learning_rate)?;
-        unit("dqn.discount", self.dqn.discount)?;
-        unit("dqn.epsilon", self.dqn.epsilon)?;
-        if !(2..=16).contains(&self.qtable.discretizer.bins) {
-            return Err(LearnerError::Invalid {
-                key: "qtable.discretizer.bins",
-                message: format!("must be in 2..=16, got {}", self.qtable.discretizer.bins),
-            });
-        }
-        Ok(())
+        Ok(self)
     }
 }
 
-const TABLE: usize = 1 << 14;
-
-#[derive(Clone, Debug, Serialize, Deserialize)]
-struct Table {
-    name: String,
-    learning_rate: f64,
-    discount: f64,
-    epsilon: f64,
-    bins: u32,
-    q: Vec<f64>,
-    updates: u64,
-}
-
-impl Table {
-    fn state(&self, obs: &[f32]) -> usize {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for &x in obs {
-            let b = (((f64::from(x) + 1.0) * 0.5).clamp(0.0, 0.999) * f64::from(self.bins)) as u64;
-            h ^= b;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        (h as usize) % TABLE
-    }
-
-    fn best(&self, s: usize) -> usize {
-        let row = &self.q[s * Action::COUNT..(s + 1) * Action::COUNT];
-        (0..Action::COUNT)
-            .max_by(|&a, &b| row[a].total_cmp(&row[b]).then(b.cmp(&a)))
-            .unwrap()
-    }
-}
-
-impl Agent for Table {
-    fn name(&self) -> &str {
-        &self.name
-    }
-    fn act(&mut self, p: &Percept<'_>, mode: ActMode, rng: &mut dyn RngCore) -> Action {
-        if mode == ActMode::Explore && rng.random::<f64>() < self.epsilon {
-            return Action::from_index(rng.random_range(0..Action::COUNT));
-        }
-        Action::from_index(self.best(self.state(p.observation)))
-    }
-    fn learn(&mut self, t: &Transition<'_>, _rng: &mut dyn RngCore) -> LearnReport {
-        let s = self.state(t.observation);
-        let s2 = self.state(t.next_observation);
-        let next = if t.terminated {
-            0.0
-        } else {
-            self.q[s2 * Action::COUNT + self.best(s2)]
-        };
-        let i = s * Action::COUNT + t.action.index();
-        let td = t.reward + self.discount * next - self.q[i];
-        self.q[i] += self.learning_rate * td;
-        self.updates += 1;
-        LearnReport {
-            td_loss: Some(td.abs()),
-            q_mean: Some(self.q[i]),
-        }
-    }
-    fn end_episode(&mut self) {
-        self.epsilon = (self.epsilon * 0.99).max(0.05);
-    }
-    fn epsilon(&self) -> f64 {
-        self.epsilon
-    }
-}
-
-impl Learner for Table {
-    fn policy(&self, facts: ScenarioFacts, provenance: Provenance) -> PolicyFile {
-        PolicyFile {
-            learner: self.name.clone(),
-            settings: String::new(),
-            facts,
-            provenance,
-            payload: bincode::serialize(self).unwrap(),
-        }
-    }
-    fn checkpoint(&self) -> Vec<u8> {
-        bincode::serialize(self).unwrap()
-    }
-    fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
-        *self = bincode::deserialize(bytes).map_err(|e| RestoreError(e.to_string()))?;
-        Ok(())
-    }
-    fn stats(&self) -> LearnerStats {
-        LearnerStats {
-            epsilon: self.epsilon,
-            updates: self.updates,
-            coverage: None,
-        }
-    }
-}
-
-/// A learner of `kind` for `scenario`, initialised from `seed`.
+/// A fresh learner of `kind` for `scenario`, its initial randomness drawn from `seed`.
 pub fn build_learner(
     kind: LearnerKind,
     config: &LearnerConfig,
-    _scenario: &Scenario,
-    _seed: u64,
+    scenario: &Scenario,
+    seed: u64,
 ) -> Result<Box<dyn Learner>, LearnerError> {
-    config.validate()?;
-    let (lr, discount, epsilon) = match kind {
-        LearnerKind::Qtable => (
-            config.qtable.learning_rate,
-            config.qtable.discount,
-            config.qtable.epsilon,
-        ),
-        LearnerKind::Dqn => (
-            config.dqn.learning_rate,
-            config.dqn.discount,
-            config.dqn.epsilon,
-        ),
-    };
-    Ok(Box::new(Table {
-        name: kind.as_str().into(),
-        learning_rate: lr,
-        discount,
-        epsilon,
-        bins: config.qtable.discretizer.bins,
-        q: vec![0.0; TABLE * Action::COUNT],
-        updates: 0,
-    }))
+    Ok(match kind {
+        LearnerKind::Qtable => Box::new(qtable::build(&config.qtable, scenario, seed)?),
+        LearnerKind::Dqn => Box::new(Dqn::new(config.dqn.clone(), scenario.observation_size(), seed)?),
+    })
 }
 
-/// A greedy agent from a policy file (checks learner kind and scenario facts).
-pub fn agent_from_policy(
-    file: &PolicyFile,
-    scenario: &Scenario,
-    origin: &str,
-) -> Result<Box<dyn Agent>, LearnerError> {
-    file.facts.check(scenario, origin)?;
-    let t: Table = bincode::deserialize(&file.payload)
-        .map_err(|e| LearnerError::Restore(format!("{origin}: {e}")))?;
-    Ok(Box::new(t))
+/// A greedy agent from a policy file, checked against `scenario`.
+pub fn agent_from_policy(file: &PolicyFile, scenario: &Scenario, origin: &str) -> Result<Box<dyn Agent>, LearnerError> {
+    Ok(match file.learner.as_str() {
+        "dqn" => Box::new(Dqn::from_policy(file, scenario, origin)?),
+        _ => Box::new(QTable::from_policy(file, scenario, origin)?),
+    })
+}
+
+/// A baseline by name (`random`, `straight`, `flee`) or a policy file by path.
+pub fn agent_by_name_or_path(name: &str, scenario: &Scenario) -> Result<Box<dyn Agent>, LearnerError> {
+    if let Some(agent) = baseline(name, scenario) {
+        return Ok(agent);
+    }
+    let file = PolicyFile::load(Path::new(name))?;
+    agent_from_policy(&file, scenario, name)
 }

@@ -153,9 +153,9 @@ fn killed_or_interrupted_runs_resume_to_the_uninterrupted_result() {
             "--seed",
             "11",
             "--steps",
-            "200000",
+            "600000",
             "--checkpoint-every",
-            "4000",
+            "5000",
             "--quiet",
             "--out",
             out,
@@ -199,7 +199,7 @@ fn killed_or_interrupted_runs_resume_to_the_uninterrupted_result() {
     let log = fs::read_to_string(cwd.join("stopped/log.txt")).unwrap();
     assert!(log.contains("interrupted at env step"), "{log}");
     assert!(log.contains("resumed at env step"), "{log}");
-    assert!(log.contains("finished: 200000 env steps"), "{log}");
+    assert!(log.contains("finished: 600000 env steps"), "{log}");
 
     // Resuming a finished run changes nothing.
     let before = snapshot(&cwd.join("stopped"));

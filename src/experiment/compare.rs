@@ -14,6 +14,7 @@
 
 use super::eval::{evaluate_baseline, evaluate_policy, EvalSettings, EvalSummary};
 use super::progress::GridProgress;
+use super::run::DiscretizerKind;
 use super::run::{
     self, agent_label, check_dir, load_policy, read_metrics, write_config, Existing, MetricsRow,
     RunConfig, RunOutcome, RunRequest, ROLLING_WINDOW,
@@ -21,7 +22,7 @@ use super::run::{
 use super::ExperimentError;
 use crate::evaders::BASELINES;
 use crate::fsutil::write_atomic;
-use crate::learners::{DiscretizerKind, LearnerKind};
+use crate::learners::LearnerKind;
 use crate::report::{learning_curves, success_vs_pursuers, CurveSeries, PointSeries};
 use crate::scenario::Scenario;
 use crate::stats::{iqm, mean, mean_ci95, stratified_bootstrap_ci, wilson_interval, Z_95};

@@ -18,8 +18,9 @@
 use super::progress::{Progress, RunObserver};
 use super::ExperimentError;
 use crate::fsutil::write_atomic;
-use crate::learners::{build_learner, DiscretizerKind, LearnerConfig, LearnerKind};
+use crate::learners::{build_learner, LearnerConfig, LearnerKind};
 use crate::policy::{PolicyFile, Provenance, ScenarioFacts};
+use crate::qtable::DiscretizerConfig;
 use crate::scenario::Scenario;
 use crate::train::{EpisodeRecord, Trainer, TrainerState};
 use serde::{Deserialize, Serialize};
@@ -153,23 +154,43 @@ impl RunConfig {
     }
 }
 
+/// The Q-table's state discretizer family, as `--discretizer` names it (its settings come from
+/// the learner config).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum DiscretizerKind {
+    /// The hand-made feature grid.
+    Grid,
+    /// The k-means codebook.
+    Kmeans,
+}
+
+impl DiscretizerKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DiscretizerKind::Grid => "grid",
+            DiscretizerKind::Kmeans => "kmeans",
+        }
+    }
+
+    /// The kind of a discretizer config.
+    pub fn of(config: &DiscretizerConfig) -> DiscretizerKind {
+        match config {
+            DiscretizerConfig::Grid(_) => DiscretizerKind::Grid,
+            DiscretizerConfig::KMeans(_) => DiscretizerKind::Kmeans,
+        }
+    }
+}
+
 /// The agent's name in folder names and reports.
 pub fn agent_label(kind: LearnerKind, learner: &LearnerConfig) -> String {
     match kind {
         LearnerKind::Qtable => format!(
             "qtable-{}",
-            discretizer_name(learner.qtable.discretizer.kind)
+            DiscretizerKind::of(&learner.qtable.discretizer).as_str()
         ),
         LearnerKind::Dqn => "dqn".into(),
     }
-}
-
-/// The CLI spelling of a discretizer kind.
-pub fn discretizer_name(kind: DiscretizerKind) -> String {
-    use clap::ValueEnum;
-    kind.to_possible_value()
-        .map(|v| v.get_name().to_string())
-        .unwrap_or_else(|| format!("{kind:?}").to_lowercase())
 }
 
 /// What the user asked `evasion train` (or one cell of `compare`) to run, before resolving.
@@ -207,7 +228,7 @@ impl RunRequest {
                     message: "applies to the qtable agent only".into(),
                 });
             }
-            learner.qtable.discretizer.kind = kind;
+            learner = learner.with_discretizer(kind.as_str())?;
         }
         learner.validate()?;
         let config = RunConfig {
@@ -234,7 +255,7 @@ impl RunRequest {
         }
         c.push_str(&format!(" --agent {}", self.agent.as_str()));
         if let Some(d) = self.discretizer {
-            c.push_str(&format!(" --discretizer {}", discretizer_name(d)));
+            c.push_str(&format!(" --discretizer {}", d.as_str()));
         }
         c.push_str(&format!(" --seed {} --steps {}", self.seed, self.steps));
         if let Some(p) = &self.config {
@@ -622,8 +643,9 @@ pub fn train(
         }
     }
     let scenario = &config.scenario;
-    let mut learner = build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?;
+    // Building counts as training time: fitting a k-means codebook is part of that learner's cost.
     let session = Instant::now();
+    let mut learner = build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?;
     let mut recent: VecDeque<bool> = VecDeque::with_capacity(ROLLING_WINDOW);
     let (mut trainer, mut files, wall_offset, complete) = match checkpoint {
         Some(ck) => {
