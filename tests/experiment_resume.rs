@@ -1,0 +1,105 @@
+//! Resume through the library for every learner: a run stopped part-way (mid-episode, after
+//! updates have started, with a replay buffer / k-means codebook / visit counts in flight) and
+//! continued ends with the same metrics and policy bytes as the same run uninterrupted.
+
+use evasion::experiment::progress::{Progress, RunObserver, Silent};
+use evasion::experiment::run::{self, DiscretizerKind, RunOutcome, RunRequest};
+use evasion::learners::LearnerKind;
+use std::fs;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Raises the stop flag once the run has passed `at` env steps, as Ctrl-C would.
+struct StopAt<'a> {
+    flag: &'a AtomicBool,
+    at: u64,
+}
+
+impl RunObserver for StopAt<'_> {
+    fn progress(&mut self, p: &Progress) {
+        if p.env_steps >= self.at {
+            self.flag.store(true, Ordering::Relaxed);
+        }
+    }
+}
+
+fn metrics_without_wall(dir: &Path) -> Vec<String> {
+    fs::read_to_string(dir.join(run::METRICS_FILE))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+fn check_resume(request: RunRequest, stops: &[u64]) {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = request.resolve().unwrap();
+    let whole = tmp.path().join("whole");
+    run::create_run(&whole, &config).unwrap();
+    let never = AtomicBool::new(false);
+    assert!(matches!(
+        run::train(&whole, &mut Silent, &never).unwrap(),
+        RunOutcome::Finished(_)
+    ));
+
+    let parts = tmp.path().join("parts");
+    run::create_run(&parts, &config).unwrap();
+    for &at in stops {
+        let flag = AtomicBool::new(false);
+        let outcome = run::train(&parts, &mut StopAt { flag: &flag, at }, &flag).unwrap();
+        match outcome {
+            RunOutcome::Interrupted { env_steps } => assert!(env_steps > at, "{env_steps}"),
+            other => panic!("expected an interrupt after {at} steps, got {other:?}"),
+        }
+        assert!(!parts.join(run::POLICY_FILE).exists());
+    }
+    run::train(&parts, &mut Silent, &never).unwrap();
+
+    let (a, b) = (metrics_without_wall(&whole), metrics_without_wall(&parts));
+    assert!(a.len() > 3, "too few episodes");
+    assert_eq!(a, b);
+    assert_eq!(
+        fs::read(whole.join(run::POLICY_FILE)).unwrap(),
+        fs::read(parts.join(run::POLICY_FILE)).unwrap()
+    );
+}
+
+fn request(agent: LearnerKind, steps: u64) -> RunRequest {
+    RunRequest {
+        scenario: "fast-3".into(),
+        pursuers: None,
+        agent,
+        discretizer: None,
+        config: None,
+        seed: 5,
+        steps,
+        checkpoint_every: 1000,
+    }
+}
+
+#[test]
+fn dqn_resumes_bit_for_bit() {
+    // Updates start at 1000 steps; stops at odd step counts land mid-episode.
+    check_resume(request(LearnerKind::Dqn, 4000), &[1300, 2900]);
+}
+
+#[test]
+fn qtable_grid_resumes_bit_for_bit() {
+    check_resume(request(LearnerKind::Qtable, 20_000), &[700, 9100, 15_000]);
+}
+
+#[test]
+fn qtable_kmeans_resumes_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("small-kmeans.toml");
+    // A small codebook keeps the fit fast; the run is rebuilt (and refitted) on each resume.
+    fs::write(
+        &config,
+        "[qtable.discretizer]\nkind = \"kmeans\"\nk = 16\nsamples = 2000\n",
+    )
+    .unwrap();
+    let mut r = request(LearnerKind::Qtable, 6000);
+    r.discretizer = Some(DiscretizerKind::Kmeans);
+    r.config = Some(config);
+    check_resume(r, &[2500]);
+}
