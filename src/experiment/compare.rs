@@ -776,8 +776,10 @@ fn write_plots(
                     let (m, lo, hi) = mean_ci95(&values);
                     c.x.push(x as f64);
                     c.mean.push(m);
-                    c.low.push(lo);
-                    c.high.push(hi);
+                    // A rate lies in [0, 1]; the t-interval can reach past it with few seeds.
+                    // (`clamp` keeps the NaN bounds of a single seed: no band there.)
+                    c.low.push(lo.clamp(0.0, 1.0));
+                    c.high.push(hi.clamp(0.0, 1.0));
                 }
             }
             if !c.x.is_empty() {
@@ -975,7 +977,7 @@ fn report_markdown(
             r,
             "Learning curves: mean over seeds of the rolling training success rate (last \
              {ROLLING_WINDOW} completed episodes) at {CURVE_POINTS} aligned env-step points, band: \
-             95% Student-t interval over seeds. Success vs pursuers: IQM across seeds with \
+             95% Student-t interval over seeds, clipped to [0, 1]. Success vs pursuers: IQM across seeds with \
              stratified-bootstrap 95% CI (scenarios with the same regime and n are the strata).\n"
         );
     }
