@@ -180,6 +180,9 @@ fn killed_or_interrupted_runs_resume_to_the_uninterrupted_result() {
     // Ctrl-C: a checkpoint, a non-zero exit, and how to resume.
     let mut child = spawn(cwd, &args("stopped"));
     wait_for(&cwd.join("stopped/checkpoint.bin"), &mut child);
+    // While it trains, nobody else may.
+    let err = one_line_error(&evasion(cwd, &["train", "--resume", "stopped"]));
+    assert!(err.contains("another process"), "{err}");
     let pid = child.id().to_string();
     assert!(Command::new("kill")
         .args(["-INT", &pid])

@@ -43,6 +43,8 @@ pub enum ExperimentError {
     BadRunFile { path: String, message: String },
     #[error("{0} is not a run folder (it has no config.toml)")]
     NotARun(String),
+    #[error("{0} is being trained by another process")]
+    Busy(String),
     #[error("{0} already holds this run; continue it with `evasion train --resume {0}`")]
     SameRunExists(String),
     #[error("{dir} already holds a different run ({difference}); choose another --out")]

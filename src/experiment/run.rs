@@ -36,6 +36,8 @@ pub const METRICS_FILE: &str = "metrics.csv";
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
 pub const POLICY_FILE: &str = "policy.bin";
 pub const LOG_FILE: &str = "log.txt";
+/// Held (advisory lock) by the process training the run.
+pub const LOCK_FILE: &str = ".lock";
 
 /// Env steps between checkpoints unless `--checkpoint-every` says otherwise.
 pub const DEFAULT_CHECKPOINT_EVERY: u64 = 20_000;
@@ -630,6 +632,22 @@ pub fn train(
     stop: &AtomicBool,
 ) -> Result<RunOutcome, ExperimentError> {
     let config = RunConfig::load(dir)?;
+    // Two processes appending to one run would interleave rows; the OS drops the lock when its
+    // holder dies, even by SIGKILL, so a killed run never leaves a stale one.
+    let lock_path = dir.join(LOCK_FILE);
+    let lock = OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(|e| ExperimentError::io(&lock_path, e))?;
+    match lock.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            return Err(ExperimentError::Busy(dir.display().to_string()))
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(ExperimentError::io(&lock_path, e)),
+    }
     let checkpoint = Checkpoint::load(dir)?;
     if let Some(ck) = checkpoint.as_ref().filter(|c| c.complete) {
         if dir.join(POLICY_FILE).is_file() {
