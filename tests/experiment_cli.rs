@@ -565,3 +565,49 @@ fn bad_input_gets_a_one_line_error_and_overwrites_nothing() {
 
     assert_eq!(run_files, snapshot(&cwd.join("run")));
 }
+
+#[test]
+fn compare_dqn_runs_match_standalone_dqn_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cwd = tmp.path();
+    ok(&evasion(
+        cwd,
+        &[
+            "compare",
+            "--scenarios",
+            "fast-3",
+            "--agents",
+            "dqn",
+            "qtable",
+            "--seeds",
+            "2",
+            "--steps",
+            "3000",
+            "--jobs",
+            "2",
+            "--eval-episodes",
+            "4",
+            "--quiet",
+            "--out",
+            "cmp",
+        ],
+    ));
+    ok(&evasion(
+        cwd,
+        &[
+            "train",
+            "--scenario",
+            "fast-3",
+            "--agent",
+            "dqn",
+            "--seed",
+            "1",
+            "--steps",
+            "3000",
+            "--quiet",
+            "--out",
+            "alone",
+        ],
+    ));
+    same_run_results(&cwd.join("cmp/runs/fast-3__dqn__1"), &cwd.join("alone"));
+}
