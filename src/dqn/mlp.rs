@@ -96,8 +96,29 @@ pub fn param_count(sizes: &[usize]) -> usize {
     sizes.windows(2).map(|w| w[1] * w[0] + w[1]).sum()
 }
 
+/// A zero `rows x cols` matrix whose column padding is zero as well.
+///
+/// faer pads every column to a multiple of 16 `f32` (64 bytes) and leaves the
+/// padding uninitialised (`Mat::zeros` and `Clone` write only the visible
+/// rows). Its AVX-512 GEMM kernels load whole 16-lane columns of the left
+/// operand and drop the extra lanes at the store, so whatever bytes sit in
+/// the padding still go through the FMAs; when they happen to be subnormal
+/// floats every FMA takes a microcode assist and a [20, 64, 64, 5] update
+/// ran 4x slower, depending on heap history. Allocating the padded height
+/// as zeros and truncating keeps the padding zero, and nothing in this
+/// module ever writes past the visible rows.
+fn padded_zeros(rows: usize, cols: usize) -> Mat<f32> {
+    let mut mat = Mat::zeros(rows.next_multiple_of(16), cols);
+    mat.truncate(rows, cols);
+    mat
+}
+
 /// A multilayer perceptron: ReLU hidden layers, linear output, `f32` parameters.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// Every weight matrix is used as the left operand of a faer product, so
+/// its storage padding is kept zero (see `padded_zeros`); `Clone` is
+/// implemented by hand for that reason.
+#[derive(Debug, PartialEq)]
 pub struct Mlp {
     pub(crate) sizes: Vec<usize>,
     /// `weights[l]` is `sizes[l + 1] x sizes[l]`.
@@ -135,7 +156,7 @@ impl Mlp {
     /// for setting weights by hand).
     pub fn zeros(sizes: &[usize]) -> Result<Self, MlpError> {
         check_sizes(sizes)?;
-        let weights = sizes.windows(2).map(|w| Mat::zeros(w[1], w[0])).collect();
+        let weights = sizes.windows(2).map(|w| padded_zeros(w[1], w[0])).collect();
         let biases = sizes[1..].iter().map(|&n| vec![0.0; n]).collect();
         Ok(Self {
             sizes: sizes.to_vec(),
@@ -243,12 +264,12 @@ impl Mlp {
 
     /// Backward pass for the batch of the last [`Mlp::forward`] on `ws`.
     ///
-    /// `d_output` is dL/d(output), `n_outputs x B`, column-major (unit row
-    /// stride); any batch averaging must already be in it. Writes dL/dW_l and
-    /// dL/db_l for every layer into `grads`, overwriting what was there.
+    /// `d_output` is dL/d(output), `n_outputs x B` (any strides); any batch
+    /// averaging must already be in it. Writes dL/dW_l and dL/db_l for every
+    /// layer into `grads`, overwriting what was there.
     ///
     /// # Panics
-    /// On shape mismatches or a `d_output` without unit row stride.
+    /// On shape mismatches.
     pub fn backward(&self, ws: &mut Workspace, d_output: MatRef<'_, f32>, grads: &mut Gradients) {
         assert_eq!(
             ws.sizes, self.sizes,
@@ -264,10 +285,13 @@ impl Mlp {
             (self.n_outputs(), batch),
             "d_output must be n_outputs x batch of the last forward"
         );
-        let d_output = d_output
-            .try_as_col_major()
-            .expect("d_output must have unit row stride")
-            .as_dyn_stride();
+        // Copied into the workspace's own buffer, whose zero column padding
+        // keeps faer's kernels fast (see `padded_zeros`); it is 5 x 64
+        // floats for the usual net, far cheaper than the products.
+        ws.d_output
+            .as_mut()
+            .subcols_mut(0, batch)
+            .copy_from(d_output);
 
         let n_layers = self.n_layers();
         for l in (0..n_layers).rev() {
@@ -275,7 +299,7 @@ impl Mlp {
             // delta is the caller's d_output.
             let (lower, upper) = ws.deltas.split_at_mut(l);
             let delta = if l + 1 == n_layers {
-                d_output
+                ws.d_output.as_ref().subcols(0, batch)
             } else {
                 upper[0].as_ref().subcols(0, batch)
             };
@@ -541,6 +565,16 @@ impl Mlp {
     }
 }
 
+impl Clone for Mlp {
+    fn clone(&self) -> Self {
+        // Not derived: faer's `Mat::clone` leaves the column padding
+        // uninitialised (see `padded_zeros`).
+        let mut copy = Mlp::zeros(&self.sizes).expect("sizes of an existing Mlp are valid");
+        copy.copy_from(self);
+        copy
+    }
+}
+
 /// Plain snapshot of an [`Mlp`] for policy files and checkpoints.
 ///
 /// `weights[l]` is layer `l`'s `sizes[l + 1] x sizes[l]` matrix flattened
@@ -588,8 +622,10 @@ pub fn argmax(values: &[f32]) -> usize {
 /// batches of up to `max_batch` samples. Allocated once, reused every step.
 ///
 /// Pre-activations are not stored separately: the backward pass only needs
-/// ReLU's derivative `[z > 0]`, which equals `[relu(z) > 0]`.
-#[derive(Debug, Clone)]
+/// ReLU's derivative `[z > 0]`, which equals `[relu(z) > 0]`. All buffers
+/// have zero column padding (see `padded_zeros`), so the type is not `Clone`;
+/// build another with [`Workspace::new`].
+#[derive(Debug)]
 pub struct Workspace {
     sizes: Vec<usize>,
     max_batch: usize,
@@ -599,23 +635,27 @@ pub struct Workspace {
     acts: Vec<Mat<f32>>,
     /// `deltas[l]` is dL/dz_l for hidden layer `l` (`sizes[l + 1] x max_batch`).
     deltas: Vec<Mat<f32>>,
+    /// Copy of the caller's dL/d(output), the output layer's delta.
+    d_output: Mat<f32>,
 }
 
 impl Workspace {
     /// Buffers for `mlp`'s shape and batches of up to `max_batch` samples.
     pub fn new(mlp: &Mlp, max_batch: usize) -> Self {
         let sizes = mlp.sizes.clone();
-        let acts = sizes.iter().map(|&n| Mat::zeros(n, max_batch)).collect();
+        let acts = sizes.iter().map(|&n| padded_zeros(n, max_batch)).collect();
         let deltas = sizes[1..sizes.len() - 1]
             .iter()
-            .map(|&n| Mat::zeros(n, max_batch))
+            .map(|&n| padded_zeros(n, max_batch))
             .collect();
+        let d_output = padded_zeros(mlp.n_outputs(), max_batch);
         Self {
             sizes,
             max_batch,
             batch: 0,
             acts,
             deltas,
+            d_output,
         }
     }
 
@@ -904,22 +944,63 @@ mod tests {
 
     #[test]
     fn single_path_agrees_with_batched_forward() {
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mlp = Mlp::new(&[20, 64, 64, 5], &mut rng).unwrap();
-        let input = rand_input(20, 16, &mut rng);
-        let mut ws = Workspace::new(&mlp, 16);
-        mlp.forward(input.as_ref(), &mut ws);
-        let mut single = SingleWorkspace::new(&mlp);
-        let mut q = [0.0; 5];
-        for j in 0..16 {
-            let obs: Vec<f32> = (0..20).map(|i| input[(i, j)]).collect();
-            mlp.q_values(&obs, &mut single, &mut q);
-            for (a, &single_q) in q.iter().enumerate() {
-                let batched = ws.output()[(a, j)];
-                assert!((single_q - batched).abs() <= 1e-5 * (1.0 + batched.abs()));
+        // The second shape exercises every row-block size of the single
+        // path: 120 = 64 + 32 + 16 + 8, 57 = 32 + 16 + 8 + 1.
+        for sizes in [[20, 64, 64, 5], [7, 120, 57, 3]] {
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            let mut mlp = Mlp::new(&sizes, &mut rng).unwrap();
+            for l in 0..mlp.n_layers() {
+                for b in mlp.bias_mut(l) {
+                    *b = rng.random_range(-0.5..0.5);
+                }
             }
-            let greedy = mlp.argmax(&obs, &mut single);
-            assert_eq!(greedy, argmax(&q));
+            let n_in = sizes[0];
+            let n_out = sizes[3];
+            let input = rand_input(n_in, 16, &mut rng);
+            let mut ws = Workspace::new(&mlp, 16);
+            mlp.forward(input.as_ref(), &mut ws);
+            let mut single = SingleWorkspace::new(&mlp);
+            let mut q = vec![0.0; n_out];
+            for j in 0..16 {
+                let obs: Vec<f32> = (0..n_in).map(|i| input[(i, j)]).collect();
+                mlp.q_values(&obs, &mut single, &mut q);
+                for (a, &single_q) in q.iter().enumerate() {
+                    let batched = ws.output()[(a, j)];
+                    assert!((single_q - batched).abs() <= 1e-5 * (1.0 + batched.abs()));
+                }
+                let greedy = mlp.argmax(&obs, &mut single);
+                assert_eq!(greedy, argmax(&q));
+            }
+        }
+    }
+
+    /// Whether the storage rows between `nrows` and the next multiple of 16
+    /// are zero in every column.
+    fn padding_is_zero(m: &Mat<f32>) -> bool {
+        let padded = m.nrows().next_multiple_of(16);
+        let stride = m.col_stride() as usize;
+        assert!(stride >= padded, "faer padding is narrower than assumed");
+        (0..m.ncols()).all(|j| {
+            (m.nrows()..padded).all(|i| {
+                // SAFETY: `i < stride`, so the element lies inside column j's
+                // allocation; padded_zeros initialised it.
+                unsafe { *m.as_ptr().add(j * stride + i) == 0.0 }
+            })
+        })
+    }
+
+    #[test]
+    fn storage_padding_stays_zero() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mlp = Mlp::new(&[20, 50, 5], &mut rng).unwrap();
+        let mut target = mlp.clone();
+        target.polyak_from(&mlp, 0.5);
+        let ws = Workspace::new(&mlp, 7);
+        for m in mlp.weights.iter().chain(&target.weights) {
+            assert!(padding_is_zero(m));
+        }
+        for m in ws.acts.iter().chain(&ws.deltas).chain([&ws.d_output]) {
+            assert!(padding_is_zero(m));
         }
     }
 
