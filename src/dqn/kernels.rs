@@ -61,21 +61,61 @@ avx2_instance!(dense_single_avx2 = dense_single_generic(w: &Mat<f32>, bias: &[f3
 
 #[inline(always)]
 fn dense_single_generic(w: &Mat<f32>, bias: &[f32], x: &[f32], y: &mut [f32], relu_out: bool) {
-    let y = &mut y[..w.nrows()];
-    y.copy_from_slice(bias);
-    // y += x_j * W[:, j]: contiguous column axpys, which vectorise; a zero
-    // input (about half of the ReLU outputs) skips its whole column.
-    for (j, &xj) in x[..w.ncols()].iter().enumerate() {
-        if xj == 0.0 {
-            continue;
-        }
-        for (y, &w) in y.iter_mut().zip(w.col_as_slice(j)) {
-            *y += w * xj;
+    let n_out = w.nrows();
+    let x = &x[..w.ncols()];
+    let y = &mut y[..n_out];
+    // Rows go in register-sized blocks whose partial sums stay in registers
+    // across all input columns; a plain column axpy would load and store all
+    // of y once per input.
+    let mut r0 = 0;
+    while n_out - r0 >= 64 {
+        dense_rows::<64>(w, bias, x, y, r0);
+        r0 += 64;
+    }
+    if n_out - r0 >= 32 {
+        dense_rows::<32>(w, bias, x, y, r0);
+        r0 += 32;
+    }
+    if n_out - r0 >= 16 {
+        dense_rows::<16>(w, bias, x, y, r0);
+        r0 += 16;
+    }
+    if n_out - r0 >= 8 {
+        dense_rows::<8>(w, bias, x, y, r0);
+        r0 += 8;
+    }
+    if r0 < n_out {
+        // Fewer than 8 rows left (e.g. the 5 Q-values): column axpys.
+        let y = &mut y[r0..];
+        y.copy_from_slice(&bias[r0..]);
+        for (j, &xj) in x.iter().enumerate() {
+            if xj != 0.0 {
+                for (y, &w) in y.iter_mut().zip(&w.col_as_slice(j)[r0..]) {
+                    *y += w * xj;
+                }
+            }
         }
     }
     if relu_out {
         y.iter_mut().for_each(|y| *y = relu(*y));
     }
+}
+
+/// Rows `r0..r0 + B` of `y = W x + b`.
+#[inline(always)]
+fn dense_rows<const B: usize>(w: &Mat<f32>, bias: &[f32], x: &[f32], y: &mut [f32], r0: usize) {
+    let mut acc: [f32; B] = bias[r0..r0 + B].try_into().expect("B rows");
+    for (j, &xj) in x.iter().enumerate() {
+        // A zero input (about half of the ReLU outputs) skips its column.
+        if xj == 0.0 {
+            continue;
+        }
+        let col: &[f32; B] = w.col_as_slice(j)[r0..r0 + B].try_into().expect("B rows");
+        for (a, &w) in acc.iter_mut().zip(col) {
+            *a += w * xj;
+        }
+    }
+    y[r0..r0 + B].copy_from_slice(&acc);
 }
 
 /// Adds `bias` to the first `batch` columns of `z`, then applies ReLU if
@@ -241,6 +281,19 @@ mod tests {
             unsafe { adam_update_avx2(&mut t1, &g, &mut m1, &mut v1, c) };
             adam_update_generic(&mut t2, &g, &mut m2, &mut v2, c);
             assert_eq!((t1, m1, v1), (t2, m2, v2));
+
+            // 121 rows: every row-block size plus a 1-row tail.
+            let w = Mat::from_fn(121, 57, |i, j| ((i * 57 + j) % 23) as f32 / 23.0 - 0.5);
+            let bias: Vec<f32> = (0..121).map(|i| (i % 5) as f32 / 10.0 - 0.2).collect();
+            let x: Vec<f32> = (0..57)
+                .map(|j| if j % 3 == 0 { 0.0 } else { j as f32 / 57.0 })
+                .collect();
+            let (mut y1, mut y2) = (vec![0.0; 121], vec![0.0; 121]);
+            // SAFETY: as above.
+            unsafe { dense_single_avx2(&w, &bias, &x, &mut y1, true) };
+            dense_single_generic(&w, &bias, &x, &mut y2, true);
+            assert_eq!(y1, y2);
+            assert!(y1.iter().any(|&y| y > 0.0) && y1.contains(&0.0));
         }
     }
 
