@@ -15,9 +15,17 @@
 //! never allocate. One caveat comes from faer itself: on x86-64 with AVX2 or
 //! AVX-512, products larger than 16x16x16 go to `private-gemm-x86`, which keeps
 //! a per-thread packing buffer in a `thread_local!` that it allocates the first
-//! time a thread runs such a product (and reuses afterwards). So the *first*
-//! update on a thread allocates once inside faer; every later one allocates
-//! nothing. `tests/alloc_free.rs` checks exactly that.
+//! time a thread runs such a product (and reuses afterwards). So the first
+//! large product on a thread allocates once inside faer, and nothing after
+//! it does. `tests/alloc_free.rs` primes that buffer with one bare faer
+//! product and then checks that 200 updates, from the very first, plus
+//! greedy actions and replay sampling, allocate nothing.
+//!
+//! # Storage padding
+//!
+//! Every matrix faer multiplies from the left here (weights, workspace
+//! buffers) is allocated with zeroed column padding; see `padded_zeros` for
+//! why that matters for speed.
 //!
 //! # Parameter order
 //!
