@@ -50,7 +50,7 @@ fn bench_update(c: &mut Criterion) {
         let mut d_q = Mat::zeros(5, BATCH);
         let mut targets = vec![0.0f32; BATCH];
 
-        let label = format!("{sizes:?}");
+        let label = sizes.map(|s| s.to_string()).join("-");
         group.bench_function(BenchmarkId::from_parameter(label), |b| {
             b.iter(|| {
                 target.forward(next_obs.as_ref(), &mut target_ws);
@@ -87,7 +87,7 @@ fn bench_greedy(c: &mut Criterion) {
 
     let mut single = SingleWorkspace::new(&mlp);
     let mut k = 0;
-    group.bench_function("[20, 64, 64, 5]/hand_loop", |b| {
+    group.bench_function("20-64-64-5/hand_loop", |b| {
         b.iter(|| {
             k = (k + 1) % observations.len();
             black_box(mlp.argmax(black_box(&observations[k]), &mut single))
@@ -96,7 +96,7 @@ fn bench_greedy(c: &mut Criterion) {
 
     let mut ws1 = Workspace::new(&mlp, 1);
     let mut k = 0;
-    group.bench_function("[20, 64, 64, 5]/faer_batch1", |b| {
+    group.bench_function("20-64-64-5/faer_batch1", |b| {
         b.iter(|| {
             k = (k + 1) % observations.len();
             let obs = faer::MatRef::from_column_major_slice(black_box(&observations[k][..]), 20, 1);
