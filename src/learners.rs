@@ -57,7 +57,9 @@ impl LearnerConfig {
         let config: LearnerConfig = toml::from_str(text).map_err(|e| LearnerError::Parse {
             origin: origin.to_string(),
             message: {
-                let line = e.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+                let line = e
+                    .span()
+                    .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
                 let msg = e.message().trim().replace('\n', " ");
                 match line {
                     Some(l) => format!("line {l}: {msg}"),
@@ -93,7 +95,9 @@ impl LearnerConfig {
     pub fn with_discretizer(mut self, kind: &str) -> Result<Self, LearnerError> {
         let current = &self.qtable.discretizer;
         self.qtable.discretizer = match (kind, current) {
-            ("grid", DiscretizerConfig::Grid(_)) | ("kmeans", DiscretizerConfig::KMeans(_)) => current.clone(),
+            ("grid", DiscretizerConfig::Grid(_)) | ("kmeans", DiscretizerConfig::KMeans(_)) => {
+                current.clone()
+            }
             ("grid", _) => DiscretizerConfig::Grid(Default::default()),
             ("kmeans", _) => DiscretizerConfig::KMeans(Default::default()),
             (other, _) => {
@@ -116,12 +120,20 @@ pub fn build_learner(
 ) -> Result<Box<dyn Learner>, LearnerError> {
     Ok(match kind {
         LearnerKind::Qtable => Box::new(qtable::build(&config.qtable, scenario, seed)?),
-        LearnerKind::Dqn => Box::new(Dqn::new(config.dqn.clone(), scenario.observation_size(), seed)?),
+        LearnerKind::Dqn => Box::new(Dqn::new(
+            config.dqn.clone(),
+            scenario.observation_size(),
+            seed,
+        )?),
     })
 }
 
 /// A greedy agent from a policy file, checked against `scenario`.
-pub fn agent_from_policy(file: &PolicyFile, scenario: &Scenario, origin: &str) -> Result<Box<dyn Agent>, LearnerError> {
+pub fn agent_from_policy(
+    file: &PolicyFile,
+    scenario: &Scenario,
+    origin: &str,
+) -> Result<Box<dyn Agent>, LearnerError> {
     Ok(match file.learner.as_str() {
         "dqn" => Box::new(Dqn::from_policy(file, scenario, origin)?),
         _ => Box::new(QTable::from_policy(file, scenario, origin)?),
@@ -129,7 +141,10 @@ pub fn agent_from_policy(file: &PolicyFile, scenario: &Scenario, origin: &str) -
 }
 
 /// A baseline by name (`random`, `straight`, `flee`) or a policy file by path.
-pub fn agent_by_name_or_path(name: &str, scenario: &Scenario) -> Result<Box<dyn Agent>, LearnerError> {
+pub fn agent_by_name_or_path(
+    name: &str,
+    scenario: &Scenario,
+) -> Result<Box<dyn Agent>, LearnerError> {
     if let Some(agent) = baseline(name, scenario) {
         return Ok(agent);
     }

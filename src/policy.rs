@@ -321,9 +321,9 @@ mod tests {
             err.contains("pursuer count is 3 in the policy but 4 here"),
             "{err}"
         );
-        let mut relative = Scenario::load("slow-3").unwrap();
-        relative.observation.layout = ObservationLayout::Relative;
-        let err = p.facts.check(&relative, "p.bin").unwrap_err().to_string();
+        let mut paper = Scenario::load("slow-3").unwrap();
+        paper.observation.layout = ObservationLayout::Paper;
+        let err = p.facts.check(&paper, "p.bin").unwrap_err().to_string();
         assert!(err.contains("observation layout"), "{err}");
         assert!(p
             .facts

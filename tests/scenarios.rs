@@ -69,7 +69,7 @@ fn pursuer_override_keeps_the_paper_bias_rule() {
     let s = Scenario::load("slow-3").unwrap().with_pursuers(6).unwrap();
     assert_eq!(s.pursuers, 6);
     assert_eq!(s.bias(), 0.25);
-    assert_eq!(s.observation_size(), 28);
+    assert_eq!(s.observation_size(), 6 + 4 * 6, "relative layout");
 }
 
 /// SPEC §2: in each calibrated scenario a random evader is caught in at least 90% of episodes and

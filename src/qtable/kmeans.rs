@@ -366,7 +366,7 @@ mod tests {
         let b = fit(&small(), &s, 11).unwrap();
         let c = fit(&small(), &s, 12).unwrap();
         assert_eq!(a.k(), 16);
-        assert_eq!(a.dim(), 16);
+        assert_eq!(a.dim(), s.observation_size());
         assert_eq!(a.centroids(), b.centroids());
         assert_ne!(a.centroids(), c.centroids());
         assert!(a
@@ -379,10 +379,11 @@ mod tests {
     fn gathering_yields_the_asked_count_of_in_range_rows() {
         let s = Scenario::load("slow-3").unwrap();
         let rows = gather_observations(&small(), &s, 3);
-        assert_eq!(rows.len(), 2_000 * 16);
+        let dim = s.observation_size();
+        assert_eq!(rows.len(), 2_000 * dim);
         assert!(rows.iter().all(|v| (-1.0..=1.0).contains(v)));
         // Sampled rows are spread out: not all from one episode's start.
-        assert_ne!(rows[..16], rows[rows.len() - 16..]);
+        assert_ne!(rows[..dim], rows[rows.len() - dim..]);
     }
 
     #[test]
