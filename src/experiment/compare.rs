@@ -58,6 +58,7 @@ pub enum AgentSpec {
 }
 
 impl AgentSpec {
+    /// Parses one `--agents` entry.
     pub fn parse(arg: &str) -> Result<AgentSpec, ExperimentError> {
         use clap::ValueEnum;
         if BASELINES.contains(&arg) {

@@ -131,6 +131,7 @@ pub struct Lines {
 }
 
 impl Lines {
+    /// Lines labelled `label`, at most one per `every` between start and end.
     pub fn new(label: &str, every: Duration) -> Self {
         Lines {
             label: label.to_string(),

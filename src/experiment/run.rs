@@ -31,10 +31,15 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+/// The resolved settings of a run ([`RunConfig`]).
 pub const CONFIG_FILE: &str = "config.toml";
+/// One row per finished episode ([`MetricsRow`]).
 pub const METRICS_FILE: &str = "metrics.csv";
+/// The latest checkpoint.
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
+/// The final policy ([`PolicyFile`]).
 pub const POLICY_FILE: &str = "policy.bin";
+/// Start, resume, interrupt, finish and the reward-schedule switch.
 pub const LOG_FILE: &str = "log.txt";
 /// Held (advisory lock) by the process training the run.
 pub const LOCK_FILE: &str = ".lock";
@@ -168,6 +173,7 @@ pub enum DiscretizerKind {
 }
 
 impl DiscretizerKind {
+    /// The CLI and label spelling.
     pub fn as_str(self) -> &'static str {
         match self {
             DiscretizerKind::Grid => "grid",
