@@ -873,7 +873,9 @@ fn write_plots(
         let stem = dir.join(format!("success_vs_pursuers_{regime}"));
         success_vs_pursuers(
             &stem,
-            &format!("{regime} regime: held-out success vs pursuers (IQM, 95% CI)"),
+            &format!(
+                "{regime} regime: held-out success vs pursuers (95% CI: bootstrap of the IQM; baselines Wilson)"
+            ),
             &series,
         )?;
         figures.push((
