@@ -581,7 +581,8 @@ impl RunFiles {
 
     fn log(&mut self, line: &str) -> Result<(), ExperimentError> {
         let path = self.dir.join(LOG_FILE);
-        writeln!(self.log, "{line}").map_err(|e| ExperimentError::io(&path, e))?;
+        let now = super::utc_stamp(std::time::SystemTime::now());
+        writeln!(self.log, "{now} {line}").map_err(|e| ExperimentError::io(&path, e))?;
         self.log_lines += 1;
         Ok(())
     }
