@@ -40,6 +40,10 @@ pub struct StepEvent {
     pub episode_end: Option<EpisodeRecord>,
     /// Set when that episode end switched the reward phase.
     pub phase_switch: Option<PhaseSwitch>,
+    /// The world at the episode's end, set with `episode_end`: by the time `step` returns the env
+    /// has already been reset for the next episode, so this is the only view of the final state
+    /// (a capture, an escape) that a recorder can draw.
+    pub final_world: Option<crate::sim::World>,
 }
 
 /// The counters and RNG of a run, everything besides the learner that a checkpoint must hold.
@@ -170,9 +174,11 @@ impl Trainer {
         let mut event = StepEvent {
             episode_end: None,
             phase_switch: None,
+            final_world: None,
         };
         if let Some(outcome) = result.outcome {
             self.learner.end_episode();
+            event.final_world = Some(*self.env.world());
             let record = self.finish_episode(outcome.as_str());
             event.phase_switch = self
                 .state
