@@ -6,6 +6,7 @@
 pub mod agent;
 pub mod calibrate;
 pub mod cli;
+pub mod dashboard;
 pub mod episode;
 pub mod evaders;
 pub mod fsutil;

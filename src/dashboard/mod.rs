@@ -1,0 +1,184 @@
+//! The terminal dashboard (`evasion`, `evasion watch`): both learners training live, side by side,
+//! or a saved policy replayed greedily.
+//!
+//! Pieces: [`app::App`] owns the state and the key handlers change it; `ui.rs` draws it
+//! (`impl Widget for &App`); [`arena`] is the canvas of the game; [`worker`] holds the background
+//! threads and their channels; [`run_app`] is the fixed-rate tick loop, generic over the ratatui
+//! backend so tests drive it headless with `TestBackend`.
+//!
+//! Pause semantics: `p`/space freezes the drawing *and* pauses the training threads. A paused
+//! dashboard is for inspection: the numbers, the curves and the arena stay consistent with each
+//! other, and `s` while paused saves exactly the learners being looked at. Resuming restarts the
+//! steps/s measurement, so paused time never shows as slow training.
+//!
+//! The terminal is restored on quit (`q`, Esc, Ctrl-C — in raw mode Ctrl-C is a key, not a
+//! signal), on error, and on panic (the hook `ratatui::init` installs). Without a terminal on
+//! stdout the dashboard refuses to start with [`NotATerminal`]; the binary exits with code 2.
+
+pub mod app;
+pub mod arena;
+pub mod history;
+pub mod ui;
+pub mod worker;
+
+#[cfg(test)]
+mod tests;
+
+use crate::agent::{Agent, Learner};
+use crate::scenario::Scenario;
+use app::{App, ScenarioInfo};
+use crossterm::event::Event;
+use ratatui::backend::Backend;
+use ratatui::Terminal;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use worker::{spawn_replay, spawn_trainer, TrainerSpec, WorkerSettings};
+
+/// Ticks per second of the run loop: how often channels are drained and the screen redrawn.
+pub const TICKS_PER_SECOND: u32 = 30;
+
+/// Refusal to start without a terminal; the binary maps it to exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("the dashboard needs an interactive terminal (stdout is not a TTY); for headless training run `evasion train`")]
+pub struct NotATerminal;
+
+/// The exit code for [`NotATerminal`]: 2, the conventional "wrong usage" code, distinct from 1
+/// (an error during a run).
+pub const NOT_A_TERMINAL_EXIT_CODE: i32 = 2;
+
+/// Fails with [`NotATerminal`] unless stdout is a terminal.
+pub fn ensure_terminal() -> Result<(), NotATerminal> {
+    if std::io::stdout().is_terminal() {
+        Ok(())
+    } else {
+        Err(NotATerminal)
+    }
+}
+
+/// Where the loop gets its input events from: the terminal, or a script in tests.
+pub trait EventSource {
+    /// The next event, waiting at most `timeout`; `None` when none came.
+    fn next_event(&mut self, timeout: Duration) -> std::io::Result<Option<Event>>;
+}
+
+/// Events from the real terminal, through crossterm.
+pub struct TerminalEvents;
+
+impl EventSource for TerminalEvents {
+    fn next_event(&mut self, timeout: Duration) -> std::io::Result<Option<Event>> {
+        if crossterm::event::poll(timeout)? {
+            crossterm::event::read().map(Some)
+        } else {
+            Ok(None)
+        }
+    }
+}
+
+/// The fixed-rate loop: each tick drains the channels, advances the drawing and redraws; input
+/// is handled between ticks as it arrives. Returns when the app wants to quit.
+pub fn run_app<B: Backend>(
+    terminal: &mut Terminal<B>,
+    app: &mut App,
+    events: &mut impl EventSource,
+    tick: Duration,
+) -> std::io::Result<()> {
+    let mut deadline = Instant::now();
+    loop {
+        app.on_tick();
+        terminal.draw(|frame| frame.render_widget(&*app, frame.area()))?;
+        if app.should_quit() {
+            return Ok(());
+        }
+        deadline += tick;
+        let now = Instant::now();
+        if deadline < now {
+            // After a stall (a suspended terminal, a slow draw) do not race to catch up.
+            deadline = now;
+        }
+        loop {
+            let timeout = deadline.saturating_duration_since(Instant::now());
+            match events.next_event(timeout)? {
+                Some(event) => {
+                    app.on_event(event);
+                    if app.should_quit() {
+                        return Ok(());
+                    }
+                }
+                None => break,
+            }
+        }
+    }
+}
+
+/// Owns the real terminal for the duration of `body` and restores it afterwards, whatever
+/// happened (a panic is covered by the hook `ratatui::init` installs).
+fn with_terminal<T>(body: impl FnOnce(&mut ratatui::DefaultTerminal) -> T) -> T {
+    let mut terminal = ratatui::init();
+    let result = body(&mut terminal);
+    ratatui::restore();
+    result
+}
+
+/// Settings of a live training dashboard.
+pub struct TrainingOptions {
+    pub scenario: Scenario,
+    /// Run seed of every learner: both see the same training episodes, in the same order.
+    pub seed: u64,
+    /// Where `s` writes the policies.
+    pub save_dir: PathBuf,
+    /// The command line, recorded in saved policies.
+    pub command: String,
+    pub worker: WorkerSettings,
+}
+
+/// Trains `learners` (name, learner) live and shows them until the user quits.
+pub fn run_training(
+    options: TrainingOptions,
+    learners: Vec<(String, Box<dyn Learner>)>,
+) -> anyhow::Result<()> {
+    ensure_terminal()?;
+    let names: Vec<&str> = learners.iter().map(|(n, _)| n.as_str()).collect();
+    let mut app = App::training(ScenarioInfo::from(&options.scenario), &names)
+        .with_save_dir(&options.save_dir);
+    let mut handles = Vec::new();
+    for (name, learner) in learners {
+        handles.push(spawn_trainer(TrainerSpec {
+            name,
+            scenario: options.scenario.clone(),
+            learner,
+            seed: options.seed,
+            command: options.command.clone(),
+            settings: options.worker,
+        })?);
+    }
+    app.attach_trainers(handles);
+    finish(&mut app)
+}
+
+/// Replays `agent` (labelled `label`) greedily on held-out seeds from `seed_base` until the user
+/// quits.
+pub fn run_replay(
+    scenario: &Scenario,
+    label: &str,
+    agent: Box<dyn Agent>,
+    seed_base: u64,
+) -> anyhow::Result<()> {
+    ensure_terminal()?;
+    let mut app = App::replay(ScenarioInfo::from(scenario), label);
+    app.attach_replay(spawn_replay(label.to_string(), scenario, agent, seed_base)?);
+    finish(&mut app)
+}
+
+fn finish(app: &mut App) -> anyhow::Result<()> {
+    let tick = Duration::from_secs(1) / TICKS_PER_SECOND;
+    app.tick_rate = f64::from(TICKS_PER_SECOND);
+    let result = with_terminal(|terminal| run_app(terminal, app, &mut TerminalEvents, tick));
+    // Threads stop after the terminal is back, so a slow join never holds the screen.
+    let failure = app.shutdown();
+    result?;
+    match failure {
+        Some(f) => anyhow::bail!(f),
+        None => Ok(()),
+    }
+}
