@@ -515,7 +515,14 @@ impl App {
         if self.saves_outstanding.len() < self.saves_expected {
             return;
         }
-        let results = std::mem::take(&mut self.saves_outstanding);
+        let mut results = std::mem::take(&mut self.saves_outstanding);
+        // Threads answer in any order; report in the order the learners are shown.
+        let order: Vec<PathBuf> = self
+            .learners
+            .iter()
+            .map(|l| self.save_path(&l.name))
+            .collect();
+        results.sort_by_key(|r| order.iter().position(|p| *p == r.path));
         if let Some(error) = results.iter().find_map(|r| r.error.clone()) {
             self.set_status(StatusKind::Error, format!("save failed: {error}"));
         } else {

@@ -86,10 +86,12 @@ pub fn run_app<B: Backend>(
     let mut deadline = Instant::now();
     loop {
         app.on_tick();
-        terminal.draw(|frame| frame.render_widget(&*app, frame.area()))?;
+        // A tick can decide to quit (a thread died; its panic hook has already restored the
+        // terminal), and then nothing more may be drawn.
         if app.should_quit() {
             return Ok(());
         }
+        terminal.draw(|frame| frame.render_widget(&*app, frame.area()))?;
         deadline += tick;
         let now = Instant::now();
         if deadline < now {

@@ -725,8 +725,8 @@ fn replay_of_a_baseline_counts_outcomes_as_they_are_drawn() {
         "replay flee",
         "Replay · flee",
         "episodes      2",
-        "Episodes (newest first)",
-        "#1 ",
+        "Episodes, newest first",
+        "outcome",
     ] {
         assert!(text.contains(expected), "missing {expected:?} in\n{text}");
     }

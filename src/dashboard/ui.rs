@@ -14,8 +14,7 @@ use ratatui::style::{Color, Modifier, Style, Stylize};
 use ratatui::symbols::Marker;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{
-    Axis, Block, BorderType, Cell, Chart, Dataset, GraphType, List, ListItem, Paragraph, Row,
-    Table, Widget,
+    Axis, Block, BorderType, Cell, Chart, Dataset, GraphType, Paragraph, Row, Table, Widget,
 };
 
 /// Smallest terminal the layout is drawn in; below it a message says so.
@@ -532,23 +531,31 @@ fn render_tally(app: &App, area: Rect, buf: &mut Buffer) {
 }
 
 fn render_outcomes(app: &App, area: Rect, buf: &mut Buffer) {
-    let items: Vec<ListItem> = app
-        .replay
-        .lines
-        .iter()
-        .map(|l| {
-            ListItem::new(Line::from(vec![
-                Span::raw(format!("#{:<4} ", l.index + 1)).fg(MUTED),
-                Span::raw(format!("{:<9}", l.outcome.as_str())).fg(outcome_color(l.outcome)),
-                Span::raw(format!(
-                    "{:>4.0} s  closest {:>5.0} m  return {:>7.2}",
-                    l.survival_s, l.closest_m, l.episode_return
-                )),
-            ]))
-        })
-        .collect();
-    List::new(items)
-        .block(panel(" Episodes (newest first) "))
+    let header = Row::new(
+        ["#", "outcome", "time", "closest", "return"]
+            .map(|h| Cell::from(Line::from(h).right_aligned()).style(Style::new().fg(MUTED))),
+    );
+    let rows = app.replay.lines.iter().map(|l| {
+        let right = |t: String| Cell::from(Line::from(t).right_aligned());
+        Row::new([
+            right(format!("{}", l.index + 1)).style(Style::new().fg(MUTED)),
+            right(l.outcome.as_str().to_string()).style(Style::new().fg(outcome_color(l.outcome))),
+            right(format!("{:.0} s", l.survival_s)),
+            right(format!("{:.0} m", l.closest_m)),
+            right(format!("{:.2}", l.episode_return)),
+        ])
+    });
+    let widths = [
+        Constraint::Length(5),
+        Constraint::Length(9),
+        Constraint::Length(6),
+        Constraint::Length(8),
+        Constraint::Length(8),
+    ];
+    Table::new(rows, widths)
+        .header(header)
+        .column_spacing(2)
+        .block(panel(" Episodes, newest first "))
         .render(area, buf);
 }
 

@@ -384,7 +384,10 @@ impl TrainLoop {
     /// Starts recording the episode that is about to be played, if it is a k-th one.
     fn maybe_start_recording(&mut self) {
         let state = &self.trainer.state;
-        if state.episodes.is_multiple_of(self.settings.record_every.max(1)) {
+        if state
+            .episodes
+            .is_multiple_of(self.settings.record_every.max(1))
+        {
             let mut frames = Vec::with_capacity(self.scenario.horizon_steps() as usize + 1);
             frames.push(*self.trainer.env.world());
             self.recording = Some(Recording {
