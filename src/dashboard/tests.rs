@@ -274,7 +274,7 @@ fn fed_app() -> App {
             record(
                 e,
                 e as f64 * 0.1 - 2.0,
-                if e % 5 == 0 { "escaped" } else { "captured" },
+                if e % 5 == 4 { "escaped" } else { "captured" },
                 Some(0.01),
             )
         })
@@ -308,8 +308,10 @@ fn whole_screen_after_training_updates() {
         "in play",
         "capture 20 m",
         "Learners",
-        "Episode return",
-        "Success, last 100 ━ qtable ━ dqn",
+        "qtable return",
+        "dqn return",
+        "qtable success/100",
+        "dqn success/100",
         "12.5%",
         "20.0%",
         "0.7500",
@@ -320,6 +322,14 @@ fn whole_screen_after_training_updates() {
     }
     // The first row is the title bar, the last the key footer.
     let rows = lines(terminal.backend().buffer());
+    // Each learner's charts run over its own episodes: 50 for qtable (0..=49), 20 for dqn.
+    let axis_row = rows
+        .iter()
+        .find(|r| r.contains("49") && r.contains("19"))
+        .unwrap_or_else(|| panic!("no x-axis row with both episode counts in\n{text}"));
+    assert!(axis_row.find("49") < axis_row.find("19"), "{axis_row}");
+    // The success axis tops out at the best rate rounded up to a tenth: 20% here, not 100%.
+    assert!(text.contains("20%") && !text.contains("100%"), "{text}");
     assert!(rows[0].starts_with(" evasion"), "{}", rows[0]);
     assert!(rows[39].contains("q quit"), "{}", rows[39]);
 }
@@ -619,6 +629,7 @@ fn worker_never_waits_for_a_slow_ui_and_loses_no_episodes() {
     let settings = WorkerSettings {
         batch_steps: 64,
         record_every: 1,
+        record_interval: Duration::ZERO,
         send_interval: Duration::ZERO,
         channel_capacity: 1,
     };
@@ -653,6 +664,7 @@ fn worker_never_waits_for_a_slow_ui_and_loses_no_episodes() {
 fn recorded_training_episode_ends_in_its_final_state() {
     let settings = WorkerSettings {
         record_every: 1,
+        record_interval: Duration::ZERO,
         ..WorkerSettings::default()
     };
     let handle = trainer("qtable", settings);

@@ -260,33 +260,32 @@ fn render_training_side(app: &App, area: Rect, buf: &mut Buffer) {
     } else {
         COMPACT_STAT_ROWS.len() as u16 + 3
     };
-    let [stats, returns, success] = Layout::vertical([
+    let [stats, returns_row, success_row] = Layout::vertical([
         Constraint::Length(stats_height),
         Constraint::Fill(1),
         Constraint::Fill(1),
     ])
     .areas(area);
     render_stats(&app.learners, app.drawn, stats, buf);
-    let curves = |f: fn(&LearnerView) -> Vec<(f64, f64)>| -> Vec<(String, Vec<(f64, f64)>)> {
-        app.learners
-            .iter()
-            .map(|l| (l.name.clone(), f(l)))
-            .collect()
+    // One chart per learner, each over its own episodes: the learners run at very different
+    // speeds (a table update is ~100x cheaper than a network update), so on a shared episode
+    // axis the slower one would be a sliver at the left. The same metric sits side by side on a
+    // shared y range, so the two stay comparable at a glance.
+    let returns: Vec<Vec<(f64, f64)>> = app.learners.iter().map(|l| l.returns.points()).collect();
+    let success: Vec<Vec<(f64, f64)>> = app.learners.iter().map(|l| l.success.points()).collect();
+    let return_axis = YAxis {
+        range: fitted_range(&returns),
+        percent: false,
     };
-    render_chart(
-        "Episode return",
-        &curves(|l| l.returns.points()),
-        None,
-        returns,
-        buf,
-    );
-    render_chart(
-        "Success, last 100",
-        &curves(|l| l.success.points()),
-        Some((0.0, 1.0)),
-        success,
-        buf,
-    );
+    // Rates start low; a fixed 0-100% axis would flatten them into the bottom row. The top is the
+    // highest rate rounded up to a tenth, so the scale stays honest and only grows.
+    let top_rate = success.iter().flatten().map(|p| p.1).fold(0.0, f64::max);
+    let success_axis = YAxis {
+        range: (0.0, ((top_rate * 10.0).ceil() / 10.0).clamp(0.1, 1.0)),
+        percent: true,
+    };
+    render_chart_row(app, "return", &returns, return_axis, returns_row, buf);
+    render_chart_row(app, "success/100", &success, success_axis, success_row, buf);
 }
 
 /// Rows a chart needs to be worth drawing with the full stats table above it.
@@ -385,38 +384,76 @@ pub fn fmt_count(n: u64) -> String {
     }
 }
 
-/// A line chart over episodes, one curve per learner; `y_range` fixes the y axis, else it fits.
-fn render_chart(
-    title: &str,
-    curves: &[(String, Vec<(f64, f64)>)],
-    y_range: Option<(f64, f64)>,
+/// The y axis of a row of charts.
+#[derive(Debug, Clone, Copy)]
+struct YAxis {
+    range: (f64, f64),
+    /// Label as percentages (for rates in [0, 1]).
+    percent: bool,
+}
+
+impl YAxis {
+    fn label(&self, v: f64) -> String {
+        if self.percent {
+            format!("{:.0}%", 100.0 * v)
+        } else if v.abs() >= 100.0 {
+            format!("{v:.0}")
+        } else {
+            format!("{v:.1}")
+        }
+    }
+}
+
+/// The y range that holds every point of every curve (a unit range around a flat curve).
+fn fitted_range(curves: &[Vec<(f64, f64)>]) -> (f64, f64) {
+    let (lo, hi) = curves
+        .iter()
+        .flatten()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.1), hi.max(p.1))
+        });
+    if lo.is_finite() && hi > lo {
+        (lo, hi)
+    } else if lo.is_finite() {
+        (lo - 1.0, lo + 1.0)
+    } else {
+        (0.0, 1.0)
+    }
+}
+
+/// One chart per learner, side by side, for one metric.
+fn render_chart_row(
+    app: &App,
+    metric: &str,
+    curves: &[Vec<(f64, f64)>],
+    y: YAxis,
     area: Rect,
     buf: &mut Buffer,
 ) {
-    // The curves are named in the title, in their colours, so no legend box hides a curve.
-    let mut heading = vec![Span::raw(format!(" {title} ")).bold()];
-    for (i, (name, _)) in curves.iter().enumerate() {
-        heading.push(Span::raw("━ ").fg(learner_color(i)));
-        heading.push(Span::raw(format!("{name} ")).fg(learner_color(i)));
+    let constraints = vec![Constraint::Fill(1); curves.len().max(1)];
+    let areas = Layout::horizontal(constraints).split(area);
+    for (i, (points, cell)) in curves.iter().zip(areas.iter()).enumerate() {
+        let name = app.learners.get(i).map_or("", |l| l.name.as_str());
+        render_chart(metric, name, learner_color(i), points, y, *cell, buf);
     }
-    let block = panel(Line::from(heading));
-    let points = curves.iter().flat_map(|(_, p)| p.iter());
-    let x_max = points.clone().map(|p| p.0).fold(1.0, f64::max);
-    let (y_min, y_max) = y_range.unwrap_or_else(|| {
-        let (lo, hi) = points
-            .clone()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p.1), hi.max(p.1))
-            });
-        if lo.is_finite() && hi > lo {
-            (lo, hi)
-        } else if lo.is_finite() {
-            (lo - 1.0, lo + 1.0)
-        } else {
-            (0.0, 1.0)
-        }
-    });
-    if curves.iter().all(|(_, p)| p.is_empty()) {
+}
+
+/// A line chart of one learner's metric over its episodes.
+fn render_chart(
+    metric: &str,
+    name: &str,
+    color: Color,
+    points: &[(f64, f64)],
+    y: YAxis,
+    area: Rect,
+    buf: &mut Buffer,
+) {
+    let heading = Line::from(vec![
+        Span::raw(format!(" {name} ")).fg(color),
+        Span::raw(format!("{metric} ")),
+    ]);
+    let block = panel(heading);
+    if points.is_empty() {
         let inner = block.inner(area);
         block.render(area, buf);
         let row = Rect {
@@ -430,26 +467,8 @@ fn render_chart(
             .render(row, buf);
         return;
     }
-    let datasets = curves
-        .iter()
-        .enumerate()
-        .map(|(i, (name, data))| {
-            Dataset::default()
-                .name(name.clone())
-                .marker(Marker::Braille)
-                .graph_type(GraphType::Line)
-                .style(Style::new().fg(learner_color(i)))
-                .data(data)
-        })
-        .collect();
-    let percent = y_range == Some((0.0, 1.0));
-    let y_label = |v: f64| {
-        if percent {
-            format!("{:.0}%", 100.0 * v)
-        } else {
-            format!("{v:.1}")
-        }
-    };
+    let x_max = points.iter().map(|p| p.0).fold(1.0, f64::max);
+    let (y_min, y_max) = y.range;
     // A short chart keeps its rows for the curve: no x labels (and so no x axis line), and only
     // the y range's ends.
     let inner_height = area.height.saturating_sub(2);
@@ -460,14 +479,19 @@ fn render_chart(
     };
     let y_labels = if inner_height >= 7 {
         vec![
-            y_label(y_min),
-            y_label((y_min + y_max) / 2.0),
-            y_label(y_max),
+            y.label(y_min),
+            y.label((y_min + y_max) / 2.0),
+            y.label(y_max),
         ]
     } else {
-        vec![y_label(y_min), y_label(y_max)]
+        vec![y.label(y_min), y.label(y_max)]
     };
-    Chart::new(datasets)
+    let dataset = Dataset::default()
+        .marker(Marker::Braille)
+        .graph_type(GraphType::Line)
+        .style(Style::new().fg(color))
+        .data(points);
+    Chart::new(vec![dataset])
         .block(block)
         .x_axis(
             Axis::default()

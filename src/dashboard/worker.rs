@@ -99,8 +99,11 @@ pub enum Control {
 pub struct WorkerSettings {
     /// Env steps between looks at the control channel and send attempts.
     pub batch_steps: u32,
-    /// Record every k-th training episode's trajectory for the arena.
+    /// Record every k-th training episode's trajectory for the arena...
     pub record_every: u64,
+    /// ...but start at most one recording per this much wall time: the arena shows one episode
+    /// every few seconds, and a fast learner finishes thousands in that time.
+    pub record_interval: Duration,
     /// Shortest wall time between two snapshot sends; sends in between would only be dropped.
     pub send_interval: Duration,
     /// Capacity of the snapshot channel.
@@ -112,6 +115,7 @@ impl Default for WorkerSettings {
         WorkerSettings {
             batch_steps: 256,
             record_every: 10,
+            record_interval: Duration::from_millis(250),
             send_interval: Duration::from_millis(30),
             channel_capacity: 4,
         }
@@ -242,6 +246,7 @@ struct TrainLoop {
     rx: Receiver<Control>,
     pending: Pending,
     recording: Option<Recording>,
+    last_recording: Option<Instant>,
     paused: bool,
     rate: Rate,
     last_send: Option<Instant>,
@@ -267,6 +272,7 @@ impl TrainLoop {
             rx,
             pending: Pending::default(),
             recording: None,
+            last_recording: None,
             paused: false,
             rate: Rate::new(0),
             last_send: None,
@@ -381,13 +387,19 @@ impl TrainLoop {
         self.rate.update(self.trainer.state.env_steps);
     }
 
-    /// Starts recording the episode that is about to be played, if it is a k-th one.
+    /// Starts recording the episode that is about to be played, if it is a k-th one and the
+    /// last recording is old enough.
     fn maybe_start_recording(&mut self) {
         let state = &self.trainer.state;
-        if state
-            .episodes
-            .is_multiple_of(self.settings.record_every.max(1))
+        let due = self
+            .last_recording
+            .is_none_or(|t| t.elapsed() >= self.settings.record_interval);
+        if due
+            && state
+                .episodes
+                .is_multiple_of(self.settings.record_every.max(1))
         {
+            self.last_recording = Some(Instant::now());
             let mut frames = Vec::with_capacity(self.scenario.horizon_steps() as usize + 1);
             frames.push(*self.trainer.env.world());
             self.recording = Some(Recording {
