@@ -65,6 +65,8 @@ pub struct LiveNumbers {
     pub steps_per_sec: f64,
     pub stats: LearnerStats,
     pub phase: Phase,
+    /// The thread confirmed it is paused.
+    pub paused: bool,
 }
 
 /// Everything the dashboard knows about one learner.
@@ -491,6 +493,7 @@ impl App {
             steps_per_sec: snapshot.steps_per_sec,
             stats: snapshot.stats,
             phase: snapshot.phase,
+            paused: snapshot.paused,
         });
         if let Some(rec) = snapshot.recording {
             view.latest_recording = Some(Arc::new(*rec));

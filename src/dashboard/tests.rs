@@ -617,6 +617,10 @@ fn paused_workers_stop_training_and_resume() {
     std::thread::sleep(Duration::from_millis(300));
     app.on_tick();
     assert_eq!(app.learners[0].live.unwrap().env_steps, frozen);
+    assert!(
+        app.learners[0].live.unwrap().paused,
+        "the thread confirmed the pause"
+    );
     app.on_key(key(KeyCode::Char('p')));
     tick_until(&mut app, "training to resume", |a| {
         a.learners[0].live.is_some_and(|n| n.env_steps > frozen)

@@ -353,6 +353,8 @@ fn stat_value(l: &LearnerView, row: usize) -> String {
     match row {
         0 => fmt_count(live.episodes),
         1 => fmt_count(live.env_steps),
+        // A paused thread's last rate would be stale.
+        2 if live.paused => "paused".to_string(),
         2 => fmt_count(live.steps_per_sec.round() as u64),
         3 => format!("{:.3}", live.stats.epsilon),
         4 => live.phase.as_str().to_string(),

@@ -419,7 +419,7 @@ impl TrainLoop {
             return Flow::Continue;
         }
         if self.paused && self.last_send.is_some() && self.pending.saves.is_empty() {
-            // Nothing changes while paused; the last snapshot already said so.
+            // Nothing changes while paused, and the last snapshot said it is paused.
             return Flow::Continue;
         }
         let pending = std::mem::take(&mut self.pending);
