@@ -583,20 +583,22 @@ impl App {
         }
     }
 
-    /// Stops every thread and waits for them; returns why the run failed, if it did.
+    /// Stops every thread and waits for them; returns why the run failed, if it did. A thread's
+    /// own panic message says more than "it stopped", so it wins.
     pub fn shutdown(&mut self) -> Option<String> {
-        let mut failure = self.failure.take();
+        let mut panics = Vec::new();
         for mut t in self.trainers.drain(..) {
             if let Some(panic) = t.shutdown() {
-                failure.get_or_insert(format!("the {} training thread panicked: {panic}", t.name));
+                panics.push(format!("the {} training thread panicked: {panic}", t.name));
             }
         }
         if let Some(r) = self.replay_source.take() {
             if let Some(panic) = r.shutdown() {
-                failure.get_or_insert(format!("the replay thread panicked: {panic}"));
+                panics.push(format!("the replay thread panicked: {panic}"));
             }
         }
-        failure
+        let failure = self.failure.take();
+        panics.into_iter().next().or(failure)
     }
 
     /// The folder saves go to.

@@ -49,6 +49,10 @@ impl Agent for FakeLearner {
     }
 
     fn act(&mut self, _: &Percept<'_>, _: ActMode, rng: &mut dyn RngCore) -> Action {
+        assert!(
+            self.name != "broken" || self.updates < 1000,
+            "broken learner gave up"
+        );
         Action::from_index(rng.next_u32() as usize % Action::COUNT)
     }
 
@@ -770,4 +774,16 @@ fn live_numbers_come_from_the_latest_snapshot() {
     assert_eq!(live.stats.coverage, Some(0.75));
     // Charts keep the earlier episode.
     assert_eq!(app.learners[0].returns.points(), vec![(0.0, 1.0)]);
+}
+
+#[test]
+fn a_panicking_training_thread_stops_the_dashboard_with_its_message() {
+    let mut app = App::training(info(), &["broken"]);
+    app.attach_trainers(vec![trainer("broken", WorkerSettings::default())]);
+    tick_until(&mut app, "the dashboard to stop", App::should_quit);
+    let failure = app.shutdown().expect("a failure");
+    assert!(
+        failure.starts_with("the broken training thread panicked: broken learner gave up"),
+        "{failure}"
+    );
 }
