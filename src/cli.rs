@@ -3,13 +3,15 @@
 use crate::agent::ActMode;
 use crate::calibrate;
 use crate::evaders::{baseline, BASELINES};
+use crate::learners::{agent_from_policy, build_learner, LearnerConfig, LearnerKind};
+use crate::policy::PolicyFile;
 use crate::rollout::record_episode;
-use crate::scenario::{builtin_names, Scenario};
+use crate::scenario::{builtin_names, Scenario, DEFAULT_SCENARIO};
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -24,6 +26,9 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Open the live dashboard (the default command): the Q-table learner and the DQN train side
+    /// by side; or, with --policy, replay a saved policy or a baseline greedily.
+    Watch(WatchArgs),
     /// Record one episode of a baseline evader as a trajectory CSV (+ FILE.meta.json).
     Rollout {
         /// Built-in scenario name or path to a .toml file.
@@ -58,6 +63,24 @@ pub enum Command {
     Scenarios,
 }
 
+/// Arguments of `evasion watch` (and of `evasion` with no subcommand, which uses the defaults).
+#[derive(Debug, Default, clap::Args)]
+pub struct WatchArgs {
+    /// Built-in scenario name or path to a .toml file [default: slow-3; a replayed policy file
+    /// defaults to the scenario it was trained on].
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Override the number of pursuers (3..=8).
+    #[arg(long)]
+    pub pursuers: Option<usize>,
+    /// Run seed of both learners; with --policy, the base of the held-out episode seeds.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Replay this policy file, or a baseline evader (random, straight, flee), instead of training.
+    #[arg(long)]
+    pub policy: Option<String>,
+}
+
 /// Loads a scenario and applies an optional pursuer-count override.
 pub fn load_scenario(name: &str, pursuers: Option<usize>) -> Result<Scenario> {
     let s = Scenario::load(name)?;
@@ -74,7 +97,8 @@ pub fn load_scenario(name: &str, pursuers: Option<usize>) -> Result<Scenario> {
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        None => bail!("the dashboard is not available in this build; try `evasion --help`"),
+        None => watch(WatchArgs::default()),
+        Some(Command::Watch(args)) => watch(args),
         Some(Command::Scenarios) => {
             for name in builtin_names() {
                 let s = Scenario::load(name)?;
@@ -150,4 +174,58 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// `evasion watch`: the live training dashboard, or a replay with `--policy`.
+///
+/// Inputs (scenario, policy file) are checked first, so a bad one is reported as such even
+/// without a terminal; the dashboard itself then refuses to start without one.
+fn watch(args: WatchArgs) -> Result<()> {
+    let Some(policy) = args.policy else {
+        let name = args.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO);
+        let scenario = load_scenario(name, args.pursuers)?;
+        // The Q-table on the hand-made feature grid: no fitting pass before training can start.
+        let config = LearnerConfig::default().with_discretizer("grid")?;
+        let learners = [LearnerKind::Qtable, LearnerKind::Dqn]
+            .into_iter()
+            .map(|kind| {
+                let learner = build_learner(kind, &config, &scenario, args.seed)
+                    .with_context(|| format!("cannot build the {} learner", kind.as_str()))?;
+                Ok((kind.as_str().to_string(), learner))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let command = format!(
+            "evasion watch --scenario {name} --seed {}{}",
+            args.seed,
+            args.pursuers
+                .map_or(String::new(), |n| format!(" --pursuers {n}"))
+        );
+        let options = crate::dashboard::TrainingOptions {
+            scenario,
+            seed: args.seed,
+            save_dir: PathBuf::from("policies"),
+            command,
+            worker: crate::dashboard::worker::WorkerSettings::default(),
+        };
+        return crate::dashboard::run_training(options, learners);
+    };
+    if BASELINES.contains(&policy.as_str()) {
+        let name = args.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO);
+        let scenario = load_scenario(name, args.pursuers)?;
+        let agent = baseline(&policy, &scenario).expect("a listed baseline");
+        return crate::dashboard::run_replay(&scenario, &policy, agent, args.seed);
+    }
+    let file = PolicyFile::load(Path::new(&policy)).with_context(|| {
+        format!(
+            "--policy is neither a policy file nor a baseline ({})",
+            BASELINES.join(", ")
+        )
+    })?;
+    let name = args.scenario.unwrap_or_else(|| file.facts.scenario.clone());
+    let scenario = load_scenario(&name, args.pursuers)?;
+    let agent = agent_from_policy(&file, &scenario, &policy)?;
+    let label = Path::new(&policy)
+        .file_name()
+        .map_or(policy.clone(), |f| f.to_string_lossy().into_owned());
+    crate::dashboard::run_replay(&scenario, &label, agent, args.seed)
 }

@@ -5,6 +5,11 @@ fn main() {
     if let Err(e) = evasion::cli::run(cli) {
         // One line: the error and its causes, joined.
         eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
-        std::process::exit(1);
+        let code = if e.is::<evasion::dashboard::NotATerminal>() {
+            evasion::dashboard::NOT_A_TERMINAL_EXIT_CODE
+        } else {
+            1
+        };
+        std::process::exit(code);
     }
 }
