@@ -17,8 +17,9 @@ use ratatui::widgets::{
     Axis, Block, BorderType, Cell, Chart, Dataset, GraphType, Paragraph, Row, Table, Widget,
 };
 
-/// Smallest terminal the layout is drawn in; below it a message says so.
+/// Smallest terminal width the layout is drawn in; below it a message says so.
 pub const MIN_WIDTH: u16 = 80;
+/// Smallest terminal height the layout is drawn in.
 pub const MIN_HEIGHT: u16 = 24;
 /// Columns the right-hand side never gets fewer of.
 const SIDE_MIN_WIDTH: u16 = 38;
