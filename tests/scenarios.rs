@@ -91,3 +91,48 @@ fn calibrated_scenarios_meet_the_calibration_rule() {
         );
     }
 }
+
+/// The study's ablation scenarios load, and each differs from its base in the one setting it
+/// names (so a claim is tested alone).
+#[test]
+fn study_ablations_change_one_thing_each() {
+    use evasion::scenario::{ActionFrame, ObservationLayout, ScheduleRuleKind, Shaping};
+    for base in ["slow-3", "fast-3"] {
+        let b = Scenario::load(base).unwrap();
+        let load = |v: &str| Scenario::load(&format!("data/study/{base}-{v}.toml")).unwrap();
+        let mut same = |mut s: Scenario, what: &str| {
+            assert_eq!(s.name, format!("{base}-{what}"));
+            s.name = b.name.clone();
+            s.description = b.description.clone();
+            assert_eq!(s, b, "{base}-{what} differs in more than its setting");
+        };
+        let mut s = load("body");
+        assert_eq!(s.physics.action_frame, ActionFrame::Body);
+        s.physics.action_frame = ActionFrame::World;
+        same(s, "body");
+        let mut s = load("nopot");
+        for w in [&mut s.reward.schedule.dense, &mut s.reward.schedule.sparse] {
+            assert_eq!(&w.theta[..2], &[0.0, 0.0]);
+        }
+        s.reward.schedule.dense.theta[..2].copy_from_slice(&b.reward.schedule.dense.theta[..2]);
+        s.reward.schedule.sparse.theta[..2].copy_from_slice(&b.reward.schedule.sparse.theta[..2]);
+        same(s, "nopot");
+        for (v, rule) in [
+            ("dense", ScheduleRuleKind::DenseOnly),
+            ("sparse", ScheduleRuleKind::SparseOnly),
+        ] {
+            let mut s = load(v);
+            assert_eq!(s.reward.schedule.rule, rule);
+            s.reward.schedule.rule = b.reward.schedule.rule;
+            same(s, v);
+        }
+        let mut s = load("pbrs");
+        assert_eq!(s.reward.shaping, Shaping::PotentialBased);
+        s.reward.shaping = Shaping::Difference;
+        same(s, "pbrs");
+        let mut s = load("paperobs");
+        assert_eq!(s.observation.layout, ObservationLayout::Paper);
+        s.observation.layout = ObservationLayout::Relative;
+        same(s, "paperobs");
+    }
+}
