@@ -1,6 +1,7 @@
 """numpy tabular Q-learning update: Q[s, a] += lr (r + g max_a' Q[s', a'] - Q[s, a]), updates/s.
 
-Q is float64, 4096 states x 5 actions; transitions (s, a, r, s') are drawn at random beforehand.
+Q is float32, 20,736 states x 5 actions (as in our qtable bench); transitions (s, a, r, s') are
+drawn at random beforehand.
 `loop`: one transition at a time in a Python loop (the sequential rule exactly).
 `add_at`: a batch of 65536 transitions at once, TD errors from the Q before the batch, summed into
 Q with np.add.at (repeats accumulate). `fancy`: the same with `Q[s, a] += ...` fancy indexing
@@ -10,17 +11,17 @@ import common  # noqa: F401  (one-thread settings first)
 
 import numpy as np
 
-STATES, ACTIONS, LR, GAMMA = 4096, 5, 0.1, 0.9
+STATES, ACTIONS, LR, GAMMA = 20_736, 5, 0.1, 0.9
 
 
 def transitions(count, rng):
     return (rng.integers(0, STATES, count), rng.integers(0, ACTIONS, count),
-            rng.uniform(-1, 1, count), rng.integers(0, STATES, count))
+            rng.uniform(-1, 1, count).astype(np.float32), rng.integers(0, STATES, count))
 
 
 def main():
     rng = np.random.default_rng(0)
-    q = rng.uniform(-1, 1, (STATES, ACTIONS))
+    q = rng.uniform(-1, 1, (STATES, ACTIONS)).astype(np.float32)
 
     s, a, r, s2 = transitions(20_000, rng)
     s, a, s2, r = s.tolist(), a.tolist(), s2.tolist(), r.tolist()
