@@ -45,7 +45,7 @@ pub fn play_episode(
         episode_return += result.reward.total;
         on_step(env.world(), Some((action, &result)));
         if let Some(outcome) = result.outcome {
-            agent.end_episode();
+            // No `end_episode`: playing is not training, so exploration schedules must not advance.
             return EpisodeSummary {
                 outcome,
                 steps: env.world().step,
