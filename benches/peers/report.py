@@ -2,9 +2,9 @@
 
 Our figures come from `<criterion>/<group>/<id>/new/estimates.json` (median ns per iteration) and
 `benchmark.json` (Throughput::Elements per iteration, 1 if unset). A row names its criterion id;
-rows for benches whose ids are not known in advance (qtable, train_loop) take the fastest id that
-bench printed in its cargo log (an id containing "update" first). A row whose bench file is absent
-from benches/ reads "missing"; a result older than `--since` is marked "(stale)".
+the train_loop row, whose id is not known yet, takes the fastest id that bench printed in its cargo
+log. A row whose bench file is absent from benches/ reads "missing"; a result older than `--since`
+is marked "(stale)".
 """
 import argparse
 import glob
@@ -43,16 +43,15 @@ class Ours:
                 return [m.group(1) for m in re.finditer(r"^Benchmarking (.+): Analyzing$", f.read(), re.M)]
         return [i for i in self.results if i.split("/")[0].startswith(bench)]
 
-    def rate(self, bench, full_id=None, prefer=""):
-        """(per-second rate, id, stale) for `full_id`, or for the fastest of the bench's ids (those
-        containing `prefer` if any); a reason string when there is none."""
+    def rate(self, bench, full_id=None):
+        """(per-second rate, id, stale) for `full_id`, or for the fastest of the bench's ids; a
+        reason string when there is none."""
         if not os.path.exists(os.path.join(self.root, "benches", bench + ".rs")):
             return f"missing (no benches/{bench}.rs)"
         ids = [full_id] if full_id else self.ids_of(bench)
         ids = [i for i in ids if i in self.results]
         if not ids:
             return f"missing (no criterion result {full_id or 'from bench ' + bench})"
-        ids = [i for i in ids if prefer in i] or ids
         best = None
         for ident in ids:
             d = self.results[ident]
@@ -85,9 +84,9 @@ def main():
 
     rows = []
 
-    def row(label, peer_key, bench, full_id, unit, target, check, latency=False, transform=None, prefer=""):
+    def row(label, peer_key, bench, full_id, unit, target, check, latency=False, transform=None):
         peer = peers.get(peer_key)
-        mine = ours.rate(bench, full_id, prefer)
+        mine = ours.rate(bench, full_id)
         if peer is not None and transform:
             peer = transform(peer)
         peer_cell = "failed" if peer is None else (f"{peer:.3g} us" if latency else si(peer, unit))
@@ -120,27 +119,27 @@ def main():
                            ("jax_dqn_update_20-64-64-5_fused16", "JAX lax.scan x16"),
                            ("torch_dqn_update_20-64-64-5", "PyTorch")):
         row(f"DQN update 20-64-64-5, batch 64 vs {name}", peer_key, "dqn_update",
-            "update_batch64/[20, 64, 64, 5]", "updates/s", ">= 20,000/s", lambda v, r: v >= 2e4)
+            "update_batch64/20-64-64-5", "updates/s", ">= 20,000/s", lambda v, r: v >= 2e4)
     big = [20, 256, 256, 5]
     for peer_key, name in (("jax_dqn_update_20-256-256-5", "JAX jit"),
                            ("jax_dqn_update_20-256-256-5_fused16", "JAX lax.scan x16"),
                            ("torch_dqn_update_20-256-256-5", "PyTorch")):
         row(f"DQN update 20-256-256-5, batch 64 vs {name}", peer_key, "dqn_update",
-            "update_batch64/[20, 256, 256, 5]", "updates/s", "above JAX",
+            "update_batch64/20-256-256-5", "updates/s", "above JAX",
             lambda v, r: r is not None and r > 1)
     row("  same, as GFLOP/s (vs JAX jit)", "jax_dqn_update_20-256-256-5", "dqn_update",
-        "update_batch64/[20, 256, 256, 5]", "FLOP/s", f"(none; {update_flops(big) / 1e6:.1f} MFLOP per update)",
+        "update_batch64/20-256-256-5", "FLOP/s", f"(none; {update_flops(big) / 1e6:.1f} MFLOP per update)",
         None, transform=lambda u: u * update_flops(big))
     for peer_key, name in (("jax_greedy_action_20-64-64-5", "JAX jit"),
                            ("torch_greedy_action_20-64-64-5", "PyTorch no_grad")):
         row(f"greedy action latency 20-64-64-5 vs {name}", peer_key, "dqn_update",
-            "greedy_action/[20, 64, 64, 5]/hand_loop", "", "< 1 us", lambda v, r: v < 1.0,
+            "greedy_action/20-64-64-5/hand_loop", "", "< 1 us", lambda v, r: v < 1.0,
             latency=True)
     best_np = max(("numpy_tabular_add_at", "numpy_tabular_fancy"), key=lambda k: peers.get(k, 0))
     row(f"tabular Q update vs numpy vectorized ({best_np.split('_')[-1]})", best_np, "qtable",
-        None, "updates/s", ">= 50 M/s", lambda v, r: v >= 50e6, prefer="update")
-    row("tabular Q update vs numpy Python loop", "numpy_tabular_loop", "qtable", None,
-        "updates/s", ">= 50 M/s", lambda v, r: v >= 50e6, prefer="update")
+        "qtable/eq13_update", "updates/s", ">= 50 M/s", lambda v, r: v >= 50e6)
+    row("tabular Q update vs numpy Python loop", "numpy_tabular_loop", "qtable",
+        "qtable/eq13_update", "updates/s", ">= 50 M/s", lambda v, r: v >= 50e6)
     row("DQN training loop env steps/s vs SB3 DQN CartPole", "sb3_dqn_cartpole", "train_loop",
         None, "steps/s", ">= 50,000 steps/s", lambda v, r: v >= 5e4)
 
