@@ -1,9 +1,7 @@
 """Builds the peer-comparison markdown table from the peer scripts' lines and criterion's results.
 
 Our figures come from `<criterion>/<group>/<id>/new/estimates.json` (median ns per iteration) and
-`benchmark.json` (Throughput::Elements per iteration, 1 if unset). A row names its criterion id;
-the train_loop row, whose id is not known yet, takes the fastest id that bench printed in its cargo
-log. A row whose bench file is absent from benches/ reads "missing"; a result older than `--since`
+`benchmark.json` (Throughput::Elements per iteration, 1 if unset). A row names its criterion id. A row whose bench file is absent from benches/ reads "missing"; a result older than `--since`
 is marked "(stale)".
 """
 import argparse
@@ -141,7 +139,7 @@ def main():
     row("tabular Q update vs numpy Python loop", "numpy_tabular_loop", "qtable",
         "qtable/eq13_update", "updates/s", ">= 50 M/s", lambda v, r: v >= 50e6)
     row("DQN training loop env steps/s vs SB3 DQN CartPole", "sb3_dqn_cartpole", "train_loop",
-        None, "steps/s", ">= 50,000 steps/s", lambda v, r: v >= 5e4)
+        "train_loop/dqn", "steps/s", ">= 50,000 steps/s", lambda v, r: v >= 5e4)
 
     print("| row | peer | ours | ratio | target: met? |")
     print("|---|---|---|---|---|")
