@@ -3,13 +3,13 @@
 //! Pure and seeded: the environment owns its RNG, does no I/O, and the same seed gives the same
 //! episode bit for bit. A step allocates nothing.
 
-use super::capture::swept_min_distance;
+use super::capture::swept_min_distance_sq;
 use super::dynamics::{Dynamics, PointMass};
 use super::observation::ObservationSpec;
 use super::pursuit::{self, PursuitContext, PursuitStrategy};
 use super::reward::{
     is_surrounded, position_potential, pursuit_centre, sparse_reward, surround_reward,
-    velocity_potential, PhaseWeights, RewardBreakdown,
+    velocity_potential_at, PhaseWeights, RewardBreakdown,
 };
 use super::vec2::Vec2;
 use super::world::{AgentState, Outcome, World};
@@ -288,7 +288,9 @@ impl<D: Dynamics> Env<D> {
 
     /// Writes the current observation into `out` (length [`Env::observation_size`]).
     pub fn observe(&self, out: &mut [f32]) {
-        self.observation.encode(&self.world, out);
+        // The distances of the current state are already cached with its potentials.
+        self.observation
+            .encode_with_distances(&self.world, &self.potentials.distances, out);
     }
 
     /// Advances the game one step with the evader's `action`. Panics if the episode has ended.
@@ -315,11 +317,13 @@ impl<D: Dynamics> Env<D> {
         self.world.time = self.world.step as f64 * dt;
 
         // Swept capture check over the step (eqs. 3-4).
-        let mut min_distance = f64::INFINITY;
+        let mut min_distance_sq = f64::INFINITY;
         for (p0, p1) in before.pursuers().iter().zip(self.world.pursuers()) {
-            let d = swept_min_distance(p0.pos - before.evader.pos, p1.pos - self.world.evader.pos);
-            min_distance = min_distance.min(d);
+            let r0 = p0.pos - before.evader.pos;
+            let d = swept_min_distance_sq(r0, p1.pos - self.world.evader.pos);
+            min_distance_sq = min_distance_sq.min(d);
         }
+        let min_distance = min_distance_sq.sqrt();
         self.closest = self.closest.min(min_distance);
 
         let after = self.potentials_of(&self.world);
@@ -360,11 +364,15 @@ impl<D: Dynamics> Env<D> {
         let c = self.scenario.capture.radius;
         let mut pot = Potentials::default();
         for (i, p) in world.pursuers().iter().enumerate() {
-            let rho = world.evader.pos.distance(p.pos);
+            let offset = world.evader.pos - p.pos;
+            let rho = offset.norm();
             pot.distances[i] = rho;
-            pot.position += position_potential(rho, r.influence_radius, r.position_gain, c);
-            pot.velocity +=
-                velocity_potential(&world.evader, p, r.influence_radius, r.velocity_gain);
+            // Both potentials vanish outside rho_0 (eqs. 22, 24), the common case.
+            if rho <= r.influence_radius {
+                pot.position += position_potential(rho, r.influence_radius, r.position_gain, c);
+                let v_re = p.vel - world.evader.vel;
+                pot.velocity += velocity_potential_at(offset, rho, v_re, r.velocity_gain);
+            }
         }
         pot.centre_distance = world.evader.pos.distance(pursuit_centre(world.pursuers()));
         pot

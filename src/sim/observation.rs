@@ -30,7 +30,24 @@ impl ObservationSpec {
     /// Writes the observation of `world` into `out` (exactly [`ObservationSpec::size`] long).
     /// Every value lies in [-1, 1].
     pub fn encode(&self, world: &World, out: &mut [f32]) {
+        let mut distances = [0.0f64; MAX_PURSUERS];
+        world.distances(&mut distances);
+        self.encode_with_distances(world, &distances, out);
+    }
+
+    /// [`ObservationSpec::encode`] with the evader-pursuer distances already known.
+    pub fn encode_with_distances(
+        &self,
+        world: &World,
+        distances: &[f64; MAX_PURSUERS],
+        out: &mut [f32],
+    ) {
+        // Multiplying by reciprocals: a step encodes about twenty numbers, and divisions would
+        // dominate the cost. The rounding difference vanishes in the conversion to f32.
         let l = self.half_width;
+        let inv_l = 1.0 / l;
+        let inv_width = 0.5 * inv_l;
+        let inv_ve = 1.0 / self.evader_max_speed;
         let e = &world.evader;
         let mut k = 0;
         let mut put = |v: f64| {
@@ -39,45 +56,49 @@ impl ObservationSpec {
         };
         match self.layout {
             ObservationLayout::Paper => {
-                // eq. 17-19: [x_e, y_e, v_ex, v_ey, then each pursuer's], normalised.
-                put(e.pos.x / l);
-                put(e.pos.y / l);
-                put(e.vel.x / self.evader_max_speed);
-                put(e.vel.y / self.evader_max_speed);
+                // eqs. 17-19: [x_e, y_e, v_ex, v_ey, then each pursuer's], normalised.
+                let inv_vp = 1.0 / self.pursuer_max_speed;
+                put(e.pos.x * inv_l);
+                put(e.pos.y * inv_l);
+                put(e.vel.x * inv_ve);
+                put(e.vel.y * inv_ve);
                 for p in world.pursuers() {
-                    put(p.pos.x / l);
-                    put(p.pos.y / l);
-                    put(p.vel.x / self.pursuer_max_speed);
-                    put(p.vel.y / self.pursuer_max_speed);
+                    put(p.pos.x * inv_l);
+                    put(p.pos.y * inv_l);
+                    put(p.vel.x * inv_vp);
+                    put(p.vel.y * inv_vp);
                 }
             }
             ObservationLayout::Relative => {
-                put(e.vel.x / self.evader_max_speed);
-                put(e.vel.y / self.evader_max_speed);
+                put(e.vel.x * inv_ve);
+                put(e.vel.y * inv_ve);
                 // Distances to the east, west, north and south walls, over the arena width.
-                put((l - e.pos.x) / (2.0 * l));
-                put((e.pos.x + l) / (2.0 * l));
-                put((l - e.pos.y) / (2.0 * l));
-                put((e.pos.y + l) / (2.0 * l));
+                put((l - e.pos.x) * inv_width);
+                put((e.pos.x + l) * inv_width);
+                put((l - e.pos.y) * inv_width);
+                put((e.pos.y + l) * inv_width);
                 let pursuers = world.pursuers();
+                let n = pursuers.len();
+                // Nearest first, ties by index, so the layout does not depend on pursuer
+                // numbering: an insertion sort, the fastest for at most eight entries.
                 let mut order = [0usize; MAX_PURSUERS];
-                let mut dist = [0.0f64; MAX_PURSUERS];
-                for (i, p) in pursuers.iter().enumerate() {
-                    order[i] = i;
-                    dist[i] = p.pos.distance(e.pos);
+                for i in 0..n {
+                    let mut j = i;
+                    while j > 0 && distances[order[j - 1]] > distances[i] {
+                        order[j] = order[j - 1];
+                        j -= 1;
+                    }
+                    order[j] = i;
                 }
-                // Nearest first, ties by index, so the layout does not depend on pursuer numbering.
-                order[..pursuers.len()]
-                    .sort_unstable_by(|&a, &b| dist[a].total_cmp(&dist[b]).then(a.cmp(&b)));
-                let rel_speed = self.evader_max_speed + self.pursuer_max_speed;
-                for &i in &order[..pursuers.len()] {
+                let inv_rel_speed = 1.0 / (self.evader_max_speed + self.pursuer_max_speed);
+                for &i in &order[..n] {
                     let p = &pursuers[i];
                     let dp: Vec2 = p.pos - e.pos;
                     let dv: Vec2 = p.vel - e.vel;
-                    put(dp.x / (2.0 * l));
-                    put(dp.y / (2.0 * l));
-                    put(dv.x / rel_speed);
-                    put(dv.y / rel_speed);
+                    put(dp.x * inv_width);
+                    put(dp.y * inv_width);
+                    put(dv.x * inv_rel_speed);
+                    put(dv.y * inv_rel_speed);
                 }
             }
         }

@@ -79,14 +79,17 @@ pub fn velocity_potential(
     if rho > influence_radius {
         return 0.0;
     }
-    let v_re = pursuer.vel - evader.vel;
-    let speed = v_re.norm();
-    if speed == 0.0 || rho == 0.0 {
+    velocity_potential_at(offset, rho, pursuer.vel - evader.vel, gain)
+}
+
+/// U_v inside rho_0 from the offset `g_e - g_p`, its length `rho` and `v_re = v_p - v_e`:
+/// `|v_re| cos(theta_re) = (g_e - g_p).(v_p - v_e) / |g_e - g_p|` (eqs. 24-25), which is 0 when
+/// |v_re| = 0 without a division by it.
+pub fn velocity_potential_at(offset: Vec2, rho: f64, v_re: Vec2, gain: f64) -> f64 {
+    if rho == 0.0 {
         return 0.0;
     }
-    let cos = offset.dot(v_re) / (rho * speed);
-    // eq. 24: |v_re| cos(theta_re) = (g_e - g_p).(v_p - v_e) / |g_e - g_p|
-    gain * speed * cos
+    gain * offset.dot(v_re) / rho
 }
 
 /// g_ce, the mean pursuer position (eq. 27).

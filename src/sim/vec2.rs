@@ -48,9 +48,10 @@ impl Vec2 {
 
     /// `self` shortened to length `max` if it is longer.
     pub fn clamp_norm(self, max: f64) -> Vec2 {
-        let n = self.norm();
-        if n > max {
-            self * (max / n)
+        // Compare squares first: most vectors are within bounds and need no square root.
+        let n2 = self.norm_sq();
+        if n2 > max * max {
+            self * (max / n2.sqrt())
         } else {
             self
         }
