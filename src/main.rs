@@ -4,7 +4,12 @@ fn main() {
     let cli = evasion::cli::Cli::parse();
     if let Err(e) = evasion::cli::run(cli) {
         eprintln!("error: {}", one_line(&e));
-        std::process::exit(1);
+        let code = if e.is::<evasion::dashboard::NotATerminal>() {
+            evasion::dashboard::NOT_A_TERMINAL_EXIT_CODE
+        } else {
+            1
+        };
+        std::process::exit(code);
     }
 }
 
