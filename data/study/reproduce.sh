@@ -1,0 +1,78 @@
+#!/usr/bin/env bash
+# Regenerates the study: the learner comparison (slow and fast regimes, n = 3..8), the ablations
+# of the paper's claims, and the shipped policies with their held-out evaluations.
+#
+#   data/study/reproduce.sh            # full study (5 seeds, 1M env steps per learner run)
+#   STEPS=200000 SEEDS=3 data/study/reproduce.sh   # a quicker, smaller version
+#
+# Run folders go to data/runs/study/ (git-ignored, large: DQN checkpoints hold the replay buffer);
+# the reports, tables and plots are copied to data/study/results/, and the best policy per
+# calibrated scenario and learner to policies/ with a JSON sidecar.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+STEPS=${STEPS:-1000000}
+SEEDS=${SEEDS:-5}
+JOBS=${JOBS:-2}
+EVAL=${EVAL:-200}
+work=data/runs/study
+out=data/study/results
+
+cargo build --release --locked
+bin=target/release/evasion
+common=(--seeds "$SEEDS" --steps "$STEPS" --jobs "$JOBS" --eval-episodes "$EVAL" --threshold 0.2 --quiet)
+start=$(date +%s)
+
+# 1. Every evader on slow and fast scenarios with 3..8 pursuers, the same budget per learner.
+"$bin" compare --scenarios slow-3 fast-3 --pursuers 3 4 5 6 7 8 \
+  --agents random straight flee qtable-grid qtable-kmeans dqn "${common[@]}" --out "$work/main"
+
+# 2. The paper's claims, one setting changed at a time, DQN on slow-3 and fast-3.
+"$bin" compare --scenarios slow-3 data/study/slow-3-*.toml fast-3 data/study/fast-3-*.toml \
+  --agents dqn "${common[@]}" --out "$work/ablations"
+
+for part in main ablations; do
+  mkdir -p "$out/$part"
+  cp "$work/$part/report.md" "$work/$part/results.csv" "$out/$part/"
+  rm -rf "$out/$part/plots" && cp -r "$work/$part/plots" "$out/$part/plots"
+done
+
+# 3. Ship the best policy of each learner family per calibrated scenario, chosen by the study's
+#    held-out success (seed base 0), then evaluated afresh on 1000 other held-out episodes (seed
+#    base 1000000) so the shipped figure is not the one it was picked on.
+version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
+python3 - "$work/main/results.csv" <<'PY' > "$work/ship.txt"
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+targets = {"slow-3": "slow-3", "slow-3@n4": "slow-4", "fast-3": "fast-3", "fast-3@n4": "fast-4"}
+for scen, ship in targets.items():
+    for family in ("dqn", "qtable"):
+        runs = [r for r in rows if r["scenario"] == scen and r["agent"].startswith(family) and r["seed"]]
+        best = max(runs, key=lambda r: (float(r["success_rate"]), float(r["mean_survival_s"]), -int(r["seed"])))
+        print(ship, family, best["agent"], best["seed"], best["steps"], best["run"])
+PY
+while read -r ship family agent seed steps run; do
+  dest="policies/$ship-$family.bin"
+  cp "$work/main/$run/policy.bin" "$dest"
+  eval_json=$("$bin" eval --policy "$dest" --scenario "$ship" --episodes 1000 --seed-base 1000000 --json)
+  discretizer=""
+  case "$agent" in qtable-grid) discretizer=" --discretizer grid" ;; qtable-kmeans) discretizer=" --discretizer kmeans" ;; esac
+  learner=${agent%%-*}
+  cat > "policies/$ship-$family.json" <<JSON
+{
+  "policy": "$dest",
+  "trained_by": "evasion train --scenario ${run#runs/} --agent $learner$discretizer --seed $seed --steps $steps",
+  "scenario_trained_on": "$(echo "${run#runs/}" | cut -d_ -f1)",
+  "agent": "$agent",
+  "seed": $seed,
+  "env_steps": $steps,
+  "code_version": "$version",
+  "selected_by": "best held-out success among $SEEDS seeds in data/study/results/main (seed base 0)",
+  "evaluation": $eval_json
+}
+JSON
+  # The command in the sidecar names the scenario as compare saw it; fix it to the file name.
+  sed -i "s|--scenario \([a-z0-9@-]*\)__[a-z0-9-]*__[0-9]* --agent|--scenario \1 --agent|" "policies/$ship-$family.json"
+done < "$work/ship.txt"
+
+echo "study regenerated in $(( $(date +%s) - start )) s"
