@@ -49,9 +49,10 @@ for scen, ship in targets.items():
     for family in ("dqn", "qtable"):
         runs = [r for r in rows if r["scenario"] == scen and r["agent"].startswith(family) and r["seed"]]
         best = max(runs, key=lambda r: (float(r["success_rate"]), float(r["mean_survival_s"]), -int(r["seed"])))
-        print(ship, family, best["agent"], best["seed"], best["steps"], best["run"])
+        base = scen.split("@")[0]
+        print(ship, family, best["agent"], best["seed"], best["steps"], best["run"], base, best["pursuers"])
 PY
-while read -r ship family agent seed steps run; do
+while read -r ship family agent seed steps run base pursuers; do
   dest="policies/$ship-$family.bin"
   cp "$work/main/$run/policy.bin" "$dest"
   eval_json=$("$bin" eval --policy "$dest" --scenario "$ship" --episodes 1000 --seed-base 1000000 --json)
@@ -61,8 +62,8 @@ while read -r ship family agent seed steps run; do
   cat > "policies/$ship-$family.json" <<JSON
 {
   "policy": "$dest",
-  "trained_by": "evasion train --scenario ${run#runs/} --agent $learner$discretizer --seed $seed --steps $steps",
-  "scenario_trained_on": "$(echo "${run#runs/}" | cut -d_ -f1)",
+  "trained_by": "evasion train --scenario $base --pursuers $pursuers --agent $learner$discretizer --seed $seed --steps $steps",
+  "scenario_trained_on": "$base with $pursuers pursuers",
   "agent": "$agent",
   "seed": $seed,
   "env_steps": $steps,
@@ -71,8 +72,6 @@ while read -r ship family agent seed steps run; do
   "evaluation": $eval_json
 }
 JSON
-  # The command in the sidecar names the scenario as compare saw it; fix it to the file name.
-  sed -i "s|--scenario \([a-z0-9@-]*\)__[a-z0-9-]*__[0-9]* --agent|--scenario \1 --agent|" "policies/$ship-$family.json"
 done < "$work/ship.txt"
 
 echo "study regenerated in $(( $(date +%s) - start )) s"
