@@ -1,19 +1,10 @@
 //! `evasion calibrate`: every baseline evader on every shipped scenario, to check that each
 //! calibrated scenario leaves room for learning (SPEC §2).
 
-use crate::agent::ActMode;
-use crate::episode::play_episode;
-use crate::evaders::{baseline, BASELINES};
+use crate::evaders::BASELINES;
+use crate::experiment::eval::{evaluate_baseline, EvalSettings};
 use crate::scenario::Scenario;
-use crate::seeds::eval_episode_seed;
-use crate::sim::{Env, Outcome};
 use crate::stats::{wilson_interval, Z_95};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
-
-/// z for a two-sided 95% interval.
-pub const Z95: f64 = Z_95;
 
 /// One evader on one scenario over many episodes.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,46 +28,31 @@ impl CalibrationRow {
     }
 }
 
-/// Plays `episodes` held-out episodes of `evader` on `scenario` (episodes spread over rayon's pool;
-/// each episode's RNGs come from its index, so the result does not depend on the thread count).
+/// Plays `episodes` held-out episodes of `evader` on `scenario`, with the same evaluation as
+/// `evasion eval --policy <evader>` (parallel, independent of the thread count).
 pub fn calibrate_one(
     scenario: &Scenario,
     evader: &str,
     episodes: u64,
     seed_base: u64,
 ) -> CalibrationRow {
-    let results: Vec<(Outcome, f64)> = (0..episodes)
-        .into_par_iter()
-        .map_init(
-            || Env::new(scenario),
-            |env, i| {
-                let mut agent = baseline(evader, scenario).expect("a baseline name");
-                let seed = eval_episode_seed(seed_base, i);
-                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xE7A0_E7A0);
-                let s = play_episode(
-                    env,
-                    agent.as_mut(),
-                    seed,
-                    ActMode::Greedy,
-                    &mut rng,
-                    |_, _| {},
-                );
-                (s.outcome, s.survival_s)
-            },
-        )
-        .collect();
-    let captured = results.iter().filter(|r| r.0 == Outcome::Captured).count() as u64;
-    let escaped = results.iter().filter(|r| r.0 == Outcome::Escaped).count() as u64;
-    let (lo, hi) = wilson_interval(captured, episodes, Z95);
+    let settings = EvalSettings {
+        episodes,
+        seed_base,
+        record: None,
+    };
+    let summary = evaluate_baseline(evader, scenario, &settings)
+        .expect("a baseline name and at least one episode");
+    let (lo, hi) = wilson_interval(summary.captured, episodes, Z_95);
     CalibrationRow {
         scenario: scenario.name.clone(),
         evader: evader.to_string(),
         episodes,
-        captured,
-        escaped,
+        captured: summary.captured,
+        escaped: summary.escaped,
         capture_low: lo,
         capture_high: hi,
-        mean_survival_s: results.iter().map(|r| r.1).sum::<f64>() / episodes as f64,
+        mean_survival_s: summary.mean_survival_s,
     }
 }
 

@@ -100,7 +100,7 @@ fn study_ablations_change_one_thing_each() {
     for base in ["slow-3", "fast-3"] {
         let b = Scenario::load(base).unwrap();
         let load = |v: &str| Scenario::load(&format!("data/study/{base}-{v}.toml")).unwrap();
-        let mut same = |mut s: Scenario, what: &str| {
+        let same = |mut s: Scenario, what: &str| {
             assert_eq!(s.name, format!("{base}-{what}"));
             s.name = b.name.clone();
             s.description = b.description.clone();

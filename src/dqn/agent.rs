@@ -129,7 +129,7 @@ impl DqnConfig {
                 return bad("polyak_tau", format!("must be in (0, 1], got {tau}"));
             }
         }
-        if !(self.grad_clip_norm > 0.0) {
+        if self.grad_clip_norm.is_nan() || self.grad_clip_norm <= 0.0 {
             return bad(
                 "grad_clip_norm",
                 format!("must be > 0, got {}", self.grad_clip_norm),
@@ -333,7 +333,7 @@ impl Dqn {
         // lambda^- follows theta: Polyak every update, or a hard copy every C updates.
         match self.config.polyak_tau {
             Some(tau) => self.target.polyak_from(&self.online, tau),
-            None if self.updates % self.config.target_update_every == 0 => {
+            None if self.updates.is_multiple_of(self.config.target_update_every) => {
                 self.target.copy_from(&self.online)
             }
             None => {}
@@ -366,7 +366,7 @@ impl Agent for Dqn {
         self.env_steps += 1;
         let c = &self.config;
         if self.env_steps < c.learning_starts
-            || self.env_steps % c.train_every != 0
+            || !self.env_steps.is_multiple_of(c.train_every)
             || self.replay.len() < c.batch_size
         {
             return LearnReport::default();

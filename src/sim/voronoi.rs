@@ -49,9 +49,9 @@ impl ConvexPolygon {
         let n = self.len;
         let mut side = [0.0f64; CAPACITY];
         let mut any_outside = false;
-        for i in 0..n {
-            side[i] = normal.dot(self.vertices[i]) - offset;
-            any_outside |= side[i] > 0.0;
+        for (s, v) in side.iter_mut().zip(&self.vertices[..n]) {
+            *s = normal.dot(*v) - offset;
+            any_outside |= *s > 0.0;
         }
         // Most cuts by a far site miss the polygon entirely: nothing to do.
         if !any_outside {
