@@ -18,6 +18,8 @@ EVAL=${EVAL:-200}
 work=data/runs/study
 out=data/study/results
 
+# The commit the binary is built from, recorded in every shipped policy's sidecar.
+version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
 cargo build --release --locked
 bin=target/release/evasion
 common=(--seeds "$SEEDS" --steps "$STEPS" --jobs "$JOBS" --eval-episodes "$EVAL" --threshold 0.2 --quiet)
@@ -40,7 +42,6 @@ done
 # 3. Ship the best policy of each learner family per calibrated scenario, chosen by the study's
 #    held-out success (seed base 0), then evaluated afresh on 1000 other held-out episodes (seed
 #    base 1000000) so the shipped figure is not the one it was picked on.
-version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
 python3 - "$work/main/results.csv" <<'PY' > "$work/ship.txt"
 import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
@@ -74,4 +75,5 @@ while read -r ship family agent seed steps run base pursuers; do
 JSON
 done < "$work/ship.txt"
 
+python3 data/study/summarize.py "$out" > "$out/summary.md"
 echo "study regenerated in $(( $(date +%s) - start )) s"

@@ -1,0 +1,67 @@
+"""Condenses the study's compare reports into the tables the README shows.
+
+Reads data/study/results/{main,ablations}/report.md (written by `evasion compare`) and prints
+markdown: success (IQM across seeds, stratified-bootstrap 95% CI) and mean survival per evader for
+slow and fast regimes and n = 3..8, and each ablation next to its base scenario.
+"""
+import re
+import sys
+
+root = sys.argv[1] if len(sys.argv) > 1 else "data/study/results"
+
+
+def short_ci(text):
+    """`[0.180, 0.283] †` -> `[0.18, 0.28]†` (the dagger marks a baseline's Wilson interval)."""
+    lo, hi = (float(x) for x in re.findall(r"[0-9.]+", text)[:2])
+    return f"[{lo:.2f}, {hi:.2f}]" + ("†" if "†" in text else "")
+
+
+def rows(path):
+    out = []
+    for line in open(path):
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 7 and re.fullmatch(r"\d+", cells[1] or "x"):
+            out.append({"scenario": cells[0], "n": int(cells[1]), "agent": cells[2], "runs": cells[3],
+                        "iqm": float(cells[4]), "ci": short_ci(cells[5]),
+                        "survival": float(cells[6])})
+    return out
+
+
+main = rows(f"{root}/main/report.md")
+agents = ["random", "straight", "flee", "qtable-grid", "qtable-kmeans", "dqn"]
+ns = sorted({r["n"] for r in main})
+for title, key, fmt in (("Held-out success rate: IQM across 5 seeds [95% CI]", "iqm", "{iqm:.2f} {ci}"),
+                        ("Mean survival time (s) over the same held-out episodes", "survival", "{survival:.0f}")):
+    print(f"**{title}**\n")
+    print("| evader | " + " | ".join(f"slow n={n}" for n in ns) + " | " + " | ".join(f"fast n={n}" for n in ns) + " |")
+    print("|---|" + "---|" * (2 * len(ns)))
+    for a in agents:
+        cells = []
+        for regime in ("slow-3", "fast-3"):
+            for n in ns:
+                name = regime if n == 3 else f"{regime}@n{n}"
+                r = next((r for r in main if r["scenario"] == name and r["agent"] == a), None)
+                cells.append(fmt.format(**r) if r else "-")
+        print(f"| {a} | " + " | ".join(cells) + " |")
+    print()
+
+try:
+    abl = rows(f"{root}/ablations/report.md")
+except FileNotFoundError:
+    sys.exit(0)
+labels = {"": "as shipped (adaptive schedule, difference shaping, world-frame actions, relative layout)",
+          "-body": "(i) body-frame manoeuvres instead of world-frame",
+          "-nopot": "(ii) potential terms off (theta_1 = theta_2 = 0)",
+          "-dense": "(iii) dense weights only",
+          "-sparse": "(iii) sparse weights only",
+          "-pbrs": "potential-based shaping of r_g, r_v",
+          "-paperobs": "eq. 19's observation instead of the relative one"}
+print("**DQN, one setting changed at a time (IQM held-out success across 5 seeds [95% CI]; mean survival s)**\n")
+print("| variant | slow-3 | fast-3 |")
+print("|---|---|---|")
+for suffix, label in labels.items():
+    cells = []
+    for base in ("slow-3", "fast-3"):
+        r = next((r for r in abl if r["scenario"] == base + suffix), None)
+        cells.append(f"{r['iqm']:.2f} {r['ci']}; {r['survival']:.0f} s" if r else "-")
+    print(f"| {label} | " + " | ".join(cells) + " |")
