@@ -48,7 +48,7 @@ for title, key, fmt in (("Held-out success rate: IQM across 5 seeds [95% CI]", "
 try:
     abl = rows(f"{root}/ablations/report.md")
 except FileNotFoundError:
-    sys.exit(0)
+    abl = []
 labels = {"": "as shipped (adaptive schedule, difference shaping, world-frame actions, relative layout)",
           "-body": "(i) body-frame manoeuvres instead of world-frame",
           "-nopot": "(ii) potential terms off (theta_1 = theta_2 = 0)",
@@ -65,3 +65,14 @@ for suffix, label in labels.items():
         r = next((r for r in abl if r["scenario"] == base + suffix), None)
         cells.append(f"{r['iqm']:.2f} {r['ci']}; {r['survival']:.0f} s" if r else "-")
     print(f"| {label} | " + " | ".join(cells) + " |")
+
+print("\n**Shipped policies, evaluated afresh on 1000 held-out episodes (seed base 1000000)**\n")
+print("| policy | learner | seed | held-out success [95% Wilson] | mean survival (s) |")
+print("|---|---|---|---|---|")
+import glob
+import json
+for f in sorted(glob.glob("policies/*.json")):
+    d = json.load(open(f))
+    e = d["evaluation"]
+    print(f"| `{d['policy']}` | {d['agent']} | {d['seed']} | {e['success_rate']:.3f} "
+          f"[{e['wilson_low']:.3f}, {e['wilson_high']:.3f}] | {e['mean_survival_s']:.0f} |")
