@@ -6,7 +6,7 @@ use crate::agent::{ActMode, Learner, Percept, Transition};
 use crate::scenario::Scenario;
 use crate::seeds::{agent_seed, train_episode_seed};
 use crate::sim::reward::{PhaseSwitch, RewardSchedule};
-use crate::sim::{Action, Env, Outcome};
+use crate::sim::{Env, Outcome};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -61,8 +61,8 @@ pub struct TrainerState {
     pub q_sum: f64,
     pub updates_in_episode: u64,
     pub world: crate::sim::World,
-    /// The env's closest approach and start distances are recomputed from `world` on restore; the
-    /// start distances of the fast-regime rule come from the episode's seed.
+    /// The seed the episode in progress started from; on restore it gives back the start
+    /// distances of the fast-regime rule.
     pub episode_seed: u64,
 }
 
@@ -110,8 +110,9 @@ impl Trainer {
         t
     }
 
-    /// Resumes from a saved state: the episode in progress is replayed from its seed to the saved
-    /// step count so the environment's bookkeeping (start distances, closest approach) is exact.
+    /// Resumes from a saved state: the env is reset from the episode's seed, which restores the
+    /// fast-regime start distances, and the saved mid-episode world is put back. The episode's
+    /// closest approach restarts from that world; training never reads it.
     pub fn resume(scenario: &Scenario, learner: Box<dyn Learner>, state: TrainerState) -> Self {
         let mut env = Env::new(scenario);
         env.set_weights(state.schedule.weights());
@@ -225,10 +226,5 @@ impl Trainer {
         s.episode_seed = train_episode_seed(s.run_seed, s.episodes);
         self.env.reset(s.episode_seed);
         self.env.observe(&mut self.obs);
-    }
-
-    /// The last action's index space, for UIs.
-    pub fn action_count(&self) -> usize {
-        Action::COUNT
     }
 }
