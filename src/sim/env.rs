@@ -260,21 +260,20 @@ impl<D: Dynamics> Env<D> {
     /// Puts the game in a given state (time included) and clears the episode's bookkeeping; the
     /// start distances of the fast-regime rule are taken from this state.
     pub fn set_world(&mut self, world: World) {
-        assert_eq!(
-            world.pursuer_count(),
-            self.scenario.pursuers,
-            "pursuer count must match the scenario"
-        );
-        self.world = world;
-        self.potentials = self.potentials_of(&self.world);
+        self.put_world(world);
         self.start_distances = self.potentials.distances;
-        self.outcome = None;
         self.closest = self.world.nearest_distance();
     }
 
     /// Puts back a mid-episode state saved from this same episode (after [`Env::reset`] with its
     /// seed): the start distances of the fast-regime rule are kept from that reset.
     pub fn restore_mid_episode(&mut self, world: World) {
+        self.put_world(world);
+        self.closest = self.closest.min(self.world.nearest_distance());
+    }
+
+    /// Installs `world` as the current state with its potentials, the episode not yet ended.
+    fn put_world(&mut self, world: World) {
         assert_eq!(
             world.pursuer_count(),
             self.scenario.pursuers,
@@ -283,7 +282,6 @@ impl<D: Dynamics> Env<D> {
         self.world = world;
         self.potentials = self.potentials_of(&self.world);
         self.outcome = None;
-        self.closest = self.closest.min(self.world.nearest_distance());
     }
 
     /// Writes the current observation into `out` (length [`Env::observation_size`]).
