@@ -17,8 +17,13 @@ fn sim_step(c: &mut Criterion) {
             StrategyKind::Encircle,
             StrategyKind::Voronoi,
         ] {
-            let mut s = Scenario::load("slow-3").unwrap().with_pursuers(n).unwrap();
+            let mut s = Scenario::load("slow-3")
+                .unwrap()
+                .with_pursuers(n)
+                .unwrap()
+                .to_spec();
             s.strategy = strategy;
+            let s = s.check("sim_step").unwrap();
             let mut env = Env::new(&s);
             let mut seed = 0u64;
             let mut obs = vec![0.0f32; env.observation_size()];

@@ -17,8 +17,13 @@ fn main() {
         .get(3)
         .and_then(|a| a.parse().ok())
         .unwrap_or(1_000_000);
-    let mut s = Scenario::load("slow-3").unwrap().with_pursuers(n).unwrap();
+    let mut s = Scenario::load("slow-3")
+        .unwrap()
+        .with_pursuers(n)
+        .unwrap()
+        .to_spec();
     s.strategy = strategy;
+    let s = s.check("step_loop").unwrap();
     let mut env = Env::new(&s);
     let mut obs = vec![0.0f32; env.observation_size()];
     let (mut seed, mut total) = (0, 0.0);

@@ -1,9 +1,11 @@
 //! `evasion calibrate`: every baseline evader on every shipped scenario, to check that each
-//! calibrated scenario leaves room for learning (SPEC §2).
+//! calibrated scenario leaves room for learning (the calibration rule of the README's scenario
+//! table).
 
-use crate::evaders::BASELINES;
+use crate::evaders::BaselineKind;
 use crate::experiment::eval::{evaluate_baseline, EvalSettings};
-use crate::scenario::Scenario;
+use crate::experiment::ExperimentError;
+use crate::scenario::{builtin_names, Scenario};
 use crate::stats::{wilson_interval, Z_95};
 
 /// One evader on one scenario over many episodes.
@@ -32,39 +34,74 @@ impl CalibrationRow {
 /// `evasion eval --policy <evader>` (parallel, independent of the thread count).
 pub fn calibrate_one(
     scenario: &Scenario,
-    evader: &str,
+    evader: BaselineKind,
     episodes: u64,
     seed_base: u64,
-) -> CalibrationRow {
+) -> Result<CalibrationRow, ExperimentError> {
     let settings = EvalSettings {
         episodes,
         seed_base,
         record: None,
     };
-    let summary = evaluate_baseline(evader, scenario, &settings)
-        .expect("a baseline name and at least one episode");
+    let summary = evaluate_baseline(evader, scenario, &settings)?;
     let (lo, hi) = wilson_interval(summary.captured, episodes, Z_95);
-    CalibrationRow {
+    Ok(CalibrationRow {
         scenario: scenario.name.clone(),
-        evader: evader.to_string(),
+        evader: evader.as_str().to_string(),
         episodes,
         captured: summary.captured,
         escaped: summary.escaped,
         capture_low: lo,
         capture_high: hi,
         mean_survival_s: summary.mean_survival_s,
-    }
+    })
 }
 
 /// Every baseline on every scenario.
-pub fn calibrate(scenarios: &[Scenario], episodes: u64, seed_base: u64) -> Vec<CalibrationRow> {
+pub fn calibrate(
+    scenarios: &[Scenario],
+    episodes: u64,
+    seed_base: u64,
+) -> Result<Vec<CalibrationRow>, ExperimentError> {
     let mut rows = Vec::new();
     for s in scenarios {
-        for e in BASELINES {
-            rows.push(calibrate_one(s, e, episodes, seed_base));
+        for e in BaselineKind::ALL {
+            rows.push(calibrate_one(s, e, episodes, seed_base)?);
         }
     }
-    rows
+    Ok(rows)
+}
+
+/// `evasion calibrate`: every baseline on the named scenarios (all built-in ones if none), with
+/// an optional pursuer count; returns the report it prints (the table, then each scenario's
+/// verdict).
+pub fn report(
+    scenarios: &[String],
+    pursuers: Option<usize>,
+    episodes: u64,
+) -> Result<String, ExperimentError> {
+    let names: Vec<String> = if scenarios.is_empty() {
+        builtin_names().into_iter().map(String::from).collect()
+    } else {
+        scenarios.to_vec()
+    };
+    let list = names
+        .iter()
+        .map(|n| Scenario::load_with_pursuers(n, pursuers))
+        .collect::<Result<Vec<_>, _>>()?;
+    let rows = calibrate(&list, episodes, 0)?;
+    let mut out = markdown(&rows);
+    out.push('\n');
+    for s in &list {
+        if let Some(ok) = meets_rule(&rows, &s.name) {
+            out.push_str(&format!(
+                "{}: calibration rule {}\n",
+                s.name,
+                if ok { "met" } else { "NOT met" }
+            ));
+        }
+    }
+    Ok(out)
 }
 
 /// The table as markdown, with a verdict per calibrated scenario.
@@ -88,7 +125,7 @@ pub fn markdown(rows: &[CalibrationRow]) -> String {
     out
 }
 
-/// The calibration rule for one scenario (SPEC §2): random caught in at least 90% of episodes, and
+/// The calibration rule for one scenario: random caught in at least 90% of episodes, and
 /// `flee` neither always succeeds nor always fails. `None` when the rows lack either evader.
 pub fn meets_rule(rows: &[CalibrationRow], scenario: &str) -> Option<bool> {
     let find = |e: &str| {

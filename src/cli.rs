@@ -1,21 +1,17 @@
-//! The command line: a thin layer of argument parsing over the library.
+//! The command line: it parses arguments, calls one library function per command and prints what
+//! it returns. Every behaviour lives in the library, where tests (and bindings) reach it.
 
-use crate::agent::ActMode;
 use crate::calibrate;
-use crate::evaders::{baseline, BASELINES};
-use crate::experiment::run::DiscretizerKind;
+use crate::dashboard::WatchRequest;
+use crate::evaders::BaselineKind;
 use crate::experiment::{
     self, compare::AgentSpec, eval::EvalAgent, progress, run, CompareOutcome, CompareSpec,
     EvalSettings, RunOutcome, RunRequest,
 };
-use crate::learners::{agent_from_policy, build_learner, LearnerConfig, LearnerKind};
-use crate::policy::PolicyFile;
-use crate::rollout::record_episode;
-use crate::scenario::{builtin_names, Scenario, DEFAULT_SCENARIO};
+use crate::learners::{DiscretizerKind, LearnerKind};
+use crate::scenario::{builtin_names, Scenario};
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -40,12 +36,12 @@ pub enum Command {
         /// Built-in scenario name or path to a .toml file.
         #[arg(long, default_value = crate::scenario::DEFAULT_SCENARIO)]
         scenario: String,
-        /// Override the number of pursuers (3..=8).
+        /// Override the number of pursuers (1..=8).
         #[arg(long)]
         pursuers: Option<usize>,
-        /// Evader: random, straight or flee.
-        #[arg(long, default_value = "flee")]
-        evader: String,
+        /// The baseline evader.
+        #[arg(long, value_enum, default_value_t = BaselineKind::Flee)]
+        evader: BaselineKind,
         /// Episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -184,6 +180,17 @@ pub struct CompareArgs {
     pub quiet: bool,
 }
 
+/// A library error about a setting, with the setting named as the flag that sets it
+/// (`steps` -> `--steps`), so the message points at what the user typed.
+fn flag_named(e: experiment::ExperimentError) -> anyhow::Error {
+    match e {
+        experiment::ExperimentError::Invalid { key, message } => {
+            anyhow::anyhow!("--{} {message}", key.replace('_', "-"))
+        }
+        other => other.into(),
+    }
+}
+
 /// Set by Ctrl-C; training loops poll it and stop at the next step with a checkpoint.
 static STOP: AtomicBool = AtomicBool::new(false);
 
@@ -235,7 +242,7 @@ fn train(args: TrainArgs) -> Result<()> {
                 steps: args.steps.expect("required by clap"),
                 checkpoint_every: args.checkpoint_every,
             };
-            let config = request.resolve()?;
+            let config = request.resolve().map_err(flag_named)?;
             let dir = match &args.out {
                 Some(d) => d.clone(),
                 None => run::default_run_dir(Path::new("data/runs"), &config),
@@ -279,14 +286,14 @@ fn train(args: TrainArgs) -> Result<()> {
 }
 
 fn eval(args: EvalArgs) -> Result<()> {
-    let scenario = run::load_scenario(&args.scenario, args.pursuers)?;
+    let scenario = Scenario::load_with_pursuers(&args.scenario, args.pursuers)?;
     let settings = EvalSettings {
         episodes: args.episodes,
         seed_base: args.seed_base,
         record: args.record,
     };
-    let summary =
-        experiment::eval::evaluate(&EvalAgent::parse(&args.policy), &scenario, &settings)?;
+    let summary = experiment::eval::evaluate(&EvalAgent::parse(&args.policy), &scenario, &settings)
+        .map_err(flag_named)?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
@@ -322,7 +329,7 @@ fn compare(args: CompareArgs) -> Result<()> {
         .out
         .unwrap_or_else(|| experiment::compare::default_out(Path::new("data/runs"), &spec));
     let stop = install_ctrlc()?;
-    match experiment::compare(&spec, progress::use_bar(args.quiet), stop)? {
+    match experiment::compare(&spec, progress::use_bar(args.quiet), stop).map_err(flag_named)? {
         CompareOutcome::Finished { report, cells, wall_s } => {
             print!("{}", experiment::compare::cells_table(&cells, spec.threshold));
             eprintln!("compare finished in {wall_s:.1} s; wrote {}", report.display());
@@ -342,7 +349,7 @@ pub struct WatchArgs {
     /// defaults to the scenario it was trained on].
     #[arg(long)]
     pub scenario: Option<String>,
-    /// Override the number of pursuers (3..=8).
+    /// Override the number of pursuers (1..=8).
     #[arg(long)]
     pub pursuers: Option<usize>,
     /// Run seed of both learners; with --policy, the base of the held-out episode seeds.
@@ -351,20 +358,6 @@ pub struct WatchArgs {
     /// Replay this policy file, or a baseline evader (random, straight, flee), instead of training.
     #[arg(long)]
     pub policy: Option<String>,
-}
-
-/// Loads a scenario and applies an optional pursuer-count override.
-pub fn load_scenario(name: &str, pursuers: Option<usize>) -> Result<Scenario> {
-    let s = Scenario::load(name)?;
-    Ok(match pursuers {
-        Some(n) => {
-            if !(3..=8).contains(&n) {
-                bail!("--pursuers must be in 3..=8, got {n}");
-            }
-            s.with_pursuers(n)?
-        }
-        None => s,
-    })
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -388,32 +381,10 @@ pub fn run(cli: Cli) -> Result<()> {
             seed,
             out,
         }) => {
-            let s = load_scenario(&scenario, pursuers)?;
-            let mut agent = baseline(&evader, &s).with_context(|| {
-                format!(
-                    "unknown evader `{evader}` (expected one of {})",
-                    BASELINES.join(", ")
-                )
-            })?;
-            let mut env = crate::sim::Env::new(&s);
-            let mut rng = ChaCha8Rng::seed_from_u64(crate::seeds::agent_seed(seed));
-            let summary = record_episode(
-                &mut env,
-                agent.as_mut(),
-                seed,
-                ActMode::Greedy,
-                &mut rng,
-                &out,
-            )
-            .with_context(|| format!("cannot write {}", out.display()))?;
+            let s = Scenario::load_with_pursuers(&scenario, pursuers)?;
             println!(
-                "{}: {} after {:.0} s (closest approach {:.1} m); wrote {} and {}",
-                s.name,
-                summary.outcome.as_str(),
-                summary.survival_s,
-                summary.closest_m,
-                out.display(),
-                crate::rollout::meta_path(&out).display()
+                "{}",
+                crate::rollout::rollout_baseline(&s, evader, seed, &out)?
             );
             Ok(())
         }
@@ -422,85 +393,21 @@ pub fn run(cli: Cli) -> Result<()> {
             scenarios,
             pursuers,
         }) => {
-            if episodes == 0 {
-                bail!("--episodes must be >= 1");
-            }
-            let names: Vec<String> = if scenarios.is_empty() {
-                builtin_names().into_iter().map(String::from).collect()
-            } else {
-                scenarios
-            };
-            let list = names
-                .iter()
-                .map(|n| load_scenario(n, pursuers))
-                .collect::<Result<Vec<_>>>()?;
-            let rows = calibrate::calibrate(&list, episodes, 0);
-            print!("{}", calibrate::markdown(&rows));
-            println!();
-            for s in &list {
-                if let Some(ok) = calibrate::meets_rule(&rows, &s.name) {
-                    println!(
-                        "{}: calibration rule {}",
-                        s.name,
-                        if ok { "met" } else { "NOT met" }
-                    );
-                }
-            }
+            print!(
+                "{}",
+                calibrate::report(&scenarios, pursuers, episodes).map_err(flag_named)?
+            );
             Ok(())
         }
     }
 }
 
-/// `evasion watch`: the live training dashboard, or a replay with `--policy`.
-///
-/// Inputs (scenario, policy file) are checked first, so a bad one is reported as such even
-/// without a terminal; the dashboard itself then refuses to start without one.
+/// `evasion watch`, and `evasion` alone with the defaults.
 fn watch(args: WatchArgs) -> Result<()> {
-    let Some(policy) = args.policy else {
-        let name = args.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO);
-        let scenario = load_scenario(name, args.pursuers)?;
-        // The Q-table on the hand-made feature grid: no fitting pass before training can start.
-        let config = LearnerConfig::default().with_discretizer("grid")?;
-        let learners = [LearnerKind::Qtable, LearnerKind::Dqn]
-            .into_iter()
-            .map(|kind| {
-                let learner = build_learner(kind, &config, &scenario, args.seed)
-                    .with_context(|| format!("cannot build the {} learner", kind.as_str()))?;
-                Ok((kind.as_str().to_string(), learner))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let command = format!(
-            "evasion watch --scenario {name} --seed {}{}",
-            args.seed,
-            args.pursuers
-                .map_or(String::new(), |n| format!(" --pursuers {n}"))
-        );
-        let options = crate::dashboard::TrainingOptions {
-            scenario,
-            seed: args.seed,
-            save_dir: PathBuf::from("policies"),
-            command,
-            worker: crate::dashboard::worker::WorkerSettings::default(),
-        };
-        return crate::dashboard::run_training(options, learners);
-    };
-    if BASELINES.contains(&policy.as_str()) {
-        let name = args.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO);
-        let scenario = load_scenario(name, args.pursuers)?;
-        let agent = baseline(&policy, &scenario).expect("a listed baseline");
-        return crate::dashboard::run_replay(&scenario, &policy, agent, args.seed);
-    }
-    let file = PolicyFile::load(Path::new(&policy)).with_context(|| {
-        format!(
-            "--policy is neither a policy file nor a baseline ({})",
-            BASELINES.join(", ")
-        )
-    })?;
-    let name = args.scenario.unwrap_or_else(|| file.facts.scenario.clone());
-    let scenario = load_scenario(&name, args.pursuers)?;
-    let agent = agent_from_policy(&file, &scenario, &policy)?;
-    let label = Path::new(&policy)
-        .file_name()
-        .map_or(policy.clone(), |f| f.to_string_lossy().into_owned());
-    crate::dashboard::run_replay(&scenario, &label, agent, args.seed)
+    crate::dashboard::watch(&WatchRequest {
+        scenario: args.scenario,
+        pursuers: args.pursuers,
+        seed: args.seed,
+        policy: args.policy,
+    })
 }

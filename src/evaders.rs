@@ -5,19 +5,61 @@ use crate::agent::{ActMode, Agent, Percept};
 use crate::scenario::{ActionFrame, Scenario, MAX_PURSUERS};
 use crate::sim::{Action, AgentState, Vec2};
 use rand::{Rng, RngCore};
+use serde::{Deserialize, Serialize};
 
-/// Names accepted by [`baseline`].
-pub const BASELINES: &[&str] = &["random", "straight", "flee"];
+/// The hand-written evaders, by the name the CLI and reports use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum BaselineKind {
+    /// Uniformly random actions.
+    Random,
+    /// Straight away from the nearest pursuer.
+    Straight,
+    /// Repulsion from the pursuers, off the walls, through the widest gap.
+    Flee,
+}
+
+impl BaselineKind {
+    /// Every baseline, in report order.
+    pub const ALL: [BaselineKind; 3] = [
+        BaselineKind::Random,
+        BaselineKind::Straight,
+        BaselineKind::Flee,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BaselineKind::Random => "random",
+            BaselineKind::Straight => "straight",
+            BaselineKind::Flee => "flee",
+        }
+    }
+
+    /// The baseline with this name, if it is one.
+    pub fn from_name(name: &str) -> Option<BaselineKind> {
+        BaselineKind::ALL.into_iter().find(|k| k.as_str() == name)
+    }
+
+    /// The names, comma-separated, for messages.
+    pub fn names() -> String {
+        BaselineKind::ALL.map(BaselineKind::as_str).join(", ")
+    }
+
+    /// This evader for `scenario`.
+    pub fn build(self, scenario: &Scenario) -> Box<dyn Agent> {
+        match self {
+            BaselineKind::Random => Box::new(RandomEvader),
+            BaselineKind::Straight => Box::new(StraightEvader {
+                motion: Motion::of(scenario),
+            }),
+            BaselineKind::Flee => Box::new(FleeEvader::new(scenario)),
+        }
+    }
+}
 
 /// A baseline evader by name, or `None` if the name is not one.
 pub fn baseline(name: &str, scenario: &Scenario) -> Option<Box<dyn Agent>> {
-    let motion = Motion::of(scenario);
-    match name {
-        "random" => Some(Box::new(RandomEvader)),
-        "straight" => Some(Box::new(StraightEvader { motion })),
-        "flee" => Some(Box::new(FleeEvader::new(scenario))),
-        _ => None,
-    }
+    BaselineKind::from_name(name).map(|k| k.build(scenario))
 }
 
 /// The facts a hand-written evader needs to turn a wanted direction into one of the five actions.

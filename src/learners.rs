@@ -2,30 +2,53 @@
 //! the dashboard get a learner or a trained policy from.
 
 use crate::agent::{Agent, Learner};
-use crate::dqn::agent::{Dqn, DqnConfig, DqnConfigError};
-use crate::evaders::baseline;
+use crate::dqn::agent::{Dqn, DqnConfig, DqnConfigError, GreedyDqn};
+use crate::evaders::BaselineKind;
 use crate::policy::{PolicyError, PolicyFile};
 use crate::qtable::{self, DiscretizerConfig, QTable, QTableConfig, QTableError};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// The two learners the project compares.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+pub use crate::policy::LearnerKind;
+
+/// The Q-table's state discretizer family, as `--discretizer` names it (its settings come from
+/// the learner config).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
-pub enum LearnerKind {
-    /// Tabular Q-learning on a discretized state (eq. 13).
-    Qtable,
-    /// Deep Q-network with a target network (eq. 14).
-    Dqn,
+pub enum DiscretizerKind {
+    /// The hand-made feature grid.
+    Grid,
+    /// The k-means codebook.
+    Kmeans,
 }
 
-impl LearnerKind {
+impl DiscretizerKind {
+    /// The CLI and label spelling.
     pub fn as_str(self) -> &'static str {
         match self {
-            LearnerKind::Qtable => "qtable",
-            LearnerKind::Dqn => "dqn",
+            DiscretizerKind::Grid => "grid",
+            DiscretizerKind::Kmeans => "kmeans",
         }
+    }
+
+    /// The kind of a discretizer config.
+    pub fn of(config: &DiscretizerConfig) -> DiscretizerKind {
+        match config {
+            DiscretizerConfig::Grid(_) => DiscretizerKind::Grid,
+            DiscretizerConfig::KMeans(_) => DiscretizerKind::Kmeans,
+        }
+    }
+}
+
+/// The agent's name in folder names and reports: `dqn`, or `qtable-<discretizer>`.
+pub fn agent_label(kind: LearnerKind, learner: &LearnerConfig) -> String {
+    match kind {
+        LearnerKind::Qtable => format!(
+            "qtable-{}",
+            DiscretizerKind::of(&learner.qtable.discretizer).as_str()
+        ),
+        LearnerKind::Dqn => "dqn".into(),
     }
 }
 
@@ -56,16 +79,7 @@ impl LearnerConfig {
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, LearnerError> {
         let config: LearnerConfig = toml::from_str(text).map_err(|e| LearnerError::Parse {
             origin: origin.to_string(),
-            message: {
-                let line = e
-                    .span()
-                    .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-                let msg = e.message().trim().replace('\n', " ");
-                match line {
-                    Some(l) => format!("line {l}: {msg}"),
-                    None => msg,
-                }
-            },
+            message: crate::toml_error::one_line(text, &e),
         })?;
         config.validate()?;
         Ok(config)
@@ -90,24 +104,16 @@ impl LearnerConfig {
         Ok(())
     }
 
-    /// The same settings with the Q-table's discretizer switched to `kind` (`grid` or `kmeans`),
-    /// keeping its settings if it already is of that kind.
-    pub fn with_discretizer(mut self, kind: &str) -> Result<Self, LearnerError> {
-        let current = &self.qtable.discretizer;
-        self.qtable.discretizer = match (kind, current) {
-            ("grid", DiscretizerConfig::Grid(_)) | ("kmeans", DiscretizerConfig::KMeans(_)) => {
-                current.clone()
-            }
-            ("grid", _) => DiscretizerConfig::Grid(Default::default()),
-            ("kmeans", _) => DiscretizerConfig::KMeans(Default::default()),
-            (other, _) => {
-                return Err(LearnerError::Parse {
-                    origin: "--discretizer".into(),
-                    message: format!("unknown discretizer `{other}` (expected grid or kmeans)"),
-                })
-            }
-        };
-        Ok(self)
+    /// The same settings with the Q-table's discretizer switched to `kind`, keeping its settings
+    /// if it already is of that kind.
+    pub fn with_discretizer(mut self, kind: DiscretizerKind) -> Self {
+        if DiscretizerKind::of(&self.qtable.discretizer) != kind {
+            self.qtable.discretizer = match kind {
+                DiscretizerKind::Grid => DiscretizerConfig::Grid(Default::default()),
+                DiscretizerKind::Kmeans => DiscretizerConfig::KMeans(Default::default()),
+            };
+        }
+        self
     }
 }
 
@@ -128,15 +134,16 @@ pub fn build_learner(
     })
 }
 
-/// A greedy agent from a policy file, checked against `scenario`.
+/// A greedy player of a policy file, checked against `scenario`.
 pub fn agent_from_policy(
     file: &PolicyFile,
     scenario: &Scenario,
     origin: &str,
 ) -> Result<Box<dyn Agent>, LearnerError> {
-    Ok(match file.learner.as_str() {
-        "dqn" => Box::new(Dqn::from_policy(file, scenario, origin)?),
-        _ => Box::new(QTable::from_policy(file, scenario, origin)?),
+    Ok(match file.learner {
+        LearnerKind::Dqn => Box::new(GreedyDqn::from_policy(file, scenario, origin)?),
+        // The table itself is what a greedy player needs; there is nothing lighter to load.
+        LearnerKind::Qtable => Box::new(QTable::from_policy(file, scenario, origin)?),
     })
 }
 
@@ -145,8 +152,8 @@ pub fn agent_by_name_or_path(
     name: &str,
     scenario: &Scenario,
 ) -> Result<Box<dyn Agent>, LearnerError> {
-    if let Some(agent) = baseline(name, scenario) {
-        return Ok(agent);
+    if let Some(kind) = BaselineKind::from_name(name) {
+        return Ok(kind.build(scenario));
     }
     let file = PolicyFile::load(Path::new(name))?;
     agent_from_policy(&file, scenario, name)

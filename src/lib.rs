@@ -2,10 +2,19 @@
 //!
 //! A seeded simulator of N cooperating pursuers against one evader (Zhu, Zhang, Sun, "MAPEDQN"),
 //! the evader learners that run on it, and the tools to train, evaluate and compare them.
+//!
+//! Layers, each depending only on those above it: [`scenario`] (checked configuration) →
+//! [`sim`] (the pure game) → [`agent`], [`evaders`], [`qtable`], [`dqn`] (evaders and learners)
+//! → [`train`], [`episode`], [`policy`], [`learners`] → [`experiment`], [`calibrate`],
+//! [`rollout`], [`dashboard`] → [`cli`], which only parses and prints.
+
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 pub mod agent;
 pub mod calibrate;
 pub mod cli;
+pub mod codec;
 pub mod dashboard;
 pub mod dqn;
 pub mod episode;
@@ -21,4 +30,5 @@ pub mod scenario;
 pub mod seeds;
 pub mod sim;
 pub mod stats;
+pub mod toml_error;
 pub mod train;

@@ -7,6 +7,7 @@
 //! Loading checks, in order: magic, version (a newer one is refused), length (truncation), checksum
 //! (corruption), decoding, and then [`ScenarioFacts`] against the scenario it is used on.
 
+use crate::codec::{self, FrameError};
 use crate::fsutil::write_atomic;
 use crate::scenario::{ActionFrame, ObservationLayout, Scenario};
 use crate::sim::Action;
@@ -16,7 +17,6 @@ use std::path::Path;
 const MAGIC: &[u8; 8] = b"EVASIONP";
 /// The format this build writes and the newest it reads.
 pub const FORMAT_VERSION: u32 = 1;
-const PREAMBLE: usize = 8 + 4 + 8 + 8;
 
 /// Why a policy could not be used. One line each, naming the problem.
 #[derive(Debug, thiserror::Error)]
@@ -59,6 +59,48 @@ pub enum PolicyError {
         found: String,
         expected: String,
     },
+}
+
+/// The two learners the project compares, as a policy file names its writer.
+///
+/// On disk (policy files, `config.toml`, `compare.json`) it is its name, `qtable` or `dqn`, as a
+/// string: the form policy files have always had, so old files still read, and an unknown name is
+/// refused instead of guessed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(try_from = "String", into = "String")]
+pub enum LearnerKind {
+    /// Tabular Q-learning on a discretized state (eq. 13).
+    Qtable,
+    /// Deep Q-network with a target network (eq. 14).
+    Dqn,
+}
+
+impl LearnerKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LearnerKind::Qtable => "qtable",
+            LearnerKind::Dqn => "dqn",
+        }
+    }
+}
+
+impl From<LearnerKind> for String {
+    fn from(k: LearnerKind) -> String {
+        k.as_str().to_string()
+    }
+}
+
+impl TryFrom<String> for LearnerKind {
+    type Error = String;
+    fn try_from(name: String) -> Result<Self, String> {
+        match name.as_str() {
+            "qtable" => Ok(LearnerKind::Qtable),
+            "dqn" => Ok(LearnerKind::Dqn),
+            other => Err(format!(
+                "unknown learner `{other}` (expected qtable or dqn)"
+            )),
+        }
+    }
 }
 
 /// The facts about a scenario that a trained policy depends on.
@@ -155,11 +197,23 @@ pub struct Provenance {
     pub code_version: String,
 }
 
+impl Provenance {
+    /// The provenance of a policy trained by `command` from `seed` for `env_steps`, by this build.
+    pub fn new(command: &str, seed: u64, env_steps: u64) -> Self {
+        Provenance {
+            command: command.to_string(),
+            seed,
+            env_steps,
+            code_version: env!("CARGO_PKG_VERSION").to_string(),
+        }
+    }
+}
+
 /// A trained policy: who wrote it, for what, and its parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyFile {
-    /// `qtable` or `dqn`.
-    pub learner: String,
+    /// Which learner wrote it.
+    pub learner: LearnerKind,
     /// The learner's settings, as TOML text (readable in any editor after decoding).
     pub settings: String,
     pub facts: ScenarioFacts,
@@ -168,64 +222,36 @@ pub struct PolicyFile {
     pub payload: Vec<u8>,
 }
 
-/// FNV-1a, 64-bit: enough to catch a flipped or missing byte; this is not a security boundary.
-pub(crate) fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
 impl PolicyFile {
     /// The file's bytes.
     pub fn to_bytes(&self) -> Vec<u8> {
         let body = bincode::serialize(self).expect("a policy always encodes");
-        let mut out = Vec::with_capacity(PREAMBLE + body.len());
-        out.extend_from_slice(MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        out.extend_from_slice(&fnv1a64(&body).to_le_bytes());
-        out.extend_from_slice(&body);
-        out
+        codec::encode(MAGIC, FORMAT_VERSION, &body)
     }
 
     /// Parses and checks bytes; `origin` names the source in errors.
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<PolicyFile, PolicyError> {
-        if bytes.len() < 8 || &bytes[..8] != MAGIC {
-            return Err(PolicyError::NotAPolicy(origin.to_string()));
-        }
-        if bytes.len() < PREAMBLE {
-            return Err(PolicyError::Truncated {
-                path: origin.to_string(),
-                expected: PREAMBLE as u64,
-                found: bytes.len() as u64,
-            });
-        }
-        let u32_at = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().unwrap());
-        let u64_at = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().unwrap());
-        let version = u32_at(8);
-        if version > FORMAT_VERSION {
-            return Err(PolicyError::NewerVersion {
-                path: origin.to_string(),
-                found: version,
-            });
-        }
-        let len = u64_at(12);
-        let body = &bytes[PREAMBLE..];
-        if body.len() as u64 != len {
-            return Err(PolicyError::Truncated {
-                path: origin.to_string(),
-                expected: len,
-                found: body.len() as u64,
-            });
-        }
-        if fnv1a64(body) != u64_at(20) {
-            return Err(PolicyError::Corrupt(origin.to_string()));
-        }
+        let path = origin.to_string();
+        let (_, body) = codec::decode(bytes, MAGIC, 0..=FORMAT_VERSION).map_err(|e| match e {
+            FrameError::BadMagic => PolicyError::NotAPolicy(path.clone()),
+            FrameError::ShortHeader { found } => PolicyError::Truncated {
+                path: path.clone(),
+                expected: codec::PREAMBLE as u64,
+                found,
+            },
+            FrameError::Version { found } => PolicyError::NewerVersion {
+                path: path.clone(),
+                found,
+            },
+            FrameError::Truncated { expected, found } => PolicyError::Truncated {
+                path: path.clone(),
+                expected,
+                found,
+            },
+            FrameError::Checksum => PolicyError::Corrupt(path.clone()),
+        })?;
         bincode::deserialize(body).map_err(|e| PolicyError::Decode {
-            path: origin.to_string(),
+            path,
             message: e.to_string(),
         })
     }
@@ -253,14 +279,14 @@ impl PolicyFile {
     }
 
     /// Fails unless this file was written by `learner`.
-    pub fn expect_learner(&self, learner: &str, origin: &str) -> Result<(), PolicyError> {
+    pub fn expect_learner(&self, learner: LearnerKind, origin: &str) -> Result<(), PolicyError> {
         if self.learner == learner {
             Ok(())
         } else {
             Err(PolicyError::WrongLearner {
                 path: origin.to_string(),
-                found: self.learner.clone(),
-                expected: learner.to_string(),
+                found: self.learner.as_str().to_string(),
+                expected: learner.as_str().to_string(),
             })
         }
     }
@@ -273,7 +299,7 @@ mod tests {
     fn sample() -> PolicyFile {
         let s = Scenario::load("slow-3").unwrap();
         PolicyFile {
-            learner: "qtable".into(),
+            learner: LearnerKind::Qtable,
             settings: "learning_rate = 0.1\n".into(),
             facts: ScenarioFacts::of(&s),
             provenance: Provenance::default(),
@@ -321,8 +347,9 @@ mod tests {
             err.contains("pursuer count is 3 in the policy but 4 here"),
             "{err}"
         );
-        let mut paper = Scenario::load("slow-3").unwrap();
+        let mut paper = Scenario::load("slow-3").unwrap().to_spec();
         paper.observation.layout = ObservationLayout::Paper;
+        let paper = paper.check("paper").unwrap();
         let err = p.facts.check(&paper, "p.bin").unwrap_err().to_string();
         assert!(err.contains("observation layout"), "{err}");
         assert!(p

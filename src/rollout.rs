@@ -2,8 +2,7 @@
 
 use crate::episode::{play_episode, EpisodeSummary};
 use crate::fsutil::write_atomic;
-use crate::scenario::Scenario;
-use crate::sim::reward::PhaseWeights;
+use crate::scenario::{PhaseWeights, Scenario};
 use crate::sim::{Action, Env, StepResult, World};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -37,7 +36,9 @@ pub fn push_row(out: &mut String, world: &World, step: Option<(Action, &StepResu
             let b = &r.reward;
             let _ = write!(
                 out,
-                ",{},{},{},{},{},{},{},{},{},{},{}",
+                // The game never truncates; the `truncated` column stays so the CSV keeps its
+                // columns.
+                ",{},{},{},{},{},{},{},{},{},false,{}",
                 action.index(),
                 b.r_g,
                 b.r_v,
@@ -47,7 +48,6 @@ pub fn push_row(out: &mut String, world: &World, step: Option<(Action, &StepResu
                 b.bias,
                 b.total,
                 r.terminated,
-                r.truncated,
                 b.r_m
             );
         }
@@ -169,4 +169,36 @@ pub fn record_episode(
     let json = serde_json::to_string_pretty(&meta).expect("meta serializes");
     write_atomic(&meta_path(csv_path), json.as_bytes())?;
     Ok(summary)
+}
+
+/// `evasion rollout`: one greedy episode of a baseline evader from `seed`, written as `csv_path`
+/// and its sidecar; returns the line the command prints.
+pub fn rollout_baseline(
+    scenario: &Scenario,
+    evader: crate::evaders::BaselineKind,
+    seed: u64,
+    csv_path: &Path,
+) -> Result<String, crate::experiment::ExperimentError> {
+    use rand::SeedableRng;
+    let mut agent = evader.build(scenario);
+    let mut env = Env::new(scenario);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(crate::seeds::agent_seed(seed));
+    let summary = record_episode(
+        &mut env,
+        agent.as_mut(),
+        seed,
+        crate::agent::ActMode::Greedy,
+        &mut rng,
+        csv_path,
+    )
+    .map_err(|e| crate::experiment::ExperimentError::io(csv_path, e))?;
+    Ok(format!(
+        "{}: {} after {:.0} s (closest approach {:.1} m); wrote {} and {}",
+        scenario.name,
+        summary.outcome.as_str(),
+        summary.survival_s,
+        summary.closest_m,
+        csv_path.display(),
+        meta_path(csv_path).display()
+    ))
 }

@@ -1,15 +1,21 @@
 //! Scenarios: every number that defines one game, read from TOML and validated once.
 //!
-//! A scenario file is deserialized with `deny_unknown_fields`, so a misspelled key is an error, and
-//! [`Scenario::validate`] checks every value before any game is built from it. The shipped scenarios
-//! under `data/scenarios/` are embedded in the binary, so they work from any directory.
+//! This module sits below the game and depends on nothing else in the crate. A scenario file is
+//! deserialized with `deny_unknown_fields` into a [`ScenarioSpec`] (the file form: every field
+//! public, free to edit), and [`ScenarioSpec::check`] turns it into a [`Scenario`], the only type
+//! the game accepts: every value has been checked once, so nothing invalid reaches the simulator.
+//! The shipped scenarios under `data/scenarios/` are embedded in the binary, so they work from any
+//! directory.
 
-use crate::sim::reward::{PhaseWeights, SwitchRule};
 use serde::{Deserialize, Serialize};
+use std::ops::{Deref, RangeInclusive};
 use std::path::Path;
 
 /// Most pursuers a game can hold; fixed so the simulator's state lives in arrays, not on the heap.
 pub const MAX_PURSUERS: usize = 8;
+
+/// The pursuer counts a game accepts, from a scenario file or a `--pursuers` override alike.
+pub const PURSUER_RANGE: RangeInclusive<usize> = 1..=MAX_PURSUERS;
 
 /// The shipped scenarios, embedded at build time: (name, TOML text).
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -186,28 +192,112 @@ pub struct CaptureConfig {
     pub min_start_separation: f64,
 }
 
-/// When the reward schedule leaves the dense phase.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// The weights one reward phase uses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+pub struct PhaseWeights {
+    /// theta_1..theta_5 of eq. 31, in its order: r_g (r_a), r_v, r_c, r_ce, r_su.
+    pub theta: [f64; 5],
+    /// Weight of the fast regime's dense mobility reward r_m (0 in the slow regime).
+    #[serde(default)]
+    pub mobility: f64,
+}
+
+/// The phase of the dense-to-sparse reward schedule (contribution iii).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Phase {
+    Dense,
+    Sparse,
+}
+
+impl Phase {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Phase::Dense => "dense",
+            Phase::Sparse => "sparse",
+        }
+    }
+}
+
+/// When the reward schedule leaves the dense phase.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchRule {
+    /// Stay dense for the whole run.
+    DenseOnly,
+    /// Start, and stay, sparse.
+    SparseOnly,
+    /// Switch after a fixed number of episodes.
+    AfterEpisodes { episodes: u32 },
+    /// Switch once the rolling completion rate (episodes not captured) over `window` episodes
+    /// reaches `threshold`, or after `max_dense_episodes` at the latest.
+    Adaptive {
+        window: u32,
+        threshold: f64,
+        max_dense_episodes: u32,
+    },
+}
+
+impl SwitchRule {
+    /// The phase a run starts in: sparse for `sparse-only`, dense otherwise.
+    pub fn first_phase(self) -> Phase {
+        match self {
+            SwitchRule::SparseOnly => Phase::Sparse,
+            _ => Phase::Dense,
+        }
+    }
+}
+
+/// The dense-to-sparse schedule's settings. In a file the rule is a name plus flat keys for its
+/// parameters (`rule = "adaptive"`, `window = 50`, ...); in memory it is one [`SwitchRule`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "ScheduleFile", into = "ScheduleFile")]
 pub struct ScheduleConfig {
-    /// `adaptive`, `after-episodes`, `dense-only` or `sparse-only`.
-    pub rule: ScheduleRuleKind,
-    /// after-episodes: switch after this many episodes.
-    #[serde(default = "default_switch_episodes")]
-    pub switch_episodes: u32,
-    /// adaptive: switch once the rolling completion rate (episodes not captured) reaches this.
-    #[serde(default = "default_completion_threshold")]
-    pub completion_threshold: f64,
-    /// adaptive: the rolling window, episodes.
-    #[serde(default = "default_window")]
-    pub window: u32,
-    /// adaptive: switch anyway after this many dense episodes.
-    #[serde(default = "default_max_dense_episodes")]
-    pub max_dense_episodes: u32,
+    /// When the schedule leaves the dense phase.
+    pub rule: SwitchRule,
     /// Weights (theta_1..theta_5 of eq. 31, and the mobility weight) in the dense phase.
     pub dense: PhaseWeights,
     /// Weights in the sparse phase.
     pub sparse: PhaseWeights,
+}
+
+impl ScheduleConfig {
+    /// The weights of `phase`.
+    pub fn weights(&self, phase: Phase) -> PhaseWeights {
+        match phase {
+            Phase::Dense => self.dense,
+            Phase::Sparse => self.sparse,
+        }
+    }
+
+    /// The weights a run starts with.
+    pub fn first_weights(&self) -> PhaseWeights {
+        self.weights(self.rule.first_phase())
+    }
+}
+
+/// `[reward.schedule]` as written in a file: the rule's name and the parameters of every rule
+/// (those of the other rules are ignored, and written back at their defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScheduleFile {
+    /// `adaptive`, `after-episodes`, `dense-only` or `sparse-only`.
+    rule: ScheduleRuleKind,
+    /// after-episodes: switch after this many episodes.
+    #[serde(default = "default_switch_episodes")]
+    switch_episodes: u32,
+    /// adaptive: switch once the rolling completion rate (episodes not captured) reaches this.
+    #[serde(default = "default_completion_threshold")]
+    completion_threshold: f64,
+    /// adaptive: the rolling window, episodes.
+    #[serde(default = "default_window")]
+    window: u32,
+    /// adaptive: switch anyway after this many dense episodes.
+    #[serde(default = "default_max_dense_episodes")]
+    max_dense_episodes: u32,
+    dense: PhaseWeights,
+    sparse: PhaseWeights,
 }
 
 fn default_switch_episodes() -> u32 {
@@ -223,14 +313,69 @@ fn default_max_dense_episodes() -> u32 {
     400
 }
 
-/// The schedule's switch rule, as written in a scenario file.
+/// The schedule's switch rule by name, as written in a scenario file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum ScheduleRuleKind {
+enum ScheduleRuleKind {
     Adaptive,
     AfterEpisodes,
     DenseOnly,
     SparseOnly,
+}
+
+impl From<ScheduleFile> for ScheduleConfig {
+    fn from(f: ScheduleFile) -> Self {
+        let rule = match f.rule {
+            ScheduleRuleKind::DenseOnly => SwitchRule::DenseOnly,
+            ScheduleRuleKind::SparseOnly => SwitchRule::SparseOnly,
+            ScheduleRuleKind::AfterEpisodes => SwitchRule::AfterEpisodes {
+                episodes: f.switch_episodes,
+            },
+            ScheduleRuleKind::Adaptive => SwitchRule::Adaptive {
+                window: f.window,
+                threshold: f.completion_threshold,
+                max_dense_episodes: f.max_dense_episodes,
+            },
+        };
+        ScheduleConfig {
+            rule,
+            dense: f.dense,
+            sparse: f.sparse,
+        }
+    }
+}
+
+impl From<ScheduleConfig> for ScheduleFile {
+    fn from(c: ScheduleConfig) -> Self {
+        let mut f = ScheduleFile {
+            rule: ScheduleRuleKind::DenseOnly,
+            switch_episodes: default_switch_episodes(),
+            completion_threshold: default_completion_threshold(),
+            window: default_window(),
+            max_dense_episodes: default_max_dense_episodes(),
+            dense: c.dense,
+            sparse: c.sparse,
+        };
+        match c.rule {
+            SwitchRule::DenseOnly => {}
+            SwitchRule::SparseOnly => f.rule = ScheduleRuleKind::SparseOnly,
+            SwitchRule::AfterEpisodes { episodes } => {
+                f.rule = ScheduleRuleKind::AfterEpisodes;
+                f.switch_episodes = episodes;
+            }
+            SwitchRule::Adaptive {
+                window,
+                threshold,
+                max_dense_episodes,
+            } => {
+                f.rule = ScheduleRuleKind::Adaptive;
+                f.window = window;
+                f.completion_threshold = threshold;
+                f.max_dense_episodes = max_dense_episodes;
+            }
+        }
+        f
+    }
 }
 
 /// How the two potential terms turn potentials into rewards.
@@ -290,10 +435,11 @@ pub struct ObservationConfig {
     pub time_aware: bool,
 }
 
-/// One game: arena, agents, pursuers' strategy, success rule and reward.
+/// One game as written in a file: arena, agents, pursuers' strategy, success rule and reward.
+/// Edit it freely, then [`ScenarioSpec::check`] it into the [`Scenario`] a game is built from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Scenario {
+pub struct ScenarioSpec {
     /// Short name, used in run folders and reports.
     pub name: String,
     /// One sentence on what the scenario is for.
@@ -301,7 +447,7 @@ pub struct Scenario {
     pub description: String,
     /// Slow or fast evader, which fixes the success rule.
     pub regime: Regime,
-    /// n: number of pursuers, 1..=8.
+    /// n: number of pursuers, in [`PURSUER_RANGE`].
     pub pursuers: usize,
     /// The pursuers' strategy.
     pub strategy: StrategyKind,
@@ -314,87 +460,46 @@ pub struct Scenario {
     pub observation: ObservationConfig,
 }
 
-impl Scenario {
-    /// A built-in scenario by name, or a TOML file by path.
-    pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
-        if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-            return Scenario::from_toml(text, name_or_path);
-        }
-        let path = Path::new(name_or_path);
-        if path.extension().is_some_and(|e| e == "toml") || path.exists() {
-            let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-                path: name_or_path.to_string(),
-                source,
-            })?;
-            return Scenario::from_toml(&text, name_or_path);
-        }
-        Err(ScenarioError::Unknown(name_or_path.to_string()))
-    }
+/// A checked scenario: the only form the game accepts. Read its fields through `Deref` to
+/// [`ScenarioSpec`]; to change one, take [`Scenario::to_spec`], edit, and check again.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "ScenarioSpec", into = "ScenarioSpec")]
+pub struct Scenario {
+    spec: ScenarioSpec,
+}
 
-    /// Parses and validates TOML text; `origin` names the source in error messages.
-    pub fn from_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            origin: origin.to_string(),
-            message: one_line_toml_error(text, &e),
-        })?;
-        scenario.validate(origin)?;
-        Ok(scenario)
+impl Deref for Scenario {
+    type Target = ScenarioSpec;
+    fn deref(&self) -> &ScenarioSpec {
+        &self.spec
     }
+}
 
-    /// This scenario's TOML text (what a run folder stores as its resolved config).
-    pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).expect("a scenario always serializes")
+impl From<Scenario> for ScenarioSpec {
+    fn from(s: Scenario) -> Self {
+        s.spec
     }
+}
 
-    /// The same scenario with `n` pursuers (the bias d follows 1.5/n unless set explicitly).
-    pub fn with_pursuers(&self, n: usize) -> Result<Scenario, ScenarioError> {
-        let mut s = self.clone();
-        s.pursuers = n;
-        if n != self.pursuers && !s.name.ends_with(&format!("@n{n}")) {
-            s.name = format!("{}@n{n}", self.name);
-        }
-        s.validate(&self.name)?;
-        Ok(s)
+/// Deserializing a whole [`Scenario`] (inside a run's `config.toml`) checks it too.
+impl TryFrom<ScenarioSpec> for Scenario {
+    type Error = ScenarioError;
+    fn try_from(spec: ScenarioSpec) -> Result<Self, ScenarioError> {
+        let origin = spec.name.clone();
+        spec.check(&origin)
     }
+}
 
-    /// d: the per-step bias, 1.5/n unless set (eq. 31, paper §IV).
-    pub fn bias(&self) -> f64 {
-        self.reward.bias.unwrap_or(1.5 / self.pursuers as f64)
-    }
-
-    /// Steps in a full episode: round(T / dt).
-    pub fn horizon_steps(&self) -> u32 {
-        (self.time.horizon / self.time.dt).round() as u32
-    }
-
-    /// Length of the observation vector for this scenario's layout and pursuer count.
-    pub fn observation_size(&self) -> usize {
-        let base = match self.observation.layout {
-            ObservationLayout::Paper => 4 * (self.pursuers + 1),
-            ObservationLayout::Relative => 6 + 4 * self.pursuers,
-        };
-        base + usize::from(self.observation.time_aware)
-    }
-
-    /// The schedule's switch rule with its parameters.
-    pub fn switch_rule(&self) -> SwitchRule {
-        let s = &self.reward.schedule;
-        match s.rule {
-            ScheduleRuleKind::DenseOnly => SwitchRule::DenseOnly,
-            ScheduleRuleKind::SparseOnly => SwitchRule::SparseOnly,
-            ScheduleRuleKind::AfterEpisodes => SwitchRule::AfterEpisodes {
-                episodes: s.switch_episodes,
-            },
-            ScheduleRuleKind::Adaptive => SwitchRule::Adaptive {
-                window: s.window,
-                threshold: s.completion_threshold,
-                max_dense_episodes: s.max_dense_episodes,
-            },
-        }
+impl ScenarioSpec {
+    /// Checks every value once and yields the game's [`Scenario`]; the error names the key and
+    /// the bad value, and `origin` the source.
+    pub fn check(self, origin: &str) -> Result<Scenario, ScenarioError> {
+        self.validate(origin)?;
+        Ok(Scenario { spec: self })
     }
 
     /// Checks every value; the error names the key and the bad value.
-    pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
+    fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
         let bad = |key: &'static str, message: String| ScenarioError::Invalid {
             origin: origin.to_string(),
             key,
@@ -417,10 +522,15 @@ impl Scenario {
         if self.name.trim().is_empty() {
             return Err(bad("name", "must not be empty".into()));
         }
-        if !(1..=MAX_PURSUERS).contains(&self.pursuers) {
+        if !PURSUER_RANGE.contains(&self.pursuers) {
             return Err(bad(
                 "pursuers",
-                format!("must be in 1..={MAX_PURSUERS}, got {}", self.pursuers),
+                format!(
+                    "must be in {}..={}, got {}",
+                    PURSUER_RANGE.start(),
+                    PURSUER_RANGE.end(),
+                    self.pursuers
+                ),
             ));
         }
         positive("arena.half_width", self.arena.half_width)?;
@@ -495,14 +605,19 @@ impl Scenario {
             ));
         }
         let s = &r.schedule;
-        if !(0.0..=1.0).contains(&s.completion_threshold) {
-            return Err(bad(
-                "reward.schedule.completion_threshold",
-                format!("must be in [0, 1], got {}", s.completion_threshold),
-            ));
-        }
-        if s.window == 0 {
-            return Err(bad("reward.schedule.window", "must be >= 1, got 0".into()));
+        if let SwitchRule::Adaptive {
+            window, threshold, ..
+        } = s.rule
+        {
+            if !(0.0..=1.0).contains(&threshold) {
+                return Err(bad(
+                    "reward.schedule.completion_threshold",
+                    format!("must be in [0, 1], got {threshold}"),
+                ));
+            }
+            if window == 0 {
+                return Err(bad("reward.schedule.window", "must be >= 1, got 0".into()));
+            }
         }
         for (key, w) in [
             ("reward.schedule.dense", &s.dense),
@@ -516,14 +631,81 @@ impl Scenario {
     }
 }
 
-/// toml's messages span several lines with a source excerpt; keep the first line and the location.
-fn one_line_toml_error(text: &str, e: &toml::de::Error) -> String {
-    let message = e.message().trim().replace('\n', " ");
-    match e.span() {
-        Some(span) => {
-            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
-            format!("line {line}: {message}")
+impl Scenario {
+    /// A built-in scenario by name, or a TOML file by path.
+    pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
+        if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+            return Scenario::from_toml(text, name_or_path);
         }
-        None => message,
+        let path = Path::new(name_or_path);
+        if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+            let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+                path: name_or_path.to_string(),
+                source,
+            })?;
+            return Scenario::from_toml(&text, name_or_path);
+        }
+        Err(ScenarioError::Unknown(name_or_path.to_string()))
+    }
+
+    /// A built-in scenario by name or a TOML file by path, with an optional pursuer count.
+    pub fn load_with_pursuers(
+        name_or_path: &str,
+        pursuers: Option<usize>,
+    ) -> Result<Scenario, ScenarioError> {
+        let s = Scenario::load(name_or_path)?;
+        match pursuers {
+            Some(n) => s.with_pursuers(n),
+            None => Ok(s),
+        }
+    }
+
+    /// Parses and checks TOML text; `origin` names the source in error messages.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        let spec: ScenarioSpec = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            origin: origin.to_string(),
+            message: crate::toml_error::one_line(text, &e),
+        })?;
+        spec.check(origin)
+    }
+
+    /// This scenario's TOML text (what a run folder stores as its resolved config).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(&self.spec).expect("a scenario always serializes")
+    }
+
+    /// The file form, to edit and [`ScenarioSpec::check`] again.
+    pub fn to_spec(&self) -> ScenarioSpec {
+        self.spec.clone()
+    }
+
+    /// The same scenario with `n` pursuers (the bias d follows 1.5/n unless set explicitly); `n`
+    /// must be in [`PURSUER_RANGE`].
+    pub fn with_pursuers(&self, n: usize) -> Result<Scenario, ScenarioError> {
+        let mut s = self.to_spec();
+        s.pursuers = n;
+        if n != self.pursuers && !s.name.ends_with(&format!("@n{n}")) {
+            s.name = format!("{}@n{n}", self.name);
+        }
+        s.check(&self.name)
+    }
+
+    /// d: the per-step bias, 1.5/n unless set (eq. 31, paper §IV).
+    pub fn bias(&self) -> f64 {
+        self.reward.bias.unwrap_or(1.5 / self.pursuers as f64)
+    }
+
+    /// Steps in a full episode: round(T / dt).
+    pub fn horizon_steps(&self) -> u32 {
+        (self.time.horizon / self.time.dt).round() as u32
+    }
+
+    /// Length of the observation vector for this scenario's layout and pursuer count.
+    pub fn observation_size(&self) -> usize {
+        let base = match self.observation.layout {
+            ObservationLayout::Paper => 4 * (self.pursuers + 1),
+            ObservationLayout::Relative => 6 + 4 * self.pursuers,
+        };
+        base + usize::from(self.observation.time_aware)
     }
 }

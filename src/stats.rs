@@ -20,6 +20,7 @@
 //! outside `(0, 1)`, a zero-length rolling window) panic, as documented.
 
 use rand::Rng;
+use std::collections::VecDeque;
 
 /// The two-sided 95% standard-normal critical value, `Φ⁻¹(0.975)`.
 pub const Z_95: f64 = 1.959963984540054;
@@ -291,6 +292,90 @@ pub fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
     }
 }
 
+/// The median, `None` for no values: the middle value, or the mean of the two middle ones (sorts
+/// `values` in place).
+pub fn median(values: &mut [f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    Some(if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    })
+}
+
+/// The success rate over the last `window` episodes: the one rolling rate of the crate (training
+/// progress, time to threshold, the dashboard, the reward schedule's adaptive switch).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RollingRate {
+    window: usize,
+    recent: VecDeque<bool>,
+    hits: usize,
+}
+
+impl RollingRate {
+    /// An empty rate over `window` episodes (at least 1).
+    pub fn new(window: usize) -> Self {
+        RollingRate {
+            window: window.max(1),
+            recent: VecDeque::with_capacity(window.max(1)),
+            hits: 0,
+        }
+    }
+
+    /// Adds one episode and returns the rate including it.
+    pub fn push(&mut self, success: bool) -> f64 {
+        if self.recent.len() == self.window && self.recent.pop_front() == Some(true) {
+            self.hits -= 1;
+        }
+        self.recent.push_back(success);
+        self.hits += usize::from(success);
+        self.rate().unwrap_or(0.0)
+    }
+
+    /// The rate, or `None` before any episode.
+    pub fn rate(&self) -> Option<f64> {
+        (!self.recent.is_empty()).then(|| self.hits as f64 / self.recent.len() as f64)
+    }
+
+    /// Successes in the window.
+    pub fn hits(&self) -> usize {
+        self.hits
+    }
+
+    /// Episodes in the window (at most [`RollingRate::window`]).
+    pub fn len(&self) -> usize {
+        self.recent.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.recent.is_empty()
+    }
+
+    /// The window holds `window` episodes.
+    pub fn is_full(&self) -> bool {
+        self.recent.len() == self.window
+    }
+
+    /// Whether the rate over a full window reaches `threshold` (counted in whole episodes, so a
+    /// threshold of 0.5 over 20 episodes means 10 successes, free of rounding).
+    pub fn full_and_reaches(&self, threshold: f64) -> bool {
+        self.is_full() && self.hits as f64 >= threshold * self.window as f64 - 1e-9
+    }
+
+    pub fn window(&self) -> usize {
+        self.window
+    }
+
+    /// The flags in the window, oldest first.
+    pub fn flags(&self) -> impl Iterator<Item = bool> + '_ {
+        self.recent.iter().copied()
+    }
+}
+
 /// Draws `reps` stratified bootstrap replicates of `statistic`.
 ///
 /// `scores[t]` holds the runs of task (stratum) `t`. Each replicate resamples,
@@ -371,6 +456,31 @@ pub fn stratified_bootstrap_ci<R: Rng + ?Sized>(
         quantile_sorted(&replicates, alpha),
         quantile_sorted(&replicates, 1.0 - alpha),
     )
+}
+
+#[cfg(test)]
+mod rolling_tests {
+    use super::*;
+
+    #[test]
+    fn rolling_rate_forgets_old_episodes() {
+        let mut r = RollingRate::new(2);
+        assert_eq!(r.rate(), None);
+        assert_eq!(r.push(true), 1.0);
+        assert!(!r.is_full());
+        assert_eq!(r.push(false), 0.5);
+        assert!(r.full_and_reaches(0.5) && !r.full_and_reaches(0.6));
+        assert_eq!(r.push(false), 0.0);
+        assert_eq!(r.push(true), 0.5);
+        assert_eq!(r.flags().collect::<Vec<_>>(), vec![false, true]);
+    }
+
+    #[test]
+    fn median_of_odd_even_and_empty() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(&mut []), None);
+    }
 }
 
 #[cfg(test)]

@@ -43,8 +43,9 @@ fn same_seed_same_episode_bit_for_bit() {
         StrategyKind::Encircle,
         StrategyKind::Voronoi,
     ] {
-        let mut s = Scenario::load("fast-4").unwrap();
+        let mut s = Scenario::load("fast-4").unwrap().to_spec();
         s.strategy = strategy;
+        let s = s.check("test").unwrap();
         for evader in ["random", "flee"] {
             let a = trajectory(&s, evader, 42);
             let b = trajectory(&s, evader, 42);

@@ -277,7 +277,7 @@ fn policy_round_trip_gives_identical_greedy_actions_and_checks_the_scenario() {
         "{err}"
     );
     let mut wrong = loaded_file.clone();
-    wrong.learner = "qtable".into();
+    wrong.learner = evasion::policy::LearnerKind::Qtable;
     assert!(Dqn::from_policy(&wrong, &s, "p.bin").is_err());
 }
 

@@ -23,10 +23,11 @@ proptest! {
     fn speed_arena_and_observation_bounds(seed in any::<u64>(), strat in 0u8..4, relative in any::<bool>(),
                                           time_aware in any::<bool>(), n in 3usize..=8,
                                           actions in proptest::collection::vec(0usize..5, 1..300)) {
-        let mut s = Scenario::load(if seed % 2 == 0 { "slow-3" } else { "fast-3" }).unwrap().with_pursuers(n).unwrap();
+        let mut s = Scenario::load(if seed % 2 == 0 { "slow-3" } else { "fast-3" }).unwrap().with_pursuers(n).unwrap().to_spec();
         s.strategy = strategy_of(strat);
         s.observation.layout = if relative { ObservationLayout::Relative } else { ObservationLayout::Paper };
         s.observation.time_aware = time_aware;
+        let s = s.check("proptest").unwrap();
         let mut env = Env::new(&s);
         env.reset(seed);
         let l = s.arena.half_width;

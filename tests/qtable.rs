@@ -345,7 +345,7 @@ fn policy_round_trip_keeps_every_greedy_action() {
         let mut t = train(&s, &config, 3, 100_000);
         let bytes = policy_of(&t, &s).to_bytes();
         let file = PolicyFile::from_bytes(&bytes, "p.bin").unwrap();
-        assert_eq!(file.learner, "qtable");
+        assert_eq!(file.learner.as_str(), "qtable");
         let mut loaded = QTable::from_policy(&file, &s, "p.bin").unwrap();
         assert_eq!(loaded.config(), &config);
         let probes = probe_observations(&s);
@@ -376,7 +376,7 @@ fn loading_on_a_scenario_with_another_pursuer_count_fails_naming_it() {
         "{err}"
     );
     let mut foreign = policy.clone();
-    foreign.learner = "dqn".into();
+    foreign.learner = evasion::policy::LearnerKind::Dqn;
     let err = QTable::from_policy(&foreign, &s, "p.bin")
         .unwrap_err()
         .to_string();

@@ -1,10 +1,10 @@
 //! Every reward term of eqs. 21-31, and one Euler step, against values computed by hand.
 
-use evasion::scenario::{Scenario, Shaping};
+use evasion::scenario::{PhaseWeights, Scenario, Shaping};
 use evasion::sim::dynamics::{Dynamics, PointMass};
 use evasion::sim::reward::{
     is_surrounded, position_potential, pursuit_centre, sparse_reward, surround_reward,
-    velocity_potential, PhaseWeights,
+    velocity_potential,
 };
 use evasion::sim::{Action, AgentState, Env, Outcome, Vec2, World};
 
@@ -122,8 +122,9 @@ fn euler_step_with_drag_clamp_and_wall() {
 #[test]
 fn step_breakdown_matches_terms_recomputed_from_the_two_states() {
     for shaping in [Shaping::Difference, Shaping::PotentialBased] {
-        let mut s = Scenario::load("slow-3").unwrap();
+        let mut s = Scenario::load("slow-3").unwrap().to_spec();
         s.reward.shaping = shaping;
+        let s = s.check("test").unwrap();
         let r = s.reward.clone();
         let mut env = Env::new(&s);
         let before = World::new(
@@ -204,15 +205,16 @@ fn capture_ends_the_episode_with_the_failure_penalty() {
     });
     let step = env.step(Action::Idle);
     assert_eq!(step.outcome, Some(Outcome::Captured));
-    assert!(step.terminated && !step.truncated);
+    assert!(step.terminated);
     close(step.reward.r_c, -s.reward.fail_penalty);
     close(step.reward.total, -s.reward.fail_penalty + 0.5);
 }
 
 #[test]
 fn slow_regime_escapes_at_the_horizon_and_fast_regime_times_out() {
-    let mut slow = Scenario::load("slow-3").unwrap();
+    let mut slow = Scenario::load("slow-3").unwrap().to_spec();
     slow.time.horizon = 3.0;
+    let slow = slow.check("test").unwrap();
     let mut env = Env::new(&slow);
     env.set_world(World::new(
         agent(0.0, 0.0, 0.0, 0.0),
@@ -225,9 +227,10 @@ fn slow_regime_escapes_at_the_horizon_and_fast_regime_times_out() {
     let outcomes: Vec<_> = (0..3).map(|_| env.step(Action::Idle).outcome).collect();
     assert_eq!(outcomes, vec![None, None, Some(Outcome::Escaped)]);
 
-    let mut fast = Scenario::load("fast-3").unwrap();
+    let mut fast = Scenario::load("fast-3").unwrap().to_spec();
     fast.time.horizon = 3.0;
     fast.time.min_play = 1.0;
+    let fast = fast.check("test").unwrap();
     let mut env = Env::new(&fast);
     // Pursuers converge, so no pursuer ends farther than it started: a timeout, not an escape.
     env.set_world(World::new(

@@ -1,5 +1,5 @@
 //! Scenario files: the shipped set loads, bad input is refused with the key named, and the
-//! calibrated scenarios leave room for learning (SPEC §2).
+//! calibrated scenarios leave room for learning (the calibration rule in the README).
 
 use evasion::calibrate::{calibrate, meets_rule};
 use evasion::scenario::{builtin_names, Scenario, ScenarioError};
@@ -72,7 +72,7 @@ fn pursuer_override_keeps_the_paper_bias_rule() {
     assert_eq!(s.observation_size(), 6 + 4 * 6, "relative layout");
 }
 
-/// SPEC §2: in each calibrated scenario a random evader is caught in at least 90% of episodes and
+/// The calibration rule: in each calibrated scenario a random evader is caught in at least 90% of episodes and
 /// `flee` neither always escapes nor always fails.
 #[test]
 fn calibrated_scenarios_meet_the_calibration_rule() {
@@ -80,7 +80,7 @@ fn calibrated_scenarios_meet_the_calibration_rule() {
         .iter()
         .map(|n| Scenario::load(n).unwrap())
         .collect();
-    let rows = calibrate(&list, 300, 0);
+    let rows = calibrate(&list, 300, 0).unwrap();
     for s in &list {
         assert_eq!(
             meets_rule(&rows, &s.name),
@@ -96,11 +96,15 @@ fn calibrated_scenarios_meet_the_calibration_rule() {
 /// names (so a claim is tested alone).
 #[test]
 fn study_ablations_change_one_thing_each() {
-    use evasion::scenario::{ActionFrame, ObservationLayout, ScheduleRuleKind, Shaping};
+    use evasion::scenario::{ActionFrame, ObservationLayout, ScenarioSpec, Shaping, SwitchRule};
     for base in ["slow-3", "fast-3"] {
-        let b = Scenario::load(base).unwrap();
-        let load = |v: &str| Scenario::load(&format!("data/study/{base}-{v}.toml")).unwrap();
-        let same = |mut s: Scenario, what: &str| {
+        let b = Scenario::load(base).unwrap().to_spec();
+        let load = |v: &str| {
+            Scenario::load(&format!("data/study/{base}-{v}.toml"))
+                .unwrap()
+                .to_spec()
+        };
+        let same = |mut s: ScenarioSpec, what: &str| {
             assert_eq!(s.name, format!("{base}-{what}"));
             s.name = b.name.clone();
             s.description = b.description.clone();
@@ -118,8 +122,8 @@ fn study_ablations_change_one_thing_each() {
         s.reward.schedule.sparse.theta[..2].copy_from_slice(&b.reward.schedule.sparse.theta[..2]);
         same(s, "nopot");
         for (v, rule) in [
-            ("dense", ScheduleRuleKind::DenseOnly),
-            ("sparse", ScheduleRuleKind::SparseOnly),
+            ("dense", SwitchRule::DenseOnly),
+            ("sparse", SwitchRule::SparseOnly),
         ] {
             let mut s = load(v);
             assert_eq!(s.reward.schedule.rule, rule);

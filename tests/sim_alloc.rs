@@ -16,8 +16,13 @@ fn steps_resets_and_observations_allocate_nothing() {
         StrategyKind::Voronoi,
     ] {
         for n in [3, 8] {
-            let mut s = Scenario::load("fast-3").unwrap().with_pursuers(n).unwrap();
+            let mut s = Scenario::load("fast-3")
+                .unwrap()
+                .with_pursuers(n)
+                .unwrap()
+                .to_spec();
             s.strategy = strategy;
+            let s = s.check("test").unwrap();
             let mut env = Env::new(&s);
             let mut obs = vec![0.0f32; env.observation_size()];
             let mut seed = 0;

@@ -1,12 +1,14 @@
 //! The dashboard's state and what the keys do to it. Nothing here draws (that is `ui.rs`), and
 //! nothing here blocks: a tick drains the channels with `try_recv` and advances the playback.
 
-use super::history::{RollingRate, Series};
+use super::history::Series;
 use super::worker::{Control, RecordedEpisode, ReplayHandle, SaveResult, Snapshot, TrainerHandle};
 use crate::agent::LearnerStats;
+use crate::scenario::Phase;
 use crate::scenario::{Regime, Scenario, StrategyKind};
-use crate::sim::reward::{Phase, PhaseSwitch};
 use crate::sim::Outcome;
+use crate::stats::RollingRate;
+use crate::train::schedule::PhaseSwitch;
 use crate::train::EpisodeRecord;
 use crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 use std::collections::VecDeque;
@@ -476,9 +478,7 @@ impl App {
         for record in &snapshot.finished {
             let x = record.episode as f64;
             view.returns.push(x, record.episode_return);
-            let rate = view
-                .rolling
-                .push(record.outcome == Outcome::Escaped.as_str());
+            let rate = view.rolling.push(record.is_success());
             view.success.push(x, rate);
             if record.td_loss.is_some() {
                 view.td_loss = record.td_loss;

@@ -1,8 +1,6 @@
 //! Per-episode curves kept at bounded size, so a dashboard left running for hours still draws its
 //! charts in constant time.
 
-use std::collections::VecDeque;
-
 /// A curve over episodes, averaged into at most `max_points` buckets: when the buckets run out,
 /// neighbours merge pairwise and the bucket width doubles, so old and new episodes are always
 /// drawn at the same resolution.
@@ -81,43 +79,6 @@ impl Series {
     }
 }
 
-/// The success rate over the last `window` episodes.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RollingRate {
-    window: usize,
-    recent: VecDeque<bool>,
-    hits: usize,
-}
-
-impl RollingRate {
-    pub fn new(window: usize) -> Self {
-        RollingRate {
-            window: window.max(1),
-            recent: VecDeque::new(),
-            hits: 0,
-        }
-    }
-
-    /// Adds one episode and returns the rate including it.
-    pub fn push(&mut self, success: bool) -> f64 {
-        if self.recent.len() == self.window && self.recent.pop_front() == Some(true) {
-            self.hits -= 1;
-        }
-        self.recent.push_back(success);
-        self.hits += usize::from(success);
-        self.rate().unwrap_or(0.0)
-    }
-
-    /// The rate, or `None` before any episode.
-    pub fn rate(&self) -> Option<f64> {
-        (!self.recent.is_empty()).then(|| self.hits as f64 / self.recent.len() as f64)
-    }
-
-    pub fn window(&self) -> usize {
-        self.window
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,15 +94,5 @@ mod tests {
         assert_eq!(s.points(), vec![(0.5, 5.0), (2.5, 25.0), (4.0, 40.0)]);
         s.push(5.0, 50.0);
         assert_eq!(s.points().last(), Some(&(4.5, 45.0)));
-    }
-
-    #[test]
-    fn rolling_rate_forgets_old_episodes() {
-        let mut r = RollingRate::new(2);
-        assert_eq!(r.rate(), None);
-        assert_eq!(r.push(true), 1.0);
-        assert_eq!(r.push(false), 0.5);
-        assert_eq!(r.push(false), 0.0);
-        assert_eq!(r.push(true), 0.5);
     }
 }

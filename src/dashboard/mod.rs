@@ -184,3 +184,82 @@ fn finish(app: &mut App) -> anyhow::Result<()> {
         None => Ok(()),
     }
 }
+
+/// What `evasion watch` (or `evasion` alone) was asked for.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct WatchRequest {
+    /// Scenario name or path; default `slow-3`, or for a replayed policy file the scenario it was
+    /// trained on.
+    pub scenario: Option<String>,
+    /// Pursuer-count override.
+    pub pursuers: Option<usize>,
+    /// Run seed of both learners; with `policy`, the base of the held-out episode seeds.
+    pub seed: u64,
+    /// A policy file or a baseline's name to replay instead of training.
+    pub policy: Option<String>,
+}
+
+/// `evasion watch`: the live training dashboard, or a replay of a policy file or baseline.
+///
+/// Inputs (scenario, policy file) are checked first, so a bad one is reported as such even
+/// without a terminal; the dashboard itself then refuses to start without one.
+pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
+    use crate::evaders::BaselineKind;
+    use crate::learners::LearnerKind;
+    use crate::learners::{agent_from_policy, build_learner, DiscretizerKind, LearnerConfig};
+    use crate::policy::PolicyFile;
+    use crate::scenario::DEFAULT_SCENARIO;
+    use anyhow::Context;
+    use std::path::Path;
+
+    let load = |name: &str| Scenario::load_with_pursuers(name, request.pursuers);
+    let Some(policy) = &request.policy else {
+        let name = request.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO);
+        let scenario = load(name)?;
+        // The Q-table on the hand-made feature grid: no fitting pass before training can start.
+        let config = LearnerConfig::default().with_discretizer(DiscretizerKind::Grid);
+        let learners = [LearnerKind::Qtable, LearnerKind::Dqn]
+            .into_iter()
+            .map(|kind| {
+                let learner = build_learner(kind, &config, &scenario, request.seed)
+                    .with_context(|| format!("cannot build the {} learner", kind.as_str()))?;
+                Ok((kind.as_str().to_string(), learner))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let command = format!(
+            "evasion watch --scenario {name} --seed {}{}",
+            request.seed,
+            request
+                .pursuers
+                .map_or(String::new(), |n| format!(" --pursuers {n}"))
+        );
+        let options = TrainingOptions {
+            scenario,
+            seed: request.seed,
+            save_dir: PathBuf::from("policies"),
+            command,
+            worker: WorkerSettings::default(),
+        };
+        return run_training(options, learners);
+    };
+    if let Some(kind) = BaselineKind::from_name(policy) {
+        let scenario = load(request.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO))?;
+        return run_replay(&scenario, policy, kind.build(&scenario), request.seed);
+    }
+    let file = PolicyFile::load(Path::new(policy)).with_context(|| {
+        format!(
+            "--policy is neither a policy file nor a baseline ({})",
+            BaselineKind::names()
+        )
+    })?;
+    let name = request
+        .scenario
+        .clone()
+        .unwrap_or_else(|| file.facts.scenario.clone());
+    let scenario = load(&name)?;
+    let agent = agent_from_policy(&file, &scenario, policy)?;
+    let label = Path::new(policy)
+        .file_name()
+        .map_or(policy.clone(), |f| f.to_string_lossy().into_owned());
+    run_replay(&scenario, &label, agent, request.seed)
+}

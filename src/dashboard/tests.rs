@@ -11,9 +11,10 @@ use crate::agent::{
     ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
 };
 use crate::policy::{PolicyFile, Provenance, ScenarioFacts};
+use crate::scenario::Phase;
 use crate::scenario::Scenario;
-use crate::sim::reward::{Phase, PhaseSwitch};
 use crate::sim::{Action, AgentState, Outcome, Vec2, World};
+use crate::train::schedule::PhaseSwitch;
 use crate::train::EpisodeRecord;
 use crossterm::event::{Event, KeyCode, KeyEvent, KeyModifiers};
 use rand::RngCore;
@@ -76,7 +77,8 @@ impl Agent for FakeLearner {
 impl Learner for FakeLearner {
     fn policy(&self, facts: ScenarioFacts, provenance: Provenance) -> PolicyFile {
         PolicyFile {
-            learner: self.name.to_string(),
+            learner: crate::policy::LearnerKind::try_from(self.name.to_string())
+                .expect("fake learners are named after a real one"),
             settings: "fake = true\n".into(),
             facts,
             provenance,
@@ -135,11 +137,12 @@ fn record(episode: u64, ret: f64, outcome: &str, td_loss: Option<f64>) -> Episod
         env_steps: (episode + 1) * 100,
         episode_return: ret,
         length: 100,
-        outcome: outcome.into(),
+        outcome: serde_json::from_str(&format!("\"{outcome}\"")).expect("an episode end"),
         epsilon: 0.5,
         td_loss,
         q_mean: td_loss,
-        phase: "dense".into(),
+        phase: Phase::Dense,
+        wall_s: 0.0,
     }
 }
 
@@ -573,7 +576,7 @@ fn save_key_writes_both_policies_that_load_back() {
             status.text
         );
         let file = PolicyFile::load(&path).unwrap();
-        assert_eq!(file.learner, name);
+        assert_eq!(file.learner.as_str(), name);
         assert_eq!(file.facts, ScenarioFacts::of(&scenario()));
         assert_eq!(file.provenance.seed, 3);
         assert!(file.provenance.env_steps > 0);

@@ -16,10 +16,11 @@
 use crate::agent::{ActMode, Agent, Learner, LearnerStats};
 use crate::episode::play_episode;
 use crate::policy::{Provenance, ScenarioFacts};
+use crate::scenario::Phase;
 use crate::scenario::Scenario;
 use crate::seeds::{agent_seed, eval_episode_seed};
-use crate::sim::reward::{Phase, PhaseSwitch};
 use crate::sim::{Env, Outcome, World};
+use crate::train::schedule::PhaseSwitch;
 use crate::train::{EpisodeRecord, Trainer};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -336,12 +337,7 @@ impl TrainLoop {
     }
 
     fn save(&self, path: &std::path::Path) -> Result<(), String> {
-        let provenance = Provenance {
-            command: self.command.clone(),
-            seed: self.seed,
-            env_steps: self.trainer.state.env_steps,
-            code_version: env!("CARGO_PKG_VERSION").to_string(),
-        };
+        let provenance = Provenance::new(&self.command, self.seed, self.trainer.state.env_steps);
         self.trainer
             .learner
             .policy(ScenarioFacts::of(&self.scenario), provenance)

@@ -10,7 +10,7 @@ use super::replay::{Batch, ReplayBuffer};
 use crate::agent::{
     ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
 };
-use crate::policy::{PolicyError, PolicyFile, Provenance, ScenarioFacts};
+use crate::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use faer::Mat;
@@ -234,33 +234,15 @@ impl Dqn {
         }
     }
 
-    /// A greedy learner from a policy file, checked against `scenario`.
+    /// A learner from a policy file, checked against `scenario`, that could train on (with a
+    /// replay buffer of one batch). To only play a policy, [`GreedyDqn::from_policy`] is lighter.
     pub fn from_policy(
         file: &PolicyFile,
         scenario: &Scenario,
         origin: &str,
     ) -> Result<Dqn, PolicyError> {
-        file.expect_learner("dqn", origin)?;
-        file.facts.check(scenario, origin)?;
-        let decode = |message: String| PolicyError::Decode {
-            path: origin.to_string(),
-            message,
-        };
-        let config: DqnConfig =
-            toml::from_str(&file.settings).map_err(|e| decode(e.message().to_string()))?;
-        let params: MlpParams =
-            bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
-        let online = Mlp::from_params(&params).map_err(|e| decode(e.to_string()))?;
-        if online.n_inputs() != scenario.observation_size() || online.n_outputs() != Action::COUNT {
-            return Err(decode(format!(
-                "network is {:?}, the scenario needs {} inputs and {} outputs",
-                online.sizes(),
-                scenario.observation_size(),
-                Action::COUNT
-            )));
-        }
-        let mut config = config;
-        // A policy only acts; a one-slot buffer keeps loading cheap.
+        let (mut config, online) = decode_policy(file, scenario, origin)?;
+        // Loading keeps the replay buffer small: it holds one batch until it is trained further.
         config.buffer_capacity = config.batch_size;
         Ok(Dqn::from_network(config, online))
     }
@@ -342,6 +324,72 @@ impl Dqn {
     }
 }
 
+/// The settings and network of a DQN policy file, checked against `scenario`.
+fn decode_policy(
+    file: &PolicyFile,
+    scenario: &Scenario,
+    origin: &str,
+) -> Result<(DqnConfig, Mlp), PolicyError> {
+    file.expect_learner(LearnerKind::Dqn, origin)?;
+    file.facts.check(scenario, origin)?;
+    let decode = |message: String| PolicyError::Decode {
+        path: origin.to_string(),
+        message,
+    };
+    let config: DqnConfig =
+        toml::from_str(&file.settings).map_err(|e| decode(e.message().to_string()))?;
+    let params: MlpParams =
+        bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
+    let online = Mlp::from_params(&params).map_err(|e| decode(e.to_string()))?;
+    if online.n_inputs() != scenario.observation_size() || online.n_outputs() != Action::COUNT {
+        return Err(decode(format!(
+            "network is {:?}, the scenario needs {} inputs and {} outputs",
+            online.sizes(),
+            scenario.observation_size(),
+            Action::COUNT
+        )));
+    }
+    Ok((config, online))
+}
+
+/// A saved DQN policy that only plays: the network and one observation's workspace, without the
+/// target network, optimiser state or replay buffer a learner carries. It acts greedily in every
+/// mode (a saved policy does not explore).
+pub struct GreedyDqn {
+    online: Mlp,
+    single_ws: SingleWorkspace,
+}
+
+impl GreedyDqn {
+    /// The policy in `file`, checked against `scenario`; `origin` names it in errors.
+    pub fn from_policy(
+        file: &PolicyFile,
+        scenario: &Scenario,
+        origin: &str,
+    ) -> Result<GreedyDqn, PolicyError> {
+        let (_, online) = decode_policy(file, scenario, origin)?;
+        Ok(GreedyDqn {
+            single_ws: SingleWorkspace::new(&online),
+            online,
+        })
+    }
+
+    /// Q-values of one observation, into `out` (length 5).
+    pub fn q_values(&mut self, observation: &[f32], out: &mut [f32]) {
+        self.online.q_values(observation, &mut self.single_ws, out);
+    }
+}
+
+impl Agent for GreedyDqn {
+    fn name(&self) -> &str {
+        "dqn"
+    }
+
+    fn act(&mut self, percept: &Percept<'_>, _mode: ActMode, _rng: &mut dyn RngCore) -> Action {
+        Action::from_index(self.online.argmax(percept.observation, &mut self.single_ws))
+    }
+}
+
 impl Agent for Dqn {
     fn name(&self) -> &str {
         "dqn"
@@ -386,7 +434,7 @@ impl Agent for Dqn {
 impl Learner for Dqn {
     fn policy(&self, facts: ScenarioFacts, provenance: Provenance) -> PolicyFile {
         PolicyFile {
-            learner: "dqn".into(),
+            learner: LearnerKind::Dqn,
             settings: toml::to_string(&self.config).expect("settings serialize"),
             facts,
             provenance,

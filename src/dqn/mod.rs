@@ -7,8 +7,8 @@
 //! allocate nothing per step. Samples are laid out one per *column*
 //! (activations are `width x batch`), which is the layout faer's kernels like.
 //!
-//! The agent that ties these together (epsilon schedule, target sync cadence,
-//! Double-DQN switch) lives elsewhere; this module only provides the pieces.
+//! [`agent`] ties them together: the learner (epsilon schedule, target sync
+//! cadence, Double-DQN switch) and the greedy player of a saved policy.
 
 pub mod adam;
 pub mod agent;

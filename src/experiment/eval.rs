@@ -8,7 +8,7 @@
 use super::ExperimentError;
 use crate::agent::{ActMode, Agent};
 use crate::episode::{play_episode, EpisodeSummary};
-use crate::evaders::{baseline, BASELINES};
+use crate::evaders::BaselineKind;
 use crate::learners::agent_from_policy;
 use crate::policy::PolicyFile;
 use crate::rollout::record_episode;
@@ -26,16 +26,15 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum EvalAgent {
     Policy(PathBuf),
-    Baseline(String),
+    Baseline(BaselineKind),
 }
 
 impl EvalAgent {
-    /// `random`, `straight` and `flee` name baselines; anything else is a policy path.
+    /// A baseline's name (`random`, `straight`, `flee`) names it; anything else is a policy path.
     pub fn parse(arg: &str) -> EvalAgent {
-        if BASELINES.contains(&arg) {
-            EvalAgent::Baseline(arg.to_string())
-        } else {
-            EvalAgent::Policy(PathBuf::from(arg))
+        match BaselineKind::from_name(arg) {
+            Some(kind) => EvalAgent::Baseline(kind),
+            None => EvalAgent::Policy(PathBuf::from(arg)),
         }
     }
 }
@@ -128,7 +127,7 @@ impl EvalSummary {
 fn check_settings(settings: &EvalSettings) -> Result<(), ExperimentError> {
     if settings.episodes == 0 {
         return Err(ExperimentError::Invalid {
-            key: "--episodes",
+            key: "episodes",
             message: "must be >= 1, got 0".into(),
         });
     }
@@ -202,7 +201,7 @@ pub fn evaluate_policy(
     // Built once here so a mismatch is an error, not a panic in a worker.
     agent_from_policy(file, scenario, origin)?;
     let make = || agent_from_policy(file, scenario, origin).expect("checked above");
-    evaluate_with(&make, &file.learner, scenario, settings)
+    evaluate_with(&make, file.learner.as_str(), scenario, settings)
 }
 
 /// Evaluates the policy file at `path`.
@@ -217,15 +216,12 @@ pub fn evaluate_policy_file(
 
 /// Evaluates a hand-written baseline.
 pub fn evaluate_baseline(
-    name: &str,
+    kind: BaselineKind,
     scenario: &Scenario,
     settings: &EvalSettings,
 ) -> Result<EvalSummary, ExperimentError> {
-    if baseline(name, scenario).is_none() {
-        return Err(ExperimentError::UnknownAgent(name.to_string()));
-    }
-    let make = || baseline(name, scenario).expect("checked above");
-    evaluate_with(&make, name, scenario, settings)
+    let make = || kind.build(scenario);
+    evaluate_with(&make, kind.as_str(), scenario, settings)
 }
 
 /// Evaluates either kind of [`EvalAgent`].
@@ -236,7 +232,7 @@ pub fn evaluate(
 ) -> Result<EvalSummary, ExperimentError> {
     match agent {
         EvalAgent::Policy(path) => evaluate_policy_file(path, scenario, settings),
-        EvalAgent::Baseline(name) => evaluate_baseline(name, scenario, settings),
+        EvalAgent::Baseline(kind) => evaluate_baseline(*kind, scenario, settings),
     }
 }
 
@@ -257,7 +253,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| evaluate_baseline("random", &s, &settings).unwrap())
+                .install(|| evaluate_baseline(BaselineKind::Random, &s, &settings).unwrap())
         };
         assert_eq!(run(1), run(3));
     }
@@ -270,6 +266,6 @@ mod tests {
             seed_base: 0,
             record: None,
         };
-        assert!(evaluate_baseline("flee", &s, &settings).is_err());
+        assert!(evaluate_baseline(BaselineKind::Flee, &s, &settings).is_err());
     }
 }

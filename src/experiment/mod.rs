@@ -1,5 +1,5 @@
 //! Batch experiments: training runs in self-contained run folders, held-out evaluation, and the
-//! scenario x agent x seed comparison with its report (SPEC §5).
+//! scenario x agent x seed comparison with its report (README, "Commands").
 //!
 //! Everything here is library code so that tests reach it; `src/cli.rs` only parses arguments,
 //! installs the Ctrl-C handler and picks how progress is shown.

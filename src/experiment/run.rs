@@ -3,7 +3,7 @@
 //! A run folder holds
 //! - `config.toml`: the resolved scenario, learner settings and run settings ([`RunConfig`]),
 //!   everything `--resume` needs;
-//! - `metrics.csv`: one row per finished episode ([`MetricsRow`]);
+//! - `metrics.csv`: one row per finished episode ([`EpisodeRecord`]);
 //! - `checkpoint.bin`: the trainer's counters and RNG plus the learner's own checkpoint, written
 //!   every `checkpoint_every` env steps with [`write_atomic`], so a kill at any moment leaves the
 //!   previous checkpoint whole;
@@ -17,14 +17,15 @@
 
 use super::progress::{Progress, RunObserver};
 use super::ExperimentError;
+use crate::codec::{self, FrameError};
 use crate::fsutil::write_atomic;
+pub use crate::learners::{agent_label, DiscretizerKind};
 use crate::learners::{build_learner, LearnerConfig, LearnerKind};
 use crate::policy::{PolicyFile, Provenance, ScenarioFacts};
-use crate::qtable::DiscretizerConfig;
 use crate::scenario::Scenario;
+use crate::stats::RollingRate;
 use crate::train::{EpisodeRecord, Trainer, TrainerState};
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 use std::fs::{self, File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -33,7 +34,7 @@ use std::time::Instant;
 
 /// The resolved settings of a run ([`RunConfig`]).
 pub const CONFIG_FILE: &str = "config.toml";
-/// One row per finished episode ([`MetricsRow`]).
+/// One row per finished episode ([`EpisodeRecord`]).
 pub const METRICS_FILE: &str = "metrics.csv";
 /// The latest checkpoint.
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
@@ -97,11 +98,11 @@ impl RunConfig {
 
     /// Parses and validates `config.toml` text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<RunConfig, ExperimentError> {
+        // Deserializing the scenario checks it ([`Scenario`] only exists checked).
         let config: RunConfig = toml::from_str(text).map_err(|e| ExperimentError::BadRunFile {
             path: origin.to_string(),
             message: e.message().replace('\n', " "),
         })?;
-        config.scenario.validate(origin)?;
         config.learner.validate()?;
         config.validate()?;
         Ok(config)
@@ -121,13 +122,13 @@ impl RunConfig {
     pub fn validate(&self) -> Result<(), ExperimentError> {
         if self.run.steps == 0 {
             return Err(ExperimentError::Invalid {
-                key: "--steps",
+                key: "steps",
                 message: "must be >= 1, got 0".into(),
             });
         }
         if self.run.checkpoint_every == 0 {
             return Err(ExperimentError::Invalid {
-                key: "--checkpoint-every",
+                key: "checkpoint_every",
                 message: "must be >= 1, got 0".into(),
             });
         }
@@ -161,46 +162,6 @@ impl RunConfig {
     }
 }
 
-/// The Q-table's state discretizer family, as `--discretizer` names it (its settings come from
-/// the learner config).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum DiscretizerKind {
-    /// The hand-made feature grid.
-    Grid,
-    /// The k-means codebook.
-    Kmeans,
-}
-
-impl DiscretizerKind {
-    /// The CLI and label spelling.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            DiscretizerKind::Grid => "grid",
-            DiscretizerKind::Kmeans => "kmeans",
-        }
-    }
-
-    /// The kind of a discretizer config.
-    pub fn of(config: &DiscretizerConfig) -> DiscretizerKind {
-        match config {
-            DiscretizerConfig::Grid(_) => DiscretizerKind::Grid,
-            DiscretizerConfig::KMeans(_) => DiscretizerKind::Kmeans,
-        }
-    }
-}
-
-/// The agent's name in folder names and reports.
-pub fn agent_label(kind: LearnerKind, learner: &LearnerConfig) -> String {
-    match kind {
-        LearnerKind::Qtable => format!(
-            "qtable-{}",
-            DiscretizerKind::of(&learner.qtable.discretizer).as_str()
-        ),
-        LearnerKind::Dqn => "dqn".into(),
-    }
-}
-
 /// What the user asked `evasion train` (or one cell of `compare`) to run, before resolving.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunRequest {
@@ -221,7 +182,7 @@ pub struct RunRequest {
 impl RunRequest {
     /// Loads the scenario and learner settings and checks every value.
     pub fn resolve(&self) -> Result<RunConfig, ExperimentError> {
-        let scenario = load_scenario(&self.scenario, self.pursuers)?;
+        let scenario = Scenario::load_with_pursuers(&self.scenario, self.pursuers)?;
         let mut learner = match &self.config {
             Some(path) => {
                 let text = fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
@@ -232,11 +193,11 @@ impl RunRequest {
         if let Some(kind) = self.discretizer {
             if self.agent != LearnerKind::Qtable {
                 return Err(ExperimentError::Invalid {
-                    key: "--discretizer",
+                    key: "discretizer",
                     message: "applies to the qtable agent only".into(),
                 });
             }
-            learner = learner.with_discretizer(kind.as_str())?;
+            learner = learner.with_discretizer(kind);
         }
         learner.validate()?;
         let config = RunConfig {
@@ -287,15 +248,6 @@ fn shell_word(word: &str) -> String {
     } else {
         format!("'{}'", word.replace('\'', r"'\''"))
     }
-}
-
-/// A scenario by name or path, with an optional pursuer count.
-pub fn load_scenario(name: &str, pursuers: Option<usize>) -> Result<Scenario, ExperimentError> {
-    let s = Scenario::load(name)?;
-    Ok(match pursuers {
-        Some(n) => s.with_pursuers(n)?,
-        None => s,
-    })
 }
 
 /// The default folder of a new run under `root`: `<scenario>__<agent>__<seed>__<UTC time>`,
@@ -377,59 +329,20 @@ pub(crate) fn write_config(dir: &Path, config: &RunConfig) -> Result<(), Experim
     write_atomic(&path, text.as_bytes()).map_err(|e| ExperimentError::io(&path, e))
 }
 
-/// One `metrics.csv` row: a finished episode and the wall time at its end.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MetricsRow {
-    pub episode: u64,
-    /// Env steps so far, this episode included.
-    pub env_steps: u64,
-    #[serde(rename = "return")]
-    pub episode_return: f64,
-    pub length: u32,
-    /// `captured`, `escaped`, `timeout`, or `truncated` (the budget ended it).
-    pub outcome: String,
-    pub epsilon: f64,
-    pub td_loss: Option<f64>,
-    pub q_mean: Option<f64>,
-    pub phase: String,
-    /// Seconds of training so far (summed over resumed sessions), to the millisecond. The one
-    /// column that differs between two runs of the same command.
-    pub wall_s: f64,
-}
-
-/// The header line of `metrics.csv`, in [`MetricsRow`]'s field order.
+/// The header line of `metrics.csv`, in [`EpisodeRecord`]'s field order.
 pub const METRICS_HEADER: &str =
     "episode,env_steps,return,length,outcome,epsilon,td_loss,q_mean,phase,wall_s";
 
-impl MetricsRow {
-    fn new(r: EpisodeRecord, wall_s: f64) -> Self {
-        MetricsRow {
-            episode: r.episode,
-            env_steps: r.env_steps,
-            episode_return: r.episode_return,
-            length: r.length,
-            outcome: r.outcome,
-            epsilon: r.epsilon,
-            td_loss: r.td_loss,
-            q_mean: r.q_mean,
-            phase: r.phase,
-            wall_s: (wall_s * 1000.0).round() / 1000.0,
-        }
-    }
-
-    /// The episode reached the regime's success (`escaped`).
-    pub fn is_success(&self) -> bool {
-        self.outcome == "escaped"
-    }
-
-    /// The episode ended inside the task (not cut off by the budget), so it counts in rates.
-    pub fn is_complete(&self) -> bool {
-        self.outcome != "truncated"
+/// The row of a finished episode, with the training wall time at its end to the millisecond.
+fn stamped(record: EpisodeRecord, wall_s: f64) -> EpisodeRecord {
+    EpisodeRecord {
+        wall_s: (wall_s * 1000.0).round() / 1000.0,
+        ..record
     }
 }
 
 /// Reads a run's `metrics.csv`.
-pub fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>, ExperimentError> {
+pub fn read_metrics(path: &Path) -> Result<Vec<EpisodeRecord>, ExperimentError> {
     let bad = |message: String| ExperimentError::BadRunFile {
         path: path.display().to_string(),
         message,
@@ -437,13 +350,12 @@ pub fn read_metrics(path: &Path) -> Result<Vec<MetricsRow>, ExperimentError> {
     let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
     reader
         .deserialize()
-        .collect::<Result<Vec<MetricsRow>, _>>()
+        .collect::<Result<Vec<EpisodeRecord>, _>>()
         .map_err(|e| bad(e.to_string()))
 }
 
 const CHECKPOINT_MAGIC: &[u8; 8] = b"EVASIONK";
 const CHECKPOINT_VERSION: u32 = 1;
-const CHECKPOINT_PREAMBLE: usize = 8 + 4 + 8 + 8;
 
 /// `checkpoint.bin`: everything the rest of the run depends on.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -462,17 +374,11 @@ struct Checkpoint {
 }
 
 impl Checkpoint {
-    /// Magic, version, body length, FNV-1a checksum, then the bincode body: a file copied or
-    /// truncated by hand is refused instead of resuming from garbage.
+    /// A framed file ([`crate::codec`]) around the bincode body: a file copied or truncated by hand
+    /// is refused instead of resuming from garbage.
     fn to_bytes(&self) -> Vec<u8> {
         let body = bincode::serialize(self).expect("a checkpoint always encodes");
-        let mut out = Vec::with_capacity(CHECKPOINT_PREAMBLE + body.len());
-        out.extend_from_slice(CHECKPOINT_MAGIC);
-        out.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
-        out.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        out.extend_from_slice(&crate::policy::fnv1a64(&body).to_le_bytes());
-        out.extend_from_slice(&body);
-        out
+        codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION, &body)
     }
 
     fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Checkpoint, ExperimentError> {
@@ -480,24 +386,17 @@ impl Checkpoint {
             path: origin.display().to_string(),
             message: message.to_string(),
         };
-        if bytes.len() < CHECKPOINT_PREAMBLE || &bytes[..8] != CHECKPOINT_MAGIC {
-            return Err(bad("not an evasion checkpoint"));
-        }
-        let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if version != CHECKPOINT_VERSION {
-            return Err(bad(&format!(
-                "checkpoint format {version}, this build reads {CHECKPOINT_VERSION}"
-            )));
-        }
-        let len = u64::from_le_bytes(bytes[12..20].try_into().expect("8 bytes"));
-        let sum = u64::from_le_bytes(bytes[20..28].try_into().expect("8 bytes"));
-        let body = &bytes[CHECKPOINT_PREAMBLE..];
-        if body.len() as u64 != len {
-            return Err(bad("truncated checkpoint"));
-        }
-        if crate::policy::fnv1a64(body) != sum {
-            return Err(bad("corrupt checkpoint (checksum mismatch)"));
-        }
+        let versions = CHECKPOINT_VERSION..=CHECKPOINT_VERSION;
+        let (_, body) = codec::decode(bytes, CHECKPOINT_MAGIC, versions).map_err(|e| match e {
+            FrameError::BadMagic => bad("not an evasion checkpoint"),
+            FrameError::ShortHeader { .. } | FrameError::Truncated { .. } => {
+                bad("truncated checkpoint")
+            }
+            FrameError::Version { found } => bad(&format!(
+                "checkpoint format {found}, this build reads {CHECKPOINT_VERSION}"
+            )),
+            FrameError::Checksum => bad("corrupt checkpoint (checksum mismatch)"),
+        })?;
         bincode::deserialize(body).map_err(|e| bad(&format!("cannot decode checkpoint: {e}")))
     }
 
@@ -571,7 +470,7 @@ impl RunFiles {
         })
     }
 
-    fn row(&mut self, row: &MetricsRow) -> Result<(), ExperimentError> {
+    fn row(&mut self, row: &EpisodeRecord) -> Result<(), ExperimentError> {
         self.metrics
             .serialize(row)
             .map_err(|e| self.metrics_error(std::io::Error::other(e)))?;
@@ -671,7 +570,7 @@ pub fn train(
     // Building counts as training time: fitting a k-means codebook is part of that learner's cost.
     let session = Instant::now();
     let mut learner = build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?;
-    let mut recent: VecDeque<bool> = VecDeque::with_capacity(ROLLING_WINDOW);
+    let mut recent = RollingRate::new(ROLLING_WINDOW);
     let (mut trainer, mut files, wall_offset, complete) = match checkpoint {
         Some(ck) => {
             learner
@@ -687,7 +586,7 @@ pub fn train(
                 .iter()
                 .filter(|r| r.is_complete())
             {
-                push_recent(&mut recent, row.is_success());
+                recent.push(row.is_success());
             }
             let mut files = RunFiles::open(dir, ck.metrics_rows, ck.log_lines)?;
             files.log(&format!(
@@ -717,11 +616,11 @@ pub fn train(
     let wall = |session: &Instant| wall_offset + session.elapsed().as_secs_f64();
     let start_steps = trainer.state.env_steps;
     let budget = config.run.steps;
-    let snapshot = |t: &Trainer, recent: &VecDeque<bool>| Progress {
+    let snapshot = |t: &Trainer, recent: &RollingRate| Progress {
         env_steps: t.state.env_steps,
         total_steps: budget,
         episodes: t.state.episodes,
-        rolling_success: rolling(recent),
+        rolling_success: recent.rate(),
         session_steps: t.state.env_steps - start_steps,
         session_s: session.elapsed().as_secs_f64(),
     };
@@ -738,8 +637,8 @@ pub fn train(
             }
             let event = trainer.step();
             if let Some(record) = event.episode_end {
-                let row = MetricsRow::new(record, wall(&session));
-                push_recent(&mut recent, row.is_success());
+                let row = stamped(record, wall(&session));
+                recent.push(row.is_success());
                 files.row(&row)?;
             }
             if let Some(switch) = event.phase_switch {
@@ -759,19 +658,14 @@ pub fn train(
             }
         }
         if let Some(record) = trainer.truncate() {
-            files.row(&MetricsRow::new(record, wall(&session)))?;
+            files.row(&stamped(record, wall(&session)))?;
         }
         write_checkpoint(dir, &trainer, &mut files, wall(&session), true)?;
     }
 
     let policy = trainer.learner.policy(
         ScenarioFacts::of(scenario),
-        Provenance {
-            command: config.run.command.clone(),
-            seed: config.run.seed,
-            env_steps: budget,
-            code_version: env!("CARGO_PKG_VERSION").to_string(),
-        },
+        Provenance::new(&config.run.command, config.run.seed, budget),
     );
     let policy_path = dir.join(POLICY_FILE);
     policy.save(&policy_path)?;
@@ -789,17 +683,6 @@ pub fn train(
         wall_s,
         already_finished: false,
     }))
-}
-
-fn push_recent(recent: &mut VecDeque<bool>, success: bool) {
-    if recent.len() == ROLLING_WINDOW {
-        recent.pop_front();
-    }
-    recent.push_back(success);
-}
-
-fn rolling(recent: &VecDeque<bool>) -> Option<f64> {
-    (!recent.is_empty()).then(|| recent.iter().filter(|s| **s).count() as f64 / recent.len() as f64)
 }
 
 /// Syncs the rows and log lines so far, then replaces `checkpoint.bin` atomically.
@@ -858,16 +741,16 @@ mod tests {
     fn metrics_header_matches_the_row_type() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join(METRICS_FILE);
-        let row = MetricsRow {
+        let row = EpisodeRecord {
             episode: 0,
             env_steps: 10,
             episode_return: -1.5,
             length: 10,
-            outcome: "captured".into(),
+            outcome: crate::train::EpisodeEnd::Captured,
             epsilon: 0.5,
             td_loss: None,
             q_mean: Some(0.25),
-            phase: "dense".into(),
+            phase: crate::scenario::Phase::Dense,
             wall_s: 0.001,
         };
         let mut w = csv::WriterBuilder::new()

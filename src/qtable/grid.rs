@@ -361,10 +361,14 @@ mod tests {
     use proptest::prelude::*;
 
     fn scenario(layout: ObservationLayout, time_aware: bool, n: usize) -> Scenario {
-        let mut s = Scenario::load("slow-3").unwrap().with_pursuers(n).unwrap();
+        let mut s = Scenario::load("slow-3")
+            .unwrap()
+            .with_pursuers(n)
+            .unwrap()
+            .to_spec();
         s.observation.layout = layout;
         s.observation.time_aware = time_aware;
-        s
+        s.check("test").unwrap()
     }
 
     /// The observation of a hand-placed world, through the simulator's own encoder.

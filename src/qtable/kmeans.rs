@@ -7,7 +7,7 @@
 use super::Discretizer;
 use crate::agent::ActMode;
 use crate::episode::play_episode;
-use crate::evaders::{baseline, BASELINES};
+use crate::evaders::{baseline, BaselineKind};
 use crate::scenario::Scenario;
 use crate::seeds::{mix64, train_episode_seed};
 use crate::sim::Env;
@@ -104,13 +104,13 @@ impl KMeansConfig {
         if let Some(bad) = self
             .sample_evaders
             .iter()
-            .find(|e| !BASELINES.contains(&e.as_str()))
+            .find(|e| BaselineKind::from_name(e).is_none())
         {
             return Err((
                 key("sample_evaders"),
                 format!(
                     "has unknown evader `{bad}` (known: {})",
-                    BASELINES.join(", ")
+                    BaselineKind::names()
                 ),
             ));
         }
@@ -328,7 +328,7 @@ pub fn fit_rows(
     let n = rows.len() / dim;
     let records = Array2::from_shape_vec((n, dim), rows[..n * dim].to_vec())
         .map_err(|e| FitError(e.to_string()))?;
-    // linfa is of the rand 0.8 generation: its RNG must be too (see SPEC §1).
+    // linfa is of the rand 0.8 generation: its RNG must be too.
     let rng = Xoshiro256Plus::seed_from_u64(mix64(seed ^ 0x0C0D_E0B0_0C00_0001));
     let init = match config.init {
         CentroidInit::Random => KMeansInit::Random,

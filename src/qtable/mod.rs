@@ -18,7 +18,7 @@ pub mod table;
 use crate::agent::{
     ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
 };
-use crate::policy::{PolicyError, PolicyFile, Provenance, ScenarioFacts};
+use crate::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use grid::{GridConfig, GridDiscretizer};
@@ -343,7 +343,7 @@ impl QTable {
         scenario: &Scenario,
         origin: &str,
     ) -> Result<QTable, QTableError> {
-        policy.expect_learner(LEARNER_NAME, origin)?;
+        policy.expect_learner(LearnerKind::Qtable, origin)?;
         policy.facts.check(scenario, origin)?;
         let bad = |message: String| QTableError::BadPayload {
             origin: origin.to_string(),
@@ -445,7 +445,7 @@ impl Learner for QTable {
             bincode::serialize(&(&self.discretizer, self.table.values(), self.table.visits()))
                 .expect("the table always encodes");
         PolicyFile {
-            learner: LEARNER_NAME.to_string(),
+            learner: LearnerKind::Qtable,
             settings: self.config.to_toml(),
             facts,
             provenance,

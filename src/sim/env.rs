@@ -9,11 +9,11 @@ use super::observation::ObservationSpec;
 use super::pursuit::{self, PursuitContext, PursuitStrategy};
 use super::reward::{
     is_surrounded, position_potential, pursuit_centre, sparse_reward, surround_reward,
-    velocity_potential_at, PhaseWeights, RewardBreakdown,
+    velocity_potential_at, RewardBreakdown,
 };
 use super::vec2::Vec2;
 use super::world::{AgentState, Outcome, World};
-use crate::scenario::{ActionFrame, Regime, Scenario, Shaping, MAX_PURSUERS};
+use crate::scenario::{ActionFrame, PhaseWeights, Regime, Scenario, Shaping, MAX_PURSUERS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -77,7 +77,8 @@ impl Action {
     }
 }
 
-/// What one step reports (Gymnasium's `(reward, terminated, truncated, info)`).
+/// What one step reports (Gymnasium's `(reward, terminated, info)`; the game itself never
+/// truncates: a cut-off comes from outside, from a step budget or a wrapper).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepResult {
     pub reward: RewardBreakdown,
@@ -85,8 +86,6 @@ pub struct StepResult {
     pub outcome: Option<Outcome>,
     /// The task ended (captured, escaped, timeout): do not bootstrap.
     pub terminated: bool,
-    /// Cut off from outside the task; the game itself never truncates.
-    pub truncated: bool,
     /// The smallest evader-pursuer distance during this step (swept).
     pub min_distance: f64,
 }
@@ -124,8 +123,8 @@ pub struct Env<D: Dynamics = PointMass> {
 }
 
 impl Env<PointMass> {
-    /// A game of `scenario` with point-mass agents, in the start state of seed 0. The reward uses the
-    /// scenario schedule's first-phase weights until [`Env::set_weights`] says otherwise.
+    /// A game of the checked `scenario` with point-mass agents, in the start state of seed 0. The
+    /// reward uses the schedule's first-phase weights until [`Env::set_weights`] says otherwise.
     pub fn new(scenario: &Scenario) -> Self {
         let p = &scenario.physics;
         let drag_per_mass = p.drag / p.mass;
@@ -161,13 +160,7 @@ impl<D: Dynamics> Env<D> {
             pursuer_max_speed: pursuer_body.max_speed(),
             horizon: scenario.time.horizon,
         };
-        let schedule = &scenario.reward.schedule;
-        let weights =
-            if scenario.reward.schedule.rule == crate::scenario::ScheduleRuleKind::SparseOnly {
-                schedule.sparse
-            } else {
-                schedule.dense
-            };
+        let weights = scenario.reward.schedule.first_weights();
         let placeholder = World::new(
             AgentState::default(),
             &vec![AgentState::default(); scenario.pursuers],
@@ -352,7 +345,6 @@ impl<D: Dynamics> Env<D> {
             reward,
             outcome,
             terminated: outcome.is_some(),
-            truncated: false,
             min_distance,
         }
     }

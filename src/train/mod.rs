@@ -2,16 +2,65 @@
 //! same code. It owns everything a run's future depends on: the environment, the learner, the
 //! reward schedule, the agent RNG and the counters.
 
+pub mod schedule;
+
 use crate::agent::{ActMode, Learner, Percept, Transition};
+use crate::scenario::Phase;
 use crate::scenario::Scenario;
 use crate::seeds::{agent_seed, train_episode_seed};
-use crate::sim::reward::{PhaseSwitch, RewardSchedule};
 use crate::sim::{Env, Outcome};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use schedule::{PhaseSwitch, RewardSchedule};
 use serde::{Deserialize, Serialize};
 
-/// One finished training episode, as metrics.csv records it.
+/// How a training episode ended: the game's three ends, or cut off by the step budget.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EpisodeEnd {
+    /// A pursuer came within the capture radius.
+    Captured,
+    /// The regime's success.
+    Escaped,
+    /// Fast regime: the horizon came first.
+    Timeout,
+    /// The run's step budget ended the episode; it counts in no rate.
+    Truncated,
+}
+
+impl EpisodeEnd {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EpisodeEnd::Captured => "captured",
+            EpisodeEnd::Escaped => "escaped",
+            EpisodeEnd::Timeout => "timeout",
+            EpisodeEnd::Truncated => "truncated",
+        }
+    }
+
+    /// The regime's success (`escaped`).
+    pub fn is_success(self) -> bool {
+        self == EpisodeEnd::Escaped
+    }
+
+    /// The episode ended inside the task (not cut off by the budget), so it counts in rates.
+    pub fn is_complete(self) -> bool {
+        self != EpisodeEnd::Truncated
+    }
+}
+
+impl From<Outcome> for EpisodeEnd {
+    fn from(o: Outcome) -> Self {
+        match o {
+            Outcome::Captured => EpisodeEnd::Captured,
+            Outcome::Escaped => EpisodeEnd::Escaped,
+            Outcome::Timeout => EpisodeEnd::Timeout,
+        }
+    }
+}
+
+/// One finished training episode: a row of a run's `metrics.csv` (the field order is the
+/// column order) and what the dashboard plots.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRecord {
     /// 0-based episode index.
@@ -22,15 +71,30 @@ pub struct EpisodeRecord {
     pub episode_return: f64,
     /// Steps in this episode.
     pub length: u32,
-    /// `captured`, `escaped`, `timeout`, or `truncated` (cut off by the step budget).
-    pub outcome: String,
+    pub outcome: EpisodeEnd,
     pub epsilon: f64,
     /// Mean TD loss over the episode's updates (empty if none).
     pub td_loss: Option<f64>,
     /// Mean Q of the episode's updates (empty if none).
     pub q_mean: Option<f64>,
     /// Reward phase the episode was played in.
-    pub phase: String,
+    pub phase: Phase,
+    /// Seconds of training so far (summed over resumed sessions), to the millisecond; the run
+    /// folder stamps it (the trainer leaves 0). The one column that differs between two runs of
+    /// the same command.
+    pub wall_s: f64,
+}
+
+impl EpisodeRecord {
+    /// The episode reached the regime's success.
+    pub fn is_success(&self) -> bool {
+        self.outcome.is_success()
+    }
+
+    /// The episode ended inside the task, so it counts in rates.
+    pub fn is_complete(&self) -> bool {
+        self.outcome.is_complete()
+    }
 }
 
 /// What one call to [`Trainer::step`] produced.
@@ -79,8 +143,7 @@ impl Trainer {
     /// A fresh run of `learner` on `scenario` from `run_seed`.
     pub fn new(scenario: &Scenario, learner: Box<dyn Learner>, run_seed: u64) -> Self {
         let mut env = Env::new(scenario);
-        let r = &scenario.reward.schedule;
-        let schedule = RewardSchedule::new(scenario.switch_rule(), r.dense, r.sparse);
+        let schedule = RewardSchedule::new(&scenario.reward.schedule);
         env.set_weights(schedule.weights());
         let episode_seed = train_episode_seed(run_seed, 0);
         env.reset(episode_seed);
@@ -158,7 +221,8 @@ impl Trainer {
                 reward: result.reward.total,
                 next_observation: &self.next_obs,
                 terminated: result.terminated,
-                truncated: result.truncated,
+                // The game never cuts an episode off; the budget's cut is `Trainer::truncate`.
+                truncated: false,
             },
             &mut self.state.rng,
         );
@@ -180,7 +244,7 @@ impl Trainer {
         if let Some(outcome) = result.outcome {
             self.learner.end_episode();
             event.final_world = Some(*self.env.world());
-            let record = self.finish_episode(outcome.as_str());
+            let record = self.finish_episode(outcome.into());
             event.phase_switch = self
                 .state
                 .schedule
@@ -195,10 +259,10 @@ impl Trainer {
 
     /// Closes the episode in progress as cut off by the step budget (`truncated`), if it has steps.
     pub fn truncate(&mut self) -> Option<EpisodeRecord> {
-        (self.state.episode_steps > 0).then(|| self.finish_episode("truncated"))
+        (self.state.episode_steps > 0).then(|| self.finish_episode(EpisodeEnd::Truncated))
     }
 
-    fn finish_episode(&mut self, outcome: &str) -> EpisodeRecord {
+    fn finish_episode(&mut self, outcome: EpisodeEnd) -> EpisodeRecord {
         let s = &mut self.state;
         let updates = s.updates_in_episode;
         let record = EpisodeRecord {
@@ -206,11 +270,12 @@ impl Trainer {
             env_steps: s.env_steps,
             episode_return: s.episode_return,
             length: s.episode_steps,
-            outcome: outcome.to_string(),
+            outcome,
             epsilon: self.learner.epsilon(),
             td_loss: (updates > 0).then(|| s.loss_sum / updates as f64),
             q_mean: (updates > 0).then(|| s.q_sum / updates as f64),
-            phase: s.schedule.phase().as_str().to_string(),
+            phase: s.schedule.phase(),
+            wall_s: 0.0,
         };
         s.episodes += 1;
         record

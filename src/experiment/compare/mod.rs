@@ -1,0 +1,218 @@
+//! `evasion compare`: the grid scenarios x agents x seeds, every learner on the same env-step
+//! budget, runs spread over a fixed number of worker threads, each run an ordinary run folder, then
+//! held-out evaluation of every final policy and a report (markdown table, CSV, plots).
+//!
+//! Layout of the output folder `OUT`:
+//! - `runs/<scenario>__<agent>__<seed>/`: one run folder per learner run (see [`super::run`]),
+//!   plus `eval.json`; `runs/<scenario>__<baseline>/eval.json` for each baseline;
+//! - `results.csv`: one row per run; `report.md`: the table per cell; `plots/`: SVG + PNG figures;
+//! - `compare.json`: the grid's settings, so a rerun with other settings is refused instead of
+//!   mixing two grids in one report.
+//!
+//! Run folders are named from scenario, agent and seed alone, so rerunning an interrupted compare
+//! with the same arguments skips finished runs and resumes the others from their checkpoints.
+
+mod analysis;
+mod execute;
+mod plan;
+mod plots;
+mod report;
+mod results_csv;
+mod spec;
+
+pub use analysis::{success_at, time_to_threshold, CellSummary};
+pub use report::cells_table;
+pub use spec::{default_out, AgentSpec, CompareSpec};
+
+use super::progress::GridProgress;
+use super::run;
+use super::ExperimentError;
+use crate::fsutil::write_atomic;
+use execute::{execute, TaskResult};
+use plan::{cost_rank, plan, prepare, Task};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Bootstrap replicates of each cell's confidence interval (rliable uses 50 000; with a handful of
+/// seeds per cell 10 000 already fixes the percentiles to about ±0.005).
+pub const BOOTSTRAP_REPS: usize = 10_000;
+
+/// Points per learning curve (aligned env-step bins, the same for every seed).
+pub const CURVE_POINTS: u64 = 20;
+
+/// How [`compare`] ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CompareOutcome {
+    /// Every run finished; the report is at `report`.
+    Finished {
+        report: PathBuf,
+        cells: Vec<CellSummary>,
+        wall_s: f64,
+    },
+    /// Stopped on request; unfinished runs hold checkpoints. Rerun the same command to go on.
+    Interrupted,
+}
+
+/// Runs (or continues) the comparison `spec`. Progress goes to stderr, as a bar if `bar`.
+pub fn compare(
+    spec: &CompareSpec,
+    bar: bool,
+    stop: &AtomicBool,
+) -> Result<CompareOutcome, ExperimentError> {
+    let started = Instant::now();
+    spec.validate()?;
+    let tasks = plan(spec)?;
+    prepare(spec, &tasks)?;
+
+    let remaining: Vec<&Task> = tasks
+        .iter()
+        .filter(|t| t.config.is_some() && !run::is_finished(&t.dir))
+        .collect();
+    let total_steps = remaining.len() as u64 * spec.steps;
+    let progress = GridProgress::new(tasks.len(), total_steps, bar);
+    progress.println(&format!(
+        "compare: {} runs ({} to train, {} env steps each) on {} worker thread(s)",
+        tasks.len(),
+        remaining.len(),
+        spec.steps,
+        spec.jobs
+    ));
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(spec.jobs)
+        .build()
+        .map_err(|e| ExperimentError::Invalid {
+            key: "jobs",
+            message: format!("cannot start {} threads: {e}", spec.jobs),
+        })?;
+    // Longest runs first (the DQN), so the last worker to finish is not the one that started a
+    // long run last. A shared index hands out runs one at a time.
+    let mut order: Vec<usize> = (0..tasks.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(cost_rank(&tasks[i])));
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<TaskResult>>> =
+        Mutex::new((0..tasks.len()).map(|_| None).collect());
+    let eval_settings = spec.eval_settings();
+    pool.scope(|scope| {
+        for _ in 0..spec.jobs {
+            scope.spawn(|_| loop {
+                if stop.load(Ordering::Relaxed) {
+                    break;
+                }
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&i) = order.get(k) else { break };
+                let result = execute(&tasks[i], &eval_settings, &progress, stop);
+                results.lock().expect("results lock")[i] = Some(result);
+            });
+        }
+    });
+    progress.finish();
+
+    let mut finished = Vec::with_capacity(tasks.len());
+    let mut failures = Vec::new();
+    for (task, r) in tasks
+        .iter()
+        .zip(results.into_inner().expect("results lock"))
+    {
+        match r {
+            Some(Ok(Some(result))) => finished.push(result),
+            Some(Ok(None)) | None => {}
+            Some(Err(e)) => failures.push(format!("{}: {e}", task.dir.display())),
+        }
+    }
+    if let Some(first) = failures.first() {
+        return Err(ExperimentError::RunsFailed {
+            count: failures.len(),
+            first: first.clone(),
+        });
+    }
+    if finished.len() < tasks.len() {
+        return Ok(CompareOutcome::Interrupted);
+    }
+
+    let cells = analysis::summarize(spec, &finished);
+    results_csv::write_results(spec, &finished)?;
+    let plots = plots::write_plots(spec, &finished)?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let report = spec.out.join("report.md");
+    let text = report::report_markdown(spec, &cells, &plots, wall_s);
+    write_atomic(&report, text.as_bytes()).map_err(|e| ExperimentError::io(&report, e))?;
+    Ok(CompareOutcome::Finished {
+        report,
+        cells,
+        wall_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learners::{DiscretizerKind, LearnerKind};
+    use crate::train::EpisodeRecord;
+
+    fn row(env_steps: u64, outcome: &str) -> EpisodeRecord {
+        EpisodeRecord {
+            episode: 0,
+            env_steps,
+            episode_return: 0.0,
+            length: 1,
+            outcome: serde_json::from_str(&format!("\"{outcome}\"")).unwrap(),
+            epsilon: 0.0,
+            td_loss: None,
+            q_mean: None,
+            phase: crate::scenario::Phase::Dense,
+            wall_s: env_steps as f64 / 1000.0,
+        }
+    }
+
+    #[test]
+    fn agent_spellings() {
+        assert_eq!(
+            AgentSpec::parse("qtable-kmeans").unwrap(),
+            AgentSpec::Learner {
+                kind: LearnerKind::Qtable,
+                discretizer: Some(DiscretizerKind::Kmeans)
+            }
+        );
+        assert_eq!(
+            AgentSpec::parse("dqn").unwrap(),
+            AgentSpec::Learner {
+                kind: LearnerKind::Dqn,
+                discretizer: None
+            }
+        );
+        assert_eq!(
+            AgentSpec::parse("flee").unwrap(),
+            AgentSpec::Baseline(crate::evaders::BaselineKind::Flee)
+        );
+        assert!(AgentSpec::parse("qtable-hex").is_err());
+    }
+
+    #[test]
+    fn threshold_needs_a_full_window() {
+        // 19 successes: the window is not full yet; the 20th episode (a success) reaches 1.0.
+        let mut rows: Vec<EpisodeRecord> = (1..=19).map(|i| row(i * 10, "escaped")).collect();
+        assert_eq!(time_to_threshold(&rows, 0.5), None);
+        rows.push(row(200, "truncated"));
+        assert_eq!(time_to_threshold(&rows, 0.5), None);
+        rows.push(row(210, "captured"));
+        // 19 of 20 = 0.95.
+        assert_eq!(time_to_threshold(&rows, 0.95), Some((210, 0.21)));
+        assert_eq!(time_to_threshold(&rows, 0.96), None);
+    }
+
+    #[test]
+    fn success_at_uses_episodes_ended_by_then() {
+        let rows = vec![
+            row(100, "captured"),
+            row(200, "escaped"),
+            row(300, "escaped"),
+        ];
+        assert_eq!(success_at(&rows, 50), None);
+        assert_eq!(success_at(&rows, 100), Some(0.0));
+        assert_eq!(success_at(&rows, 250), Some(0.5));
+        assert!((success_at(&rows, 300).unwrap() - 2.0 / 3.0).abs() < 1e-12);
+    }
+}

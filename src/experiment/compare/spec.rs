@@ -1,0 +1,149 @@
+//! What a comparison is: the agents, the grid's settings, and the key that identifies a grid.
+
+use super::super::eval::EvalSettings;
+use super::super::ExperimentError;
+use crate::evaders::BaselineKind;
+use crate::learners::{DiscretizerKind, LearnerKind};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// One entry of `--agents`.
+///
+/// Spellings: `qtable` (the Q-table with the discretizer of the learner config, grid by default),
+/// `qtable-grid` and `qtable-kmeans` (the Q-table with that discretizer), `dqn`, and the
+/// baselines `random`, `straight`, `flee`, which are not trained, only evaluated.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AgentSpec {
+    Learner {
+        kind: LearnerKind,
+        discretizer: Option<DiscretizerKind>,
+    },
+    Baseline(BaselineKind),
+}
+
+impl AgentSpec {
+    /// Parses one `--agents` entry.
+    pub fn parse(arg: &str) -> Result<AgentSpec, ExperimentError> {
+        use clap::ValueEnum;
+        if let Some(kind) = BaselineKind::from_name(arg) {
+            return Ok(AgentSpec::Baseline(kind));
+        }
+        if let Ok(kind) = LearnerKind::from_str(arg, false) {
+            return Ok(AgentSpec::Learner {
+                kind,
+                discretizer: None,
+            });
+        }
+        if let Some(d) = arg.strip_prefix("qtable-") {
+            if let Ok(d) = DiscretizerKind::from_str(d, false) {
+                return Ok(AgentSpec::Learner {
+                    kind: LearnerKind::Qtable,
+                    discretizer: Some(d),
+                });
+            }
+        }
+        Err(ExperimentError::UnknownAgent(arg.to_string()))
+    }
+}
+
+/// A comparison to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompareSpec {
+    /// Scenario names or paths.
+    pub scenarios: Vec<String>,
+    /// Pursuer counts applied to every scenario (empty: each scenario's own).
+    pub pursuers: Vec<usize>,
+    pub agents: Vec<AgentSpec>,
+    /// Seeds 0..seeds of every learner.
+    pub seeds: u64,
+    /// Env-step budget of every learner run.
+    pub steps: u64,
+    /// Worker threads; each runs one run at a time.
+    pub jobs: usize,
+    pub out: PathBuf,
+    /// Held-out episodes per final policy.
+    pub eval_episodes: u64,
+    pub eval_seed_base: u64,
+    /// Rolling training success rate that counts as reaching the goal.
+    pub threshold: f64,
+    /// Learner settings file (`[qtable]`, `[dqn]`).
+    pub config: Option<PathBuf>,
+    pub checkpoint_every: u64,
+    /// The command line, for the report.
+    pub command: String,
+}
+
+/// The settings that fix a grid's numbers (not `jobs`), as saved in `compare.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(super) struct GridKey {
+    scenarios: Vec<String>,
+    pursuers: Vec<usize>,
+    agents: Vec<AgentSpec>,
+    seeds: u64,
+    steps: u64,
+    eval_episodes: u64,
+    eval_seed_base: u64,
+    threshold: f64,
+    config: Option<PathBuf>,
+}
+
+impl CompareSpec {
+    pub(super) fn key(&self) -> GridKey {
+        GridKey {
+            scenarios: self.scenarios.clone(),
+            pursuers: self.pursuers.clone(),
+            agents: self.agents.clone(),
+            seeds: self.seeds,
+            steps: self.steps,
+            eval_episodes: self.eval_episodes,
+            eval_seed_base: self.eval_seed_base,
+            threshold: self.threshold,
+            config: self.config.clone(),
+        }
+    }
+
+    pub(super) fn validate(&self) -> Result<(), ExperimentError> {
+        let invalid = |key, message: String| Err(ExperimentError::Invalid { key, message });
+        if self.scenarios.is_empty() {
+            return invalid("scenarios", "needs at least one scenario".into());
+        }
+        if self.agents.is_empty() {
+            return invalid("agents", "needs at least one agent".into());
+        }
+        if self.seeds == 0 {
+            return invalid("seeds", "must be >= 1, got 0".into());
+        }
+        if self.steps == 0 {
+            return invalid("steps", "must be >= 1, got 0".into());
+        }
+        if self.jobs == 0 {
+            return invalid("jobs", "must be >= 1, got 0".into());
+        }
+        if self.eval_episodes == 0 {
+            return invalid("eval_episodes", "must be >= 1, got 0".into());
+        }
+        if !(self.threshold > 0.0 && self.threshold <= 1.0) {
+            return invalid(
+                "--threshold",
+                format!("must be in (0, 1], got {}", self.threshold),
+            );
+        }
+        Ok(())
+    }
+
+    pub(super) fn eval_settings(&self) -> EvalSettings {
+        EvalSettings {
+            episodes: self.eval_episodes,
+            seed_base: self.eval_seed_base,
+            record: None,
+        }
+    }
+}
+
+/// The default output folder under `root`: `compare__<hash of the grid settings>`, so rerunning
+/// the same command finds the interrupted grid again, and a different grid gets its own folder.
+pub fn default_out(root: &Path, spec: &CompareSpec) -> PathBuf {
+    let key = serde_json::to_string(&spec.key()).expect("grid settings serialize");
+    let hash = crate::codec::fnv1a64(key.as_bytes());
+    root.join(format!("compare__{:08x}", hash as u32))
+}
