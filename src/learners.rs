@@ -7,6 +7,7 @@ use crate::evaders::BaselineKind;
 use crate::policy::{PolicyError, PolicyFile};
 use crate::qtable::{self, DiscretizerConfig, QTable, QTableConfig, QTableError};
 use crate::scenario::Scenario;
+use crate::train::selection::SelectionConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -59,6 +60,12 @@ pub fn agent_label(kind: LearnerKind, learner: &LearnerConfig) -> String {
 pub struct LearnerConfig {
     pub qtable: QTableConfig,
     pub dqn: DqnConfig,
+    /// Snapshot selection on validation episodes (off in configs written before it existed).
+    #[serde(
+        default = "SelectionConfig::off",
+        skip_serializing_if = "SelectionConfig::is_off"
+    )]
+    pub selection: SelectionConfig,
 }
 
 /// Why a learner could not be built or loaded. One line each.
@@ -101,6 +108,12 @@ impl LearnerConfig {
     pub fn validate(&self) -> Result<(), LearnerError> {
         self.qtable.validate()?;
         self.dqn.validate()?;
+        self.selection
+            .validate()
+            .map_err(|message| LearnerError::Parse {
+                origin: "config".into(),
+                message,
+            })?;
         Ok(())
     }
 

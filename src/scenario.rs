@@ -433,6 +433,10 @@ pub struct ObservationConfig {
     /// Append the remaining fraction of the horizon, 1 - t/T (eq. 19 carries no time).
     #[serde(default)]
     pub time_aware: bool,
+    /// Append, for each pursuer (in the layout's order), how much farther it is than at the
+    /// start, (rho_i - rho_i(0)) / 2L: what the fast regime's success rule compares.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub start_margin: bool,
 }
 
 /// One game as written in a file: arena, agents, pursuers' strategy, success rule and reward.
@@ -707,5 +711,10 @@ impl Scenario {
             ObservationLayout::Relative => 6 + 4 * self.pursuers,
         };
         base + usize::from(self.observation.time_aware)
+            + if self.observation.start_margin {
+                self.pursuers
+            } else {
+                0
+            }
     }
 }

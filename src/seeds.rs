@@ -28,6 +28,13 @@ pub fn eval_episode_seed(seed_base: u64, index: u64) -> u64 {
     ) | EVAL_BIT
 }
 
+/// Start-state seed of validation episode `index` of the run seeded `run_seed` (snapshot
+/// selection): a stream of its own in the training half of the seed space (top bit clear), so a
+/// validation episode is never a held-out one.
+pub fn validation_episode_seed(run_seed: u64, index: u64) -> u64 {
+    train_episode_seed(mix64(run_seed ^ 0x7A11_DA7E_0000_0001), index)
+}
+
 /// Seed of an agent's own RNG (exploration, replay sampling, initialisation) in a run.
 pub fn agent_seed(run_seed: u64) -> u64 {
     mix64(run_seed ^ 0xA6E7_5EED_0000_0001)

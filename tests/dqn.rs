@@ -339,3 +339,56 @@ fn bad_settings_name_the_key() {
         .to_string()
         .contains("dqn.polyak_tau must be in (0, 1], got 1.5"));
 }
+
+/// n-step returns by hand: n = 3, omega = 0.5, rewards 1, 2, 4, 8 with the fourth step terminal.
+/// The first stored transition is (s0, R = 1 + 0.5*2 + 0.25*4 = 3, s3, bootstrapping); the
+/// terminal step then flushes s1 (2 + 0.5*4 + 0.25*8 = 6), s2 (4 + 0.5*8 = 8) and s3 (8), all
+/// terminal. Rewards are scaled by `reward_scale` first.
+#[test]
+fn n_step_returns_by_hand() {
+    let config = DqnConfig {
+        hidden: vec![4],
+        discount: 0.5,
+        batch_size: 1,
+        buffer_capacity: 16,
+        learning_starts: 1_000,
+        n_step: 3,
+        reward_scale: 2.0,
+        ..DqnConfig::default()
+    };
+    let mut dqn = Dqn::new(config, 2, 0).unwrap();
+    let obs: Vec<[f32; 2]> = (0..5).map(|i| [i as f32, -(i as f32)]).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    for (t, r) in [1.0, 2.0, 4.0, 8.0].iter().enumerate() {
+        let action = Action::from_index(t % 5);
+        dqn.learn(
+            &transition(&obs[t], action, *r, &obs[t + 1], t == 3),
+            &mut rng,
+        );
+        let stored = dqn.replay().len();
+        assert_eq!(
+            stored,
+            if t < 2 {
+                0
+            } else if t == 2 {
+                1
+            } else {
+                4
+            }
+        );
+    }
+    let expect = [
+        (0, 3.0, 3, false),
+        (1, 6.0, 4, true),
+        (2, 8.0, 4, true),
+        (3, 8.0, 4, true),
+    ];
+    for (slot, (s, ret, next, terminal)) in expect.into_iter().enumerate() {
+        let (o, a, r, n, d) = dqn.replay().get(slot);
+        assert_eq!(o, &obs[s][..]);
+        assert_eq!(a as usize, s % 5);
+        assert_eq!(r, 2.0 * ret, "slot {slot}");
+        assert_eq!(n, &obs[next][..]);
+        assert_eq!(d, terminal);
+    }
+}

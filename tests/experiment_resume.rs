@@ -103,3 +103,48 @@ fn qtable_kmeans_resumes_bit_for_bit() {
     r.config = Some(config);
     check_resume(r, &[2500]);
 }
+
+#[test]
+fn dqn_with_n_step_returns_lr_decay_and_selection_resumes_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("long.toml");
+    fs::write(
+        &config,
+        "[dqn]\nn_step = 3\nlearning_rate_end = 1e-4\nlearning_rate_decay_steps = 3000\n\
+         [selection]\nevery = 1000\nepisodes = 4\n",
+    )
+    .unwrap();
+    let mut r = request(LearnerKind::Dqn, 4000);
+    r.config = Some(config);
+    // 2300 lands between two checks and mid-window; 3001 just after a check.
+    check_resume(r.clone(), &[2300, 3001]);
+
+    // Selection's own files: one check per 1000 steps, the chosen snapshot is policy.bin.
+    let dir = tmp.path().join("again");
+    run::create_run(&dir, &r.resolve().unwrap()).unwrap();
+    run::train(&dir, &mut Silent, &AtomicBool::new(false)).unwrap();
+    let checks = fs::read_to_string(dir.join("validation.csv")).unwrap();
+    let steps: Vec<&str> = checks
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(steps, ["1000", "2000", "3000", "4000"], "{checks}");
+    assert_eq!(
+        fs::read(dir.join("best.bin")).unwrap(),
+        fs::read(dir.join(run::POLICY_FILE)).unwrap()
+    );
+    assert!(dir.join("final.bin").is_file());
+    let best_row = checks
+        .lines()
+        .skip(1)
+        .filter(|l| l.ends_with("true"))
+        .last()
+        .unwrap();
+    let log = fs::read_to_string(dir.join(run::LOG_FILE)).unwrap();
+    let chosen = best_row.split(',').next().unwrap();
+    assert!(
+        log.contains(&format!("selected the snapshot of env step {chosen} ")),
+        "{log}"
+    );
+}

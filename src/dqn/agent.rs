@@ -52,6 +52,45 @@ pub struct DqnConfig {
     pub epsilon_end: f64,
     /// Env steps over which epsilon falls linearly from start to end.
     pub epsilon_decay_steps: u64,
+    /// n of n-step returns: each stored transition carries `sum_k omega^k r_(t+k)` over n steps
+    /// and bootstraps with `omega^n` (1: eq. 14 as written). Longer returns carry a capture's
+    /// penalty further back than a one-step target can in a 400-step episode.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub n_step: usize,
+    /// If set, the Adam step size falls linearly from `learning_rate` to this over
+    /// `learning_rate_decay_steps` env steps, so late updates stop undoing what was learned.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learning_rate_end: Option<f32>,
+    /// Env steps of the learning-rate decay.
+    #[serde(
+        default = "default_lr_decay_steps",
+        skip_serializing_if = "is_default_lr_decay_steps"
+    )]
+    pub learning_rate_decay_steps: u64,
+    /// Rewards are multiplied by this before they are stored (1: as the game gives them).
+    #[serde(default = "unit_scale", skip_serializing_if = "is_unit_scale")]
+    pub reward_scale: f32,
+}
+
+// Defaults of the settings added after the first policy files: what those files meant. At these
+// values they are not written, so settings that do not use them read and write as before.
+fn one() -> usize {
+    1
+}
+fn is_one(n: &usize) -> bool {
+    *n == 1
+}
+fn is_default_lr_decay_steps(n: &u64) -> bool {
+    *n == default_lr_decay_steps()
+}
+fn is_unit_scale(x: &f32) -> bool {
+    *x == 1.0
+}
+fn default_lr_decay_steps() -> u64 {
+    1_000_000
+}
+fn unit_scale() -> f32 {
+    1.0
 }
 
 impl Default for DqnConfig {
@@ -72,6 +111,10 @@ impl Default for DqnConfig {
             epsilon_start: 0.5,
             epsilon_end: 0.02,
             epsilon_decay_steps: 50_000,
+            n_step: 1,
+            learning_rate_end: None,
+            learning_rate_decay_steps: default_lr_decay_steps(),
+            reward_scale: 1.0,
         }
     }
 }
@@ -135,6 +178,26 @@ impl DqnConfig {
                 format!("must be > 0, got {}", self.grad_clip_norm),
             );
         }
+        if self.n_step == 0 || self.n_step > 1000 {
+            return bad(
+                "n_step",
+                format!("must be in 1..=1000, got {}", self.n_step),
+            );
+        }
+        if let Some(end) = self.learning_rate_end {
+            if !(end.is_finite() && end > 0.0) {
+                return bad("learning_rate_end", format!("must be > 0, got {end}"));
+            }
+        }
+        if self.learning_rate_decay_steps == 0 {
+            return bad("learning_rate_decay_steps", "must be >= 1, got 0".into());
+        }
+        if !(self.reward_scale.is_finite() && self.reward_scale > 0.0) {
+            return bad(
+                "reward_scale",
+                format!("must be > 0, got {}", self.reward_scale),
+            );
+        }
         for (key, v) in [
             ("epsilon_start", self.epsilon_start),
             ("epsilon_end", self.epsilon_end),
@@ -164,6 +227,90 @@ struct DqnCheckpoint {
     replay: ReplayBuffer,
     env_steps: u64,
     updates: u64,
+    /// The n-step window in progress (absent from checkpoints of builds without n-step returns,
+    /// which always had it empty).
+    pending: NStepWindow,
+}
+
+/// A checkpoint of a build without n-step returns: [`DqnCheckpoint`] without its last field.
+#[derive(Deserialize)]
+struct DqnCheckpointV1 {
+    online: MlpParams,
+    target: MlpParams,
+    adam: Adam,
+    replay: ReplayBuffer,
+    env_steps: u64,
+    updates: u64,
+}
+
+/// The last up-to-n steps not yet stored: their observations, actions and rewards, oldest
+/// first, in buffers sized once.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+struct NStepWindow {
+    obs_dim: usize,
+    capacity: usize,
+    /// Ring storage: `capacity` observations, actions and rewards.
+    obs: Vec<f32>,
+    actions: Vec<u32>,
+    rewards: Vec<f64>,
+    /// Slot of the oldest pending step, and how many are pending.
+    head: usize,
+    len: usize,
+}
+
+impl NStepWindow {
+    fn new(n: usize, obs_dim: usize) -> Self {
+        NStepWindow {
+            obs_dim,
+            capacity: n,
+            obs: vec![0.0; n * obs_dim],
+            actions: vec![0; n],
+            rewards: vec![0.0; n],
+            head: 0,
+            len: 0,
+        }
+    }
+
+    fn push(&mut self, obs: &[f32], action: u32, reward: f64) {
+        debug_assert!(self.len < self.capacity);
+        let slot = (self.head + self.len) % self.capacity;
+        self.obs[slot * self.obs_dim..(slot + 1) * self.obs_dim].copy_from_slice(obs);
+        self.actions[slot] = action;
+        self.rewards[slot] = reward;
+        self.len += 1;
+    }
+
+    /// sum_k omega^k r_k over the pending steps, oldest first.
+    fn discounted_return(&self, discount: f64) -> f64 {
+        let mut total = 0.0;
+        let mut weight = 1.0;
+        for k in 0..self.len {
+            total += weight * self.rewards[(self.head + k) % self.capacity];
+            weight *= discount;
+        }
+        total
+    }
+
+    /// Stores the oldest pending step as `(s_t, a_t, R, s', terminated)` and drops it.
+    fn emit_oldest(
+        &mut self,
+        replay: &mut ReplayBuffer,
+        discount: f64,
+        next_obs: &[f32],
+        terminated: bool,
+    ) {
+        let r = self.discounted_return(discount) as f32;
+        let slot = self.head;
+        replay.push(
+            &self.obs[slot * self.obs_dim..(slot + 1) * self.obs_dim],
+            self.actions[slot],
+            r,
+            next_obs,
+            terminated,
+        );
+        self.head = (self.head + 1) % self.capacity;
+        self.len -= 1;
+    }
 }
 
 /// The DQN learner.
@@ -182,6 +329,7 @@ pub struct Dqn {
     grads: Gradients,
     targets: Vec<f32>,
     d_q: Mat<f32>,
+    pending: NStepWindow,
     env_steps: u64,
     updates: u64,
 }
@@ -226,6 +374,7 @@ impl Dqn {
             grads: Gradients::new(&online),
             targets: vec![0.0; b],
             d_q: Mat::zeros(Action::COUNT, b),
+            pending: NStepWindow::new(config.n_step, inputs),
             env_steps: 0,
             updates: 0,
             target,
@@ -251,6 +400,11 @@ impl Dqn {
         &self.config
     }
 
+    /// The replay buffer (what has been stored, for inspection).
+    pub fn replay(&self) -> &ReplayBuffer {
+        &self.replay
+    }
+
     /// The online network.
     pub fn network(&self) -> &Mlp {
         &self.online
@@ -268,12 +422,26 @@ impl Dqn {
         c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
     }
 
+    /// The Adam step size now: constant, or falling linearly to `learning_rate_end`.
+    fn current_learning_rate(&self) -> f32 {
+        let c = &self.config;
+        match c.learning_rate_end {
+            None => c.learning_rate,
+            Some(end) => {
+                let frac =
+                    (self.env_steps as f64 / c.learning_rate_decay_steps as f64).min(1.0) as f32;
+                c.learning_rate + frac * (end - c.learning_rate)
+            }
+        }
+    }
+
     /// One gradient step on a replayed minibatch (eq. 14); returns (TD loss, mean Q of the taken actions).
     fn update(&mut self, mut rng: &mut dyn RngCore) -> (f64, f64) {
         let b = self.config.batch_size;
         self.replay.sample_into(&mut rng, b, &mut self.batch);
 
-        // Q_target = r + omega * max_a' Q(s', a'; lambda^-), no bootstrap past `terminated`.
+        // Q_target = r + omega * max_a' Q(s', a'; lambda^-), no bootstrap past `terminated`; with
+        // n-step returns r is the n-step return and the bootstrap is discounted by omega^n.
         self.target
             .forward(self.batch.next_obs(), &mut self.target_ws);
         let online_next = if self.config.double_dqn {
@@ -288,7 +456,7 @@ impl Dqn {
             online_next,
             self.batch.rewards(),
             self.batch.terminated(),
-            self.config.discount,
+            self.config.discount.powi(self.config.n_step as i32),
             &mut self.targets,
         );
 
@@ -309,6 +477,7 @@ impl Dqn {
         self.online
             .backward(&mut self.online_ws, self.d_q.as_ref(), &mut self.grads);
         self.grads.clip_global_norm(self.config.grad_clip_norm);
+        self.adam.config.learning_rate = self.current_learning_rate();
         self.adam.step(&mut self.online, &self.grads);
         self.updates += 1;
 
@@ -403,14 +572,28 @@ impl Agent for Dqn {
     }
 
     fn learn(&mut self, t: &Transition<'_>, rng: &mut dyn RngCore) -> LearnReport {
-        // Only `terminated` is stored: a truncated transition still bootstraps.
-        self.replay.push(
-            t.observation,
-            t.action.index() as u32,
-            t.reward as f32,
-            t.next_observation,
-            t.terminated,
-        );
+        // The step joins the n-step window; once it holds n steps the oldest is stored with the
+        // return over them and s' = this step's next observation. At the task's end every pending
+        // step is stored as terminal (no bootstrap past it). Only `terminated` is stored: a
+        // truncated transition still bootstraps.
+        let omega = f64::from(self.config.discount);
+        let reward = t.reward * f64::from(self.config.reward_scale);
+        self.pending
+            .push(t.observation, t.action.index() as u32, reward);
+        if t.terminated {
+            while self.pending.len > 0 {
+                self.pending
+                    .emit_oldest(&mut self.replay, omega, t.next_observation, true);
+            }
+        } else if self.pending.len == self.config.n_step {
+            self.pending
+                .emit_oldest(&mut self.replay, omega, t.next_observation, false);
+        }
+        if t.truncated {
+            // Cut off from outside: the steps still pending have no n-step successor to
+            // bootstrap from; they are dropped (with n = 1 nothing is pending).
+            self.pending.len = 0;
+        }
         self.env_steps += 1;
         let c = &self.config;
         if self.env_steps < c.learning_starts
@@ -450,13 +633,33 @@ impl Learner for Dqn {
             replay: self.replay.clone(),
             env_steps: self.env_steps,
             updates: self.updates,
+            pending: self.pending.clone(),
         };
         bincode::serialize(&cp).expect("checkpoint serializes")
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
-        let cp: DqnCheckpoint = bincode::deserialize(bytes)
-            .map_err(|e| RestoreError(format!("dqn checkpoint does not decode: {e}")))?;
+        let cp: DqnCheckpoint = match bincode::deserialize(bytes) {
+            Ok(cp) => cp,
+            Err(e) => match bincode::deserialize::<DqnCheckpointV1>(bytes) {
+                Ok(v1) => DqnCheckpoint {
+                    online: v1.online,
+                    target: v1.target,
+                    adam: v1.adam,
+                    replay: v1.replay,
+                    env_steps: v1.env_steps,
+                    updates: v1.updates,
+                    pending: NStepWindow::new(self.config.n_step, self.replay.obs_dim()),
+                },
+                Err(_) => return Err(RestoreError(format!("dqn checkpoint does not decode: {e}"))),
+            },
+        };
+        if cp.pending.capacity != self.config.n_step || cp.pending.obs_dim != self.replay.obs_dim()
+        {
+            return Err(RestoreError(
+                "dqn checkpoint n-step window does not match the settings".into(),
+            ));
+        }
         let online = Mlp::from_params(&cp.online)
             .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
         if online.sizes() != self.online.sizes() {
@@ -484,6 +687,7 @@ impl Learner for Dqn {
         self.replay = cp.replay;
         self.env_steps = cp.env_steps;
         self.updates = cp.updates;
+        self.pending = cp.pending;
         Ok(())
     }
 

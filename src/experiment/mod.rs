@@ -8,6 +8,7 @@ pub mod compare;
 pub mod eval;
 pub mod progress;
 pub mod run;
+pub mod selection;
 mod utc;
 
 pub use compare::{compare, AgentSpec, CompareOutcome, CompareSpec};

@@ -16,6 +16,7 @@
 //! one: checkpoints fall on fixed env steps and never touch an RNG.
 
 use super::progress::{Progress, RunObserver};
+use super::selection::Selection;
 use super::ExperimentError;
 use crate::codec::{self, FrameError};
 use crate::fsutil::write_atomic;
@@ -615,6 +616,14 @@ pub fn train(
     };
     let wall = |session: &Instant| wall_offset + session.elapsed().as_secs_f64();
     let start_steps = trainer.state.env_steps;
+    let mut selection = Selection::open(
+        dir,
+        config.learner.selection,
+        scenario,
+        config.run.seed,
+        start_steps,
+    )?;
+    let provenance = |steps: u64| Provenance::new(&config.run.command, config.run.seed, steps);
     let budget = config.run.steps;
     let snapshot = |t: &Trainer, recent: &RollingRate| Progress {
         env_steps: t.state.env_steps,
@@ -650,6 +659,15 @@ pub fn train(
                 observer.message(&line);
             }
             let steps = trainer.state.env_steps;
+            if selection.due(steps) {
+                validate(
+                    dir,
+                    &mut selection,
+                    &mut trainer,
+                    &mut files,
+                    provenance(steps),
+                )?;
+            }
             if steps % config.run.checkpoint_every == 0 && steps < budget {
                 write_checkpoint(dir, &trainer, &mut files, wall(&session), false)?;
             }
@@ -660,13 +678,29 @@ pub fn train(
         if let Some(record) = trainer.truncate() {
             files.row(&stamped(record, wall(&session)))?;
         }
+        if config.learner.selection.is_on() && !selection.checked_at(budget) {
+            // The last snapshot is a candidate too.
+            validate(
+                dir,
+                &mut selection,
+                &mut trainer,
+                &mut files,
+                provenance(budget),
+            )?;
+        }
         write_checkpoint(dir, &trainer, &mut files, wall(&session), true)?;
     }
 
-    let policy = trainer.learner.policy(
-        ScenarioFacts::of(scenario),
-        Provenance::new(&config.run.command, config.run.seed, budget),
-    );
+    let last = trainer
+        .learner
+        .policy(ScenarioFacts::of(scenario), provenance(budget));
+    let policy = selection.choose(dir, last)?;
+    if let Some(row) = selection.selected() {
+        files.log(&format!(
+            "selected the snapshot of env step {} (validation success {:.3}) as {POLICY_FILE}",
+            row.env_steps, row.success_rate
+        ))?;
+    }
     let policy_path = dir.join(POLICY_FILE);
     policy.save(&policy_path)?;
     let wall_s = wall(&session);
@@ -683,6 +717,30 @@ pub fn train(
         wall_s,
         already_finished: false,
     }))
+}
+
+/// One validation check of the learner as it is now, logged.
+fn validate(
+    dir: &Path,
+    selection: &mut Selection,
+    trainer: &mut Trainer,
+    files: &mut RunFiles,
+    provenance: Provenance,
+) -> Result<(), ExperimentError> {
+    let steps = trainer.state.env_steps;
+    let facts = ScenarioFacts::of(trainer.env.scenario());
+    let learner = &mut trainer.learner;
+    let snapshot_of = |l: &dyn crate::agent::Learner| l.policy(facts, provenance);
+    // The snapshot is taken before play: greedy play changes no learner state, so it is the
+    // same either way, and the borrow stays simple.
+    let snapshot = snapshot_of(learner.as_ref());
+    let row = selection.check(dir, learner.as_mut(), steps, || snapshot)?;
+    files.log(&format!(
+        "validation at env step {steps}: success {:.3}, mean survival {:.1} s{}",
+        row.success_rate,
+        row.mean_survival_s,
+        if row.best { " (best so far)" } else { "" }
+    ))
 }
 
 /// Syncs the rows and log lines so far, then replaces `checkpoint.bin` atomically.

@@ -376,6 +376,7 @@ mod tests {
         let spec = ObservationSpec {
             layout: s.observation.layout,
             time_aware: s.observation.time_aware,
+            start_margin: false,
             half_width: s.arena.half_width,
             evader_max_speed: s.physics.evader_max_speed,
             pursuer_max_speed: s.physics.pursuer_max_speed,

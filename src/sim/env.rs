@@ -155,6 +155,7 @@ impl<D: Dynamics> Env<D> {
         let observation = ObservationSpec {
             layout: scenario.observation.layout,
             time_aware: scenario.observation.time_aware,
+            start_margin: scenario.observation.start_margin,
             half_width: scenario.arena.half_width,
             evader_max_speed: evader_body.max_speed(),
             pursuer_max_speed: pursuer_body.max_speed(),
@@ -280,8 +281,12 @@ impl<D: Dynamics> Env<D> {
     /// Writes the current observation into `out` (length [`Env::observation_size`]).
     pub fn observe(&self, out: &mut [f32]) {
         // The distances of the current state are already cached with its potentials.
-        self.observation
-            .encode_with_distances(&self.world, &self.potentials.distances, out);
+        self.observation.encode_with_distances(
+            &self.world,
+            &self.potentials.distances,
+            &self.start_distances,
+            out,
+        );
     }
 
     /// Advances the game one step with the evader's `action`. Panics if the episode has ended.

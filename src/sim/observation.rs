@@ -9,6 +9,8 @@ use crate::scenario::{ObservationLayout, MAX_PURSUERS};
 pub struct ObservationSpec {
     pub layout: ObservationLayout,
     pub time_aware: bool,
+    /// Append each pursuer's distance margin over its start distance.
+    pub start_margin: bool,
     /// L: positions are divided by it.
     pub half_width: f64,
     pub evader_max_speed: f64,
@@ -24,22 +26,24 @@ impl ObservationSpec {
             ObservationLayout::Paper => 4 * (n + 1),
             ObservationLayout::Relative => 6 + 4 * n,
         };
-        base + usize::from(self.time_aware)
+        base + usize::from(self.time_aware) + if self.start_margin { n } else { 0 }
     }
 
     /// Writes the observation of `world` into `out` (exactly [`ObservationSpec::size`] long).
-    /// Every value lies in [-1, 1].
+    /// Every value lies in [-1, 1]. With `start_margin`, the world is taken as its own start.
     pub fn encode(&self, world: &World, out: &mut [f32]) {
         let mut distances = [0.0f64; MAX_PURSUERS];
         world.distances(&mut distances);
-        self.encode_with_distances(world, &distances, out);
+        self.encode_with_distances(world, &distances, &distances, out);
     }
 
-    /// [`ObservationSpec::encode`] with the evader-pursuer distances already known.
+    /// [`ObservationSpec::encode`] with the evader-pursuer distances, now and at the episode's
+    /// start, already known.
     pub fn encode_with_distances(
         &self,
         world: &World,
         distances: &[f64; MAX_PURSUERS],
+        start_distances: &[f64; MAX_PURSUERS],
         out: &mut [f32],
     ) {
         // Multiplying by reciprocals: a step encodes about twenty numbers, and divisions would
@@ -54,6 +58,24 @@ impl ObservationSpec {
             out[k] = v as f32;
             k += 1;
         };
+        // The pursuers in the layout's order: by index (eq. 19), or nearest first (relative).
+        let n = world.pursuer_count();
+        let mut order = [0usize; MAX_PURSUERS];
+        for (i, o) in order[..n].iter_mut().enumerate() {
+            *o = i;
+        }
+        if self.layout == ObservationLayout::Relative {
+            // Nearest first, ties by index, so the layout does not depend on pursuer numbering:
+            // an insertion sort, the fastest for at most eight entries.
+            for i in 0..n {
+                let mut j = i;
+                while j > 0 && distances[order[j - 1]] > distances[i] {
+                    order[j] = order[j - 1];
+                    j -= 1;
+                }
+                order[j] = i;
+            }
+        }
         match self.layout {
             ObservationLayout::Paper => {
                 // eqs. 17-19: [x_e, y_e, v_ex, v_ey, then each pursuer's], normalised.
@@ -78,18 +100,6 @@ impl ObservationSpec {
                 put((l - e.pos.y) * inv_width);
                 put((e.pos.y + l) * inv_width);
                 let pursuers = world.pursuers();
-                let n = pursuers.len();
-                // Nearest first, ties by index, so the layout does not depend on pursuer
-                // numbering: an insertion sort, the fastest for at most eight entries.
-                let mut order = [0usize; MAX_PURSUERS];
-                for i in 0..n {
-                    let mut j = i;
-                    while j > 0 && distances[order[j - 1]] > distances[i] {
-                        order[j] = order[j - 1];
-                        j -= 1;
-                    }
-                    order[j] = i;
-                }
                 let inv_rel_speed = 1.0 / (self.evader_max_speed + self.pursuer_max_speed);
                 for &i in &order[..n] {
                     let p = &pursuers[i];
@@ -102,6 +112,12 @@ impl ObservationSpec {
                 }
             }
         }
+        if self.start_margin {
+            for &i in &order[..n] {
+                put(((distances[i] - start_distances[i]) * inv_width).clamp(-1.0, 1.0));
+            }
+        }
+        // Time stays last, where the Q-table's grid reads it.
         if self.time_aware {
             put((1.0 - world.time / self.horizon).clamp(0.0, 1.0));
         }

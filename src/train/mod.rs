@@ -3,6 +3,7 @@
 //! reward schedule, the agent RNG and the counters.
 
 pub mod schedule;
+pub mod selection;
 
 use crate::agent::{ActMode, Learner, Percept, Transition};
 use crate::scenario::Phase;
