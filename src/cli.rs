@@ -8,7 +8,7 @@ use crate::experiment::{
     self, compare::AgentSpec, eval::EvalAgent, progress, run, CompareOutcome, CompareSpec,
     EvalSettings, RunOutcome, RunRequest,
 };
-use crate::learners::{DiscretizerKind, LearnerKind};
+use crate::learners::{DiscretizerKind, LearnerKind, Preset};
 use crate::scenario::{builtin_names, Scenario};
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
@@ -75,7 +75,7 @@ pub enum Command {
 pub struct TrainArgs {
     /// Continue the run in this folder from its last checkpoint to its original --steps.
     #[arg(long, value_name = "DIR", conflicts_with_all = [
-        "scenario", "agent", "discretizer", "pursuers", "seed", "steps", "config", "out",
+        "scenario", "agent", "discretizer", "pursuers", "seed", "steps", "preset", "config", "out",
     ])]
     pub resume: Option<PathBuf>,
     /// Built-in scenario name or path to a .toml file.
@@ -96,7 +96,11 @@ pub struct TrainArgs {
     /// Budget in env steps.
     #[arg(long, required_unless_present = "resume")]
     pub steps: Option<u64>,
-    /// Learner settings: a TOML file with [qtable] and/or [dqn] tables.
+    /// Learner settings the config file overrides: the tuned defaults, or the paper's.
+    #[arg(long, value_enum, default_value_t = Preset::Tuned)]
+    pub preset: Preset,
+    /// Learner settings: a TOML file with [qtable], [dqn] and/or [selection] tables, whose keys
+    /// override the preset's.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Run folder (default data/runs/<scenario>__<agent>__<seed>__<UTC time>/).
@@ -169,7 +173,11 @@ pub struct CompareArgs {
     /// Rolling training success rate that counts as reaching the goal.
     #[arg(long, default_value_t = 0.5)]
     pub threshold: f64,
-    /// Learner settings: a TOML file with [qtable] and/or [dqn] tables.
+    /// Learner settings the config file overrides: the tuned defaults, or the paper's.
+    #[arg(long, value_enum, default_value_t = Preset::Tuned)]
+    pub preset: Preset,
+    /// Learner settings: a TOML file with [qtable], [dqn] and/or [selection] tables, whose keys
+    /// override the preset's.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Env steps between checkpoints of each run.
@@ -237,6 +245,7 @@ fn train(args: TrainArgs) -> Result<()> {
                 pursuers: args.pursuers,
                 agent: args.agent.expect("required by clap"),
                 discretizer: args.discretizer,
+                preset: args.preset,
                 config: args.config.clone(),
                 seed: args.seed.expect("required by clap"),
                 steps: args.steps.expect("required by clap"),
@@ -321,6 +330,7 @@ fn compare(args: CompareArgs) -> Result<()> {
         eval_episodes: args.eval_episodes,
         eval_seed_base: args.seed_base,
         threshold: args.threshold,
+        preset: args.preset,
         config: args.config,
         checkpoint_every: args.checkpoint_every,
         command: command_line(),

@@ -53,6 +53,31 @@ pub fn agent_label(kind: LearnerKind, learner: &LearnerConfig) -> String {
     }
 }
 
+/// A named set of learner settings, the base a `--config` file's keys override.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// The paper's settings where it gives them (discount 0.9, epsilon from 0.5, one-step
+    /// targets, the last snapshot as the policy), and this project's first defaults elsewhere.
+    Paper,
+    /// The defaults chosen by the sweep in the README ("The evader that wins"): a longer
+    /// horizon (discount, n-step returns), stable targets and step sizes, and the best validated
+    /// snapshot as the policy.
+    #[default]
+    Tuned,
+}
+
+impl Preset {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Tuned => "tuned",
+        }
+    }
+}
+
 /// Learner settings: the `[qtable]` and `[dqn]` tables of a `--config` file. Every field has a
 /// default; unknown keys are refused.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -82,7 +107,54 @@ pub enum LearnerError {
 }
 
 impl LearnerConfig {
-    /// Parses and validates a TOML config; `origin` names the source in errors.
+    /// The settings of `preset`.
+    pub fn preset(preset: Preset) -> Self {
+        match preset {
+            Preset::Paper => LearnerConfig::default(),
+            Preset::Tuned => {
+                let mut c = LearnerConfig::default();
+                let d = &mut c.dqn;
+                d.discount = 0.99;
+                d.n_step = 5;
+                d.polyak_tau = Some(0.005);
+                d.batch_size = 128;
+                d.double_dqn = true;
+                d.learning_rate_end = Some(5e-5);
+                d.learning_rate_decay_steps = 3_000_000;
+                c.selection = SelectionConfig {
+                    every: 250_000,
+                    episodes: 100,
+                };
+                c
+            }
+        }
+    }
+
+    /// `base` with the keys of the TOML config `text` overriding its own; `origin` names the
+    /// source in errors.
+    pub fn from_toml_over(
+        base: &LearnerConfig,
+        text: &str,
+        origin: &str,
+    ) -> Result<Self, LearnerError> {
+        // Checked alone first, so an unknown key or a bad value is reported at its line.
+        LearnerConfig::from_toml(text, origin)?;
+        let user: toml::Table = toml::from_str(text).expect("parsed above");
+        let mut merged = toml::Table::try_from(base).expect("learner settings serialize");
+        merge(&mut merged, user);
+        let config: LearnerConfig =
+            toml::Value::Table(merged)
+                .try_into()
+                .map_err(|e: toml::de::Error| LearnerError::Parse {
+                    origin: origin.to_string(),
+                    message: e.message().replace('\n', " "),
+                })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Parses and validates a TOML config over the paper preset; `origin` names the source in
+    /// errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, LearnerError> {
         let config: LearnerConfig = toml::from_str(text).map_err(|e| LearnerError::Parse {
             origin: origin.to_string(),
@@ -130,6 +202,23 @@ impl LearnerConfig {
     }
 }
 
+/// Writes `over` into `base`, table by table, so a config file can set one key of a table. A
+/// table that names another `kind` (the Q-table's discretizer) replaces the base's whole.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o))
+                if o.get("kind").is_none_or(|k| Some(k) == b.get("kind")) =>
+            {
+                merge(b, o)
+            }
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
+}
+
 /// A fresh learner of `kind` for `scenario`, its initial randomness drawn from `seed`.
 pub fn build_learner(
     kind: LearnerKind,
@@ -170,4 +259,39 @@ pub fn agent_by_name_or_path(
     }
     let file = PolicyFile::load(Path::new(name))?;
     agent_from_policy(&file, scenario, name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_config_file_overrides_only_the_keys_it_names() {
+        let tuned = LearnerConfig::preset(Preset::Tuned);
+        let c =
+            LearnerConfig::from_toml_over(&tuned, "[dqn]\ndiscount = 0.95\n", "c.toml").unwrap();
+        assert_eq!(c.dqn.discount, 0.95);
+        assert_eq!(c.dqn.n_step, tuned.dqn.n_step);
+        assert_eq!(c.selection, tuned.selection);
+        let paper = LearnerConfig::preset(Preset::Paper);
+        let c =
+            LearnerConfig::from_toml_over(&paper, "[selection]\nevery = 10\n", "c.toml").unwrap();
+        assert_eq!(c.selection.every, 10);
+        assert_eq!(c.dqn, paper.dqn);
+        // A discretizer of another kind replaces the preset's whole.
+        let c = LearnerConfig::from_toml_over(
+            &paper,
+            "[qtable.discretizer]\nkind = \"kmeans\"\nk = 16\n",
+            "c.toml",
+        )
+        .unwrap();
+        assert_eq!(
+            DiscretizerKind::of(&c.qtable.discretizer),
+            DiscretizerKind::Kmeans
+        );
+        let err = LearnerConfig::from_toml_over(&paper, "[dqn]\ndiscoutn = 0.9\n", "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("c.toml") && err.contains("line 2"), "{err}");
+    }
 }

@@ -70,6 +70,7 @@ fn request(agent: LearnerKind, steps: u64) -> RunRequest {
         pursuers: None,
         agent,
         discretizer: None,
+        preset: evasion::learners::Preset::Paper,
         config: None,
         seed: 5,
         steps,

@@ -21,7 +21,7 @@ use super::ExperimentError;
 use crate::codec::{self, FrameError};
 use crate::fsutil::write_atomic;
 pub use crate::learners::{agent_label, DiscretizerKind};
-use crate::learners::{build_learner, LearnerConfig, LearnerKind};
+use crate::learners::{build_learner, LearnerConfig, LearnerKind, Preset};
 use crate::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::scenario::Scenario;
 use crate::stats::RollingRate;
@@ -173,7 +173,9 @@ pub struct RunRequest {
     pub agent: LearnerKind,
     /// Overrides the Q-table discretizer kind of the learner config.
     pub discretizer: Option<DiscretizerKind>,
-    /// A TOML file with `[qtable]` / `[dqn]` tables.
+    /// The learner settings the config file's keys override.
+    pub preset: Preset,
+    /// A TOML file with `[qtable]` / `[dqn]` / `[selection]` tables.
     pub config: Option<PathBuf>,
     pub seed: u64,
     pub steps: u64,
@@ -184,12 +186,13 @@ impl RunRequest {
     /// Loads the scenario and learner settings and checks every value.
     pub fn resolve(&self) -> Result<RunConfig, ExperimentError> {
         let scenario = Scenario::load_with_pursuers(&self.scenario, self.pursuers)?;
+        let base = LearnerConfig::preset(self.preset);
         let mut learner = match &self.config {
             Some(path) => {
                 let text = fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
-                LearnerConfig::from_toml(&text, &path.display().to_string())?
+                LearnerConfig::from_toml_over(&base, &text, &path.display().to_string())?
             }
-            None => LearnerConfig::default(),
+            None => base,
         };
         if let Some(kind) = self.discretizer {
             if self.agent != LearnerKind::Qtable {
@@ -228,6 +231,7 @@ impl RunRequest {
             c.push_str(&format!(" --discretizer {}", d.as_str()));
         }
         c.push_str(&format!(" --seed {} --steps {}", self.seed, self.steps));
+        c.push_str(&format!(" --preset {}", self.preset.as_str()));
         if let Some(p) = &self.config {
             c.push_str(&format!(
                 " --config {}",
@@ -779,6 +783,7 @@ mod tests {
             pursuers: None,
             agent: LearnerKind::Qtable,
             discretizer: None,
+            preset: Preset::Tuned,
             config: None,
             seed: 3,
             steps: 1500,

@@ -76,6 +76,7 @@ pub(super) fn plan(spec: &CompareSpec) -> Result<Vec<Task>, ExperimentError> {
                                 pursuers: n,
                                 agent: *kind,
                                 discretizer: *discretizer,
+                                preset: spec.preset,
                                 config: spec.config.clone(),
                                 seed,
                                 steps: spec.steps,

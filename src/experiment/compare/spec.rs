@@ -3,7 +3,7 @@
 use super::super::eval::EvalSettings;
 use super::super::ExperimentError;
 use crate::evaders::BaselineKind;
-use crate::learners::{DiscretizerKind, LearnerKind};
+use crate::learners::{DiscretizerKind, LearnerKind, Preset};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -66,7 +66,9 @@ pub struct CompareSpec {
     pub eval_seed_base: u64,
     /// Rolling training success rate that counts as reaching the goal.
     pub threshold: f64,
-    /// Learner settings file (`[qtable]`, `[dqn]`).
+    /// The learner settings the config file overrides.
+    pub preset: Preset,
+    /// Learner settings file (`[qtable]`, `[dqn]`, `[selection]`).
     pub config: Option<PathBuf>,
     pub checkpoint_every: u64,
     /// The command line, for the report.
@@ -85,6 +87,16 @@ pub(super) struct GridKey {
     eval_seed_base: u64,
     threshold: f64,
     config: Option<PathBuf>,
+    /// Grids from before presets were the paper's, and their key reads and hashes as before.
+    #[serde(default = "paper", skip_serializing_if = "is_paper")]
+    preset: Preset,
+}
+
+fn paper() -> Preset {
+    Preset::Paper
+}
+fn is_paper(p: &Preset) -> bool {
+    *p == Preset::Paper
 }
 
 impl CompareSpec {
@@ -99,6 +111,7 @@ impl CompareSpec {
             eval_seed_base: self.eval_seed_base,
             threshold: self.threshold,
             config: self.config.clone(),
+            preset: self.preset,
         }
     }
 
