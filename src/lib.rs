@@ -15,6 +15,7 @@ pub mod fsutil;
 pub mod learners;
 pub mod policy;
 pub mod qtable;
+pub mod record;
 pub mod report;
 pub mod rollout;
 pub mod scenario;
