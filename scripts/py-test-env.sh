@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Creates .venv in the repository with the pinned Python packages that tests/mcap_read.py needs
+# (Foxglove's mcap reader and its ROS 2 CDR decoder). tests/mcap_python.rs uses .venv/bin/python
+# when it exists (or $EVASION_PYTHON). Needs python3 with the venv module and pip access to PyPI.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+python="${PYTHON:-python3}"
+if [ ! -x "$root/.venv/bin/python" ]; then
+    "$python" -m venv "$root/.venv"
+fi
+"$root/.venv/bin/python" -m pip install --quiet --disable-pip-version-check \
+    -r "$root/tests/mcap_requirements.txt"
+"$root/.venv/bin/python" -c 'import mcap, mcap_ros2.reader; print("py-test-env: ok:", mcap.__version__)'
