@@ -6,7 +6,11 @@ use evasion::record::msgs;
 /// The bytes after the 4-byte encapsulation header.
 fn body(w: &CdrWriter) -> &[u8] {
     let b = w.as_bytes();
-    assert_eq!(&b[..4], &[0x00, 0x01, 0x00, 0x00], "CDR_LE encapsulation header");
+    assert_eq!(
+        &b[..4],
+        &[0x00, 0x01, 0x00, 0x00],
+        "CDR_LE encapsulation header"
+    );
     &b[4..]
 }
 

@@ -67,7 +67,11 @@ fn file_reads_back_as_a_rosbag2_mcap() {
     let buf = std::fs::read(&path).unwrap();
 
     // Header record: profile ros2.
-    let first = mcap::read::LinearReader::new(&buf).unwrap().next().unwrap().unwrap();
+    let first = mcap::read::LinearReader::new(&buf)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
     match first {
         Record::Header(h) => {
             assert_eq!(h.profile, "ros2");
@@ -77,7 +81,9 @@ fn file_reads_back_as_a_rosbag2_mcap() {
     }
 
     // Summary: statistics, schemas, channels, chunk and metadata indexes.
-    let summary = mcap::Summary::read(&buf).unwrap().expect("a summary section");
+    let summary = mcap::Summary::read(&buf)
+        .unwrap()
+        .expect("a summary section");
     let stats = summary.stats.as_ref().expect("statistics");
     let topics: BTreeMap<String, u16> = summary
         .channels
@@ -140,9 +146,9 @@ fn file_reads_back_as_a_rosbag2_mcap() {
     assert_eq!(count(&format!("/pursuer_{n}/odom")), states);
     assert_eq!(count("/reward"), steps);
     assert_eq!(count("/episode"), 4);
-    // dt = 1 s, periods 5 s: markers at the start and every 5 s; paths also at the end.
+    // dt = 1 s: markers at the start and every 10 s; paths at the start, every 5 s and at the end.
     assert_eq!(scenario.time.dt, 1.0);
-    let markers: u64 = played.steps.iter().map(|&s| 1 + s as u64 / 5).sum();
+    let markers: u64 = played.steps.iter().map(|&s| 1 + s as u64 / 10).sum();
     assert_eq!(count("/markers"), markers);
     let paths: u64 = played
         .steps
@@ -150,7 +156,10 @@ fn file_reads_back_as_a_rosbag2_mcap() {
         .map(|&s| 1 + s as u64 / 5 + (s % 5 != 0) as u64)
         .sum();
     assert_eq!(count("/evader/path"), paths, "paths are decimated in time");
-    assert_eq!(stats.message_count, stats.channel_message_counts.values().sum::<u64>());
+    assert_eq!(
+        stats.message_count,
+        stats.channel_message_counts.values().sum::<u64>()
+    );
     assert_eq!(stats.message_start_time, EPOCH_NS);
 
     // zstd chunks with indexes.
@@ -161,7 +170,11 @@ fn file_reads_back_as_a_rosbag2_mcap() {
     }
 
     // Metadata records: rosbag2, evasion, and one evasion_episode per episode.
-    let names: Vec<&str> = summary.metadata_indexes.iter().map(|m| m.name.as_str()).collect();
+    let names: Vec<&str> = summary
+        .metadata_indexes
+        .iter()
+        .map(|m| m.name.as_str())
+        .collect();
     assert_eq!(names.iter().filter(|n| **n == "rosbag2").count(), 1);
     assert_eq!(names.iter().filter(|n| **n == "evasion").count(), 1);
     assert_eq!(names.iter().filter(|n| **n == "evasion_episode").count(), 2);
@@ -172,7 +185,10 @@ fn file_reads_back_as_a_rosbag2_mcap() {
             "rosbag2" => {
                 assert_eq!(md.metadata["ROS_DISTRO"], "jazzy");
                 let y = &md.metadata["serialized_metadata"];
-                assert!(y.starts_with("version: 9\nstorage_identifier: mcap\n"), "{y}");
+                assert!(
+                    y.starts_with("version: 9\nstorage_identifier: mcap\n"),
+                    "{y}"
+                );
                 assert!(y.contains(&format!("message_count: {}\n", stats.message_count)));
                 assert!(y.contains("      name: \"/tf\"\n"));
                 assert!(y.contains(&format!("    message_count: {}\n", count("/tf"))));
@@ -218,7 +234,10 @@ fn file_reads_back_as_a_rosbag2_mcap() {
         *per_topic.entry(m.channel.topic.clone()).or_default() += 1;
     }
     for (topic, &id) in &topics {
-        assert_eq!(per_topic[topic], stats.channel_message_counts[&id], "{topic}");
+        assert_eq!(
+            per_topic[topic], stats.channel_message_counts[&id],
+            "{topic}"
+        );
     }
 }
 
@@ -258,7 +277,10 @@ fn footprints_add_markers_and_options_change_the_decimation() {
     };
     let (paths_plain, markers_plain) = counts(&plain);
     let (paths_bodies, markers_bodies) = counts(&bodies);
-    assert!(paths_bodies > 3 * paths_plain, "{paths_bodies} vs {paths_plain}");
+    assert!(
+        paths_bodies > 3 * paths_plain,
+        "{paths_bodies} vs {paths_plain}"
+    );
     assert!(markers_bodies > markers_plain);
 }
 
@@ -270,8 +292,15 @@ fn record_episode_mcap_matches_the_episode_it_plays() {
     let mut env = Env::new(&scenario);
     let mut agent = baseline("random", &scenario).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let summary =
-        record_episode_mcap(&mut env, agent.as_mut(), 5, ActMode::Greedy, &mut rng, &path).unwrap();
+    let summary = record_episode_mcap(
+        &mut env,
+        agent.as_mut(),
+        5,
+        ActMode::Greedy,
+        &mut rng,
+        &path,
+    )
+    .unwrap();
     let buf = std::fs::read(&path).unwrap();
     let s = mcap::Summary::read(&buf).unwrap().unwrap();
     let tf = s.channels.values().find(|c| c.topic == "/tf").unwrap().id;
@@ -307,7 +336,9 @@ fn failures_name_the_file_and_leave_nothing_behind() {
     let scenario = Scenario::load("slow-3").unwrap();
 
     let missing = dir.path().join("no/such/dir/x.mcap");
-    let err = McapRecorder::create(&missing, &scenario, "flee").err().unwrap();
+    let err = McapRecorder::create(&missing, &scenario, "flee")
+        .err()
+        .unwrap();
     assert!(matches!(err, RecordError::Create { .. }));
     let msg = err.to_string();
     assert!(msg.contains("x.mcap") && !msg.contains('\n'), "{msg}");

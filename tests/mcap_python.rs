@@ -67,7 +67,9 @@ fn run_reader(python: &Path, mcap: &Path, csv: &Path, episodes: usize) {
 #[test]
 fn python_mcap_ros2_decodes_our_files() {
     let Some(python) = find_python() else {
-        println!("SKIPPED python_mcap_ros2_decodes_our_files: no python3 (run scripts/py-test-env.sh)");
+        println!(
+            "SKIPPED python_mcap_ros2_decodes_our_files: no python3 (run scripts/py-test-env.sh)"
+        );
         return;
     };
     let probe = Command::new(&python)
@@ -90,9 +92,24 @@ fn python_mcap_ros2_decodes_our_files() {
     let mut agent = baseline("flee", &s).unwrap();
     let csv = dir.path().join("flee.csv");
     let mcap = dir.path().join("flee.mcap");
-    let a = record_episode(&mut env, agent.as_mut(), 7, ActMode::Greedy, &mut rng(7), &csv).unwrap();
-    let b = record_episode_mcap(&mut env, agent.as_mut(), 7, ActMode::Greedy, &mut rng(7), &mcap)
-        .unwrap();
+    let a = record_episode(
+        &mut env,
+        agent.as_mut(),
+        7,
+        ActMode::Greedy,
+        &mut rng(7),
+        &csv,
+    )
+    .unwrap();
+    let b = record_episode_mcap(
+        &mut env,
+        agent.as_mut(),
+        7,
+        ActMode::Greedy,
+        &mut rng(7),
+        &mcap,
+    )
+    .unwrap();
     assert_eq!(a, b);
     run_reader(&python, &mcap, &csv, 1);
 
@@ -103,7 +120,15 @@ fn python_mcap_ros2_decodes_our_files() {
     let mut agent = baseline("random", &s).unwrap();
     let csv = dir.path().join("random.csv");
     let mcap = dir.path().join("random.mcap");
-    record_episode(&mut env, agent.as_mut(), 21, ActMode::Greedy, &mut rng(21), &csv).unwrap();
+    record_episode(
+        &mut env,
+        agent.as_mut(),
+        21,
+        ActMode::Greedy,
+        &mut rng(21),
+        &csv,
+    )
+    .unwrap();
     let options = RecordOptions {
         body_radius_m: Some(3.0),
         ..RecordOptions::default()

@@ -30,17 +30,19 @@
 //! |---|---|---|
 //! | `/tf` | `tf2_msgs/msg/TFMessage` | every state: `map -> evader`, `map -> pursuer_i` |
 //! | `/evader/odom`, `/pursuer_i/odom` | `nav_msgs/msg/Odometry` | every state; twist in the body frame |
-//! | `/evader/path`, `/pursuer_i/path` | `nav_msgs/msg/Path` | every `path_period_s` and at the end |
-//! | `/markers` | `visualization_msgs/msg/MarkerArray` | episode start, then every `marker_period_s` |
+//! | `/evader/path`, `/pursuer_i/path` | `nav_msgs/msg/Path` | start, every `path_period_s` (5 s), end |
+//! | `/markers` | `visualization_msgs/msg/MarkerArray` | episode start, then every `marker_period_s` (10 s) |
 //! | `/reward` | `evasion_msgs/msg/StepReward` | every step |
 //! | `/episode` | `evasion_msgs/msg/EpisodeInfo` | episode start and end |
 //!
 //! Paths are decimated (see [`RecordOptions`]): a trail point is kept only once the agent has
-//! moved `trail_spacing_m` (default L/100 = 15 m on the shipped arenas, about one step of travel)
-//! from the previous one, and a path is published every 5 s of simulated time rather than every
-//! step. A path holds the whole trail so far, so publishing it every step would make the file grow
-//! with the square of the episode length; at these settings a 1000-step episode stays a few
-//! hundred kilobytes and a trail drawn from it is indistinguishable at arena scale.
+//! moved `trail_spacing_m` (default L/50 = 30 m on the shipped arenas, 1% of the arena's width,
+//! two steps of travel) from the previous one, and a path is published every 5 s of simulated
+//! time and at the end rather than every step. A path holds the whole trail so far, so the full
+//! trail at every step would grow the file with the square of the episode length (about 36 MB of
+//! raw path messages per agent for a 1000-step episode); decimated, a 1000-step episode with 3
+//! pursuers is about 0.6 MB (zstd; 1.5 MB with 8 pursuers), and a trail drawn at arena scale looks
+//! the same. Odometry and `/tf` are never decimated: they carry the exact trajectory.
 //!
 //! Markers: the arena walls (grey line strip in `map`), capture circles of radius c (blue) and
 //! influence circles of radius rho_0 (orange) around every pursuer, pursuers as blue and the
@@ -107,7 +109,7 @@ pub enum RecordError {
 /// What the recorder writes, beyond the scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordOptions {
-    /// Keep a trail point once the agent is this far (m) from the previous one; `None` is L/100.
+    /// Keep a trail point once the agent is this far (m) from the previous one; `None` is L/50.
     pub trail_spacing_m: Option<f64>,
     /// Publish the paths every this many simulated seconds (and at each episode's start and end).
     pub path_period_s: f64,
@@ -123,7 +125,7 @@ impl Default for RecordOptions {
         RecordOptions {
             trail_spacing_m: None,
             path_period_s: 5.0,
-            marker_period_s: 5.0,
+            marker_period_s: 10.0,
             body_radius_m: None,
         }
     }
@@ -332,7 +334,10 @@ impl McapRecorder {
         })?;
         let wopts = mcap::WriteOptions::new()
             .profile("ros2")
-            .library(format!("evasion {} (mcap-rs 0.26)", env!("CARGO_PKG_VERSION")))
+            .library(format!(
+                "evasion {} (mcap-rs 0.26)",
+                env!("CARGO_PKG_VERSION")
+            ))
             .compression(Some(mcap::Compression::Zstd))
             .compression_threads(0)
             .chunk_size(Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE));
@@ -397,7 +402,12 @@ impl McapRecorder {
             let tf = add(&mut writer, "/tf", &msgs::TF_MESSAGE, 100)?;
             let mut odom = Vec::new();
             for f in &frames {
-                odom.push(add(&mut writer, &format!("/{f}/odom"), &msgs::ODOMETRY, 10)?);
+                odom.push(add(
+                    &mut writer,
+                    &format!("/{f}/odom"),
+                    &msgs::ODOMETRY,
+                    10,
+                )?);
             }
             let mut paths = Vec::new();
             for f in &frames {
@@ -433,7 +443,7 @@ impl McapRecorder {
             writer: Some(writer),
             topics,
             cdr: CdrWriter::new(),
-            trail_spacing: options.trail_spacing_m.unwrap_or(l / 100.0),
+            trail_spacing: options.trail_spacing_m.unwrap_or(l / 50.0),
             options,
             scenario_name: scenario.name.clone(),
             policy: policy.to_string(),
@@ -443,8 +453,8 @@ impl McapRecorder {
             influence_radius: rho0,
             dt: scenario.time.dt,
             horizon: scenario.time.horizon,
-            capture_circle: circle(c, 48),
-            influence_circle: circle(rho0, 72),
+            capture_circle: circle(c, 32),
+            influence_circle: circle(rho0, 64),
             trails: vec![Vec::new(); n + 1],
             episode: None,
             episodes: 0,
@@ -589,9 +599,9 @@ impl McapRecorder {
             .enumerate()
         {
             let trail = &mut self.trails[k];
-            let far = trail.last().is_none_or(|p| {
-                (p.x - a.pos.x).hypot(p.y - a.pos.y) >= self.trail_spacing
-            });
+            let far = trail
+                .last()
+                .is_none_or(|p| (p.x - a.pos.x).hypot(p.y - a.pos.y) >= self.trail_spacing);
             if far {
                 trail.push(TrailPoint {
                     ns,
@@ -796,12 +806,10 @@ impl McapRecorder {
         ns: u64,
         yaw_rate: &[f64; MAX_PURSUERS + 1],
     ) -> Result<(), RecordError> {
-        for k in 0..=self.n {
-            let a = if k == 0 {
-                world.evader
-            } else {
-                world.pursuers()[k - 1]
-            };
+        for (k, a) in std::iter::once(&world.evader)
+            .chain(world.pursuers())
+            .enumerate()
+        {
             let (s, c) = ep.yaw[k].sin_cos();
             // World velocity in the body frame (x along the heading).
             let bx = c * a.vel.x + s * a.vel.y;
@@ -947,11 +955,7 @@ impl McapRecorder {
         let blue = [0.2, 0.45, 1.0, 1.0];
         let red = [1.0, 0.0, 0.0, 1.0];
         let n = self.n;
-        let count = clear_first as usize
-            + 1
-            + 1
-            + 3 * n
-            + if body.is_some() { n + 1 } else { 0 };
+        let count = clear_first as usize + 1 + 1 + 3 * n + if body.is_some() { n + 1 } else { 0 };
         let frames = &self.topics.frames;
         let w = &mut self.cdr;
         w.reset();
@@ -1000,8 +1004,7 @@ impl McapRecorder {
                 ..base
             },
         );
-        for i in 1..=n {
-            let f = &frames[i];
+        for (i, f) in frames.iter().enumerate().skip(1) {
             msgs::marker(
                 w,
                 &MarkerSpec {
@@ -1128,7 +1131,10 @@ impl McapRecorder {
         let _ = writeln!(y, "relative_file_paths:\n  - {}", yaml_str(&file_name));
         let _ = writeln!(y, "files:");
         let _ = writeln!(y, "  - path: {}", yaml_str(&file_name));
-        let _ = writeln!(y, "    starting_time:\n      nanoseconds_since_epoch: {first}");
+        let _ = writeln!(
+            y,
+            "    starting_time:\n      nanoseconds_since_epoch: {first}"
+        );
         let _ = writeln!(y, "    duration:\n      nanoseconds: {duration}");
         let _ = writeln!(y, "    message_count: {total}");
         let _ = writeln!(y, "custom_data:");

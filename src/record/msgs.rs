@@ -329,6 +329,7 @@ pub fn marker(w: &mut CdrWriter, m: &MarkerSpec<'_>) {
     }
     w.sequence_len(0); // colors
     w.string(""); // texture_resource
+
     // texture: sensor_msgs/CompressedImage {header, format, data}
     header(w, 0, "");
     w.string("");
@@ -336,6 +337,7 @@ pub fn marker(w: &mut CdrWriter, m: &MarkerSpec<'_>) {
     w.sequence_len(0); // uv_coordinates
     w.string(""); // text
     w.string(""); // mesh_resource
+
     // mesh_file: visualization_msgs/MeshFile {filename, data}
     w.string("");
     w.bytes(&[]);
