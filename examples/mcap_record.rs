@@ -18,12 +18,17 @@ use rand_chacha::ChaCha8Rng;
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let out = args.first().map(String::as_str).unwrap_or("episode.mcap");
-    let mut scenario = Scenario::load(args.get(1).map(String::as_str).unwrap_or("slow-3"))?;
+    let scenario = Scenario::load(args.get(1).map(String::as_str).unwrap_or("slow-3"))?;
     let evader = args.get(2).map(String::as_str).unwrap_or("flee");
     let episodes: u64 = args.get(3).map(|s| s.parse()).transpose()?.unwrap_or(1);
-    if let Some(h) = args.get(4) {
-        scenario.time.horizon = h.parse()?;
-    }
+    let scenario = match args.get(4) {
+        Some(h) => {
+            let mut spec = scenario.to_spec();
+            spec.time.horizon = h.parse()?;
+            spec.check("mcap_record")?
+        }
+        None => scenario,
+    };
     let mut agent =
         baseline(evader, &scenario).ok_or_else(|| anyhow::anyhow!("unknown evader {evader}"))?;
     let mut env = Env::new(&scenario);

@@ -855,7 +855,7 @@ impl McapRecorder {
         w.f64(b.total);
         w.f64(r.min_distance);
         w.bool(r.terminated);
-        w.bool(r.truncated);
+        w.bool(false); // the game never truncates (`truncated` stays in the message for tools)
         self.send(|t| &mut t.reward, ns)
     }
 
