@@ -7,7 +7,7 @@ use crate::sim::{Action, AgentState, Vec2};
 use rand::{Rng, RngCore};
 
 /// Names accepted by [`baseline`].
-pub const BASELINES: &[&str] = &["random", "straight", "flee"];
+pub const BASELINES: &[&str] = &["random", "straight", "flee", "planner"];
 
 /// A baseline evader by name, or `None` if the name is not one.
 pub fn baseline(name: &str, scenario: &Scenario) -> Option<Box<dyn Agent>> {
@@ -16,6 +16,7 @@ pub fn baseline(name: &str, scenario: &Scenario) -> Option<Box<dyn Agent>> {
         "random" => Some(Box::new(RandomEvader)),
         "straight" => Some(Box::new(StraightEvader { motion })),
         "flee" => Some(Box::new(FleeEvader::new(scenario))),
+        "planner" => Some(Box::new(crate::planner::Planner::with_defaults(scenario))),
         _ => None,
     }
 }

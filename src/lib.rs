@@ -13,6 +13,7 @@ pub mod evaders;
 pub mod experiment;
 pub mod fsutil;
 pub mod learners;
+pub mod planner;
 pub mod policy;
 pub mod qtable;
 pub mod report;

@@ -1,0 +1,474 @@
+//! `planner`: an evader that searches with the game's own step. It is the ceiling the learners are
+//! measured against: the same five actions (eq. 20), but decided by looking ahead in an exact copy
+//! of the game rather than by a learned value.
+//!
+//! Why a copy is exact: the simulator is deterministic, and no pursuit strategy keeps state across
+//! steps (`drives` takes `&mut self`, but `Pure`, `Intercept`, `Encircle` and `VoronoiPursuit` read
+//! only the world and their fixed settings), so installing the true world into a private [`Env`]
+//! and stepping it reproduces the real episode bit for bit for any sequence of evader actions. The
+//! only episode fact not in the world is the fast regime's start distances (§IV-B), which the
+//! planner remembers from the world it sees at step 0 ([`Env::set_world`] of that start, then
+//! [`Env::restore_mid_episode`] of the current world).
+//!
+//! The search: each candidate plan holds one heading (or the idle action) for a number of decisions,
+//! optionally a second heading for a few more, and then lets the [`FleeEvader`] policy finish the
+//! horizon. Every candidate is rolled out to `horizon` decisions ahead (or the episode's end) and
+//! scored: a capture is worse than anything that survives, and a later capture is less bad; in the
+//! slow regime (Definition 1) a survivor scores its smallest distance to a pursuer along the
+//! rollout; in the fast regime it scores progress on the escape rule, the smallest gain of any
+//! pursuer's distance over its start distance, plus a capped safety margin. The best plan is
+//! committed; its first action is played, and later decisions continue it unless a re-plan is due
+//! (every `replan_interval` decisions) or the world is not the one the plan predicted. The
+//! committed plan is always among the candidates of the next search, so a re-plan only switches to
+//! something strictly better.
+//!
+//! Deterministic (no random draw at all: ties go to the earlier candidate in a fixed order) and
+//! allocation-free per decision once built: candidates are enumerated on the fly, and the rollout
+//! runs on the private `Env`, whose step allocates nothing.
+
+use crate::agent::{ActMode, Agent, Percept};
+use crate::evaders::FleeEvader;
+use crate::scenario::{ActionFrame, Regime, Scenario, MAX_PURSUERS};
+use crate::sim::{Action, AgentState, Env, Outcome, Vec2, World};
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Planner settings. Every field has a default; unknown keys are refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerConfig {
+    /// Decisions each rollout looks ahead (cut short by the episode's end). Long enough to see a
+    /// pursuer's approach through (a closing speed of ~30 m/s covers 300 m in 10 s), short enough
+    /// that the `flee` continuation stays a fair guess of what the planner will later do.
+    pub horizon: u32,
+    /// Number of evenly spread world headings a plan can hold (the first along +x); 4 gives the
+    /// four driving actions, 8 adds the diagonals (played as alternating actions).
+    pub headings: u32,
+    /// How many decisions the first segment holds its heading (one candidate per heading per
+    /// value); values >= `horizon` hold it for the whole rollout.
+    pub hold_steps: Vec<u32>,
+    /// Holds of an optional second heading after the first segment (empty: single segments only).
+    /// Pairs multiply the candidates by `headings * second_hold_steps.len()`, so they are only
+    /// tried after a first segment of `second_after` decisions.
+    pub second_hold_steps: Vec<u32>,
+    /// Length of the first segment of the two-segment candidates.
+    pub second_after: u32,
+    /// Also try holding the idle action (coasting), as a first segment.
+    pub idle: bool,
+    /// A full search every this many decisions; in between the committed plan is played.
+    pub replan_interval: u32,
+    /// Search budget per decision, in simulated steps: candidates past it are skipped (the
+    /// committed plan and the pure `flee` plan are always evaluated). Trades strength for speed.
+    pub budget: u32,
+    /// Fast regime: distances beyond this (m) add nothing to a plan's safety margin, so the escape
+    /// progress decides between safe plans.
+    pub safe_distance: f64,
+    /// Fast regime: weight of the (capped) safety margin against the escape progress (m per m).
+    pub safety_weight: f64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            horizon: 60,
+            headings: 8,
+            hold_steps: vec![1, 3, 8, 20, 60],
+            second_hold_steps: Vec::new(),
+            second_after: 5,
+            idle: false,
+            replan_interval: 1,
+            budget: 20_000,
+            safe_distance: 150.0,
+            safety_weight: 1.0,
+        }
+    }
+}
+
+/// A planner setting that cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("planner.{key} {message}")]
+pub struct PlannerConfigError {
+    pub key: &'static str,
+    pub message: String,
+}
+
+impl PlannerConfig {
+    /// Checks every value; the error names the key and the value.
+    pub fn validate(&self) -> Result<(), PlannerConfigError> {
+        let bad = |key, message: String| Err(PlannerConfigError { key, message });
+        if self.horizon == 0 {
+            return bad("horizon", "must be >= 1, got 0".into());
+        }
+        if !(1..=64).contains(&self.headings) {
+            return bad(
+                "headings",
+                format!("must be in 1..=64, got {}", self.headings),
+            );
+        }
+        if self.hold_steps.is_empty() || self.hold_steps.contains(&0) {
+            return bad(
+                "hold_steps",
+                format!(
+                    "must be a non-empty list of values >= 1, got {:?}",
+                    self.hold_steps
+                ),
+            );
+        }
+        if self.second_hold_steps.contains(&0) {
+            return bad(
+                "second_hold_steps",
+                format!("values must be >= 1, got {:?}", self.second_hold_steps),
+            );
+        }
+        if self.second_after == 0 {
+            return bad("second_after", "must be >= 1, got 0".into());
+        }
+        if self.replan_interval == 0 {
+            return bad("replan_interval", "must be >= 1, got 0".into());
+        }
+        if self.budget == 0 {
+            return bad("budget", "must be >= 1, got 0".into());
+        }
+        if !(self.safe_distance.is_finite() && self.safe_distance >= 0.0) {
+            return bad(
+                "safe_distance",
+                format!("must be finite and >= 0, got {}", self.safe_distance),
+            );
+        }
+        if !(self.safety_weight.is_finite() && self.safety_weight >= 0.0) {
+            return bad(
+                "safety_weight",
+                format!("must be finite and >= 0, got {}", self.safety_weight),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// What a plan segment does each decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Move {
+    /// Fly towards this world heading (unit vector).
+    Heading(Vec2),
+    /// Hold the idle action.
+    Idle,
+}
+
+/// One held move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Segment {
+    how: Move,
+    steps: u32,
+}
+
+/// Up to two held segments from `start_step` on, then `flee`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Plan {
+    start_step: u32,
+    segments: [Segment; 2],
+    len: usize,
+}
+
+impl Plan {
+    fn flee(start_step: u32) -> Plan {
+        let none = Segment {
+            how: Move::Idle,
+            steps: 0,
+        };
+        Plan {
+            start_step,
+            segments: [none; 2],
+            len: 0,
+        }
+    }
+
+    fn with(start_step: u32, segments: &[Segment]) -> Plan {
+        let mut p = Plan::flee(start_step);
+        p.segments[..segments.len()].copy_from_slice(segments);
+        p.len = segments.len();
+        p
+    }
+
+    /// The segment in force at `step`, or `None` once the plan has handed over to `flee`.
+    fn segment_at(&self, step: u32) -> Option<&Segment> {
+        let mut elapsed = step.saturating_sub(self.start_step);
+        for s in &self.segments[..self.len] {
+            if elapsed < s.steps {
+                return Some(s);
+            }
+            elapsed -= s.steps;
+        }
+        None
+    }
+}
+
+/// How a rollout went, comparable as one number (larger is better).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Scored {
+    score: f64,
+    outcome: Option<Outcome>,
+}
+
+/// Any failure scores below this; any success above its negation.
+const DECISIVE: f64 = 1e9;
+
+/// The planning evader.
+pub struct Planner {
+    config: PlannerConfig,
+    env: Env,
+    flee: FleeEvader,
+    frame: ActionFrame,
+    dt: f64,
+    drive_accel: f64,
+    drag_per_mass: f64,
+    regime: Regime,
+    pursuers: usize,
+    /// Unit vectors of the held headings (built once).
+    headings: Vec<Vec2>,
+    /// The start state of the episode being played (fast regime's reference distances).
+    start: Option<World>,
+    /// The step of the last decision, to notice a new episode that does not start at step 0.
+    last_step: Option<u32>,
+    /// The committed plan, the world it expects at the next decision, and when it was chosen.
+    plan: Option<Plan>,
+    expected: Option<World>,
+    planned_at: u32,
+    /// Flee's act wants an RNG; it never draws from it.
+    rng: ChaCha8Rng,
+    /// Simulated steps of the last decision (for benchmarks and budget checks).
+    last_cost: u32,
+}
+
+impl Planner {
+    /// A planner for `scenario` with the given settings (validated).
+    pub fn new(scenario: &Scenario, config: PlannerConfig) -> Result<Planner, PlannerConfigError> {
+        config.validate()?;
+        let p = &scenario.physics;
+        let headings = (0..config.headings)
+            .map(|i| Vec2::from_angle(std::f64::consts::TAU * i as f64 / config.headings as f64))
+            .collect();
+        Ok(Planner {
+            env: Env::new(scenario),
+            flee: FleeEvader::new(scenario),
+            frame: p.action_frame,
+            dt: scenario.time.dt,
+            drive_accel: p.evader_thrust_ratio * p.gravity,
+            drag_per_mass: p.drag / p.mass,
+            regime: scenario.regime,
+            pursuers: scenario.pursuers,
+            headings,
+            start: None,
+            last_step: None,
+            plan: None,
+            expected: None,
+            planned_at: 0,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            last_cost: 0,
+            config,
+        })
+    }
+
+    /// A planner with the default settings.
+    pub fn with_defaults(scenario: &Scenario) -> Planner {
+        Planner::new(scenario, PlannerConfig::default()).expect("the defaults are valid")
+    }
+
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    /// Simulated steps the last decision cost.
+    pub fn last_cost(&self) -> u32 {
+        self.last_cost
+    }
+
+    /// The action whose next velocity points most along `wanted` (as `flee` turns a direction
+    /// into one of the five actions).
+    fn towards(&self, evader: &AgentState, wanted: Vec2) -> Action {
+        let mut best = (Action::Idle, f64::NEG_INFINITY);
+        for a in Action::ALL {
+            let u = a.drive(self.frame, evader.vel);
+            let next =
+                evader.vel + (u * self.drive_accel - evader.vel * self.drag_per_mass) * self.dt;
+            let score = next.dot(wanted) + 1e-9 * u.norm();
+            if score > best.1 {
+                best = (a, score);
+            }
+        }
+        best.0
+    }
+
+    /// The action `plan` plays in `world`.
+    fn plan_action(&mut self, plan: &Plan, world: &World) -> Action {
+        match plan.segment_at(world.step) {
+            Some(Segment {
+                how: Move::Heading(h),
+                ..
+            }) => self.towards(&world.evader, *h),
+            Some(Segment {
+                how: Move::Idle, ..
+            }) => Action::Idle,
+            None => {
+                let percept = Percept {
+                    observation: &[],
+                    world,
+                };
+                self.flee.act(&percept, ActMode::Greedy, &mut self.rng)
+            }
+        }
+    }
+
+    /// Rolls `plan` out from `now` for up to `horizon` steps and scores it.
+    fn rollout(&mut self, plan: &Plan, now: &World) -> (Scored, u32) {
+        self.env.restore_mid_episode(*now);
+        let n = self.pursuers;
+        let mut start_d = [0.0f64; MAX_PURSUERS];
+        if let Some(s) = &self.start {
+            s.distances(&mut start_d);
+        }
+        let mut closest = f64::INFINITY;
+        let mut steps = 0u32;
+        let mut outcome = None;
+        while steps < self.config.horizon {
+            let world = *self.env.world();
+            let action = self.plan_action(plan, &world);
+            let r = self.env.step(action);
+            steps += 1;
+            closest = closest.min(r.min_distance);
+            if r.outcome.is_some() {
+                outcome = r.outcome;
+                break;
+            }
+        }
+        let t = steps as f64;
+        let score = match outcome {
+            Some(Outcome::Captured) => -DECISIVE + t,
+            Some(Outcome::Timeout) => -0.5 * DECISIVE,
+            Some(Outcome::Escaped) => match self.regime {
+                Regime::Slow => DECISIVE + closest,
+                Regime::Fast => DECISIVE - 1e3 * t + closest.min(self.config.safe_distance),
+            },
+            None => match self.regime {
+                Regime::Slow => closest,
+                Regime::Fast => {
+                    let mut d = [0.0f64; MAX_PURSUERS];
+                    self.env.world().distances(&mut d);
+                    let progress = (0..n)
+                        .map(|i| d[i] - start_d[i])
+                        .fold(f64::INFINITY, f64::min);
+                    progress + self.config.safety_weight * closest.min(self.config.safe_distance)
+                }
+            },
+        };
+        (Scored { score, outcome }, steps)
+    }
+
+    /// Searches from `now` and commits the best plan.
+    fn search(&mut self, now: &World) {
+        let start = self.start.unwrap_or(*now);
+        self.env.set_world(start);
+        let step = now.step;
+        let budget = self.config.budget;
+        let mut cost = 0u32;
+        let mut best: Option<(Plan, f64)> = None;
+        let mut consider = |this: &mut Planner, plan: Plan, cost: &mut u32, forced: bool| {
+            if !forced && *cost >= budget {
+                return;
+            }
+            let (s, used) = this.rollout(&plan, now);
+            *cost += used;
+            if best.is_none_or(|(_, b)| s.score > b) {
+                best = Some((plan, s.score));
+            }
+        };
+        if let Some(p) = self.plan {
+            consider(self, p, &mut cost, true);
+        }
+        consider(self, Plan::flee(step), &mut cost, true);
+        let hold = std::mem::take(&mut self.config.hold_steps);
+        let second = std::mem::take(&mut self.config.second_hold_steps);
+        let mut moves = [Move::Idle; 65];
+        let mut m = 0;
+        for h in &self.headings {
+            moves[m] = Move::Heading(*h);
+            m += 1;
+        }
+        if self.config.idle {
+            moves[m] = Move::Idle;
+            m += 1;
+        }
+        for &how in &moves[..m] {
+            for &k in &hold {
+                let seg = Segment { how, steps: k };
+                consider(self, Plan::with(step, &[seg]), &mut cost, false);
+            }
+        }
+        let after = self.config.second_after;
+        for &how in &moves[..m] {
+            for &how2 in &moves[..m] {
+                if how2 == how {
+                    continue;
+                }
+                for &k2 in &second {
+                    let a = Segment { how, steps: after };
+                    let b = Segment {
+                        how: how2,
+                        steps: k2,
+                    };
+                    consider(self, Plan::with(step, &[a, b]), &mut cost, false);
+                }
+            }
+        }
+        self.config.hold_steps = hold;
+        self.config.second_hold_steps = second;
+        self.plan = best.map(|(p, _)| p);
+        self.planned_at = step;
+        self.last_cost = cost;
+    }
+}
+
+impl Agent for Planner {
+    fn name(&self) -> &str {
+        "planner"
+    }
+
+    fn act(&mut self, percept: &Percept<'_>, _mode: ActMode, _rng: &mut dyn RngCore) -> Action {
+        let now = *percept.world;
+        // A new episode: remember its start state and drop the old plan. Joined mid-episode, the
+        // planner takes the first world it sees as the start (exact in the slow regime only).
+        if now.step == 0 || self.last_step.is_none_or(|s| now.step <= s) {
+            self.start = Some(now);
+            self.plan = None;
+            self.expected = None;
+        }
+        self.last_step = Some(now.step);
+        let on_track = self.plan.is_some() && self.expected == Some(now);
+        let due = now.step >= self.planned_at + self.config.replan_interval;
+        self.last_cost = 0;
+        if !on_track || due {
+            if !on_track {
+                self.plan = None;
+            }
+            self.search(&now);
+        }
+        let plan = self.plan.expect("a search always commits a plan");
+        let action = self.plan_action(&plan, &now);
+        // The world this action leads to, so the next decision can tell whether it is on track.
+        self.env.set_world(self.start.unwrap_or(now));
+        self.env.restore_mid_episode(now);
+        self.env.step(action);
+        self.expected = Some(*self.env.world());
+        action
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        PlannerConfig::default().validate().unwrap();
+    }
+}
