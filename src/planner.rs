@@ -77,7 +77,7 @@ impl Default for PlannerConfig {
             second_hold_steps: Vec::new(),
             second_after: 5,
             idle: false,
-            replan_interval: 1,
+            replan_interval: 4,
             budget: 20_000,
             safe_distance: 150.0,
             safety_weight: 1.0,
@@ -224,6 +224,8 @@ pub struct Planner {
     drag_per_mass: f64,
     regime: Regime,
     pursuers: usize,
+    /// First step at which the fast regime's escape rule applies, ceil(t_min / dt).
+    min_play_steps: u32,
     /// Unit vectors of the held headings (built once).
     headings: Vec<Vec2>,
     /// The start state of the episode being played (fast regime's reference distances).
@@ -234,6 +236,8 @@ pub struct Planner {
     plan: Option<Plan>,
     expected: Option<World>,
     planned_at: u32,
+    /// The committed plan's rollout ended in a failure: search again at every decision.
+    plan_fails: bool,
     /// Flee's act wants an RNG; it never draws from it.
     rng: ChaCha8Rng,
     /// Simulated steps of the last decision (for benchmarks and budget checks).
@@ -257,12 +261,14 @@ impl Planner {
             drag_per_mass: p.drag / p.mass,
             regime: scenario.regime,
             pursuers: scenario.pursuers,
+            min_play_steps: (scenario.time.min_play / scenario.time.dt).ceil() as u32,
             headings,
             start: None,
             last_step: None,
             plan: None,
             expected: None,
             planned_at: 0,
+            plan_fails: false,
             rng: ChaCha8Rng::seed_from_u64(0),
             last_cost: 0,
             config,
@@ -330,6 +336,9 @@ impl Planner {
         let mut closest = f64::INFINITY;
         let mut steps = 0u32;
         let mut outcome = None;
+        // Fast regime: the best escape progress at a step where escaping counts (after t_min).
+        let mut progress = f64::NEG_INFINITY;
+        let mut d = [0.0f64; MAX_PURSUERS];
         while steps < self.config.horizon {
             let world = *self.env.world();
             let action = self.plan_action(plan, &world);
@@ -339,6 +348,11 @@ impl Planner {
             if r.outcome.is_some() {
                 outcome = r.outcome;
                 break;
+            }
+            if self.regime == Regime::Fast && self.env.world().step >= self.min_play_steps {
+                self.env.world().distances(&mut d);
+                let p = (0..n).map(|i| d[i] - start_d[i]).fold(f64::INFINITY, f64::min);
+                progress = progress.max(p);
             }
         }
         let t = steps as f64;
@@ -352,11 +366,11 @@ impl Planner {
             None => match self.regime {
                 Regime::Slow => closest,
                 Regime::Fast => {
-                    let mut d = [0.0f64; MAX_PURSUERS];
-                    self.env.world().distances(&mut d);
-                    let progress = (0..n)
-                        .map(|i| d[i] - start_d[i])
-                        .fold(f64::INFINITY, f64::min);
+                    if progress == f64::NEG_INFINITY {
+                        // The rollout ended before t_min: judge where it got to.
+                        self.env.world().distances(&mut d);
+                        progress = (0..n).map(|i| d[i] - start_d[i]).fold(f64::INFINITY, f64::min);
+                    }
                     progress + self.config.safety_weight * closest.min(self.config.safe_distance)
                 }
             },
@@ -371,15 +385,15 @@ impl Planner {
         let step = now.step;
         let budget = self.config.budget;
         let mut cost = 0u32;
-        let mut best: Option<(Plan, f64)> = None;
+        let mut best: Option<(Plan, Scored)> = None;
         let mut consider = |this: &mut Planner, plan: Plan, cost: &mut u32, forced: bool| {
             if !forced && *cost >= budget {
                 return;
             }
             let (s, used) = this.rollout(&plan, now);
             *cost += used;
-            if best.is_none_or(|(_, b)| s.score > b) {
-                best = Some((plan, s.score));
+            if best.is_none_or(|(_, b)| s.score > b.score) {
+                best = Some((plan, s));
             }
         };
         if let Some(p) = self.plan {
@@ -422,7 +436,12 @@ impl Planner {
         }
         self.config.hold_steps = hold;
         self.config.second_hold_steps = second;
-        self.plan = best.map(|(p, _)| p);
+        let (plan, scored) = best.expect("at least the flee plan was rolled out");
+        self.plan = Some(plan);
+        self.plan_fails = matches!(
+            scored.outcome,
+            Some(Outcome::Captured | Outcome::Timeout)
+        );
         self.planned_at = step;
         self.last_cost = cost;
     }
@@ -444,7 +463,7 @@ impl Agent for Planner {
         }
         self.last_step = Some(now.step);
         let on_track = self.plan.is_some() && self.expected == Some(now);
-        let due = now.step >= self.planned_at + self.config.replan_interval;
+        let due = self.plan_fails || now.step >= self.planned_at + self.config.replan_interval;
         self.last_cost = 0;
         if !on_track || due {
             if !on_track {
