@@ -43,7 +43,7 @@ pub enum Command {
         /// Override the number of pursuers (3..=8).
         #[arg(long)]
         pursuers: Option<usize>,
-        /// Evader: random, straight or flee.
+        /// Evader: random, straight, flee or planner.
         #[arg(long, default_value = "flee")]
         evader: String,
         /// Episode seed.
@@ -116,8 +116,8 @@ pub struct TrainArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
-    /// A policy file, or a baseline: random, straight, flee.
-    #[arg(long, value_name = "FILE|random|straight|flee")]
+    /// A policy file, or a baseline: random, straight, flee, planner.
+    #[arg(long, value_name = "FILE|random|straight|flee|planner")]
     pub policy: String,
     /// Built-in scenario name or path to a .toml file.
     #[arg(long)]
@@ -144,7 +144,7 @@ pub struct CompareArgs {
     /// Scenarios (built-in names or .toml paths).
     #[arg(long, num_args = 1.., required = true)]
     pub scenarios: Vec<String>,
-    /// Agents: qtable, qtable-grid, qtable-kmeans, dqn (trained); random, straight, flee
+    /// Agents: qtable, qtable-grid, qtable-kmeans, dqn (trained); random, straight, flee, planner
     /// (evaluated only).
     #[arg(long, num_args = 1.., default_values_t = ["qtable".to_string(), "dqn".to_string()])]
     pub agents: Vec<String>,
@@ -348,7 +348,7 @@ pub struct WatchArgs {
     /// Run seed of both learners; with --policy, the base of the held-out episode seeds.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Replay this policy file, or a baseline evader (random, straight, flee), instead of training.
+    /// Replay this policy file, or a baseline evader (random, straight, flee, planner), instead of training.
     #[arg(long)]
     pub policy: Option<String>,
 }

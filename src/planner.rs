@@ -485,9 +485,120 @@ impl Agent for Planner {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::episode::play_episode;
+    use crate::seeds::train_episode_seed;
+
+    /// Plays training-stream episode `i` (never a held-out one) and returns its actions.
+    fn episode(s: &Scenario, agent: &mut dyn Agent, i: u64) -> (Outcome, Vec<Action>) {
+        let mut env = Env::new(s);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut actions = Vec::new();
+        let summary = play_episode(
+            &mut env,
+            agent,
+            train_episode_seed(7, i),
+            ActMode::Greedy,
+            &mut rng,
+            |_, step| actions.extend(step.map(|(a, _)| a)),
+        );
+        (summary.outcome, actions)
+    }
 
     #[test]
-    fn defaults_are_valid() {
+    fn defaults_are_valid_and_unknown_keys_are_refused() {
         PlannerConfig::default().validate().unwrap();
+        let parsed: PlannerConfig = toml::from_str("horizon = 30").unwrap();
+        assert_eq!(parsed.horizon, 30);
+        assert_eq!(parsed.budget, PlannerConfig::default().budget);
+        assert!(toml::from_str::<PlannerConfig>("horizn = 30").is_err());
+    }
+
+    #[test]
+    fn invalid_settings_name_their_key() {
+        let cases: [(&str, fn(&mut PlannerConfig)); 7] = [
+            ("horizon", |c| c.horizon = 0),
+            ("headings", |c| c.headings = 0),
+            ("hold_steps", |c| c.hold_steps.clear()),
+            ("second_hold_steps", |c| c.second_hold_steps = vec![0]),
+            ("replan_interval", |c| c.replan_interval = 0),
+            ("budget", |c| c.budget = 0),
+            ("safe_distance", |c| c.safe_distance = f64::NAN),
+        ];
+        let s = Scenario::load("slow-3").unwrap();
+        for (key, spoil) in cases {
+            let mut c = PlannerConfig::default();
+            spoil(&mut c);
+            let err = c.validate().unwrap_err();
+            assert_eq!(err.key, key);
+            let text = err.to_string();
+            assert!(text.starts_with(&format!("planner.{key} ")), "{text}");
+            assert!(!text.contains('\n'), "{text}");
+            assert!(Planner::new(&s, c).is_err());
+        }
+    }
+
+    #[test]
+    fn same_episode_same_actions_and_no_state_leaks_between_episodes() {
+        for name in ["slow-3", "fast-3"] {
+            let s = Scenario::load(name).unwrap();
+            let mut a = Planner::with_defaults(&s);
+            let mut b = Planner::with_defaults(&s);
+            let first = episode(&s, &mut a, 0);
+            assert_eq!(first, episode(&s, &mut b, 0), "{name}");
+            // `a` has played episode 0 before episode 1; a fresh planner has not.
+            let after = episode(&s, &mut a, 1);
+            let fresh = episode(&s, &mut Planner::with_defaults(&s), 1);
+            assert_eq!(after, fresh, "{name}");
+        }
+    }
+
+    /// On training-stream episodes, fixed once measured: the planner survives every slow-3 one
+    /// and escapes more fast-3 ones than `flee`.
+    #[test]
+    fn beats_flee_on_fixed_training_episodes() {
+        let count = |s: &Scenario, agent: &mut dyn Agent, n: u64| {
+            (0..n)
+                .filter(|&i| episode(s, agent, i).0 == Outcome::Escaped)
+                .count()
+        };
+        let slow = Scenario::load("slow-3").unwrap();
+        let planner = count(&slow, &mut Planner::with_defaults(&slow), 8);
+        let flee = count(&slow, &mut FleeEvader::new(&slow), 8);
+        assert_eq!((planner, flee), (8, FLEE_SLOW), "slow-3 planner vs flee");
+        let fast = Scenario::load("fast-3").unwrap();
+        let planner = count(&fast, &mut Planner::with_defaults(&fast), 24);
+        let flee = count(&fast, &mut FleeEvader::new(&fast), 24);
+        assert_eq!((planner, flee), (PLANNER_FAST, FLEE_FAST), "fast-3 planner vs flee");
+    }
+
+    const FLEE_SLOW: usize = 3;
+    const PLANNER_FAST: usize = 8;
+    const FLEE_FAST: usize = 5;
+
+    #[test]
+    fn a_search_stays_within_its_budget() {
+        let s = Scenario::load("slow-4").unwrap();
+        let config = PlannerConfig {
+            budget: 500,
+            replan_interval: 1,
+            ..PlannerConfig::default()
+        };
+        let horizon = config.horizon;
+        let mut p = Planner::new(&s, config).unwrap();
+        let mut env = Env::new(&s);
+        env.reset(train_episode_seed(7, 3));
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for _ in 0..50 {
+            let percept = Percept {
+                observation: &[],
+                world: env.world(),
+            };
+            let a = p.act(&percept, ActMode::Greedy, &mut rng);
+            // The last candidate may start just under the budget and run a whole horizon.
+            assert!(p.last_cost() > 0 && p.last_cost() < 500 + horizon, "{}", p.last_cost());
+            if env.step(a).outcome.is_some() {
+                break;
+            }
+        }
     }
 }
