@@ -13,14 +13,17 @@
 //! The search: each candidate plan holds one heading (or the idle action) for a number of decisions,
 //! optionally a second heading for a few more, and then lets the [`FleeEvader`] policy finish the
 //! horizon. Every candidate is rolled out to `horizon` decisions ahead (or the episode's end) and
-//! scored: a capture is worse than anything that survives, and a later capture is less bad; in the
-//! slow regime (Definition 1) a survivor scores its smallest distance to a pursuer along the
-//! rollout; in the fast regime it scores progress on the escape rule, the smallest gain of any
-//! pursuer's distance over its start distance, plus a capped safety margin. The best plan is
-//! committed; its first action is played, and later decisions continue it unless a re-plan is due
-//! (every `replan_interval` decisions) or the world is not the one the plan predicted. The
-//! committed plan is always among the candidates of the next search, so a re-plan only switches to
-//! something strictly better.
+//! scored. A capture (eqs. 3-4, swept) or a fast-regime timeout is worse than anything else, and a
+//! later capture is less bad; a success is better than anything else. Otherwise, in the slow regime
+//! (Definition 1: survive to T) a rollout scores its smallest distance to any pursuer; in the fast
+//! regime (§IV-B: after t_min, farther from every pursuer than at the start) it scores its best
+//! escape progress at a step where escaping counts, min_i (rho_i - rho_i(0)), plus a capped
+//! safety margin. The best plan is committed and played; a full search runs again every
+//! `replan_interval` decisions, at every decision while the committed plan's rollout ends in a
+//! failure, and whenever the world is not the one the plan predicted (someone else moved the
+//! evader). The committed plan is always among the candidates of the next search, so a re-plan
+//! only switches to something strictly better; and since the copy is exact, a plan that survived
+//! its rollout keeps surviving at least until a re-plan that is due before the rollout's end.
 //!
 //! Deterministic (no random draw at all: ties go to the earlier candidate in a fixed order) and
 //! allocation-free per decision once built: candidates are enumerated on the fly, and the rollout
@@ -35,6 +38,12 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// Planner settings. Every field has a default; unknown keys are refused.
+///
+/// The defaults were tuned on training-stream episodes only (`seeds::train_episode_seed(99, i)`):
+/// they survive every slow-3 and slow-4 episode tried (also with 6 and 8 pursuers), so the choices
+/// were made on the fast regime and on cost. A longer horizon (120, 200) or two-segment plans
+/// escaped no more fast-3 episodes at 2-5 times the cost, and re-planning every decision no more
+/// than every 4th (slow-4: every interval from 1 to 30 survived 100 of 100).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlannerConfig {
@@ -59,7 +68,8 @@ pub struct PlannerConfig {
     /// A full search every this many decisions; in between the committed plan is played.
     pub replan_interval: u32,
     /// Search budget per decision, in simulated steps: candidates past it are skipped (the
-    /// committed plan and the pure `flee` plan are always evaluated). Trades strength for speed.
+    /// committed plan and the pure `flee` plan are always evaluated). Trades strength for speed;
+    /// the default candidates need at most 42 x `horizon` = 2,520, so the default does not bind.
     pub budget: u32,
     /// Fast regime: distances beyond this (m) add nothing to a plan's safety margin, so the escape
     /// progress decides between safe plans.
@@ -351,7 +361,9 @@ impl Planner {
             }
             if self.regime == Regime::Fast && self.env.world().step >= self.min_play_steps {
                 self.env.world().distances(&mut d);
-                let p = (0..n).map(|i| d[i] - start_d[i]).fold(f64::INFINITY, f64::min);
+                let p = (0..n)
+                    .map(|i| d[i] - start_d[i])
+                    .fold(f64::INFINITY, f64::min);
                 progress = progress.max(p);
             }
         }
@@ -369,7 +381,9 @@ impl Planner {
                     if progress == f64::NEG_INFINITY {
                         // The rollout ended before t_min: judge where it got to.
                         self.env.world().distances(&mut d);
-                        progress = (0..n).map(|i| d[i] - start_d[i]).fold(f64::INFINITY, f64::min);
+                        progress = (0..n)
+                            .map(|i| d[i] - start_d[i])
+                            .fold(f64::INFINITY, f64::min);
                     }
                     progress + self.config.safety_weight * closest.min(self.config.safe_distance)
                 }
@@ -438,10 +452,7 @@ impl Planner {
         self.config.second_hold_steps = second;
         let (plan, scored) = best.expect("at least the flee plan was rolled out");
         self.plan = Some(plan);
-        self.plan_fails = matches!(
-            scored.outcome,
-            Some(Outcome::Captured | Outcome::Timeout)
-        );
+        self.plan_fails = matches!(scored.outcome, Some(Outcome::Captured | Outcome::Timeout));
         self.planned_at = step;
         self.last_cost = cost;
     }
@@ -463,7 +474,9 @@ impl Agent for Planner {
         }
         self.last_step = Some(now.step);
         let on_track = self.plan.is_some() && self.expected == Some(now);
-        let due = self.plan_fails || now.step >= self.planned_at + self.config.replan_interval;
+        // Never play a plan past the end of the rollout that checked it.
+        let interval = self.config.replan_interval.min(self.config.horizon);
+        let due = self.plan_fails || now.step >= self.planned_at + interval;
         self.last_cost = 0;
         if !on_track || due {
             if !on_track {
@@ -515,7 +528,8 @@ mod tests {
 
     #[test]
     fn invalid_settings_name_their_key() {
-        let cases: [(&str, fn(&mut PlannerConfig)); 7] = [
+        type Spoil = fn(&mut PlannerConfig);
+        let cases: [(&str, Spoil); 7] = [
             ("horizon", |c| c.horizon = 0),
             ("headings", |c| c.headings = 0),
             ("hold_steps", |c| c.hold_steps.clear()),
@@ -568,7 +582,11 @@ mod tests {
         let fast = Scenario::load("fast-3").unwrap();
         let planner = count(&fast, &mut Planner::with_defaults(&fast), 24);
         let flee = count(&fast, &mut FleeEvader::new(&fast), 24);
-        assert_eq!((planner, flee), (PLANNER_FAST, FLEE_FAST), "fast-3 planner vs flee");
+        assert_eq!(
+            (planner, flee),
+            (PLANNER_FAST, FLEE_FAST),
+            "fast-3 planner vs flee"
+        );
     }
 
     const FLEE_SLOW: usize = 3;
@@ -595,7 +613,11 @@ mod tests {
             };
             let a = p.act(&percept, ActMode::Greedy, &mut rng);
             // The last candidate may start just under the budget and run a whole horizon.
-            assert!(p.last_cost() > 0 && p.last_cost() < 500 + horizon, "{}", p.last_cost());
+            assert!(
+                p.last_cost() > 0 && p.last_cost() < 500 + horizon,
+                "{}",
+                p.last_cost()
+            );
             if env.step(a).outcome.is_some() {
                 break;
             }
