@@ -7,7 +7,7 @@ use crate::sim::{Action, AgentState, Vec2};
 use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
 
-/// The hand-written evaders, by the name the CLI and reports use.
+/// The evaders that are not trained, by the name the CLI and reports use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum BaselineKind {
@@ -17,14 +17,17 @@ pub enum BaselineKind {
     Straight,
     /// Repulsion from the pursuers, off the walls, through the widest gap.
     Flee,
+    /// Search over held headings with the game's own step: the ceiling ([`crate::planner`]).
+    Planner,
 }
 
 impl BaselineKind {
     /// Every baseline, in report order.
-    pub const ALL: [BaselineKind; 3] = [
+    pub const ALL: [BaselineKind; 4] = [
         BaselineKind::Random,
         BaselineKind::Straight,
         BaselineKind::Flee,
+        BaselineKind::Planner,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -32,6 +35,7 @@ impl BaselineKind {
             BaselineKind::Random => "random",
             BaselineKind::Straight => "straight",
             BaselineKind::Flee => "flee",
+            BaselineKind::Planner => "planner",
         }
     }
 
@@ -53,6 +57,7 @@ impl BaselineKind {
                 motion: Motion::of(scenario),
             }),
             BaselineKind::Flee => Box::new(FleeEvader::new(scenario)),
+            BaselineKind::Planner => Box::new(crate::planner::Planner::with_defaults(scenario)),
         }
     }
 }

@@ -25,7 +25,8 @@ fn find_python() -> Option<PathBuf> {
         assert!(p.exists(), "EVASION_PYTHON={} does not exist", p.display());
         return Some(p);
     }
-    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let venv = root.join(".venv/bin/python");
     if venv.exists() {
         return Some(venv);
     }
@@ -34,7 +35,20 @@ fn find_python() -> Option<PathBuf> {
         .output()
         .map(|o| o.status.success())
         .unwrap_or(false);
-    ok.then(|| PathBuf::from("python3"))
+    if !ok {
+        return None;
+    }
+    // A fresh checkout: make the pinned environment once, so `cargo test` alone is enough.
+    let made = Command::new("bash")
+        .arg(root.join("scripts/py-test-env.sh"))
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    assert!(
+        made,
+        "scripts/py-test-env.sh could not create .venv (python3 -m venv and PyPI access needed)"
+    );
+    Some(venv)
 }
 
 fn rng(seed: u64) -> ChaCha8Rng {

@@ -1,7 +1,8 @@
 //! Scenario files: the shipped set loads, bad input is refused with the key named, and the
 //! calibrated scenarios leave room for learning (the calibration rule in the README).
 
-use evasion::calibrate::{calibrate, meets_rule};
+use evasion::calibrate::{calibrate_one, meets_rule};
+use evasion::evaders::BaselineKind;
 use evasion::scenario::{builtin_names, Scenario, ScenarioError};
 
 #[test]
@@ -80,7 +81,14 @@ fn calibrated_scenarios_meet_the_calibration_rule() {
         .iter()
         .map(|n| Scenario::load(n).unwrap())
         .collect();
-    let rows = calibrate(&list, 300, 0).unwrap();
+    // The rule reads `random` and `flee` only; the planner's 300-episode searches stay out of the
+    // test suite (`evasion calibrate` runs it).
+    let mut rows = Vec::new();
+    for s in &list {
+        for e in [BaselineKind::Random, BaselineKind::Flee] {
+            rows.push(calibrate_one(s, e, 300, 0).unwrap());
+        }
+    }
     for s in &list {
         assert_eq!(
             meets_rule(&rows, &s.name),
