@@ -42,6 +42,7 @@ pub fn calibrate_one(
         episodes,
         seed_base,
         record: None,
+        record_mcap: None,
     };
     let summary = evaluate_baseline(evader, scenario, &settings)?;
     let (lo, hi) = wilson_interval(summary.captured, episodes, Z_95);

@@ -45,9 +45,12 @@ pub enum Command {
         /// Episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Output CSV path.
-        #[arg(long)]
-        out: PathBuf,
+        /// Output CSV path (+ FILE.meta.json).
+        #[arg(long, required_unless_present = "mcap")]
+        out: Option<PathBuf>,
+        /// Also (or only) write the episode as a ROS 2 bag (MCAP) that Rviz 2 and Foxglove open.
+        #[arg(long, value_name = "FILE")]
+        mcap: Option<PathBuf>,
     },
     /// Play every baseline evader on every shipped scenario and print capture rates.
     Calibrate {
@@ -137,6 +140,10 @@ pub struct EvalArgs {
     /// Write every episode as DIR/episode_<i>.csv (+ .meta.json); DIR must be new or empty.
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
+    /// Write every episode, one after another, into FILE as a ROS 2 bag (MCAP) that Rviz 2 and
+    /// Foxglove open.
+    #[arg(long, value_name = "FILE")]
+    pub record_mcap: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -300,6 +307,7 @@ fn eval(args: EvalArgs) -> Result<()> {
         episodes: args.episodes,
         seed_base: args.seed_base,
         record: args.record,
+        record_mcap: args.record_mcap,
     };
     let summary = experiment::eval::evaluate(&EvalAgent::parse(&args.policy), &scenario, &settings)
         .map_err(flag_named)?;
@@ -390,12 +398,17 @@ pub fn run(cli: Cli) -> Result<()> {
             evader,
             seed,
             out,
+            mcap,
         }) => {
             let s = Scenario::load_with_pursuers(&scenario, pursuers)?;
-            println!(
-                "{}",
-                crate::rollout::rollout_baseline(&s, evader, seed, &out)?
-            );
+            let line = crate::rollout::rollout_baseline(
+                &s,
+                evader,
+                seed,
+                out.as_deref(),
+                mcap.as_deref(),
+            )?;
+            println!("{line}");
             Ok(())
         }
         Some(Command::Calibrate {

@@ -171,34 +171,61 @@ pub fn record_episode(
     Ok(summary)
 }
 
-/// `evasion rollout`: one greedy episode of a baseline evader from `seed`, written as `csv_path`
-/// and its sidecar; returns the line the command prints.
+/// `evasion rollout`: one greedy episode of a baseline evader from `seed`, written as a CSV at
+/// `csv_path` (with its sidecar) and/or as an MCAP file at `mcap_path`; returns the line the
+/// command prints.
 pub fn rollout_baseline(
     scenario: &Scenario,
     evader: crate::evaders::BaselineKind,
     seed: u64,
-    csv_path: &Path,
+    csv_path: Option<&Path>,
+    mcap_path: Option<&Path>,
 ) -> Result<String, crate::experiment::ExperimentError> {
+    use crate::agent::ActMode;
     use rand::SeedableRng;
-    let mut agent = evader.build(scenario);
     let mut env = Env::new(scenario);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(crate::seeds::agent_seed(seed));
-    let summary = record_episode(
-        &mut env,
-        agent.as_mut(),
-        seed,
-        crate::agent::ActMode::Greedy,
-        &mut rng,
-        csv_path,
-    )
-    .map_err(|e| crate::experiment::ExperimentError::io(csv_path, e))?;
+    // Each writer plays the episode from the same fresh start, so both files hold the same one.
+    let rng = || rand_chacha::ChaCha8Rng::seed_from_u64(crate::seeds::agent_seed(seed));
+    let mut wrote = Vec::new();
+    let mut summary = None;
+    if let Some(csv) = csv_path {
+        let mut agent = evader.build(scenario);
+        let s = record_episode(
+            &mut env,
+            agent.as_mut(),
+            seed,
+            ActMode::Greedy,
+            &mut rng(),
+            csv,
+        )
+        .map_err(|e| crate::experiment::ExperimentError::io(csv, e))?;
+        summary = Some(s);
+        wrote.push(csv.display().to_string());
+        wrote.push(meta_path(csv).display().to_string());
+    }
+    if let Some(mcap) = mcap_path {
+        let mut agent = evader.build(scenario);
+        let s = crate::record::record_episode_mcap(
+            &mut env,
+            agent.as_mut(),
+            seed,
+            ActMode::Greedy,
+            &mut rng(),
+            mcap,
+        )?;
+        summary = Some(s);
+        wrote.push(mcap.display().to_string());
+    }
+    let summary = summary.ok_or(crate::experiment::ExperimentError::Invalid {
+        key: "out",
+        message: "or mcap must name a file to write".into(),
+    })?;
     Ok(format!(
-        "{}: {} after {:.0} s (closest approach {:.1} m); wrote {} and {}",
+        "{}: {} after {:.0} s (closest approach {:.1} m); wrote {}",
         scenario.name,
         summary.outcome.as_str(),
         summary.survival_s,
         summary.closest_m,
-        csv_path.display(),
-        meta_path(csv_path).display()
+        wrote.join(" and ")
     ))
 }

@@ -116,6 +116,7 @@ fn shipped_policies_load_and_reproduce_their_recorded_evaluation() {
             episodes: recorded["episodes"].as_u64().unwrap(),
             seed_base: recorded["seed_base"].as_u64().unwrap(),
             record: None,
+            record_mcap: None,
         };
         let summary =
             evaluate_policy(&file, &path.display().to_string(), &scenario, &settings).unwrap();

@@ -48,6 +48,8 @@ pub struct EvalSettings {
     pub seed_base: u64,
     /// Write every episode as `episode_<i>.csv` (+ `.meta.json`) into this folder.
     pub record: Option<PathBuf>,
+    /// Write every episode, one after another, into this rosbag2 MCAP file ([`crate::record`]).
+    pub record_mcap: Option<PathBuf>,
 }
 
 /// The result of an evaluation (what `evasion eval --json` prints).
@@ -155,6 +157,9 @@ pub fn evaluate_with(
     settings: &EvalSettings,
 ) -> Result<EvalSummary, ExperimentError> {
     check_settings(settings)?;
+    if let Some(path) = &settings.record_mcap {
+        return evaluate_into_mcap(make_agent, label, scenario, settings, path);
+    }
     let episodes: Vec<EpisodeSummary> = (0..settings.episodes)
         .into_par_iter()
         .map_init(
@@ -180,6 +185,69 @@ pub fn evaluate_with(
             },
         )
         .collect::<Result<_, _>>()?;
+    let summary = EvalSummary::from_episodes(label, scenario, settings.seed_base, &episodes);
+    if let Some(dir) = &settings.record {
+        let path = dir.join("summary.json");
+        let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
+        crate::fsutil::write_atomic(&path, json.as_bytes())
+            .map_err(|e| ExperimentError::io(&path, e))?;
+    }
+    Ok(summary)
+}
+
+/// Episodes recorded in parallel per chunk and written in index order, so the file is the same
+/// for any thread count and memory holds one chunk of traces at a time.
+const MCAP_CHUNK: u64 = 64;
+
+/// [`evaluate_with`] that also writes every episode into one MCAP file (and the CSVs, if asked).
+fn evaluate_into_mcap(
+    make_agent: &(dyn Fn() -> Box<dyn Agent> + Sync),
+    label: &str,
+    scenario: &Scenario,
+    settings: &EvalSettings,
+    path: &Path,
+) -> Result<EvalSummary, ExperimentError> {
+    use crate::record::{EpisodeTrace, McapRecorder};
+    let mut recorder = McapRecorder::create(path, scenario, label)?;
+    let mut episodes = Vec::with_capacity(settings.episodes as usize);
+    let mut start = 0;
+    while start < settings.episodes {
+        let end = (start + MCAP_CHUNK).min(settings.episodes);
+        let played: Vec<(EpisodeSummary, EpisodeTrace)> = (start..end)
+            .into_par_iter()
+            .map_init(
+                || (Env::new(scenario), make_agent()),
+                |(env, agent), i| {
+                    let seed = eval_episode_seed(settings.seed_base, i);
+                    let mut rng = ChaCha8Rng::seed_from_u64(agent_seed(seed));
+                    EpisodeTrace::play(env, agent.as_mut(), seed, ActMode::Greedy, &mut rng)
+                },
+            )
+            .collect();
+        for (i, (summary, trace)) in (start..end).zip(played) {
+            recorder.write_trace(&trace)?;
+            if let Some(dir) = &settings.record {
+                // The same episode again for its CSV: the game and greedy agents are
+                // deterministic, and the RNG is seeded from the episode alone.
+                let csv = dir.join(format!("episode_{i}.csv"));
+                let mut env = Env::new(scenario);
+                let mut agent = make_agent();
+                let mut rng = ChaCha8Rng::seed_from_u64(agent_seed(trace.seed));
+                record_episode(
+                    &mut env,
+                    agent.as_mut(),
+                    trace.seed,
+                    ActMode::Greedy,
+                    &mut rng,
+                    &csv,
+                )
+                .map_err(|e| ExperimentError::io(&csv, e))?;
+            }
+            episodes.push(summary);
+        }
+        start = end;
+    }
+    recorder.finish()?;
     let summary = EvalSummary::from_episodes(label, scenario, settings.seed_base, &episodes);
     if let Some(dir) = &settings.record {
         let path = dir.join("summary.json");
@@ -247,6 +315,7 @@ mod tests {
             episodes: 12,
             seed_base: 5,
             record: None,
+            record_mcap: None,
         };
         let run = |threads| {
             rayon::ThreadPoolBuilder::new()
@@ -265,6 +334,7 @@ mod tests {
             episodes: 0,
             seed_base: 0,
             record: None,
+            record_mcap: None,
         };
         assert!(evaluate_baseline(BaselineKind::Flee, &s, &settings).is_err());
     }

@@ -34,6 +34,8 @@ pub enum ExperimentError {
     Policy(#[from] PolicyError),
     #[error(transparent)]
     Plot(#[from] PlotError),
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
     #[error("{path}: {source}")]
     Io {
         path: String,

@@ -149,6 +149,7 @@ impl CompareSpec {
             episodes: self.eval_episodes,
             seed_base: self.eval_seed_base,
             record: None,
+            record_mcap: None,
         }
     }
 }
