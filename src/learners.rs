@@ -111,16 +111,14 @@ impl LearnerConfig {
     pub fn preset(preset: Preset) -> Self {
         match preset {
             Preset::Paper => LearnerConfig::default(),
+            // The sweep's winner on slow-3 (README, "The evader that wins"): a 100-step horizon
+            // (discount 0.99) with 5-step returns, and the best of the snapshots validated every
+            // 250k env steps. Polyak targets, larger batches, a decaying step size, Double DQN and
+            // slower exploration were each measured on top of it and did not help.
             Preset::Tuned => {
                 let mut c = LearnerConfig::default();
-                let d = &mut c.dqn;
-                d.discount = 0.99;
-                d.n_step = 5;
-                d.polyak_tau = Some(0.005);
-                d.batch_size = 128;
-                d.double_dqn = true;
-                d.learning_rate_end = Some(5e-5);
-                d.learning_rate_decay_steps = 3_000_000;
+                c.dqn.discount = 0.99;
+                c.dqn.n_step = 5;
                 c.selection = SelectionConfig {
                     every: 250_000,
                     episodes: 100,

@@ -227,8 +227,10 @@ pub struct App {
     /// Ticks per second of the run loop, to show the drawing speed in steps per second.
     pub tick_rate: f64,
     pub status: Option<Status>,
-    /// Where `s` writes the policies.
+    /// Where `s` writes the policies and `m` the episode on screen.
     pub save_dir: PathBuf,
+    /// The game, for `m`'s recordings (absent in tests that draw without one).
+    scenario: Option<crate::scenario::Scenario>,
     saves_outstanding: Vec<SaveResult>,
     saves_expected: usize,
     trainers: Vec<TrainerHandle>,
@@ -266,6 +268,7 @@ impl App {
             tick_rate: 30.0,
             status: None,
             save_dir: PathBuf::from("policies"),
+            scenario: None,
             saves_outstanding: Vec::new(),
             saves_expected: 0,
             trainers: Vec::new(),
@@ -349,6 +352,7 @@ impl App {
             KeyCode::Tab => self.cycle_drawn(1),
             KeyCode::BackTab => self.cycle_drawn(self.learners.len().saturating_sub(1)),
             KeyCode::Char('s') => self.save(),
+            KeyCode::Char('m') => self.save_episode_mcap(),
             _ => {}
         }
     }
@@ -605,5 +609,49 @@ impl App {
     pub fn with_save_dir(mut self, dir: &Path) -> Self {
         self.save_dir = dir.to_path_buf();
         self
+    }
+
+    /// The game being shown, which `m` needs to write its recordings.
+    pub fn with_scenario(mut self, scenario: &crate::scenario::Scenario) -> Self {
+        self.scenario = Some(scenario.clone());
+        self
+    }
+
+    /// Where `m` writes the episode on screen:
+    /// `<save_dir>/dashboard-<scenario>-<source>-ep<index>.mcap`.
+    pub fn episode_mcap_path(&self, source: &str, index: u64) -> PathBuf {
+        self.save_dir.join(format!(
+            "dashboard-{}-{source}-ep{index}.mcap",
+            self.info.name
+        ))
+    }
+
+    /// Writes the episode being drawn, whole, as a ROS 2 bag (MCAP) beside the saved policies.
+    pub fn save_episode_mcap(&mut self) {
+        let (Some(playback), Some(scenario)) = (&self.playback, &self.scenario) else {
+            self.set_status(StatusKind::Info, "no episode on screen to record yet");
+            return;
+        };
+        let e = &playback.episode;
+        let path = self.episode_mcap_path(&e.source, e.index);
+        let written = std::fs::create_dir_all(&self.save_dir)
+            .map_err(|err| format!("cannot create {}: {err}", self.save_dir.display()))
+            .and_then(|()| {
+                crate::record::write_frames(
+                    &path, scenario, &e.source, e.seed, &e.frames, e.outcome,
+                )
+                .map_err(|err| err.to_string())
+            });
+        match written {
+            Ok(summary) => self.set_status(
+                StatusKind::Success,
+                format!(
+                    "wrote {} ({} messages)",
+                    summary.path.display(),
+                    summary.messages
+                ),
+            ),
+            Err(err) => self.set_status(StatusKind::Error, err),
+        }
     }
 }

@@ -31,7 +31,7 @@ use crossterm::event::Event;
 use ratatui::backend::Backend;
 use ratatui::Terminal;
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use worker::{spawn_replay, spawn_trainer, TrainerSpec, WorkerSettings};
 
@@ -142,7 +142,8 @@ pub fn run_training(
     ensure_terminal()?;
     let names: Vec<&str> = learners.iter().map(|(n, _)| n.as_str()).collect();
     let mut app = App::training(ScenarioInfo::from(&options.scenario), &names)
-        .with_save_dir(&options.save_dir);
+        .with_save_dir(&options.save_dir)
+        .with_scenario(&options.scenario);
     let mut handles = Vec::new();
     for (name, learner) in learners {
         handles.push(spawn_trainer(TrainerSpec {
@@ -167,7 +168,9 @@ pub fn run_replay(
     seed_base: u64,
 ) -> anyhow::Result<()> {
     ensure_terminal()?;
-    let mut app = App::replay(ScenarioInfo::from(scenario), label);
+    let mut app = App::replay(ScenarioInfo::from(scenario), label)
+        .with_save_dir(Path::new("policies"))
+        .with_scenario(scenario);
     app.attach_replay(spawn_replay(label.to_string(), scenario, agent, seed_base)?);
     finish(&mut app)
 }
@@ -210,7 +213,6 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
     use crate::policy::PolicyFile;
     use crate::scenario::DEFAULT_SCENARIO;
     use anyhow::Context;
-    use std::path::Path;
 
     let load = |name: &str| Scenario::load_with_pursuers(name, request.pursuers);
     let Some(policy) = &request.policy else {

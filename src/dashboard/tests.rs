@@ -790,3 +790,40 @@ fn a_panicking_training_thread_stops_the_dashboard_with_its_message() {
         "{failure}"
     );
 }
+
+#[test]
+fn m_writes_the_episode_on_screen_as_a_ros2_bag() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut app = App::training(info(), &["qtable", "dqn"])
+        .with_save_dir(dir.path())
+        .with_scenario(&scenario());
+    app.on_event(Event::Key(KeyEvent::from(KeyCode::Char('m'))));
+    assert!(app.status.as_ref().unwrap().text.contains("no episode"));
+    app.apply_snapshot(
+        0,
+        with_recording(recording("qtable", 12, 30, Outcome::Captured)),
+    );
+    app.on_tick();
+    app.on_event(Event::Key(KeyEvent::from(KeyCode::Char('m'))));
+    let path = app.episode_mcap_path("qtable", 12);
+    let status = app.status.clone().unwrap();
+    assert_eq!(status.kind, StatusKind::Success, "{}", status.text);
+    let buf = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&buf).unwrap().unwrap();
+    let stats = summary.stats.unwrap();
+    let odom = summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/evader/odom")
+        .unwrap()
+        .id;
+    // One odometry message per frame: the start state and 30 steps.
+    assert_eq!(stats.channel_message_counts[&odom], 31);
+    assert!(!summary.channels.values().any(|c| c.topic == "/reward"
+        && stats
+            .channel_message_counts
+            .get(&c.id)
+            .copied()
+            .unwrap_or(0)
+            > 0));
+}

@@ -625,6 +625,7 @@ fn render_footer(app: &App, area: Rect, buf: &mut Buffer) {
             text(" save  ".into()),
         ]);
     }
+    spans.extend([key("m"), text(" bag  ".into())]);
     spans.extend([key("q"), text(" quit".into())]);
     Line::from(spans).render(area, buf);
 }

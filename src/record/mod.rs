@@ -522,7 +522,21 @@ impl McapRecorder {
         let Some(mut ep) = self.episode.take() else {
             return Err(self.usage("record_step called outside an episode (call begin_episode)"));
         };
-        let result = self.record_step_in(&mut ep, world, step);
+        let start = step.is_none();
+        let result = self.record_step_in(&mut ep, world, step, start);
+        self.episode = Some(ep);
+        result
+    }
+
+    /// Records a world without the step that led to it (a recording of states alone, such as
+    /// the dashboard's): poses, trails and markers, no `/reward`. The first frame of an episode is
+    /// its start state.
+    pub fn record_frame(&mut self, world: &World) -> Result<(), RecordError> {
+        let Some(mut ep) = self.episode.take() else {
+            return Err(self.usage("record_frame called outside an episode (call begin_episode)"));
+        };
+        let start = !ep.started;
+        let result = self.record_step_in(&mut ep, world, None, start);
         self.episode = Some(ep);
         result
     }
@@ -532,6 +546,7 @@ impl McapRecorder {
         ep: &mut Episode,
         world: &World,
         step: Option<(Action, &StepResult)>,
+        start: bool,
     ) -> Result<(), RecordError> {
         if world.pursuer_count() != self.n {
             return Err(self.usage(format!(
@@ -540,7 +555,7 @@ impl McapRecorder {
                 self.n
             )));
         }
-        match (ep.started, step.is_some()) {
+        match (ep.started, !start) {
             (false, true) => {
                 return Err(self.usage(format!(
                     "episode {}: the first record_step must be the start state (None)",
@@ -612,11 +627,11 @@ impl McapRecorder {
             }
         }
         let eps = 1e-9;
-        if step.is_none() || t - ep.last_path_t >= self.options.path_period_s - eps {
+        if start || t - ep.last_path_t >= self.options.path_period_s - eps {
             ep.last_path_t = t;
             self.write_paths(ep, world, ns)?;
         }
-        if step.is_none() {
+        if start {
             ep.last_marker_t = t;
             self.write_markers(ns, true)?;
         } else if t - ep.last_marker_t >= self.options.marker_period_s - eps {
@@ -1160,6 +1175,25 @@ impl Drop for McapRecorder {
         drop(self.writer.take());
         let _ = std::fs::remove_file(&self.tmp);
     }
+}
+
+/// Writes one episode known only by its states (`frames`: the start state, then the world after
+/// every step) as a one-episode MCAP file; what the dashboard's `m` key saves.
+pub fn write_frames(
+    path: &Path,
+    scenario: &Scenario,
+    label: &str,
+    seed: u64,
+    frames: &[World],
+    outcome: Outcome,
+) -> Result<RecordSummary, RecordError> {
+    let mut rec = McapRecorder::create(path, scenario, label)?;
+    rec.begin_episode(seed)?;
+    for world in frames {
+        rec.record_frame(world)?;
+    }
+    rec.end_episode(outcome)?;
+    rec.finish()
 }
 
 /// One episode kept in memory, to be written later with [`McapRecorder::write_trace`]: parallel
