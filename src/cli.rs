@@ -72,6 +72,30 @@ pub enum Command {
     Eval(EvalArgs),
     /// Train and evaluate the grid scenarios x agents x seeds and write a report.
     Compare(CompareArgs),
+    /// Distill the planner into the DQN's network (DAgger) and write it as a DQN policy file.
+    Distill {
+        /// Built-in scenario name or path to a .toml file.
+        #[arg(long)]
+        scenario: String,
+        /// Override the number of pursuers.
+        #[arg(long)]
+        pursuers: Option<usize>,
+        /// Seed of the network's initialisation and of the training episodes.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// DAgger iterations (the first plays the planner).
+        #[arg(long, default_value_t = crate::distill::DistillConfig::default().iterations)]
+        iterations: usize,
+        /// Episodes per iteration.
+        #[arg(long, default_value_t = crate::distill::DistillConfig::default().episodes)]
+        episodes: u64,
+        /// Passes over the data after each iteration.
+        #[arg(long, default_value_t = crate::distill::DistillConfig::default().epochs)]
+        epochs: usize,
+        /// The policy file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Debug, clap::Args)]
@@ -409,6 +433,33 @@ pub fn run(cli: Cli) -> Result<()> {
                 mcap.as_deref(),
             )?;
             println!("{line}");
+            Ok(())
+        }
+        Some(Command::Distill {
+            scenario,
+            pursuers,
+            seed,
+            iterations,
+            episodes,
+            epochs,
+            out,
+        }) => {
+            let s = Scenario::load_with_pursuers(&scenario, pursuers)?;
+            let config = crate::distill::DistillConfig {
+                iterations,
+                episodes,
+                epochs,
+                ..Default::default()
+            };
+            let policy = crate::distill::distill(&s, &config, seed, &command_line(), |r| {
+                eprintln!(
+                    "iteration {}: {} labelled states, episodes played {:.3} success, agreement {:.3}, loss {:.4}",
+                    r.iteration, r.samples, r.play_success, r.agreement, r.loss
+                )
+            })
+            .map_err(anyhow::Error::msg)?;
+            policy.save(&out)?;
+            println!("wrote {}", out.display());
             Ok(())
         }
         Some(Command::Calibrate {

@@ -16,6 +16,7 @@ pub mod calibrate;
 pub mod cli;
 pub mod codec;
 pub mod dashboard;
+pub mod distill;
 pub mod dqn;
 pub mod episode;
 pub mod evaders;
