@@ -6,7 +6,7 @@ use crate::dqn::agent::{Dqn, DqnConfig, DqnConfigError, GreedyDqn};
 use crate::evaders::BaselineKind;
 use crate::policy::{PolicyError, PolicyFile};
 use crate::qtable::{self, DiscretizerConfig, QTable, QTableConfig, QTableError};
-use crate::scenario::Scenario;
+use crate::scenario::{Regime, Scenario};
 use crate::train::selection::SelectionConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -107,25 +107,27 @@ pub enum LearnerError {
 }
 
 impl LearnerConfig {
-    /// The settings of `preset`.
-    pub fn preset(preset: Preset) -> Self {
-        match preset {
-            Preset::Paper => LearnerConfig::default(),
-            // The sweep's winner on slow-3 (README, "The evader that wins"): a 100-step horizon
-            // (discount 0.99) with 5-step returns, and the best of the snapshots validated every
-            // 250k env steps. Polyak targets, larger batches, a decaying step size, Double DQN and
-            // slower exploration were each measured on top of it and did not help.
-            Preset::Tuned => {
-                let mut c = LearnerConfig::default();
-                c.dqn.discount = 0.99;
-                c.dqn.n_step = 5;
-                c.selection = SelectionConfig {
-                    every: 250_000,
-                    episodes: 100,
-                };
-                c
-            }
+    /// The settings of `preset` for a game of `regime`.
+    pub fn preset(preset: Preset, regime: Regime) -> Self {
+        let mut c = LearnerConfig::default();
+        if preset == Preset::Paper {
+            return c;
         }
+        // Measured in the README's sweep ("The evader that wins"): the best of the snapshots
+        // validated every 250k env steps helps in both regimes. In the slow one a 100-step
+        // horizon (discount 0.99) with 5-step returns helps too; in the fast one, where success
+        // comes within the first minute or not at all, it hurts, and the paper's discount stays.
+        // Polyak targets, larger batches, a decaying step size, Double DQN and slower exploration
+        // were measured on top and did not help.
+        c.selection = SelectionConfig {
+            every: 250_000,
+            episodes: 100,
+        };
+        if regime == Regime::Slow {
+            c.dqn.discount = 0.99;
+            c.dqn.n_step = 5;
+        }
+        c
     }
 
     /// `base` with the keys of the TOML config `text` overriding its own; `origin` names the
@@ -265,13 +267,18 @@ mod tests {
 
     #[test]
     fn a_config_file_overrides_only_the_keys_it_names() {
-        let tuned = LearnerConfig::preset(Preset::Tuned);
+        let tuned = LearnerConfig::preset(Preset::Tuned, Regime::Slow);
+        assert_eq!(tuned.dqn.n_step, 5);
+        assert_eq!(
+            LearnerConfig::preset(Preset::Tuned, Regime::Fast).dqn,
+            LearnerConfig::default().dqn
+        );
         let c =
             LearnerConfig::from_toml_over(&tuned, "[dqn]\ndiscount = 0.95\n", "c.toml").unwrap();
         assert_eq!(c.dqn.discount, 0.95);
         assert_eq!(c.dqn.n_step, tuned.dqn.n_step);
         assert_eq!(c.selection, tuned.selection);
-        let paper = LearnerConfig::preset(Preset::Paper);
+        let paper = LearnerConfig::preset(Preset::Paper, Regime::Fast);
         let c =
             LearnerConfig::from_toml_over(&paper, "[selection]\nevery = 10\n", "c.toml").unwrap();
         assert_eq!(c.selection.every, 10);

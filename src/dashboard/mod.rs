@@ -218,8 +218,10 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
     let Some(policy) = &request.policy else {
         let name = request.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO);
         let scenario = load(name)?;
-        // The Q-table on the hand-made feature grid: no fitting pass before training can start.
-        let config = LearnerConfig::default().with_discretizer(DiscretizerKind::Grid);
+        // The tuned learners (snapshot selection aside, which belongs to run folders), the Q-table
+        // on the hand-made feature grid: no fitting pass before training can start.
+        let config = LearnerConfig::preset(crate::learners::Preset::Tuned, scenario.regime)
+            .with_discretizer(DiscretizerKind::Grid);
         let learners = [LearnerKind::Qtable, LearnerKind::Dqn]
             .into_iter()
             .map(|kind| {

@@ -186,7 +186,7 @@ impl RunRequest {
     /// Loads the scenario and learner settings and checks every value.
     pub fn resolve(&self) -> Result<RunConfig, ExperimentError> {
         let scenario = Scenario::load_with_pursuers(&self.scenario, self.pursuers)?;
-        let base = LearnerConfig::preset(self.preset);
+        let base = LearnerConfig::preset(self.preset, scenario.regime);
         let mut learner = match &self.config {
             Some(path) => {
                 let text = fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
