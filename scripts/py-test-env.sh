@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Creates .venv in the repository with the pinned Python packages that tests/mcap_read.py needs
-# (Foxglove's mcap reader and its ROS 2 CDR decoder). tests/mcap_python.rs uses .venv/bin/python
-# when it exists (or $EVASION_PYTHON). Needs python3 with the venv module and pip access to PyPI.
+# Creates .venv in the repository with the pinned Python packages that tests/mcap_read.py
+# and tests/mcap_rosbags.py need (Foxglove's mcap reader and its ROS 2 CDR decoder; rosbags with
+# its ROS 2 Humble typestore). tests/mcap_python.rs uses .venv/bin/python when it exists (or
+# $EVASION_PYTHON), and runs this script again when that venv lacks a package. Safe to re-run.
+# Needs python3 with the venv module and pip access to PyPI.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 python="${PYTHON:-python3}"
@@ -10,4 +12,6 @@ if [ ! -x "$root/.venv/bin/python" ]; then
 fi
 "$root/.venv/bin/python" -m pip install --quiet --disable-pip-version-check \
     -r "$root/tests/mcap_requirements.txt"
-"$root/.venv/bin/python" -c 'import mcap, mcap_ros2.reader; print("py-test-env: ok:", mcap.__version__)'
+"$root/.venv/bin/python" -c 'import mcap, mcap_ros2.reader, rosbags.rosbag2, rosbags.typesys
+from importlib.metadata import version
+print("py-test-env: ok: mcap", mcap.__version__, "rosbags", version("rosbags"))'

@@ -188,6 +188,20 @@ pub fn rollout_baseline(
     let rng = || rand_chacha::ChaCha8Rng::seed_from_u64(crate::seeds::agent_seed(seed));
     let mut wrote = Vec::new();
     let mut summary = None;
+    // The bag first: its path is the likelier to be refused, and then no CSV is left behind.
+    if let Some(mcap) = mcap_path {
+        let mut agent = evader.build(scenario);
+        let s = crate::record::record_episode_mcap(
+            &mut env,
+            agent.as_mut(),
+            seed,
+            ActMode::Greedy,
+            &mut rng(),
+            mcap,
+        )?;
+        summary = Some(s);
+        wrote.push(mcap.display().to_string());
+    }
     if let Some(csv) = csv_path {
         let mut agent = evader.build(scenario);
         let s = record_episode(
@@ -202,19 +216,6 @@ pub fn rollout_baseline(
         summary = Some(s);
         wrote.push(csv.display().to_string());
         wrote.push(meta_path(csv).display().to_string());
-    }
-    if let Some(mcap) = mcap_path {
-        let mut agent = evader.build(scenario);
-        let s = crate::record::record_episode_mcap(
-            &mut env,
-            agent.as_mut(),
-            seed,
-            ActMode::Greedy,
-            &mut rng(),
-            mcap,
-        )?;
-        summary = Some(s);
-        wrote.push(mcap.display().to_string());
     }
     let summary = summary.ok_or(crate::experiment::ExperimentError::Invalid {
         key: "out",

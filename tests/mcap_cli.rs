@@ -92,3 +92,35 @@ fn eval_records_every_episode_in_order_and_rollout_matches_its_csv() {
     );
     assert_eq!(c["/episode"], 2);
 }
+
+#[test]
+fn an_unwritable_mcap_path_is_a_one_line_error_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for bad in ["no/such/dir/x.mcap", "/proc/x.mcap", "slash.mcap/"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_evasion"))
+            .current_dir(d)
+            .args([
+                "eval",
+                "--policy",
+                "flee",
+                "--scenario",
+                "slow-3",
+                "--episodes",
+                "3",
+                "--record-mcap",
+                bad,
+            ])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "eval --record-mcap {bad} succeeded");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+        assert!(stderr.contains(bad.trim_end_matches('/')), "{stderr}");
+        // It fails before playing: no evaluation summary was printed.
+        assert!(!String::from_utf8_lossy(&out.stdout).contains("success rate"));
+        let left: Vec<_> = std::fs::read_dir(d).unwrap().collect();
+        assert!(left.is_empty(), "{bad} left {left:?}");
+        assert!(!Path::new("/proc/x.mcap").exists());
+    }
+}

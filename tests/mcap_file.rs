@@ -14,7 +14,7 @@ use mcap::records::Record;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 struct Played {
     steps: Vec<u32>,
@@ -146,14 +146,14 @@ fn file_reads_back_as_a_rosbag2_mcap() {
     assert_eq!(count(&format!("/pursuer_{n}/odom")), states);
     assert_eq!(count("/reward"), steps);
     assert_eq!(count("/episode"), 4);
-    // dt = 1 s: markers at the start and every 10 s; paths at the start, every 5 s and at the end.
+    // dt = 1 s: markers at the start and every 60 s; paths at the start, every 10 s and at the end.
     assert_eq!(scenario.time.dt, 1.0);
-    let markers: u64 = played.steps.iter().map(|&s| 1 + s as u64 / 10).sum();
+    let markers: u64 = played.steps.iter().map(|&s| 1 + s as u64 / 60).sum();
     assert_eq!(count("/markers"), markers);
     let paths: u64 = played
         .steps
         .iter()
-        .map(|&s| 1 + s as u64 / 5 + (s % 5 != 0) as u64)
+        .map(|&s| 1 + s as u64 / 10 + (s % 10 != 0) as u64)
         .sum();
     assert_eq!(count("/evader/path"), paths, "paths are decimated in time");
     assert_eq!(
@@ -343,6 +343,28 @@ fn failures_name_the_file_and_leave_nothing_behind() {
     let msg = err.to_string();
     assert!(msg.contains("x.mcap") && !msg.contains('\n'), "{msg}");
 
+    // Paths that can never be written fail at create, in one line naming the path, and leave
+    // nothing behind: a file in /proc (no regular files can be made there), a path ending in a
+    // slash, an existing directory.
+    let trailing = format!("{}/", dir.path().join("slash.mcap").display());
+    let existing = dir.path().join("existing.mcap");
+    std::fs::create_dir(&existing).unwrap();
+    for bad in [
+        PathBuf::from("/proc/x.mcap"),
+        PathBuf::from(&trailing),
+        existing.clone(),
+    ] {
+        let err = McapRecorder::create(&bad, &scenario, "flee").err().unwrap();
+        let msg = err.to_string();
+        let shown = bad.display().to_string();
+        assert!(msg.contains(&shown) && !msg.contains('\n'), "{msg}");
+        assert!(!Path::new("/proc/x.mcap").exists());
+    }
+    assert!(!dir.path().join("slash.mcap").exists());
+    assert!(std::fs::read_dir(&existing).unwrap().next().is_none());
+    no_temporaries(dir.path());
+    std::fs::remove_dir(&existing).unwrap();
+
     // Misuse is an error naming the file, not a panic.
     let path = dir.path().join("misuse.mcap");
     let mut rec = McapRecorder::create(&path, &scenario, "flee").unwrap();
@@ -360,12 +382,12 @@ fn failures_name_the_file_and_leave_nothing_behind() {
     assert!(!path.exists());
     no_temporaries(dir.path());
 
-    // A target that cannot be replaced (a non-empty directory): finish fails, naming the file, and
-    // the temporary is removed.
+    // A target that cannot be replaced (a non-empty directory made after the recorder opened):
+    // finish fails, naming the file, and the temporary is removed.
     let blocked = dir.path().join("blocked.mcap");
+    let mut rec = McapRecorder::create(&blocked, &scenario, "flee").unwrap();
     std::fs::create_dir(&blocked).unwrap();
     std::fs::write(blocked.join("x"), b"x").unwrap();
-    let mut rec = McapRecorder::create(&blocked, &scenario, "flee").unwrap();
     rec.begin_episode(1).unwrap();
     rec.record_step(env.world(), None).unwrap();
     let err = rec.finish().unwrap_err();

@@ -1,6 +1,12 @@
-//! A real, independent client decodes our MCAP files: tests/mcap_read.py (Foxglove's `mcap` and
-//! `mcap-ros2-support` from PyPI) decodes every message through the embedded schemas and checks
-//! the values against the CSV trajectory of the same episode.
+//! Real, independent clients decode our MCAP files and check the values against the CSV
+//! trajectory of the same episode:
+//! - tests/mcap_read.py (Foxglove's `mcap` and `mcap-ros2-support` from PyPI) decodes every
+//!   message through the schemas embedded in the file;
+//! - tests/mcap_rosbags.py (`rosbags` from PyPI: its own MCAP reader and CDR deserializer)
+//!   deserializes every standard-typed message with rosbags' ROS 2 Humble typestore, re-serializes
+//!   it to the same bytes, and reads the file a second time as a rosbag2 bag directory whose
+//!   metadata.yaml is the file's own `serialized_metadata`.
+//! A CSV with one position changed must make the rosbags check fail.
 //!
 //! Python: `$EVASION_PYTHON` if set, else `.venv/bin/python` in the repository (made by
 //! `scripts/py-test-env.sh`), else `python3` on PATH. Without any python3 the test is skipped
@@ -17,7 +23,7 @@ use evasion::sim::Env;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output};
 
 fn find_python() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("EVASION_PYTHON") {
@@ -55,9 +61,14 @@ fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(agent_seed(seed))
 }
 
-fn run_reader(python: &Path, mcap: &Path, csv: &Path, episodes: usize) {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/mcap_read.py");
-    let out = Command::new(python)
+const READERS: [(&str, &str); 2] = [
+    ("tests/mcap_read.py", "mcap_read: OK"),
+    ("tests/mcap_rosbags.py", "mcap_rosbags: OK"),
+];
+
+fn run_script(python: &Path, script: &str, mcap: &Path, csv: &Path, episodes: usize) -> Output {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join(script);
+    Command::new(python)
         .arg(&script)
         .arg("--mcap")
         .arg(mcap)
@@ -66,16 +77,50 @@ fn run_reader(python: &Path, mcap: &Path, csv: &Path, episodes: usize) {
         .arg("--episodes")
         .arg(episodes.to_string())
         .output()
-        .expect("run python");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    println!("{stdout}");
-    assert!(
-        out.status.success(),
-        "tests/mcap_read.py failed on {}:\n{stdout}\n{stderr}",
-        mcap.display()
-    );
-    assert!(stdout.contains("mcap_read: OK"), "{stdout}");
+        .expect("run python")
+}
+
+fn run_reader(python: &Path, mcap: &Path, csv: &Path, episodes: usize) {
+    for (script, ok) in READERS {
+        let out = run_script(python, script, mcap, csv, episodes);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        println!("{stdout}");
+        assert!(
+            out.status.success(),
+            "{script} failed on {}:\n{stdout}\n{stderr}",
+            mcap.display()
+        );
+        assert!(stdout.contains(ok), "{stdout}");
+    }
+}
+
+/// A copy of `csv` (and its .meta.json) at `to` with `column` of state `row` moved by `delta`.
+fn tampered_csv(csv: &Path, to: &Path, row: usize, column: &str, delta: f64) {
+    let text = std::fs::read_to_string(csv).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let col = lines[0].split(',').position(|c| c == column).unwrap();
+    let mut cells: Vec<String> = lines[row + 1].split(',').map(str::to_string).collect();
+    let v: f64 = cells[col].parse().unwrap();
+    cells[col] = format!("{}", v + delta);
+    lines[row + 1] = cells.join(",");
+    std::fs::write(to, lines.join("\n") + "\n").unwrap();
+    std::fs::copy(
+        csv.with_extension("meta.json"),
+        to.with_extension("meta.json"),
+    )
+    .unwrap();
+}
+
+/// The python can import both readers' packages.
+fn probe(python: &Path) -> Output {
+    Command::new(python)
+        .args([
+            "-c",
+            "import mcap, mcap_ros2.reader, rosbags.rosbag2, rosbags.typesys",
+        ])
+        .output()
+        .expect("run python")
 }
 
 #[test]
@@ -86,17 +131,22 @@ fn python_mcap_ros2_decodes_our_files() {
         );
         return;
     };
-    let probe = Command::new(&python)
-        .args(["-c", "import mcap, mcap_ros2.reader"])
-        .output()
-        .expect("run python");
+    let mut probed = probe(&python);
+    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    if !probed.status.success() && python == venv {
+        // An older .venv without a newly pinned package: bring it up to tests/mcap_requirements.txt.
+        let _ = Command::new("bash")
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/py-test-env.sh"))
+            .status();
+        probed = probe(&python);
+    }
     assert!(
-        probe.status.success(),
-        "{} cannot import mcap / mcap_ros2 ({}); create the test environment with \
+        probed.status.success(),
+        "{} cannot import mcap / mcap_ros2 / rosbags ({}); create the test environment with \
          `scripts/py-test-env.sh` (python3 -m venv .venv && .venv/bin/pip install -r \
          tests/mcap_requirements.txt) or point EVASION_PYTHON at a python that has them",
         python.display(),
-        String::from_utf8_lossy(&probe.stderr).trim()
+        String::from_utf8_lossy(&probed.stderr).trim()
     );
     let dir = tempfile::tempdir().unwrap();
 
@@ -126,6 +176,23 @@ fn python_mcap_ros2_decodes_our_files() {
     .unwrap();
     assert_eq!(a, b);
     run_reader(&python, &mcap, &csv, 1);
+
+    // The rosbags check can fail: a position off by a micrometre, or a velocity off by 1 mm/s, in
+    // the CSV is a mismatch.
+    for (column, delta, what) in [("evader_x", 1e-6, "/tf"), ("p2_vy", 1e-3, "velocity")] {
+        let bad = dir.path().join(format!("bad_{column}.csv"));
+        tampered_csv(&csv, &bad, 40, column, delta);
+        let out = run_script(&python, "tests/mcap_rosbags.py", &mcap, &bad, 1);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success(),
+            "a wrong {column} passed the rosbags check"
+        );
+        assert!(
+            stderr.contains("mcap_rosbags: FAILED: state 40") && stderr.contains(what),
+            "{stderr}"
+        );
+    }
 
     // Three episodes in one file (fast regime, a random evader, footprints on): episode 0 is the
     // CSV's episode.

@@ -115,6 +115,12 @@ impl CdrWriter {
         self.buf.extend_from_slice(data);
     }
 
+    /// `float64[n]` of zeros (a covariance left unset): the same bytes as `f64_array(&[0.0; n])`.
+    pub fn f64_zeros(&mut self, n: usize) {
+        self.align(8);
+        self.buf.resize(self.buf.len() + 8 * n, 0);
+    }
+
     /// `float64[N]`: a fixed array, no count.
     pub fn f64_array(&mut self, values: &[f64]) {
         for &v in values {

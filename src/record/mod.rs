@@ -30,25 +30,28 @@
 //! |---|---|---|
 //! | `/tf` | `tf2_msgs/msg/TFMessage` | every state: `map -> evader`, `map -> pursuer_i` |
 //! | `/evader/odom`, `/pursuer_i/odom` | `nav_msgs/msg/Odometry` | every state; twist in the body frame |
-//! | `/evader/path`, `/pursuer_i/path` | `nav_msgs/msg/Path` | start, every `path_period_s` (5 s), end |
-//! | `/markers` | `visualization_msgs/msg/MarkerArray` | episode start, then every `marker_period_s` (10 s) |
+//! | `/evader/path`, `/pursuer_i/path` | `nav_msgs/msg/Path` | start, every `path_period_s` (10 s), end |
+//! | `/markers` | `visualization_msgs/msg/MarkerArray` | episode start, then every `marker_period_s` (60 s) |
 //! | `/reward` | `evasion_msgs/msg/StepReward` | every step |
 //! | `/episode` | `evasion_msgs/msg/EpisodeInfo` | episode start and end |
 //!
 //! Paths are decimated (see [`RecordOptions`]): a trail point is kept only once the agent has
 //! moved `trail_spacing_m` (default L/50 = 30 m on the shipped arenas, 1% of the arena's width,
-//! two steps of travel) from the previous one, and a path is published every 5 s of simulated
+//! two steps of travel) from the previous one, and a path is published every 10 s of simulated
 //! time and at the end rather than every step. A path holds the whole trail so far, so the full
 //! trail at every step would grow the file with the square of the episode length (about 36 MB of
-//! raw path messages per agent for a 1000-step episode); decimated, a 1000-step episode with 3
-//! pursuers is about 0.6 MB (zstd; 1.5 MB with 8 pursuers), and a trail drawn at arena scale looks
-//! the same. Odometry and `/tf` are never decimated: they carry the exact trajectory.
+//! raw path messages per agent for a 1000-step episode); decimated, the paths are some 6% of a
+//! file, and a trail drawn at arena scale looks the same. Odometry and `/tf` are never decimated:
+//! they carry the exact trajectory, and with `/reward` and the MCAP message indexes they are most
+//! of a file (a 400-step slow-3 episode is about 180 KB: chunks 120 KB, message indexes 41 KB,
+//! schemas and metadata 20 KB; zstd level 1).
 //!
 //! Markers: the arena walls (grey line strip in `map`), capture circles of radius c (blue) and
 //! influence circles of radius rho_0 (orange) around every pursuer, pursuers as blue and the
 //! evader as red spheres, and, when [`RecordOptions::body_radius_m`] is set, a disc footprint of
 //! that radius around every agent. Moving markers live in the agent's frame with `frame_locked`,
-//! so they follow `/tf` between re-publications.
+//! so they follow `/tf` between re-publications; they never change within an episode, so they are
+//! re-published only every 60 s, for a player that starts or seeks into the middle of one.
 //!
 //! Each episode is also marked by an MCAP metadata record `evasion_episode` (index, seed,
 //! start and end log time, outcome) and the `/episode` messages; the file-level metadata record
@@ -79,6 +82,17 @@ pub const ROS_DISTRO: &str = "jazzy";
 
 /// The fixed frame.
 pub const MAP_FRAME: &str = "map";
+
+/// zstd level of the chunks. On these files level 1 is both faster and smaller than zstd's
+/// default 3 (measured on a 1000-episode `eval` file: 3% smaller and about 10% faster); levels 6
+/// and up save 2-5% more at three to sixty times the time.
+const ZSTD_LEVEL: u32 = 1;
+
+/// Target uncompressed chunk size: 4 MiB (the mcap crate defaults to 1 MiB). A metadata
+/// record closes the open chunk, so an `eval` file has about one chunk per episode; a whole
+/// episode in one chunk compresses 11-15% smaller than in 1 MiB ones (a path repeats the trail of
+/// the previous one, which may be a chunk away).
+const CHUNK_SIZE: u64 = 4 * 1024 * 1024;
 
 const NS_PER_S: f64 = 1e9;
 /// Below this speed (m/s) an agent is at rest and keeps its last heading.
@@ -124,8 +138,8 @@ impl Default for RecordOptions {
     fn default() -> Self {
         RecordOptions {
             trail_spacing_m: None,
-            path_period_s: 5.0,
-            marker_period_s: 10.0,
+            path_period_s: 10.0,
+            marker_period_s: 60.0,
             body_radius_m: None,
         }
     }
@@ -152,7 +166,8 @@ struct TrailPoint {
     ns: u64,
     x: f64,
     y: f64,
-    yaw: f64,
+    /// The heading as [`msgs::yaw_quaternion`]'s `(z, w)`, computed once per state.
+    q: (f64, f64),
 }
 
 /// The state of the open episode.
@@ -168,6 +183,8 @@ struct Episode {
     closest: f64,
     /// Heading of the evader (0) and of each pursuer (1..=n).
     yaw: [f64; MAX_PURSUERS + 1],
+    /// `yaw` as [`msgs::yaw_quaternion`]'s `(z, w)`.
+    q: [(f64, f64); MAX_PURSUERS + 1],
     last_path_t: f64,
     last_marker_t: f64,
     /// Position of the evader (0) and of each pursuer (1..=n) in the last recorded state.
@@ -327,6 +344,14 @@ impl McapRecorder {
                 what: "the path has no file name".into(),
             });
         }
+        // Fail before any episode is played, not at the final rename: a trailing slash or an
+        // existing directory can never become the file.
+        if shown.ends_with(std::path::is_separator) || path.is_dir() {
+            return Err(RecordError::Usage {
+                path: shown,
+                what: "the path names a directory, not a file".into(),
+            });
+        }
         let tmp = temp_path(&path);
         let file = File::create(&tmp).map_err(|source| RecordError::Create {
             path: shown.clone(),
@@ -340,7 +365,8 @@ impl McapRecorder {
             ))
             .compression(Some(mcap::Compression::Zstd))
             .compression_threads(0)
-            .chunk_size(Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE));
+            .compression_level(ZSTD_LEVEL)
+            .chunk_size(Some(CHUNK_SIZE));
         let werr = |source| RecordError::Write {
             path: shown.clone(),
             source,
@@ -501,6 +527,7 @@ impl McapRecorder {
             episode_return: 0.0,
             closest: f64::INFINITY,
             yaw: [std::f64::consts::FRAC_PI_2; MAX_PURSUERS + 1],
+            q: [msgs::yaw_quaternion(std::f64::consts::FRAC_PI_2); MAX_PURSUERS + 1],
             last_path_t: 0.0,
             last_marker_t: 0.0,
             pos: [(0.0, 0.0); MAX_PURSUERS + 1],
@@ -589,6 +616,7 @@ impl McapRecorder {
                     yaw_rate[k] = wrap_angle(new - ep.yaw[k]) / self.dt;
                 }
                 ep.yaw[k] = new;
+                ep.q[k] = msgs::yaw_quaternion(new);
             }
         }
         let nearest = world.nearest_distance();
@@ -622,7 +650,7 @@ impl McapRecorder {
                     ns,
                     x: a.pos.x,
                     y: a.pos.y,
-                    yaw: ep.yaw[k],
+                    q: ep.q[k],
                 });
             }
         }
@@ -801,14 +829,14 @@ impl McapRecorder {
             .chain(world.pursuers())
             .enumerate()
         {
-            msgs::transform_stamped(
+            msgs::transform_stamped_q(
                 w,
                 ns,
                 MAP_FRAME,
                 &self.topics.frames[k],
                 a.pos.x,
                 a.pos.y,
-                ep.yaw[k],
+                ep.q[k],
             );
         }
         self.send(|t| &mut t.tf, ns)
@@ -825,19 +853,24 @@ impl McapRecorder {
             .chain(world.pursuers())
             .enumerate()
         {
-            let (s, c) = ep.yaw[k].sin_cos();
-            // World velocity in the body frame (x along the heading).
-            let bx = c * a.vel.x + s * a.vel.y;
-            let by = -s * a.vel.x + c * a.vel.y;
+            // World velocity in the body frame (x along the heading). A moving agent heads along
+            // its velocity, so that is (speed, 0) exactly; at rest, the (tiny) velocity rotated.
+            let speed = a.vel.norm();
+            let (bx, by) = if speed > REST_SPEED {
+                (speed, 0.0)
+            } else {
+                let (s, c) = ep.yaw[k].sin_cos();
+                (c * a.vel.x + s * a.vel.y, -s * a.vel.x + c * a.vel.y)
+            };
             self.cdr.reset();
-            msgs::odometry(
+            msgs::odometry_q(
                 &mut self.cdr,
                 ns,
                 MAP_FRAME,
                 &self.topics.frames[k],
                 a.pos.x,
                 a.pos.y,
-                ep.yaw[k],
+                ep.q[k],
                 bx,
                 by,
                 yaw_rate[k],
@@ -918,7 +951,7 @@ impl McapRecorder {
         w.sequence_len(trail.len() + extra.is_some() as usize);
         for p in trail.iter().chain(extra.iter()) {
             msgs::header(w, p.ns, MAP_FRAME);
-            msgs::pose(w, p.x, p.y, p.yaw);
+            msgs::pose_q(w, p.x, p.y, p.q);
         }
         self.send_indexed(|t| &mut t.path, k, ns)
     }
@@ -934,7 +967,7 @@ impl McapRecorder {
                 ns,
                 x: a.pos.x,
                 y: a.pos.y,
-                yaw: ep.yaw[k],
+                q: ep.q[k],
             };
             self.write_path(k, ns, Some(current))?;
         }
@@ -950,7 +983,7 @@ impl McapRecorder {
                 ns,
                 x,
                 y,
-                yaw: ep.yaw[k],
+                q: ep.q[k],
             };
             self.write_path(k, ns, Some(current))?;
         }

@@ -210,9 +210,18 @@ pub fn header(w: &mut CdrWriter, stamp_ns: u64, frame_id: &str) {
 
 /// A planar pose as `geometry_msgs/Pose`: position (x, y, 0), orientation yaw about +z.
 pub fn pose(w: &mut CdrWriter, x: f64, y: f64, yaw: f64) {
+    pose_q(w, x, y, yaw_quaternion(yaw));
+}
+
+/// The `(z, w)` of the unit quaternion of a rotation by `yaw` about +z (x = y = 0).
+pub fn yaw_quaternion(yaw: f64) -> (f64, f64) {
+    (yaw * 0.5).sin_cos()
+}
+
+/// [`pose`] with the orientation given as [`yaw_quaternion`]'s `(z, w)`.
+pub fn pose_q(w: &mut CdrWriter, x: f64, y: f64, (qz, qw): (f64, f64)) {
     vector3(w, x, y, 0.0);
-    let (s, c) = (yaw * 0.5).sin_cos();
-    quaternion(w, 0.0, 0.0, s, c);
+    quaternion(w, 0.0, 0.0, qz, qw);
 }
 
 /// `geometry_msgs/Vector3` or `Point` (same layout).
@@ -247,10 +256,23 @@ pub fn transform_stamped(
     y: f64,
     yaw: f64,
 ) {
+    transform_stamped_q(w, stamp_ns, parent, child, x, y, yaw_quaternion(yaw));
+}
+
+/// [`transform_stamped`] with the orientation as [`yaw_quaternion`]'s `(z, w)`.
+pub fn transform_stamped_q(
+    w: &mut CdrWriter,
+    stamp_ns: u64,
+    parent: &str,
+    child: &str,
+    x: f64,
+    y: f64,
+    q: (f64, f64),
+) {
     header(w, stamp_ns, parent);
     w.string(child);
     // Transform {Vector3 translation, Quaternion rotation}: the same layout as a Pose.
-    pose(w, x, y, yaw);
+    pose_q(w, x, y, q);
 }
 
 /// `nav_msgs/Odometry` of a planar agent; the twist is in the child (body) frame, as ROS asks.
@@ -267,13 +289,33 @@ pub fn odometry(
     body_vy: f64,
     yaw_rate: f64,
 ) {
+    let q = yaw_quaternion(yaw);
+    odometry_q(
+        w, stamp_ns, parent, child, x, y, q, body_vx, body_vy, yaw_rate,
+    );
+}
+
+/// [`odometry`] with the orientation as [`yaw_quaternion`]'s `(z, w)`.
+#[allow(clippy::too_many_arguments)]
+pub fn odometry_q(
+    w: &mut CdrWriter,
+    stamp_ns: u64,
+    parent: &str,
+    child: &str,
+    x: f64,
+    y: f64,
+    q: (f64, f64),
+    body_vx: f64,
+    body_vy: f64,
+    yaw_rate: f64,
+) {
     header(w, stamp_ns, parent);
     w.string(child);
-    pose(w, x, y, yaw);
-    w.f64_array(&[0.0; 36]);
+    pose_q(w, x, y, q);
+    w.f64_zeros(36);
     vector3(w, body_vx, body_vy, 0.0);
     vector3(w, 0.0, 0.0, yaw_rate);
-    w.f64_array(&[0.0; 36]);
+    w.f64_zeros(36);
 }
 
 /// Marker `type` constants.
