@@ -47,7 +47,8 @@ import csv, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
 targets = {"slow-3": "slow-3", "slow-3@n4": "slow-4", "fast-3": "fast-3", "fast-3@n4": "fast-4"}
 for scen, ship in targets.items():
-    for family in ("dqn", "qtable"):
+    # The shipped DQN policies come from data/study/ship-tuned.sh (the tuned preset).
+    for family in ("qtable",):
         runs = [r for r in rows if r["scenario"] == scen and r["agent"].startswith(family) and r["seed"]]
         best = max(runs, key=lambda r: (float(r["success_rate"]), float(r["mean_survival_s"]), -int(r["seed"])))
         base = scen.split("@")[0]

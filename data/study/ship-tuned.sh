@@ -69,7 +69,7 @@ JSON
   done
   echo
   echo "Success rate [95% Wilson interval] over $EPISODES held-out episodes (seed base $BASE); one"
-  echo "training run per cell (seed $SEED, $STEPS env steps). Training took ${train_s} s for all eight runs,"
-  echo "two at a time on $(nproc) cores; total $(( $(date +%s) - start )) s. Code $version."
+  echo "training run per cell (seed $SEED, $STEPS env steps). This invocation trained the runs missing"
+  echo "from $work in ${train_s} s, two at a time on $(nproc) cores; total $(( $(date +%s) - start )) s. Code $version."
 } > "$out/table.md"
 cat "$out/table.md"
