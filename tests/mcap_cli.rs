@@ -124,3 +124,49 @@ fn an_unwritable_mcap_path_is_a_one_line_error_and_leaves_nothing() {
         assert!(!Path::new("/proc/x.mcap").exists());
     }
 }
+
+/// A full disk: `eval --record-mcap` into a 256 KiB tmpfs fails with a one-line error naming the
+/// file, exit code 1, and leaves nothing behind (no half file under the final name, no temp
+/// file). Needs root to mount the tmpfs (CI runs as root); elsewhere it says so and passes.
+#[test]
+fn a_full_disk_fails_in_one_line_and_leaves_nothing() {
+    let root = Command::new("id").arg("-u").output().ok();
+    if root.is_none_or(|o| String::from_utf8_lossy(&o.stdout).trim() != "0") {
+        eprintln!("skipped: mounting a small tmpfs needs root (CI runs this test as root)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mnt = dir.path().join("small");
+    std::fs::create_dir(&mnt).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=256k", "tmpfs"])
+        .arg(&mnt)
+        .status()
+        .unwrap();
+    assert!(mounted.success(), "mount -t tmpfs failed");
+    let out = Command::new(env!("CARGO_BIN_EXE_evasion"))
+        .current_dir(dir.path())
+        .args([
+            "eval",
+            "--policy",
+            "flee",
+            "--scenario",
+            "slow-3",
+            "--episodes",
+            "50",
+            "--record-mcap",
+            "small/eval.mcap",
+        ])
+        .output()
+        .unwrap();
+    let left: Vec<_> = std::fs::read_dir(&mnt)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    let _ = Command::new("umount").arg(&mnt).status();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("eval.mcap"), "{stderr}");
+    assert!(left.is_empty(), "left behind: {left:?}");
+}
