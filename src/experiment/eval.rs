@@ -186,13 +186,19 @@ pub fn evaluate_with(
         )
         .collect::<Result<_, _>>()?;
     let summary = EvalSummary::from_episodes(label, scenario, settings.seed_base, &episodes);
+    write_summary(settings, &summary)?;
+    Ok(summary)
+}
+
+/// With `--record DIR`, the summary beside the episodes as `DIR/summary.json`.
+fn write_summary(settings: &EvalSettings, summary: &EvalSummary) -> Result<(), ExperimentError> {
     if let Some(dir) = &settings.record {
         let path = dir.join("summary.json");
-        let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
+        let json = serde_json::to_string_pretty(summary).expect("summary serializes");
         crate::fsutil::write_atomic(&path, json.as_bytes())
             .map_err(|e| ExperimentError::io(&path, e))?;
     }
-    Ok(summary)
+    Ok(())
 }
 
 /// Episodes recorded in parallel per chunk and written in index order, so the file is the same
@@ -249,12 +255,7 @@ fn evaluate_into_mcap(
     }
     recorder.finish()?;
     let summary = EvalSummary::from_episodes(label, scenario, settings.seed_base, &episodes);
-    if let Some(dir) = &settings.record {
-        let path = dir.join("summary.json");
-        let json = serde_json::to_string_pretty(&summary).expect("summary serializes");
-        crate::fsutil::write_atomic(&path, json.as_bytes())
-            .map_err(|e| ExperimentError::io(&path, e))?;
-    }
+    write_summary(settings, &summary)?;
     Ok(summary)
 }
 
