@@ -96,7 +96,7 @@ pub(super) fn write_plots(
         learning_curves(
             &stem,
             &format!(
-                "{}: rolling training success ({ROLLING_WINDOW} episodes), mean and 95% CI over seeds",
+                "{}: rolling success ({ROLLING_WINDOW} episodes), mean and 95% CI over seeds",
                 s.name
             ),
             &series,
@@ -175,13 +175,15 @@ pub(super) fn write_plots(
         let stem = dir.join(format!("success_vs_pursuers_{regime}"));
         success_vs_pursuers(
             &stem,
-            &format!(
-                "{regime} regime: held-out success vs pursuers (95% CI: bootstrap of the IQM; baselines Wilson)"
-            ),
+            // Short enough to fit the figure's width at the caption's size; the interval methods
+            // are in the report's caption of the figure.
+            &format!("{regime} regime: held-out success vs pursuers, 95% CI"),
             &series,
         )?;
         figures.push((
-            format!("Held-out success vs number of pursuers, {regime} regime"),
+            format!(
+                "Held-out success vs number of pursuers, {regime} regime (95% CI: bootstrap of the IQM for learners, Wilson for baselines)"
+            ),
             format!("plots/success_vs_pursuers_{regime}.png"),
         ));
     }
