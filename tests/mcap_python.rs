@@ -6,6 +6,7 @@
 //!   deserializes every standard-typed message with rosbags' ROS 2 Humble typestore, re-serializes
 //!   it to the same bytes, and reads the file a second time as a rosbag2 bag directory whose
 //!   metadata.yaml is the file's own `serialized_metadata`.
+//!
 //! A CSV with one position changed must make the rosbags check fail.
 //!
 //! Python: `$EVASION_PYTHON` if set, else `.venv/bin/python` in the repository (made by
