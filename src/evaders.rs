@@ -69,7 +69,7 @@ pub fn baseline(name: &str, scenario: &Scenario) -> Option<Box<dyn Agent>> {
 
 /// The facts a hand-written evader needs to turn a wanted direction into one of the five actions.
 #[derive(Debug, Clone, Copy)]
-struct Motion {
+pub(crate) struct Motion {
     frame: ActionFrame,
     dt: f64,
     drive_accel: f64,
@@ -77,7 +77,7 @@ struct Motion {
 }
 
 impl Motion {
-    fn of(s: &Scenario) -> Self {
+    pub(crate) fn of(s: &Scenario) -> Self {
         Motion {
             frame: s.physics.action_frame,
             dt: s.time.dt,
@@ -91,7 +91,11 @@ impl Motion {
         if wanted.norm() < 1e-12 {
             return Action::Idle;
         }
-        let wanted = wanted.normalized_or_zero();
+        self.best_action_along(evader, wanted.normalized_or_zero())
+    }
+
+    /// [`Motion::best_action`] for a direction that is already a unit vector.
+    pub(crate) fn best_action_along(&self, evader: &AgentState, wanted: Vec2) -> Action {
         let mut best = (Action::Idle, f64::NEG_INFINITY);
         for a in Action::ALL {
             let u = a.drive(self.frame, evader.vel);

@@ -30,9 +30,9 @@
 //! runs on the private `Env`, whose step allocates nothing.
 
 use crate::agent::{ActMode, Agent, Percept};
-use crate::evaders::FleeEvader;
-use crate::scenario::{ActionFrame, Regime, Scenario, MAX_PURSUERS};
-use crate::sim::{Action, AgentState, Env, Outcome, Vec2, World};
+use crate::evaders::{FleeEvader, Motion};
+use crate::scenario::{Regime, Scenario, MAX_PURSUERS};
+use crate::sim::{Action, Env, Outcome, Vec2, World};
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -228,10 +228,8 @@ pub struct Planner {
     config: PlannerConfig,
     env: Env,
     flee: FleeEvader,
-    frame: ActionFrame,
-    dt: f64,
-    drive_accel: f64,
-    drag_per_mass: f64,
+    /// Turns a held heading into one of the five actions, as `flee` turns its direction.
+    motion: Motion,
     regime: Regime,
     pursuers: usize,
     /// First step at which the fast regime's escape rule applies, ceil(t_min / dt).
@@ -258,17 +256,13 @@ impl Planner {
     /// A planner for `scenario` with the given settings (validated).
     pub fn new(scenario: &Scenario, config: PlannerConfig) -> Result<Planner, PlannerConfigError> {
         config.validate()?;
-        let p = &scenario.physics;
         let headings = (0..config.headings)
             .map(|i| Vec2::from_angle(std::f64::consts::TAU * i as f64 / config.headings as f64))
             .collect();
         Ok(Planner {
             env: Env::new(scenario),
             flee: FleeEvader::new(scenario),
-            frame: p.action_frame,
-            dt: scenario.time.dt,
-            drive_accel: p.evader_thrust_ratio * p.gravity,
-            drag_per_mass: p.drag / p.mass,
+            motion: Motion::of(scenario),
             regime: scenario.regime,
             pursuers: scenario.pursuers,
             min_play_steps: (scenario.time.min_play / scenario.time.dt).ceil() as u32,
@@ -299,29 +293,13 @@ impl Planner {
         self.last_cost
     }
 
-    /// The action whose next velocity points most along `wanted` (as `flee` turns a direction
-    /// into one of the five actions).
-    fn towards(&self, evader: &AgentState, wanted: Vec2) -> Action {
-        let mut best = (Action::Idle, f64::NEG_INFINITY);
-        for a in Action::ALL {
-            let u = a.drive(self.frame, evader.vel);
-            let next =
-                evader.vel + (u * self.drive_accel - evader.vel * self.drag_per_mass) * self.dt;
-            let score = next.dot(wanted) + 1e-9 * u.norm();
-            if score > best.1 {
-                best = (a, score);
-            }
-        }
-        best.0
-    }
-
     /// The action `plan` plays in `world`.
     fn plan_action(&mut self, plan: &Plan, world: &World) -> Action {
         match plan.segment_at(world.step) {
             Some(Segment {
                 how: Move::Heading(h),
                 ..
-            }) => self.towards(&world.evader, *h),
+            }) => self.motion.best_action_along(&world.evader, *h),
             Some(Segment {
                 how: Move::Idle, ..
             }) => Action::Idle,

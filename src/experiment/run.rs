@@ -733,12 +733,7 @@ fn validate(
 ) -> Result<(), ExperimentError> {
     let steps = trainer.state.env_steps;
     let facts = ScenarioFacts::of(trainer.env.scenario());
-    let learner = &mut trainer.learner;
-    let snapshot_of = |l: &dyn crate::agent::Learner| l.policy(facts, provenance);
-    // The snapshot is taken before play: greedy play changes no learner state, so it is the
-    // same either way, and the borrow stays simple.
-    let snapshot = snapshot_of(learner.as_ref());
-    let row = selection.check(dir, learner.as_mut(), steps, || snapshot)?;
+    let row = selection.check(dir, trainer.learner.as_mut(), steps, facts, provenance)?;
     files.log(&format!(
         "validation at env step {steps}: success {:.3}, mean survival {:.1} s{}",
         row.success_rate,

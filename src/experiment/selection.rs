@@ -11,10 +11,10 @@
 //! training RNG, so a resumed run selects what an uninterrupted one would.
 
 use super::ExperimentError;
-use crate::agent::{ActMode, Agent};
+use crate::agent::{ActMode, Agent, Learner};
 use crate::episode::play_episode;
 use crate::fsutil::write_atomic;
-use crate::policy::PolicyFile;
+use crate::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::scenario::Scenario;
 use crate::seeds;
 use crate::sim::Env;
@@ -101,15 +101,18 @@ impl Selection {
         self.rows.iter().rev().find(|r| r.best)
     }
 
-    /// Plays the validation episodes greedily with `agent` and records the check; a new best
-    /// writes `snapshot()` as `best.bin`. Returns the row.
+    /// Plays the validation episodes greedily with `learner` and records the check; a new best
+    /// writes the learner's policy (`facts`, `provenance`) as `best.bin`. Returns the row.
     pub fn check(
         &mut self,
         dir: &Path,
-        agent: &mut dyn Agent,
+        learner: &mut dyn Learner,
         env_steps: u64,
-        snapshot: impl FnOnce() -> PolicyFile,
+        facts: ScenarioFacts,
+        provenance: Provenance,
     ) -> Result<ValidationRow, ExperimentError> {
+        // Greedy play changes no learner state, so the snapshot taken after it is the one played.
+        let agent: &mut dyn Agent = &mut *learner;
         let (mut escaped, mut survival) = (0u64, 0.0);
         for i in 0..self.config.episodes {
             let seed = seeds::validation_episode_seed(self.run_seed, i);
@@ -131,7 +134,9 @@ impl Selection {
             .best()
             .is_none_or(|b| (success_rate, mean_survival_s) > (b.success_rate, b.mean_survival_s));
         if best {
-            snapshot().save(&dir.join(BEST_FILE))?;
+            learner
+                .policy(facts, provenance)
+                .save(&dir.join(BEST_FILE))?;
         }
         let row = ValidationRow {
             env_steps,

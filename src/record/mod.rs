@@ -778,22 +778,8 @@ impl McapRecorder {
 
     /// Sends the message in `self.cdr` on `chan` at `ns`.
     fn send(&mut self, chan: fn(&mut Topics) -> &mut Chan, ns: u64) -> Result<(), RecordError> {
-        let c = chan(&mut self.topics);
-        c.seq = c.seq.wrapping_add(1);
-        c.count += 1;
-        let header = MessageHeader {
-            channel_id: c.id,
-            sequence: c.seq,
-            log_time: ns,
-            publish_time: ns,
-        };
-        let writer = self.writer.as_mut().expect("writer present until finish");
-        writer
-            .write_to_known_channel(&header, self.cdr.as_bytes())
-            .map_err(|source| RecordError::Write {
-                path: self.path.display().to_string(),
-                source,
-            })
+        let header = next_header(chan(&mut self.topics), ns);
+        self.write_message(&header)
     }
 
     /// As [`send`](Self::send) for a channel held in a per-agent list.
@@ -803,18 +789,15 @@ impl McapRecorder {
         k: usize,
         ns: u64,
     ) -> Result<(), RecordError> {
-        let c = &mut list(&mut self.topics)[k];
-        c.seq = c.seq.wrapping_add(1);
-        c.count += 1;
-        let header = MessageHeader {
-            channel_id: c.id,
-            sequence: c.seq,
-            log_time: ns,
-            publish_time: ns,
-        };
+        let header = next_header(&mut list(&mut self.topics)[k], ns);
+        self.write_message(&header)
+    }
+
+    /// Writes `self.cdr` under `header`.
+    fn write_message(&mut self, header: &MessageHeader) -> Result<(), RecordError> {
         let writer = self.writer.as_mut().expect("writer present until finish");
         writer
-            .write_to_known_channel(&header, self.cdr.as_bytes())
+            .write_to_known_channel(header, self.cdr.as_bytes())
             .map_err(|source| RecordError::Write {
                 path: self.path.display().to_string(),
                 source,
@@ -1227,6 +1210,18 @@ pub fn write_frames(
     }
     rec.end_episode(outcome)?;
     rec.finish()
+}
+
+/// The header of the next message on `c`, counted.
+fn next_header(c: &mut Chan, ns: u64) -> MessageHeader {
+    c.seq = c.seq.wrapping_add(1);
+    c.count += 1;
+    MessageHeader {
+        channel_id: c.id,
+        sequence: c.seq,
+        log_time: ns,
+        publish_time: ns,
+    }
 }
 
 /// One episode kept in memory, to be written later with [`McapRecorder::write_trace`]: parallel
