@@ -357,11 +357,10 @@ impl TrainLoop {
             if let Some(rec) = self.recording.take() {
                 let mut frames = rec.frames;
                 frames.extend(event.final_world);
-                let outcome = match record.outcome.as_str() {
-                    "escaped" => Outcome::Escaped,
-                    "timeout" => Outcome::Timeout,
-                    _ => Outcome::Captured,
-                };
+                let outcome = record
+                    .outcome
+                    .outcome()
+                    .expect("an episode end reported by a step is the game's");
                 let closest_m = frames
                     .iter()
                     .map(World::nearest_distance)

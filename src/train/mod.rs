@@ -48,6 +48,16 @@ impl EpisodeEnd {
     pub fn is_complete(self) -> bool {
         self != EpisodeEnd::Truncated
     }
+
+    /// The game's outcome, for an episode the game ended.
+    pub fn outcome(self) -> Option<Outcome> {
+        match self {
+            EpisodeEnd::Captured => Some(Outcome::Captured),
+            EpisodeEnd::Escaped => Some(Outcome::Escaped),
+            EpisodeEnd::Timeout => Some(Outcome::Timeout),
+            EpisodeEnd::Truncated => None,
+        }
+    }
 }
 
 impl From<Outcome> for EpisodeEnd {
