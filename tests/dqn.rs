@@ -5,6 +5,7 @@ use evasion::agent::{ActMode, Agent, Learner, Percept, Transition};
 use evasion::dqn::agent::{Dqn, DqnConfig};
 use evasion::dqn::loss::TdLoss;
 use evasion::dqn::mlp::Mlp;
+use evasion::dqn::prioritized::PrioritizedConfig;
 use evasion::episode::play_episode;
 use evasion::evaders::RandomEvader;
 use evasion::policy::{PolicyFile, Provenance, ScenarioFacts};
@@ -284,11 +285,117 @@ fn policy_round_trip_gives_identical_greedy_actions_and_checks_the_scenario() {
 /// Restoring a checkpoint and continuing gives bit-identical weights to never stopping.
 #[test]
 fn checkpoint_restore_continues_bit_identically() {
-    let s = Scenario::load("fast-3").unwrap();
-    let config = DqnConfig {
+    continues_bit_identically(DqnConfig {
         learning_starts: 200,
         ..DqnConfig::default()
+    });
+}
+
+/// The same with a dueling head and prioritized replay, whose priorities the checkpoint carries.
+#[test]
+fn dueling_prioritized_checkpoint_restore_continues_bit_identically() {
+    continues_bit_identically(DqnConfig {
+        learning_starts: 200,
+        dueling: true,
+        prioritized: Some(PrioritizedConfig::default()),
+        ..DqnConfig::default()
+    });
+}
+
+/// A prioritized run's checkpoint without its priorities, or restored into a uniform learner's
+/// settings the other way round, is refused rather than silently replayed uniformly.
+#[test]
+fn a_checkpoint_must_match_the_replay_kind() {
+    let s = Scenario::load("slow-3").unwrap();
+    let uniform = DqnConfig {
+        learning_starts: 50,
+        ..DqnConfig::default()
     };
+    let prioritized = DqnConfig {
+        prioritized: Some(PrioritizedConfig::default()),
+        ..uniform.clone()
+    };
+    let mut trainer = evasion::train::Trainer::new(
+        &s,
+        Box::new(Dqn::new(uniform.clone(), s.observation_size(), 3).unwrap()),
+        3,
+    );
+    for _ in 0..300 {
+        trainer.step();
+    }
+    let bytes = trainer.learner.checkpoint();
+    let mut per = Dqn::new(prioritized, s.observation_size(), 3).unwrap();
+    let err = per.restore(&bytes).unwrap_err().to_string();
+    assert!(err.contains("prioritized-replay state"), "{err}");
+}
+
+/// A dueling policy file plays the same greedy actions as the learner that wrote it, and the
+/// settings of a plain, uniform learner are written as before (no new keys).
+#[test]
+fn a_dueling_policy_round_trips_and_old_settings_read_as_before() {
+    let s = Scenario::load("slow-3").unwrap();
+    let config = DqnConfig {
+        learning_starts: 100,
+        dueling: true,
+        ..DqnConfig::default()
+    };
+    let mut trainer = evasion::train::Trainer::new(
+        &s,
+        Box::new(Dqn::new(config, s.observation_size(), 4).unwrap()),
+        4,
+    );
+    for _ in 0..2000 {
+        trainer.step();
+    }
+    let file = trainer
+        .learner
+        .policy(ScenarioFacts::of(&s), Provenance::default());
+    assert!(file.settings.contains("dueling = true"));
+    let mut player = evasion::dqn::agent::GreedyDqn::from_policy(&file, &s, "p.bin").unwrap();
+    let mut learner = Dqn::from_policy(&file, &s, "p.bin").unwrap();
+    let mut env = Env::new(&s);
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut obs = vec![0.0f32; env.observation_size()];
+    let (mut q_player, mut q_learner) = ([0.0f32; 5], [0.0f32; 5]);
+    let mut distinct = std::collections::BTreeSet::new();
+    for episode in 0..3 {
+        env.reset(eval_episode_seed(1000, episode));
+        for _ in 0..200 {
+            env.observe(&mut obs);
+            let percept = Percept {
+                observation: &obs,
+                world: env.world(),
+            };
+            let a = player.act(&percept, ActMode::Greedy, &mut rng);
+            assert_eq!(a, learner.act(&percept, ActMode::Greedy, &mut rng));
+            player.q_values(&obs, &mut q_player);
+            learner.q_values(&obs, &mut q_learner);
+            assert_eq!(q_player, q_learner);
+            // The greedy action is the largest Q-value (V + A - mean A), not the largest output.
+            assert_eq!(a.index(), evasion::dqn::mlp::argmax(&q_player));
+            distinct.insert(a.index());
+            if env.step(a).terminated {
+                break;
+            }
+        }
+    }
+    assert!(!distinct.is_empty());
+    let plain = toml::to_string(&DqnConfig::default()).unwrap();
+    assert!(
+        !plain.contains("dueling") && !plain.contains("prioritized"),
+        "{plain}"
+    );
+    // A plain policy file cannot be read as a dueling one: the output width names the mismatch.
+    let mut wrong = file.clone();
+    wrong.settings = wrong.settings.replace("dueling = true", "dueling = false");
+    match evasion::dqn::agent::GreedyDqn::from_policy(&wrong, &s, "p.bin") {
+        Ok(_) => panic!("a dueling network loaded as a plain one"),
+        Err(e) => assert!(e.to_string().contains("outputs"), "{e}"),
+    }
+}
+
+fn continues_bit_identically(config: DqnConfig) {
+    let s = Scenario::load("fast-3").unwrap();
     let make = || Box::new(Dqn::new(config.clone(), s.observation_size(), 8).unwrap());
     let mut straight = evasion::train::Trainer::new(&s, make(), 8);
     for _ in 0..3000 {

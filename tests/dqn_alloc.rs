@@ -1,5 +1,6 @@
 //! The DQN learner acts and learns (replay push, sampling, forward, backward, Adam, target sync)
-//! without a heap allocation, counted by a global allocator over thousands of steps.
+//! without a heap allocation, counted by a global allocator over thousands of steps, with the
+//! plain and the dueling head and with uniform and prioritized replay.
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -7,6 +8,7 @@ mod counting_alloc;
 use counting_alloc::count_allocations;
 use evasion::agent::{ActMode, Agent, Percept, Transition};
 use evasion::dqn::agent::{Dqn, DqnConfig};
+use evasion::dqn::prioritized::PrioritizedConfig;
 use evasion::scenario::Scenario;
 use evasion::sim::Env;
 use rand::SeedableRng;
@@ -14,7 +16,9 @@ use rand_chacha::ChaCha8Rng;
 
 #[test]
 fn acting_and_learning_allocate_nothing() {
-    for (double_dqn, polyak_tau) in [(false, None), (true, Some(0.01))] {
+    // Uniform replay with the plain head; then Double DQN with Polyak targets, a dueling head,
+    // prioritized replay and 3-step returns.
+    for (double_dqn, polyak_tau, extras) in [(false, None, false), (true, Some(0.01), true)] {
         let s = Scenario::load("slow-3").unwrap();
         let config = DqnConfig {
             learning_starts: 100,
@@ -22,6 +26,9 @@ fn acting_and_learning_allocate_nothing() {
             double_dqn,
             polyak_tau,
             target_update_every: 50,
+            dueling: extras,
+            prioritized: extras.then(PrioritizedConfig::default),
+            n_step: if extras { 3 } else { 1 },
             ..DqnConfig::default()
         };
         let mut dqn = Dqn::new(config, s.observation_size(), 1).unwrap();
@@ -70,6 +77,9 @@ fn acting_and_learning_allocate_nothing() {
             }
         });
         assert!(updates > 3000);
-        assert_eq!(count, 0, "double={double_dqn} polyak={polyak_tau:?}");
+        assert_eq!(
+            count, 0,
+            "double={double_dqn} polyak={polyak_tau:?} extras={extras}"
+        );
     }
 }

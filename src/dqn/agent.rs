@@ -4,8 +4,10 @@
 //! acting, learning (the one update function), saving.
 
 use super::adam::{Adam, AdamConfig};
+use super::head::QHead;
 use super::loss::{td_loss, td_targets, TdLoss};
 use super::mlp::{Gradients, Mlp, MlpParams, SingleWorkspace, Workspace};
+use super::prioritized::{Priorities, PrioritizedConfig};
 use super::replay::{Batch, ReplayBuffer};
 use crate::agent::{
     ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
@@ -70,6 +72,12 @@ pub struct DqnConfig {
     /// Rewards are multiplied by this before they are stored (1: as the game gives them).
     #[serde(default = "unit_scale", skip_serializing_if = "is_unit_scale")]
     pub reward_scale: f32,
+    /// A dueling head (see [`QHead`]): the last layer outputs V(s) and one advantage per action.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub dueling: bool,
+    /// If set, prioritized replay (see [`super::prioritized`]) instead of uniform.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prioritized: Option<PrioritizedConfig>,
 }
 
 // Defaults of the settings added after the first policy files: what those files meant. At these
@@ -91,6 +99,9 @@ fn default_lr_decay_steps() -> u64 {
 }
 fn unit_scale() -> f32 {
     1.0
+}
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 impl Default for DqnConfig {
@@ -115,6 +126,8 @@ impl Default for DqnConfig {
             learning_rate_end: None,
             learning_rate_decay_steps: default_lr_decay_steps(),
             reward_scale: 1.0,
+            dueling: false,
+            prioritized: None,
         }
     }
 }
@@ -198,6 +211,9 @@ impl DqnConfig {
                 format!("must be > 0, got {}", self.reward_scale),
             );
         }
+        if let Some((key, message)) = self.prioritized.as_ref().and_then(|p| p.problem()) {
+            return bad(key, message);
+        }
         for (key, v) in [
             ("epsilon_start", self.epsilon_start),
             ("epsilon_end", self.epsilon_end),
@@ -213,8 +229,13 @@ impl DqnConfig {
     pub fn sizes(&self, inputs: usize) -> Vec<usize> {
         let mut sizes = vec![inputs];
         sizes.extend(&self.hidden);
-        sizes.push(Action::COUNT);
+        sizes.push(self.head().outputs(Action::COUNT));
         sizes
+    }
+
+    /// The Q-value head these settings ask for.
+    pub fn head(&self) -> QHead {
+        QHead::new(self.dueling)
     }
 }
 
@@ -291,17 +312,18 @@ impl NStepWindow {
         total
     }
 
-    /// Stores the oldest pending step as `(s_t, a_t, R, s', terminated)` and drops it.
+    /// Stores the oldest pending step as `(s_t, a_t, R, s', terminated)` and drops it; returns
+    /// the replay slot it went into.
     fn emit_oldest(
         &mut self,
         replay: &mut ReplayBuffer,
         discount: f64,
         next_obs: &[f32],
         terminated: bool,
-    ) {
+    ) -> usize {
         let r = self.discounted_return(discount) as f32;
         let slot = self.head;
-        replay.push(
+        let stored = replay.push(
             &self.obs[slot * self.obs_dim..(slot + 1) * self.obs_dim],
             self.actions[slot],
             r,
@@ -310,12 +332,34 @@ impl NStepWindow {
         );
         self.head = (self.head + 1) % self.capacity;
         self.len -= 1;
+        stored
+    }
+}
+
+/// Prioritized replay's state in a learner: its settings, the priorities over the replay ring,
+/// and the slots and importance weights of the last batch, sized once.
+struct Prioritized {
+    config: PrioritizedConfig,
+    priorities: Priorities,
+    slots: Vec<usize>,
+    weights: Vec<f32>,
+}
+
+impl Prioritized {
+    fn new(config: PrioritizedConfig, capacity: usize, batch: usize) -> Prioritized {
+        Prioritized {
+            config,
+            priorities: Priorities::new(capacity),
+            slots: vec![0; batch],
+            weights: vec![0.0; batch],
+        }
     }
 }
 
 /// The DQN learner.
 pub struct Dqn {
     config: DqnConfig,
+    head: QHead,
     online: Mlp,
     target: Mlp,
     adam: Adam,
@@ -329,7 +373,14 @@ pub struct Dqn {
     grads: Gradients,
     targets: Vec<f32>,
     d_q: Mat<f32>,
+    // The dueling head's Q-values and output gradient (unused by the plain head).
+    q_online: Mat<f32>,
+    q_target: Mat<f32>,
+    q_online_next: Mat<f32>,
+    d_output: Mat<f32>,
+    output_single: Vec<f32>,
     pending: NStepWindow,
+    prioritized: Option<Prioritized>,
     env_steps: u64,
     updates: u64,
 }
@@ -374,7 +425,17 @@ impl Dqn {
             grads: Gradients::new(&online),
             targets: vec![0.0; b],
             d_q: Mat::zeros(Action::COUNT, b),
+            q_online: Mat::zeros(Action::COUNT, b),
+            q_target: Mat::zeros(Action::COUNT, b),
+            q_online_next: Mat::zeros(Action::COUNT, b),
+            d_output: Mat::zeros(online.n_outputs(), b),
+            output_single: vec![0.0; online.n_outputs()],
+            head: config.head(),
             pending: NStepWindow::new(config.n_step, inputs),
+            prioritized: config
+                .prioritized
+                .clone()
+                .map(|p| Prioritized::new(p, config.buffer_capacity, b)),
             env_steps: 0,
             updates: 0,
             target,
@@ -412,7 +473,90 @@ impl Dqn {
 
     /// Q-values of one observation, into `out` (length 5).
     pub fn q_values(&mut self, observation: &[f32], out: &mut [f32]) {
-        self.online.q_values(observation, &mut self.single_ws, out);
+        self.online
+            .q_values(observation, &mut self.single_ws, &mut self.output_single);
+        self.head.q_single(&self.output_single, out);
+    }
+
+    /// Takes a decoded checkpoint's state after checking that it fits these settings.
+    fn install(&mut self, cp: DqnCheckpoint) -> Result<(), RestoreError> {
+        if cp.pending.capacity != self.config.n_step || cp.pending.obs_dim != self.replay.obs_dim()
+        {
+            return Err(RestoreError(
+                "dqn checkpoint n-step window does not match the settings".into(),
+            ));
+        }
+        let online = Mlp::from_params(&cp.online)
+            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        if online.sizes() != self.online.sizes() {
+            return Err(RestoreError(format!(
+                "dqn checkpoint network is {:?}, this run's is {:?}",
+                online.sizes(),
+                self.online.sizes()
+            )));
+        }
+        let target = Mlp::from_params(&cp.target)
+            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        cp.adam
+            .check_fits(&online)
+            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        if cp.replay.obs_dim() != self.replay.obs_dim()
+            || cp.replay.capacity() != self.replay.capacity()
+        {
+            return Err(RestoreError(
+                "dqn checkpoint replay buffer does not match the settings".into(),
+            ));
+        }
+        self.online = online;
+        self.target = target;
+        self.adam = cp.adam;
+        self.replay = cp.replay;
+        self.env_steps = cp.env_steps;
+        self.updates = cp.updates;
+        self.pending = cp.pending;
+        Ok(())
+    }
+
+    /// A checkpoint of a prioritized-replay run: the uniform run's layout, then the priorities.
+    fn restore_prioritized(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
+        let mut rest = bytes;
+        let cp: DqnCheckpoint = bincode::deserialize_from(&mut rest)
+            .map_err(|e| RestoreError(format!("dqn checkpoint does not decode: {e}")))?;
+        let priorities: Priorities = bincode::deserialize_from(&mut rest).map_err(|e| {
+            RestoreError(format!(
+                "dqn checkpoint has no prioritized-replay state that decodes: {e}"
+            ))
+        })?;
+        if priorities.capacity() != self.replay.capacity() {
+            return Err(RestoreError(format!(
+                "dqn checkpoint priorities cover {} slots, the replay buffer has {}",
+                priorities.capacity(),
+                self.replay.capacity()
+            )));
+        }
+        self.install(cp)?;
+        if let Some(per) = &mut self.prioritized {
+            per.priorities = priorities;
+        }
+        Ok(())
+    }
+
+    /// A transition was just written into replay `slot`.
+    fn on_stored(&mut self, slot: usize) {
+        if let Some(per) = &mut self.prioritized {
+            per.priorities.on_push(slot);
+        }
+    }
+
+    /// The greedy action's index for one observation.
+    fn greedy(&mut self, observation: &[f32]) -> usize {
+        greedy_action(
+            self.head,
+            &self.online,
+            observation,
+            &mut self.single_ws,
+            &mut self.output_single,
+        )
     }
 
     /// Linear decay over env steps, from the paper's 0.5 to the floor.
@@ -438,21 +582,40 @@ impl Dqn {
     /// One gradient step on a replayed minibatch (eq. 14); returns (TD loss, mean Q of the taken actions).
     fn update(&mut self, mut rng: &mut dyn RngCore) -> (f64, f64) {
         let b = self.config.batch_size;
-        self.replay.sample_into(&mut rng, b, &mut self.batch);
+        match &mut self.prioritized {
+            None => self.replay.sample_into(&mut rng, b, &mut self.batch),
+            Some(per) => {
+                let beta = per.config.beta(self.env_steps);
+                per.priorities.sample(
+                    &mut rng,
+                    self.replay.len(),
+                    beta,
+                    &mut per.slots,
+                    &mut per.weights,
+                );
+                self.replay.gather_into(&per.slots, &mut self.batch);
+            }
+        }
 
         // Q_target = r + omega * max_a' Q(s', a'; lambda^-), no bootstrap past `terminated`; with
         // n-step returns r is the n-step return and the bootstrap is discounted by omega^n.
         self.target
             .forward(self.batch.next_obs(), &mut self.target_ws);
+        let next_q_target = self
+            .head
+            .q_batch(self.target_ws.output(), &mut self.q_target);
         let online_next = if self.config.double_dqn {
             self.online
                 .forward(self.batch.next_obs(), &mut self.online_next_ws);
-            Some(self.online_next_ws.output())
+            Some(
+                self.head
+                    .q_batch(self.online_next_ws.output(), &mut self.q_online_next),
+            )
         } else {
             None
         };
         td_targets(
-            self.target_ws.output(),
+            next_q_target,
             online_next,
             self.batch.rewards(),
             self.batch.terminated(),
@@ -462,20 +625,41 @@ impl Dqn {
 
         // L(theta) and dL/dQ on the taken actions, then backpropagate, clip, and step Adam.
         self.online.forward(self.batch.obs(), &mut self.online_ws);
+        let q = self
+            .head
+            .q_batch(self.online_ws.output(), &mut self.q_online);
         let loss = td_loss(
             self.config.loss,
-            self.online_ws.output(),
+            q,
             self.batch.actions(),
             &self.targets,
             self.d_q.as_mut(),
         );
-        let q = self.online_ws.output();
         let q_mean = (0..b)
             .map(|j| q[(self.batch.actions()[j] as usize, j)] as f64)
             .sum::<f64>()
             / b as f64;
+        if let Some(per) = &mut self.prioritized {
+            // The importance weight scales each sample's gradient; its new priority comes from
+            // its TD error.
+            for j in 0..b {
+                let a = self.batch.actions()[j] as usize;
+                let delta = q[(a, j)] - self.targets[j];
+                self.d_q[(a, j)] *= per.weights[j];
+                per.priorities
+                    .update(per.slots[j], per.config.priority(delta));
+            }
+        }
+        let d_output = match self.head {
+            QHead::Plain => self.d_q.as_ref(),
+            QHead::Dueling => {
+                self.head
+                    .backward(self.d_q.as_ref(), self.d_output.as_mut());
+                self.d_output.as_ref()
+            }
+        };
         self.online
-            .backward(&mut self.online_ws, self.d_q.as_ref(), &mut self.grads);
+            .backward(&mut self.online_ws, d_output, &mut self.grads);
         self.grads.clip_global_norm(self.config.grad_clip_norm);
         self.adam.config.learning_rate = self.current_learning_rate();
         self.adam.step(&mut self.online, &self.grads);
@@ -510,12 +694,13 @@ fn decode_policy(
     let params: MlpParams =
         bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
     let online = Mlp::from_params(&params).map_err(|e| decode(e.to_string()))?;
-    if online.n_inputs() != scenario.observation_size() || online.n_outputs() != Action::COUNT {
+    let outputs = config.head().outputs(Action::COUNT);
+    if online.n_inputs() != scenario.observation_size() || online.n_outputs() != outputs {
         return Err(decode(format!(
-            "network is {:?}, the scenario needs {} inputs and {} outputs",
+            "network is {:?}, the scenario and head need {} inputs and {} outputs",
             online.sizes(),
             scenario.observation_size(),
-            Action::COUNT
+            outputs
         )));
     }
     Ok((config, online))
@@ -525,8 +710,10 @@ fn decode_policy(
 /// target network, optimiser state or replay buffer a learner carries. It acts greedily in every
 /// mode (a saved policy does not explore).
 pub struct GreedyDqn {
+    head: QHead,
     online: Mlp,
     single_ws: SingleWorkspace,
+    output_single: Vec<f32>,
 }
 
 impl GreedyDqn {
@@ -536,16 +723,38 @@ impl GreedyDqn {
         scenario: &Scenario,
         origin: &str,
     ) -> Result<GreedyDqn, PolicyError> {
-        let (_, online) = decode_policy(file, scenario, origin)?;
+        let (config, online) = decode_policy(file, scenario, origin)?;
         Ok(GreedyDqn {
+            head: config.head(),
             single_ws: SingleWorkspace::new(&online),
+            output_single: vec![0.0; online.n_outputs()],
             online,
         })
     }
 
     /// Q-values of one observation, into `out` (length 5).
     pub fn q_values(&mut self, observation: &[f32], out: &mut [f32]) {
-        self.online.q_values(observation, &mut self.single_ws, out);
+        self.online
+            .q_values(observation, &mut self.single_ws, &mut self.output_single);
+        self.head.q_single(&self.output_single, out);
+    }
+}
+
+/// The greedy action's index: the plain head's argmax over the output as it always was, the
+/// dueling head's over the advantages.
+fn greedy_action(
+    head: QHead,
+    online: &Mlp,
+    observation: &[f32],
+    single_ws: &mut SingleWorkspace,
+    output: &mut [f32],
+) -> usize {
+    match head {
+        QHead::Plain => online.argmax(observation, single_ws),
+        QHead::Dueling => {
+            online.q_values(observation, single_ws, output);
+            head.greedy(output)
+        }
     }
 }
 
@@ -555,7 +764,13 @@ impl Agent for GreedyDqn {
     }
 
     fn act(&mut self, percept: &Percept<'_>, _mode: ActMode, _rng: &mut dyn RngCore) -> Action {
-        Action::from_index(self.online.argmax(percept.observation, &mut self.single_ws))
+        Action::from_index(greedy_action(
+            self.head,
+            &self.online,
+            percept.observation,
+            &mut self.single_ws,
+            &mut self.output_single,
+        ))
     }
 }
 
@@ -568,7 +783,7 @@ impl Agent for Dqn {
         if mode == ActMode::Explore && rng.random::<f64>() < self.current_epsilon() {
             return Action::from_index(rng.random_range(0..Action::COUNT));
         }
-        Action::from_index(self.online.argmax(percept.observation, &mut self.single_ws))
+        Action::from_index(self.greedy(percept.observation))
     }
 
     fn learn(&mut self, t: &Transition<'_>, rng: &mut dyn RngCore) -> LearnReport {
@@ -582,12 +797,16 @@ impl Agent for Dqn {
             .push(t.observation, t.action.index() as u32, reward);
         if t.terminated {
             while self.pending.len > 0 {
-                self.pending
-                    .emit_oldest(&mut self.replay, omega, t.next_observation, true);
+                let slot =
+                    self.pending
+                        .emit_oldest(&mut self.replay, omega, t.next_observation, true);
+                self.on_stored(slot);
             }
         } else if self.pending.len == self.config.n_step {
-            self.pending
+            let slot = self
+                .pending
                 .emit_oldest(&mut self.replay, omega, t.next_observation, false);
+            self.on_stored(slot);
         }
         if t.truncated {
             // Cut off from outside: the steps still pending have no n-step successor to
@@ -635,10 +854,18 @@ impl Learner for Dqn {
             updates: self.updates,
             pending: self.pending.clone(),
         };
-        bincode::serialize(&cp).expect("checkpoint serializes")
+        let mut bytes = bincode::serialize(&cp).expect("checkpoint serializes");
+        // Prioritized replay's tree follows the checkpoint, so uniform runs write what they did.
+        if let Some(per) = &self.prioritized {
+            bincode::serialize_into(&mut bytes, &per.priorities).expect("priorities serialize");
+        }
+        bytes
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
+        if self.prioritized.is_some() {
+            return self.restore_prioritized(bytes);
+        }
         let cp: DqnCheckpoint = match bincode::deserialize(bytes) {
             Ok(cp) => cp,
             Err(e) => match bincode::deserialize::<DqnCheckpointV1>(bytes) {
@@ -654,41 +881,7 @@ impl Learner for Dqn {
                 Err(_) => return Err(RestoreError(format!("dqn checkpoint does not decode: {e}"))),
             },
         };
-        if cp.pending.capacity != self.config.n_step || cp.pending.obs_dim != self.replay.obs_dim()
-        {
-            return Err(RestoreError(
-                "dqn checkpoint n-step window does not match the settings".into(),
-            ));
-        }
-        let online = Mlp::from_params(&cp.online)
-            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
-        if online.sizes() != self.online.sizes() {
-            return Err(RestoreError(format!(
-                "dqn checkpoint network is {:?}, this run's is {:?}",
-                online.sizes(),
-                self.online.sizes()
-            )));
-        }
-        let target = Mlp::from_params(&cp.target)
-            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
-        cp.adam
-            .check_fits(&online)
-            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
-        if cp.replay.obs_dim() != self.replay.obs_dim()
-            || cp.replay.capacity() != self.replay.capacity()
-        {
-            return Err(RestoreError(
-                "dqn checkpoint replay buffer does not match the settings".into(),
-            ));
-        }
-        self.online = online;
-        self.target = target;
-        self.adam = cp.adam;
-        self.replay = cp.replay;
-        self.env_steps = cp.env_steps;
-        self.updates = cp.updates;
-        self.pending = cp.pending;
-        Ok(())
+        self.install(cp)
     }
 
     fn stats(&self) -> LearnerStats {

@@ -1,5 +1,6 @@
 //! Numeric core of the DQN: a hand-written multilayer perceptron on `faer`, its
-//! Adam optimiser, the TD loss of the paper's eq. 14, and the replay buffer.
+//! Adam optimiser, the TD loss of the paper's eq. 14, the Q-value head (plain or dueling) and
+//! the replay buffer.
 //!
 //! Everything here is built around buffers that are allocated once (a
 //! [`mlp::Workspace`] per network and batch size, a [`mlp::Gradients`], the
@@ -12,7 +13,9 @@
 
 pub mod adam;
 pub mod agent;
+pub mod head;
 mod kernels;
 pub mod loss;
 pub mod mlp;
+pub mod prioritized;
 pub mod replay;

@@ -107,7 +107,8 @@ impl ReplayBuffer {
         self.len == 0
     }
 
-    /// Stores one transition, overwriting the oldest when full. No allocation.
+    /// Stores one transition, overwriting the oldest when full, and returns the slot it went
+    /// into. No allocation.
     ///
     /// `terminated` means the episode really ended at `next_obs` (capture,
     /// escape): its target does not bootstrap. Pass `false` for a time-limit
@@ -122,7 +123,7 @@ impl ReplayBuffer {
         reward: f32,
         next_obs: &[f32],
         terminated: bool,
-    ) {
+    ) -> usize {
         assert_eq!(obs.len(), self.obs_dim, "obs length must equal obs_dim");
         assert_eq!(
             next_obs.len(),
@@ -138,6 +139,7 @@ impl ReplayBuffer {
         self.terminated[slot] = terminated;
         self.head = (slot + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
+        slot
     }
 
     /// Transition in ring slot `slot` as `(obs, action, reward, next_obs, terminated)`.
@@ -169,6 +171,34 @@ impl ReplayBuffer {
     /// made for another observation size.
     pub fn sample_into(&self, rng: &mut impl Rng, batch_size: usize, out: &mut Batch) {
         assert!(self.len > 0, "cannot sample from an empty replay buffer");
+        self.check_batch(batch_size, out);
+        out.len = batch_size;
+        for j in 0..batch_size {
+            let slot = rng.random_range(0..self.len);
+            self.copy_into(slot, j, out);
+        }
+    }
+
+    /// Fills `out` with the transitions in `slots`, in order (prioritized replay picks the
+    /// slots). No allocation.
+    ///
+    /// # Panics
+    /// If a slot is not filled, there are more slots than `out.max_batch()`, or `out` was made
+    /// for another observation size.
+    pub fn gather_into(&self, slots: &[usize], out: &mut Batch) {
+        self.check_batch(slots.len(), out);
+        out.len = slots.len();
+        for (j, &slot) in slots.iter().enumerate() {
+            assert!(
+                slot < self.len,
+                "slot {slot} is not filled (len {})",
+                self.len
+            );
+            self.copy_into(slot, j, out);
+        }
+    }
+
+    fn check_batch(&self, batch_size: usize, out: &Batch) {
         assert_eq!(
             out.obs.nrows(),
             self.obs_dim,
@@ -179,21 +209,21 @@ impl ReplayBuffer {
             "batch {batch_size} exceeds capacity {}",
             out.max_batch()
         );
-        out.len = batch_size;
-        for j in 0..batch_size {
-            let slot = rng.random_range(0..self.len);
-            let span = slot * self.obs_dim..(slot + 1) * self.obs_dim;
-            out.obs
-                .col_as_slice_mut(j)
-                .copy_from_slice(&self.obs[span.clone()]);
-            out.next_obs
-                .col_as_slice_mut(j)
-                .copy_from_slice(&self.next_obs[span]);
-            out.actions[j] = self.actions[slot];
-            out.rewards[j] = self.rewards[slot];
-            out.terminated[j] = self.terminated[slot];
-            out.indices[j] = slot;
-        }
+    }
+
+    /// Copies the transition in `slot` into column `j` of `out`.
+    fn copy_into(&self, slot: usize, j: usize, out: &mut Batch) {
+        let span = slot * self.obs_dim..(slot + 1) * self.obs_dim;
+        out.obs
+            .col_as_slice_mut(j)
+            .copy_from_slice(&self.obs[span.clone()]);
+        out.next_obs
+            .col_as_slice_mut(j)
+            .copy_from_slice(&self.next_obs[span]);
+        out.actions[j] = self.actions[slot];
+        out.rewards[j] = self.rewards[slot];
+        out.terminated[j] = self.terminated[slot];
+        out.indices[j] = slot;
     }
 }
 
