@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The DQN sweep behind the tuned preset (README, "The evader that wins"): each config overrides
+# The sweep behind the tuned preset (README, "The evader that wins"): each config overrides
 # the paper preset; 2 seeds per cell, 200 evaluation episodes at seed base 500000 (a base of its
 # own: the shipped figures use 2000000, so no setting is chosen on the episodes it is shown on).
 #
@@ -11,32 +11,35 @@ here=data/study/sweep
 out=data/runs/sweep
 cargo build --release --locked
 bin=target/release/evasion
-# name  config  steps  scenarios...
+# name  agent  config  steps  scenarios...
 cells=(
-  "c1 c1 3000000 slow-3"
-  "c2 c2 3000000 slow-3"
-  "c3 c3 3000000 slow-3"
-  "c4 c4 3000000 slow-3"
-  "c5 c5 3000000 slow-3"
-  "c6 c6 3000000 slow-3"
-  "c7 c7 3000000 slow-3"
-  "c8 c8 3000000 $here/slow-3-tasm.toml"
-  "c9 c9 3000000 slow-3"
-  "c10 c10 3000000 slow-3"
-  "c11 c11 3000000 slow-3"
-  "c12 c12 3000000 slow-3"
-  "c13 c13 3000000 slow-3"
-  "c3_10M c3 10000000 slow-3"
-  "c4_10M c4 10000000 slow-3"
-  "c4_10M_s4f3 c4 10000000 slow-4 fast-3"
-  "c1_s4f3 c1 3000000 slow-4 fast-3"
+  "c1 dqn c1 3000000 slow-3"
+  "c2 dqn c2 3000000 slow-3"
+  "c3 dqn c3 3000000 slow-3"
+  "c4 dqn c4 3000000 slow-3"
+  "c5 dqn c5 3000000 slow-3"
+  "c6 dqn c6 3000000 slow-3"
+  "c7 dqn c7 3000000 slow-3"
+  "c8 dqn c8 3000000 $here/slow-3-tasm.toml"
+  "c9 dqn c9 3000000 slow-3"
+  "c10 dqn c10 3000000 slow-3"
+  "c11 dqn c11 3000000 slow-3"
+  "c12 dqn c12 3000000 slow-3"
+  "c13 dqn c13 3000000 slow-3"
+  "q1 qtable c2 3000000 slow-3"
+  "q2 qtable q2 3000000 slow-3"
+  "q3 qtable q3 3000000 slow-3"
+  "c3_10M dqn c3 10000000 slow-3"
+  "c4_10M dqn c4 10000000 slow-3"
+  "c4_10M_s4f3 dqn c4 10000000 slow-4 fast-3"
+  "c1_s4f3 dqn c1 3000000 slow-4 fast-3"
 )
 for cell in "${cells[@]}"; do
-  read -r name cfg steps scenarios <<<"$cell"
+  read -r name agent cfg steps scenarios <<<"$cell"
   if [ $# -gt 0 ] && [[ ! " $* " =~ " $name " ]]; then continue; fi
   start=$(date +%s)
   # shellcheck disable=SC2086
-  "$bin" compare --scenarios $scenarios --agents dqn --seeds 2 --steps "$steps" \
+  "$bin" compare --scenarios $scenarios --agents "$agent" --seeds 2 --steps "$steps" \
     --eval-episodes 200 --seed-base 500000 --jobs 2 --preset paper --config "$here/$cfg.toml" \
     --out "$out/$name" --quiet > "$out-$name.txt"
   echo "$name: $(( $(date +%s) - start )) s"
