@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Regenerates the study: the learner comparison (slow and fast regimes, n = 3..8), the ablations
-# of the paper's claims, and the shipped policies with their held-out evaluations.
+# Regenerates the study: the learner comparison (slow and fast regimes, n = 3..8, tuned and paper
+# presets, the planner's ceiling), the ablations of the paper's claims, the distilled planner, and
+# the shipped Q-table policies with their held-out evaluations.
 #
 #   data/study/reproduce.sh            # full study (5 seeds, 1M env steps per learner run)
 #   STEPS=200000 SEEDS=3 data/study/reproduce.sh   # a quicker, smaller version
@@ -25,21 +26,35 @@ bin=target/release/evasion
 common=(--seeds "$SEEDS" --steps "$STEPS" --jobs "$JOBS" --eval-episodes "$EVAL" --threshold 0.2 --quiet)
 start=$(date +%s)
 
-# 1. Every evader on slow and fast scenarios with 3..8 pursuers, the same budget per learner.
-"$bin" compare --scenarios slow-3 fast-3 --pursuers 3 4 5 6 7 8 \
-  --agents random straight flee qtable-grid qtable-kmeans dqn "${common[@]}" --out "$work/main"
+# 1. Every evader on slow and fast scenarios with 3..8 pursuers, the same budget per learner, the
+#    learners with the tuned preset, and the planner's ceiling beside them.
+"$bin" compare --scenarios slow-3 fast-3 --pursuers 3 4 5 6 7 8 --preset tuned \
+  --agents random straight flee planner qtable-grid qtable-kmeans dqn "${common[@]}" --out "$work/main"
+
+# 1b. The paper's learner settings on the same grid, one flag away.
+"$bin" compare --scenarios slow-3 fast-3 --pursuers 3 4 5 6 7 8 --preset paper \
+  --agents qtable-grid dqn "${common[@]}" --out "$work/paper"
 
 # 2. The paper's claims, one setting changed at a time, DQN on slow-3 and fast-3.
 "$bin" compare --scenarios slow-3 data/study/slow-3-*.toml fast-3 data/study/fast-3-*.toml \
   --agents dqn "${common[@]}" --out "$work/ablations"
 
-for part in main ablations; do
+# 3. The planner distilled into the DQN's network (a separate agent: it learns from the planner),
+#    on the four calibrated scenarios, evaluated on the main grid's held-out episodes.
+mkdir -p "$work/distill" "$out/distill"
+for s in slow-3 slow-4 fast-3 fast-4; do
+  "$bin" distill --scenario "$s" --seed 1 --out "$work/distill/$s.bin" > "$work/distill/$s.log"
+  "$bin" eval --policy "$work/distill/$s.bin" --scenario "$s" --episodes "$EVAL" --json \
+    > "$out/distill/$s.json"
+done
+
+for part in main paper ablations; do
   mkdir -p "$out/$part"
   cp "$work/$part/report.md" "$work/$part/results.csv" "$out/$part/"
   rm -rf "$out/$part/plots" && cp -r "$work/$part/plots" "$out/$part/plots"
 done
 
-# 3. Ship the best policy of each learner family per calibrated scenario, chosen by the study's
+# 4. Ship the best policy of each learner family per calibrated scenario, chosen by the study's
 #    held-out success (seed base 0), then evaluated afresh on 1000 other held-out episodes (seed
 #    base 1000000) so the shipped figure is not the one it was picked on.
 python3 - "$work/main/results.csv" <<'PY' > "$work/ship.txt"

@@ -1,6 +1,7 @@
 """Condenses the study's compare reports into the tables the README shows.
 
-Reads data/study/results/{main,ablations}/report.md (written by `evasion compare`) and prints
+Reads data/study/results/{main,paper,ablations}/report.md (written by `evasion compare`) and
+data/study/results/distill/*.json (written by `evasion eval --json`), and prints
 markdown: success (IQM across seeds, stratified-bootstrap 95% CI) and mean survival per evader for
 slow and fast regimes and n = 3..8, and each ablation next to its base scenario.
 """
@@ -28,7 +29,26 @@ def rows(path):
 
 
 main = rows(f"{root}/main/report.md")
-agents = ["random", "straight", "flee", "qtable-grid", "qtable-kmeans", "dqn"]
+agents = ["random", "straight", "flee", "planner", "qtable-grid", "qtable-kmeans", "dqn"]
+# The paper preset's learners (data/study/results/paper), as extra rows.
+try:
+    for r in rows(f"{root}/paper/report.md"):
+        main.append(dict(r, agent=r["agent"] + " (paper preset)"))
+    agents += ["qtable-grid (paper preset)", "dqn (paper preset)"]
+except FileNotFoundError:
+    pass
+# The distilled planner (one run per calibrated scenario; Wilson interval over its episodes).
+import glob
+import json
+for f in sorted(glob.glob(f"{root}/distill/*.json")):
+    e = json.load(open(f))
+    scen = f.split("/")[-1][:-5]
+    regime, n = scen.split("-")
+    main.append({"scenario": f"{regime}-3" if n == "3" else f"{regime}-3@n{n}", "n": int(n),
+                 "agent": "distilled planner", "iqm": e["success_rate"],
+                 "ci": f"[{e['wilson_low']:.2f}, {e['wilson_high']:.2f}]†", "survival": e["mean_survival_s"]})
+if any(r["agent"] == "distilled planner" for r in main):
+    agents.append("distilled planner")
 ns = sorted({r["n"] for r in main})
 for title, key, fmt in (("Held-out success rate: IQM across 5 seeds [95% CI]", "iqm", "{iqm:.2f} {ci}"),
                         ("Mean survival time (s) over the same held-out episodes", "survival", "{survival:.0f}")):
@@ -69,8 +89,6 @@ for suffix, label in labels.items():
 print("\n**Shipped policies, evaluated afresh on 1000 held-out episodes (seed base 1000000)**\n")
 print("| policy | learner | seed | held-out success [95% Wilson] | mean survival (s) |")
 print("|---|---|---|---|---|")
-import glob
-import json
 for f in sorted(glob.glob("policies/*.json")):
     d = json.load(open(f))
     e = d["evaluation"]
