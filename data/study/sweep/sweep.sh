@@ -29,6 +29,8 @@ cells=(
   "q1 qtable c2 3000000 slow-3"
   "q2 qtable q2 3000000 slow-3"
   "q3 qtable q3 3000000 slow-3"
+  "q1_30M qtable c2 30000000 slow-3"
+  "q2_30M qtable q2 30000000 slow-3"
   "c3_10M dqn c3 10000000 slow-3"
   "c4_10M dqn c4 10000000 slow-3"
   "c4_10M_s4f3 dqn c4 10000000 slow-4 fast-3"
