@@ -139,6 +139,28 @@ pub struct TrainArgs {
     /// Plain progress lines instead of a live bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Train and evaluate only part I of K of the grid (0 <= I < K), into the same --out; the
+    /// report waits for --merge.
+    #[arg(long, value_name = "I/K", conflicts_with_all = ["merge", "status", "slurm"])]
+    pub shard: Option<experiment::compare::Shard>,
+    /// Write report.md, results.csv and plots/ of the grid in OUT from what its shards left.
+    #[arg(long, value_name = "OUT", conflicts_with_all = ["status", "slurm", "out"])]
+    pub merge: Option<PathBuf>,
+    /// Per shard of the grid in OUT: runs done, started and missing, env steps, ETA.
+    #[arg(long, value_name = "OUT", conflicts_with_all = ["slurm", "out"])]
+    pub status: Option<PathBuf>,
+    /// Write OUT/slurm/sweep.sbatch (an array of K tasks, one shard each) and merge.sbatch.
+    #[arg(long, value_name = "K")]
+    pub slurm: Option<usize>,
+    /// With --slurm: at most P array tasks at once (default K).
+    #[arg(long, value_name = "P", requires = "slurm")]
+    pub array_parallelism: Option<usize>,
+    /// With --slurm: the job script template ({{directives}}, {{cpus}}, {{command}}).
+    #[arg(long, value_name = "FILE", requires = "slurm")]
+    pub slurm_template: Option<PathBuf>,
+    /// With --slurm: submit both scripts with sbatch, the merge after the array.
+    #[arg(long, requires = "slurm")]
+    pub submit: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -173,7 +195,7 @@ pub struct EvalArgs {
 #[derive(Debug, clap::Args)]
 pub struct CompareArgs {
     /// Scenarios (built-in names or .toml paths).
-    #[arg(long, num_args = 1.., required = true)]
+    #[arg(long, num_args = 1.., required_unless_present_any = ["merge", "status"])]
     pub scenarios: Vec<String>,
     /// Agents: qtable, qtable-grid, qtable-kmeans, dqn (trained); random, straight, flee, planner
     /// (evaluated only).
@@ -186,8 +208,8 @@ pub struct CompareArgs {
     #[arg(long, default_value_t = 3)]
     pub seeds: u64,
     /// Env-step budget of every learner run.
-    #[arg(long)]
-    pub steps: u64,
+    #[arg(long, required_unless_present_any = ["merge", "status"])]
+    pub steps: Option<u64>,
     /// Worker threads, one run each at a time (default: all cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -217,6 +239,28 @@ pub struct CompareArgs {
     /// Plain progress lines instead of a live bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Train and evaluate only part I of K of the grid (0 <= I < K), into the same --out; the
+    /// report waits for --merge.
+    #[arg(long, value_name = "I/K", conflicts_with_all = ["merge", "status", "slurm"])]
+    pub shard: Option<experiment::compare::Shard>,
+    /// Write report.md, results.csv and plots/ of the grid in OUT from what its shards left.
+    #[arg(long, value_name = "OUT", conflicts_with_all = ["status", "slurm", "out"])]
+    pub merge: Option<PathBuf>,
+    /// Per shard of the grid in OUT: runs done, started and missing, env steps, ETA.
+    #[arg(long, value_name = "OUT", conflicts_with_all = ["slurm", "out"])]
+    pub status: Option<PathBuf>,
+    /// Write OUT/slurm/sweep.sbatch (an array of K tasks, one shard each) and merge.sbatch.
+    #[arg(long, value_name = "K")]
+    pub slurm: Option<usize>,
+    /// With --slurm: at most P array tasks at once (default K).
+    #[arg(long, value_name = "P", requires = "slurm")]
+    pub array_parallelism: Option<usize>,
+    /// With --slurm: the job script template ({{directives}}, {{cpus}}, {{command}}).
+    #[arg(long, value_name = "FILE", requires = "slurm")]
+    pub slurm_template: Option<PathBuf>,
+    /// With --slurm: submit both scripts with sbatch, the merge after the array.
+    #[arg(long, requires = "slurm")]
+    pub submit: bool,
 }
 
 /// A library error about a setting, with the setting named as the flag that sets it
@@ -344,20 +388,37 @@ fn eval(args: EvalArgs) -> Result<()> {
 }
 
 fn compare(args: CompareArgs) -> Result<()> {
+    if let Some(out) = &args.merge {
+        return compare_finished(experiment::compare::merge(out).map_err(flag_named)?, out);
+    }
+    if let Some(out) = &args.status {
+        print!(
+            "{}",
+            status_table(&experiment::compare::status(out).map_err(flag_named)?)
+        );
+        return Ok(());
+    }
     let agents = args
         .agents
         .iter()
         .map(|a| AgentSpec::parse(a))
         .collect::<std::result::Result<Vec<_>, _>>()?;
+    let Some(steps) = args.steps else {
+        bail!("--steps is required");
+    };
+    let jobs = match (args.jobs, args.slurm) {
+        (Some(j), _) => j,
+        // A cluster task asks for what it uses; the login node's cores say nothing about it.
+        (None, Some(_)) => 1,
+        (None, None) => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
     let mut spec = CompareSpec {
         scenarios: args.scenarios,
         pursuers: args.pursuers,
         agents,
         seeds: args.seeds,
-        steps: args.steps,
-        jobs: args
-            .jobs
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        steps,
+        jobs,
         out: PathBuf::new(),
         eval_episodes: args.eval_episodes,
         eval_seed_base: args.seed_base,
@@ -365,23 +426,129 @@ fn compare(args: CompareArgs) -> Result<()> {
         preset: args.preset,
         config: args.config,
         checkpoint_every: args.checkpoint_every,
-        command: command_line(),
+        shard: args.shard,
     };
     spec.out = args
         .out
         .unwrap_or_else(|| experiment::compare::default_out(Path::new("data/runs"), &spec));
+    if let Some(shards) = args.slurm {
+        return slurm(
+            &spec,
+            shards,
+            args.array_parallelism,
+            args.slurm_template,
+            args.submit,
+        );
+    }
     let stop = install_ctrlc()?;
     match experiment::compare(&spec, progress::use_bar(args.quiet), stop).map_err(flag_named)? {
-        CompareOutcome::Finished { report, cells, wall_s } => {
-            print!("{}", experiment::compare::cells_table(&cells, spec.threshold));
-            eprintln!("compare finished in {wall_s:.1} s; wrote {}", report.display());
-            Ok(())
-        }
         CompareOutcome::Interrupted => bail!(
             "interrupted; unfinished runs in {} hold checkpoints; rerun the same command to continue",
             spec.out.display()
         ),
+        done => compare_finished(done, &spec.out),
     }
+}
+
+fn compare_finished(outcome: CompareOutcome, out: &Path) -> Result<()> {
+    match outcome {
+        CompareOutcome::Finished {
+            report,
+            cells,
+            wall_s,
+        } => {
+            let threshold = cells_threshold(out);
+            print!("{}", experiment::compare::cells_table(&cells, threshold));
+            eprintln!(
+                "compare finished in {wall_s:.1} s; wrote {}",
+                report.display()
+            );
+        }
+        CompareOutcome::ShardDone {
+            shard,
+            runs,
+            wall_s,
+        } => eprintln!(
+            "shard {shard}: {runs} run(s) trained and evaluated in {wall_s:.1} s; once every \
+             shard is done: evasion compare --merge {}",
+            out.display()
+        ),
+        CompareOutcome::Interrupted => bail!("interrupted"),
+    }
+    Ok(())
+}
+
+/// The threshold of the grid in `out`, for the table's header.
+fn cells_threshold(out: &Path) -> f64 {
+    std::fs::read_to_string(out.join("compare.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v.get("threshold").and_then(|x| x.as_f64()))
+        .unwrap_or(0.5)
+}
+
+fn status_table(rows: &[experiment::compare::ShardStatus]) -> String {
+    let mut t = format!(
+        "{:<8} {:>5} {:>8} {:>8} {:>25} {:>10}\n",
+        "shard", "done", "started", "missing", "env steps", "ETA"
+    );
+    for r in rows {
+        let eta = match r.eta_s {
+            _ if r.started == 0 && r.missing == 0 => "done".to_string(),
+            Some(s) => format!("{:.0} s", s),
+            None => "-".to_string(),
+        };
+        t += &format!(
+            "{:<8} {:>5} {:>8} {:>8} {:>25} {:>10}\n",
+            r.shard.map_or_else(|| "all".to_string(), |s| s.to_string()),
+            r.done,
+            r.started,
+            r.missing,
+            format!("{}/{}", r.env_steps, r.total_steps),
+            eta
+        );
+    }
+    t
+}
+
+/// `compare --slurm K`: writes the job scripts and, with `--submit`, submits them.
+fn slurm(
+    spec: &CompareSpec,
+    shards: usize,
+    parallelism: Option<usize>,
+    template: Option<PathBuf>,
+    submit: bool,
+) -> Result<()> {
+    let request = experiment::compare::SlurmRequest {
+        shards,
+        parallelism,
+        template,
+        exe: std::env::current_exe().context("cannot find this program's path")?,
+        workdir: std::env::current_dir().context("cannot read the current folder")?,
+    };
+    let files = experiment::compare::write_slurm(spec, &request).map_err(flag_named)?;
+    println!(
+        "wrote {} and {}",
+        files.sweep.display(),
+        files.merge.display()
+    );
+    if !submit {
+        println!(
+            "submit: jobid=$(sbatch --parsable {}) && sbatch --dependency=afterok:$jobid {}",
+            files.sweep.display(),
+            files.merge.display()
+        );
+        return Ok(());
+    }
+    let ids = experiment::compare::submit(&files).map_err(flag_named)?;
+    println!(
+        "submitted sweep array job {} ({shards} tasks) and merge job {} (after every task succeeds)",
+        ids.array, ids.merge
+    );
+    println!("watch:  squeue -j {},{}", ids.array, ids.merge);
+    println!("status: evasion compare --status {}", files.out.display());
+    println!("report: {}", files.out.join("report.md").display());
+    Ok(())
 }
 
 /// Arguments of `evasion watch` (and of `evasion` with no subcommand, which uses the defaults).

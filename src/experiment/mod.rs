@@ -61,6 +61,18 @@ pub enum ExperimentError {
     UnknownAgent(String),
     #[error("{count} run(s) failed; first: {first}")]
     RunsFailed { count: usize, first: String },
+    #[error("slurm: {0}")]
+    Slurm(String),
+    #[error("{0} holds no comparison (it has no compare.json)")]
+    NotACompare(String),
+    /// A merge before every run of the grid is trained and evaluated.
+    #[error("cannot merge: {missing} of {total} runs are missing: {list}; {rerun}")]
+    MissingRuns {
+        missing: usize,
+        total: usize,
+        list: String,
+        rerun: String,
+    },
 }
 
 impl ExperimentError {

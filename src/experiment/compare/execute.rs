@@ -71,16 +71,73 @@ pub(super) fn execute(
     }))
 }
 
-/// The run's `eval.json` if it was made with these settings, else a fresh evaluation saved there.
-fn cached_eval(task: &Task, settings: &EvalSettings) -> Result<EvalSummary, ExperimentError> {
-    let path = task.dir.join("eval.json");
-    if let Ok(text) = std::fs::read_to_string(&path) {
-        if let Ok(r) = serde_json::from_str::<EvalRecord>(&text) {
-            if r.episodes == settings.episodes && r.seed_base == settings.seed_base {
-                return Ok(r.summary);
+/// The evaluation file of a run folder.
+const EVAL_FILE: &str = "eval.json";
+
+/// The run's `eval.json`, if it was made with these settings.
+fn stored_eval(task: &Task, settings: &EvalSettings) -> Option<EvalSummary> {
+    let text = std::fs::read_to_string(task.dir.join(EVAL_FILE)).ok()?;
+    let r = serde_json::from_str::<EvalRecord>(&text).ok()?;
+    (r.episodes == settings.episodes && r.seed_base == settings.seed_base).then_some(r.summary)
+}
+
+/// Why a run of the grid cannot be merged yet.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum Missing {
+    /// No training has started (no checkpoint, no metrics).
+    NotStarted,
+    /// Training started and stopped (or goes on) before the budget; env steps and training
+    /// wall seconds of the last episode written so far.
+    Unfinished { env_steps: u64, wall_s: f64 },
+    /// Trained (or a baseline) without its held-out evaluation.
+    NotEvaluated,
+}
+
+/// What a finished task left on disk, read without training or evaluating anything.
+pub(super) fn stored_result(
+    task: &Task,
+    settings: &EvalSettings,
+) -> Result<Result<RunResult, Missing>, ExperimentError> {
+    let metrics = match &task.config {
+        Some(_) => {
+            let path = task.dir.join(run::METRICS_FILE);
+            if !run::is_finished(&task.dir) {
+                // A run being trained may be mid-row: what reads is enough for a progress figure.
+                let last = if path.is_file() {
+                    read_metrics(&path).ok().and_then(|m| m.last().cloned())
+                } else {
+                    None
+                };
+                let (env_steps, wall_s) = last.map_or((0, 0.0), |r| (r.env_steps, r.wall_s));
+                let started = env_steps > 0 || task.dir.join(run::CHECKPOINT_FILE).is_file();
+                return Ok(Err(if started {
+                    Missing::Unfinished { env_steps, wall_s }
+                } else {
+                    Missing::NotStarted
+                }));
             }
+            read_metrics(&path)?
         }
+        None => Vec::new(),
+    };
+    Ok(match stored_eval(task, settings) {
+        Some(eval) => Ok(RunResult {
+            task: task.clone(),
+            eval,
+            metrics,
+        }),
+        None => Err(Missing::NotEvaluated),
+    })
+}
+
+/// The run's `eval.json` if it was made with these settings, else a fresh evaluation saved there.
+/// The summary returned is the one read back from the file, so a report written right after the
+/// evaluation and one merged later from the file hold the same numbers to the last bit.
+fn cached_eval(task: &Task, settings: &EvalSettings) -> Result<EvalSummary, ExperimentError> {
+    if let Some(summary) = stored_eval(task, settings) {
+        return Ok(summary);
     }
+    let path = task.dir.join(EVAL_FILE);
     let summary = match &task.config {
         Some(_) => {
             let policy = load_policy(&task.dir)?;
@@ -102,5 +159,6 @@ fn cached_eval(task: &Task, settings: &EvalSettings) -> Result<EvalSummary, Expe
     };
     let json = serde_json::to_string_pretty(&record).expect("eval record serializes");
     write_atomic(&path, json.as_bytes()).map_err(|e| ExperimentError::io(&path, e))?;
-    Ok(summary)
+    let back: EvalRecord = serde_json::from_str(&json).expect("eval record reads back");
+    Ok(back.summary)
 }

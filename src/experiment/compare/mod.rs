@@ -18,19 +18,26 @@ mod plan;
 mod plots;
 mod report;
 mod results_csv;
+mod shard;
+mod slurm;
 mod spec;
+mod status;
 
 pub use analysis::{success_at, time_to_threshold, CellSummary};
 pub use report::cells_table;
+pub use shard::Shard;
+pub use slurm::{submit, write_slurm, SlurmFiles, SlurmRequest, Submitted};
 pub use spec::{default_out, AgentSpec, CompareSpec};
+pub use status::{status, ShardStatus};
 
 use super::progress::GridProgress;
 use super::run;
 use super::ExperimentError;
 use crate::fsutil::write_atomic;
-use execute::{execute, TaskResult};
-use plan::{cost_rank, plan, prepare, Task};
-use std::path::PathBuf;
+use execute::{execute, stored_result, Missing, RunResult, TaskResult};
+use plan::{cost_rank, plan, prepare, shard_tasks, Task, KEY_FILE};
+use spec::GridKey;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -51,6 +58,12 @@ pub enum CompareOutcome {
         cells: Vec<CellSummary>,
         wall_s: f64,
     },
+    /// A shard's runs are all trained and evaluated; the report waits for the merge.
+    ShardDone {
+        shard: Shard,
+        runs: usize,
+        wall_s: f64,
+    },
     /// Stopped on request; unfinished runs hold checkpoints. Rerun the same command to go on.
     Interrupted,
 }
@@ -63,8 +76,16 @@ pub fn compare(
 ) -> Result<CompareOutcome, ExperimentError> {
     let started = Instant::now();
     spec.validate()?;
-    let tasks = plan(spec)?;
-    prepare(spec, &tasks)?;
+    let all = plan(spec)?;
+    let mine: Vec<usize> = match spec.shard {
+        None => (0..all.len()).collect(),
+        Some(s) => shard_tasks(&all, spec.eval_episodes, s.index, s.count),
+    };
+    prepare(spec, &all, &mine)?;
+    if let Some(s) = spec.shard {
+        shard::record_count(&spec.out, s.count, "shard")?;
+    }
+    let tasks: Vec<Task> = mine.iter().map(|&i| all[i].clone()).collect();
 
     let remaining: Vec<&Task> = tasks
         .iter()
@@ -73,7 +94,9 @@ pub fn compare(
     let total_steps = remaining.len() as u64 * spec.steps;
     let progress = GridProgress::new(tasks.len(), total_steps, bar);
     progress.println(&format!(
-        "compare: {} runs ({} to train, {} env steps each) on {} worker thread(s)",
+        "compare{}: {} runs ({} to train, {} env steps each) on {} worker thread(s)",
+        spec.shard
+            .map_or_else(String::new, |s| format!(" shard {s}")),
         tasks.len(),
         remaining.len(),
         spec.steps,
@@ -131,10 +154,25 @@ pub fn compare(
     if finished.len() < tasks.len() {
         return Ok(CompareOutcome::Interrupted);
     }
+    if let Some(shard) = spec.shard {
+        return Ok(CompareOutcome::ShardDone {
+            shard,
+            runs: tasks.len(),
+            wall_s: started.elapsed().as_secs_f64(),
+        });
+    }
+    write_outputs(spec, &finished, started)
+}
 
-    let cells = analysis::summarize(spec, &finished);
-    results_csv::write_results(spec, &finished)?;
-    let plots = plots::write_plots(spec, &finished)?;
+/// `results.csv`, `plots/` and `report.md` from every run of the grid, in grid order.
+fn write_outputs(
+    spec: &CompareSpec,
+    finished: &[RunResult],
+    started: Instant,
+) -> Result<CompareOutcome, ExperimentError> {
+    let cells = analysis::summarize(spec, finished);
+    results_csv::write_results(spec, finished)?;
+    let plots = plots::write_plots(spec, finished)?;
     let wall_s = started.elapsed().as_secs_f64();
     let report = spec.out.join("report.md");
     let text = report::report_markdown(spec, &cells, &plots, wall_s);
@@ -144,6 +182,98 @@ pub fn compare(
         cells,
         wall_s,
     })
+}
+
+/// The grid an output folder holds, from its `compare.json`.
+fn load_grid(out: &Path) -> Result<CompareSpec, ExperimentError> {
+    let key_path = out.join(KEY_FILE);
+    if !key_path.is_file() {
+        return Err(ExperimentError::NotACompare(out.display().to_string()));
+    }
+    Ok(CompareSpec::from_key(GridKey::load(&key_path)?, out))
+}
+
+/// `compare --merge OUT`: the report of the grid in `out` from what its shards left, without
+/// training or evaluating anything. The same files as a single-machine `compare` of the grid
+/// (wall times aside). Runs not finished or not evaluated are an error naming each of them and
+/// the shard that owes it.
+pub fn merge(out: &Path) -> Result<CompareOutcome, ExperimentError> {
+    let started = Instant::now();
+    let spec = load_grid(out)?;
+    let tasks = plan(&spec)?;
+    let owners = owners(&spec, &tasks)?;
+    let settings = spec.eval_settings();
+    let mut finished = Vec::with_capacity(tasks.len());
+    let mut missing: Vec<(String, String)> = Vec::new();
+    let mut owing = std::collections::BTreeSet::new();
+    for (i, task) in tasks.iter().enumerate() {
+        match stored_result(task, &settings)? {
+            Ok(r) => finished.push(r),
+            Err(why) => {
+                let name = task
+                    .dir
+                    .strip_prefix(out)
+                    .unwrap_or(&task.dir)
+                    .display()
+                    .to_string();
+                let why = match why {
+                    Missing::NotStarted => "not started".to_string(),
+                    Missing::Unfinished { env_steps, .. } => {
+                        format!("unfinished at env step {env_steps} of {}", spec.steps)
+                    }
+                    Missing::NotEvaluated => "not evaluated".to_string(),
+                };
+                let owner = match &owners {
+                    Some(o) => {
+                        owing.insert(o[i].index);
+                        format!("shard {}, ", o[i])
+                    }
+                    None => String::new(),
+                };
+                missing.push((name, format!("{owner}{why}")));
+            }
+        }
+    }
+    if !missing.is_empty() {
+        let list: Vec<String> = missing
+            .iter()
+            .map(|(name, why)| format!("{name} ({why})"))
+            .collect();
+        let rerun = match &owners {
+            Some(o) => format!(
+                "rerun shard(s) {} of {} (`--shard I/{}`), then merge again",
+                owing
+                    .iter()
+                    .map(|i| i.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                o[0].count,
+                o[0].count
+            ),
+            None => "rerun the compare, then merge again".to_string(),
+        };
+        return Err(ExperimentError::MissingRuns {
+            missing: missing.len(),
+            total: tasks.len(),
+            list: list.join(", "),
+            rerun,
+        });
+    }
+    write_outputs(&spec, &finished, started)
+}
+
+/// The shard (as `I/K`) that owns each task, if the folder was split into shards.
+fn owners(spec: &CompareSpec, tasks: &[Task]) -> Result<Option<Vec<Shard>>, ExperimentError> {
+    let Some(count) = shard::recorded_count(&spec.out)? else {
+        return Ok(None);
+    };
+    let mut owner = vec![Shard { index: 0, count }; tasks.len()];
+    for index in 0..count {
+        for i in shard_tasks(tasks, spec.eval_episodes, index, count) {
+            owner[i] = Shard { index, count };
+        }
+    }
+    Ok(Some(owner))
 }
 
 #[cfg(test)]

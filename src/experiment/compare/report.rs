@@ -53,7 +53,7 @@ pub(super) fn report_markdown(
 ) -> String {
     let mut r = String::new();
     let _ = writeln!(r, "# evasion compare\n");
-    let _ = writeln!(r, "Command: `{}`\n", spec.command);
+    let _ = writeln!(r, "Command: `{}`\n", spec.grid_command());
     let _ = writeln!(
         r,
         "evasion {}, written {}; this invocation took {wall_s:.1} s on {} worker thread(s).\n",
@@ -83,8 +83,7 @@ pub(super) fn report_markdown(
          - reached / env steps / wall s to {t}: runs whose rolling training success rate over the \
          last {ROLLING_WINDOW} completed episodes first reached {t}, and the median over those runs \
          of the env steps and training wall seconds at that episode.\n\
-         - train wall s: median training wall time per run (runs shared {} worker threads).\n",
-        spec.jobs,
+         - train wall s: median training wall time per run.\n",
         t = spec.threshold
     );
     if !figures.is_empty() {

@@ -2,6 +2,7 @@
 
 use super::super::eval::EvalSettings;
 use super::super::ExperimentError;
+use super::shard::Shard;
 use crate::evaders::BaselineKind;
 use crate::learners::{DiscretizerKind, LearnerKind, Preset};
 use serde::{Deserialize, Serialize};
@@ -71,8 +72,8 @@ pub struct CompareSpec {
     /// Learner settings file (`[qtable]`, `[dqn]`, `[selection]`).
     pub config: Option<PathBuf>,
     pub checkpoint_every: u64,
-    /// The command line, for the report.
-    pub command: String,
+    /// Only this part of the grid (`--shard I/K`); `None`: all of it, and the report.
+    pub shard: Option<Shard>,
 }
 
 /// The settings that fix a grid's numbers (not `jobs`), as saved in `compare.json`.
@@ -99,7 +100,105 @@ fn is_paper(p: &Preset) -> bool {
     *p == Preset::Paper
 }
 
+impl AgentSpec {
+    /// The `--agents` spelling that parses back to this agent.
+    pub fn spelling(&self) -> String {
+        match self {
+            AgentSpec::Baseline(kind) => kind.as_str().to_string(),
+            AgentSpec::Learner {
+                kind,
+                discretizer: None,
+            } => kind.as_str().to_string(),
+            AgentSpec::Learner {
+                kind,
+                discretizer: Some(d),
+            } => format!("{}-{}", kind.as_str(), d.as_str()),
+        }
+    }
+}
+
+/// `arg` as one shell word: unchanged if it needs no quoting, else in single quotes.
+pub(super) fn shell_word(arg: &str) -> String {
+    if !arg.is_empty()
+        && arg
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./@=:+,".contains(c))
+    {
+        arg.to_string()
+    } else {
+        format!("'{}'", arg.replace('\'', r"'\''"))
+    }
+}
+
+impl GridKey {
+    /// Reads `compare.json`.
+    pub(super) fn load(path: &Path) -> Result<GridKey, ExperimentError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
+        serde_json::from_str(&text).map_err(|e| ExperimentError::BadRunFile {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    }
+}
+
 impl CompareSpec {
+    /// The grid whose settings `key` holds, writing into `out` (a merge or a status reads it so).
+    pub(super) fn from_key(key: GridKey, out: &Path) -> CompareSpec {
+        CompareSpec {
+            scenarios: key.scenarios,
+            pursuers: key.pursuers,
+            agents: key.agents,
+            seeds: key.seeds,
+            steps: key.steps,
+            jobs: 1,
+            out: out.to_path_buf(),
+            eval_episodes: key.eval_episodes,
+            eval_seed_base: key.eval_seed_base,
+            threshold: key.threshold,
+            preset: key.preset,
+            config: key.config,
+            checkpoint_every: super::super::run::DEFAULT_CHECKPOINT_EVERY,
+            shard: None,
+        }
+    }
+
+    /// The flags that fix the grid (those of [`GridKey`]), as `compare` takes them.
+    pub(super) fn grid_args(&self) -> Vec<String> {
+        let mut a: Vec<String> = vec!["--scenarios".into()];
+        a.extend(self.scenarios.iter().cloned());
+        a.push("--agents".into());
+        a.extend(self.agents.iter().map(AgentSpec::spelling));
+        if !self.pursuers.is_empty() {
+            a.push("--pursuers".into());
+            a.extend(self.pursuers.iter().map(|n| n.to_string()));
+        }
+        for (flag, value) in [
+            ("--seeds", self.seeds.to_string()),
+            ("--steps", self.steps.to_string()),
+            ("--eval-episodes", self.eval_episodes.to_string()),
+            ("--seed-base", self.eval_seed_base.to_string()),
+            ("--threshold", self.threshold.to_string()),
+            ("--preset", self.preset.as_str().to_string()),
+        ] {
+            a.push(flag.into());
+            a.push(value);
+        }
+        if let Some(c) = &self.config {
+            a.push("--config".into());
+            a.push(c.display().to_string());
+        }
+        a
+    }
+
+    /// The command that computes this grid, without the flags that only say where and how fast
+    /// (`--out`, `--jobs`, `--shard`): the same for a single-machine compare and a merge of shards.
+    pub fn grid_command(&self) -> String {
+        std::iter::once("evasion compare".to_string())
+            .chain(self.grid_args().iter().map(|a| shell_word(a)))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
     pub(super) fn key(&self) -> GridKey {
         GridKey {
             scenarios: self.scenarios.clone(),
