@@ -89,7 +89,7 @@ pub(super) enum Missing {
     /// Training started and stopped (or goes on) before the budget; env steps and training
     /// wall seconds of the last episode written so far.
     Unfinished { env_steps: u64, wall_s: f64 },
-    /// Trained (or a baseline) without its held-out evaluation.
+    /// Trained without its held-out evaluation.
     NotEvaluated,
 }
 
@@ -126,6 +126,8 @@ pub(super) fn stored_result(
             eval,
             metrics,
         }),
+        // A baseline is only evaluated: without its evaluation nothing has started.
+        None if task.config.is_none() => Err(Missing::NotStarted),
         None => Err(Missing::NotEvaluated),
     })
 }
