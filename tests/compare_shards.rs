@@ -292,3 +292,79 @@ fn a_different_split_of_a_sharded_folder_is_refused() {
         "error: nowhere holds no comparison (it has no compare.json)"
     );
 }
+
+#[test]
+fn slurm_scripts_follow_the_template_and_run_as_array_tasks_would() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cwd = tmp.path();
+    fs::write(
+        cwd.join("site.sh"),
+        "#!/bin/bash\n{{directives}}\n#SBATCH --partition=cpu --time=01:00:00\n\
+         #SBATCH --cpus-per-task={{cpus}}\nexport SITE=1\n{{command}}\n",
+    )
+    .unwrap();
+    let mut args = grid(&[
+        "--jobs",
+        "2",
+        "--out",
+        "s",
+        "--slurm",
+        "3",
+        "--array-parallelism",
+        "2",
+        "--slurm-template",
+        "site.sh",
+    ]);
+    let at = args.iter().position(|a| a == "20000").unwrap();
+    args[at] = "300".into();
+    let said = ok(&evasion(cwd, &strs(&args)));
+    assert!(
+        said.contains("sbatch --dependency=afterok:$jobid"),
+        "{said}"
+    );
+    let sweep = fs::read_to_string(cwd.join("s/slurm/sweep.sbatch")).unwrap();
+    let merge = fs::read_to_string(cwd.join("s/slurm/merge.sbatch")).unwrap();
+    assert!(cwd.join("s/slurm/logs").is_dir());
+    for line in [
+        "#SBATCH --array=0-2%2",
+        "#SBATCH --partition=cpu --time=01:00:00",
+        "#SBATCH --cpus-per-task=2",
+        "#SBATCH --requeue",
+        "export SITE=1",
+    ] {
+        assert!(sweep.lines().any(|l| l == line), "no `{line}` in\n{sweep}");
+    }
+    assert!(sweep.contains("--jobs 2 --quiet --out "), "{sweep}");
+    assert!(
+        sweep.contains("--shard \"${SLURM_ARRAY_TASK_ID}/3\""),
+        "{sweep}"
+    );
+    assert!(merge.contains("#SBATCH --cpus-per-task=1"), "{merge}");
+    assert!(merge.contains("compare --merge "), "{merge}");
+    assert!(!merge.contains("--array"), "{merge}");
+
+    // The scripts as Slurm would run them: each array task, then the merge.
+    let run = |script: &str, task: Option<usize>| {
+        let mut c = Command::new("bash");
+        c.arg(cwd.join("s/slurm").join(script)).current_dir("/");
+        if let Some(i) = task {
+            c.env("SLURM_ARRAY_TASK_ID", i.to_string());
+        }
+        ok(&c.output().unwrap())
+    };
+    for i in [1, 0, 2] {
+        run("sweep.sbatch", Some(i));
+    }
+    let table = run("merge.sbatch", None);
+    assert!(table.contains("| fast-3 | 3 | flee | 1 |"), "{table}");
+    assert!(cwd.join("s/report.md").is_file());
+
+    // A template that forgets the command is refused, naming the file.
+    fs::write(cwd.join("bad.sh"), "#!/bin/bash\n{{directives}}\n").unwrap();
+    let last = args.len() - 1;
+    args[last] = "bad.sh".into();
+    let out = evasion(cwd, &strs(&args));
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr).trim().to_string();
+    assert_eq!(err, "error: --slurm-template bad.sh: has no {{command}}");
+}

@@ -65,6 +65,10 @@ if [ "$(grep -c ' COMPLETED$' <<<"$states")" != 4 ] || [ "$(wc -l <<<"$states")"
   tail -n 20 sweep/slurm/logs/* >&2 || true
   exit 1
 fi
+for i in 0 1 2 3; do
+  grep -q "shard $i/4: " "sweep/slurm/logs/sweep-${array}_$i.out" \
+    || { echo "no shard $i/4 line in its log" >&2; cat "sweep/slurm/logs/sweep-${array}_$i.out" >&2; exit 1; }
+done
 echo "slurm-sweep: 4/4 array tasks COMPLETED"
 merge_state=$(scontrol -o show job "$merge" | sed -n 's/.*JobState=\([A-Z_]*\) .*/\1/p')
 if [ "$merge_state" != COMPLETED ] || [ ! -f sweep/report.md ]; then
