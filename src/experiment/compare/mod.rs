@@ -8,6 +8,11 @@
 //! - `results.csv`: one row per run; `report.md`: the table per cell; `plots/`: SVG + PNG figures;
 //! - `compare.json`: the grid's settings, so a rerun with other settings is refused instead of
 //!   mixing two grids in one report.
+//! - `shards.json`: the number of shards, once the grid is split (`--shard I/K`, `--slurm K`);
+//!   `slurm/`: the job scripts and `logs/` of `--slurm`.
+//!
+//! A shard trains and evaluates only its own runs ([`plan::shard_tasks`]) and writes no report;
+//! [`merge`] (or a plain compare once every run is done) writes it from the run folders.
 //!
 //! Run folders are named from scenario, agent and seed alone, so rerunning an interrupted compare
 //! with the same arguments skips finished runs and resumes the others from their checkpoints.
