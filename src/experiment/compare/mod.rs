@@ -11,7 +11,7 @@
 //! - `shards.json`: the number of shards, once the grid is split (`--shard I/K`, `--slurm K`);
 //!   `slurm/`: the job scripts and `logs/` of `--slurm`.
 //!
-//! A shard trains and evaluates only its own runs ([`plan::shard_tasks`]) and writes no report;
+//! A shard trains and evaluates only its own runs (`plan::shard_tasks`) and writes no report;
 //! [`merge`] (or a plain compare once every run is done) writes it from the run folders.
 //!
 //! Run folders are named from scenario, agent and seed alone, so rerunning an interrupted compare
