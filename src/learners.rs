@@ -106,6 +106,22 @@ pub enum LearnerError {
     Policy(#[from] PolicyError),
 }
 
+impl LearnerError {
+    /// The same error naming the file it came from, so a refused `--config` file is named.
+    pub fn in_file(self, origin: &str) -> LearnerError {
+        let message = match &self {
+            LearnerError::QTable(e) => e.to_string(),
+            LearnerError::Dqn(e) => e.to_string(),
+            LearnerError::Parse { origin: o, message } if o == "config" => message.clone(),
+            _ => return self,
+        };
+        LearnerError::Parse {
+            origin: origin.to_string(),
+            message,
+        }
+    }
+}
+
 impl LearnerConfig {
     /// The settings of `preset` for a game of `regime`.
     pub fn preset(preset: Preset, regime: Regime) -> Self {
@@ -149,7 +165,7 @@ impl LearnerConfig {
                     origin: origin.to_string(),
                     message: e.message().replace('\n', " "),
                 })?;
-        config.validate()?;
+        config.validate().map_err(|e| e.in_file(origin))?;
         Ok(config)
     }
 
@@ -160,7 +176,7 @@ impl LearnerConfig {
             origin: origin.to_string(),
             message: crate::toml_error::one_line(text, &e),
         })?;
-        config.validate()?;
+        config.validate().map_err(|e| e.in_file(origin))?;
         Ok(config)
     }
 

@@ -100,12 +100,14 @@ impl RunConfig {
     /// Parses and validates `config.toml` text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<RunConfig, ExperimentError> {
         // Deserializing the scenario checks it ([`Scenario`] only exists checked).
-        let config: RunConfig = toml::from_str(text).map_err(|e| ExperimentError::BadRunFile {
+        let bad = |message: String| ExperimentError::BadRunFile {
             path: origin.to_string(),
-            message: e.message().replace('\n', " "),
-        })?;
-        config.learner.validate()?;
-        config.validate()?;
+            message,
+        };
+        let config: RunConfig =
+            toml::from_str(text).map_err(|e| bad(crate::toml_error::one_line(text, &e)))?;
+        config.learner.validate().map_err(|e| bad(e.to_string()))?;
+        config.validate().map_err(|e| bad(e.to_string()))?;
         Ok(config)
     }
 
@@ -364,7 +366,7 @@ const CHECKPOINT_VERSION: u32 = 1;
 
 /// `checkpoint.bin`: everything the rest of the run depends on.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-struct Checkpoint {
+pub struct Checkpoint {
     trainer: TrainerState,
     /// [`crate::agent::Learner::checkpoint`] bytes.
     learner: Vec<u8>,
@@ -386,7 +388,8 @@ impl Checkpoint {
         codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION, &body)
     }
 
-    fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Checkpoint, ExperimentError> {
+    /// Decodes the bytes of a checkpoint as a resume does; `origin` names the file in errors.
+    pub fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Checkpoint, ExperimentError> {
         let bad = |message: &str| ExperimentError::BadRunFile {
             path: origin.display().to_string(),
             message: message.to_string(),
@@ -405,7 +408,18 @@ impl Checkpoint {
         bincode::deserialize(body).map_err(|e| bad(&format!("cannot decode checkpoint: {e}")))
     }
 
-    fn load(dir: &Path) -> Result<Option<Checkpoint>, ExperimentError> {
+    /// The env step it was taken at.
+    pub fn env_steps(&self) -> u64 {
+        self.trainer.env_steps
+    }
+
+    /// The rows of `metrics.csv` it vouches for.
+    pub fn metrics_rows(&self) -> u64 {
+        self.metrics_rows
+    }
+
+    /// The checkpoint of run folder `dir`, if it has one.
+    pub fn load(dir: &Path) -> Result<Option<Checkpoint>, ExperimentError> {
         let path = dir.join(CHECKPOINT_FILE);
         match fs::read(&path) {
             Ok(bytes) => Checkpoint::from_bytes(&bytes, &path).map(Some),
@@ -509,14 +523,18 @@ impl RunFiles {
     }
 }
 
-/// Keeps the header and the first `rows` lines of `metrics.csv` (or the first `rows` lines of the
-/// log), dropping what was written after the checkpoint, including a half-written last line.
-fn cut_file(path: &Path, keep: u64, header: bool) -> Result<(), ExperimentError> {
-    let text = fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
+/// The byte length of the first `keep` lines of `text` (after its header line if `header`): the
+/// part a checkpoint vouches for. Refuses a text with fewer whole lines.
+fn vouched_len(
+    text: &[u8],
+    keep: u64,
+    header: bool,
+    path: &Path,
+) -> Result<usize, ExperimentError> {
     let want = keep as usize + usize::from(header);
     let mut end = 0;
     for _ in 0..want {
-        match text[end..].find('\n') {
+        match text[end..].iter().position(|&b| b == b'\n') {
             Some(i) => end += i + 1,
             None => {
                 return Err(ExperimentError::BadRunFile {
@@ -529,8 +547,58 @@ fn cut_file(path: &Path, keep: u64, header: bool) -> Result<(), ExperimentError>
             }
         }
     }
-    if end < text.len() {
-        write_atomic(path, &text.as_bytes()[..end]).map_err(|e| ExperimentError::io(path, e))?;
+    Ok(end)
+}
+
+/// Reads the rows of `metrics.csv` that a checkpoint taken at `env_steps` vouches for (the first
+/// `rows`) and checks them: the header, rows that parse, episodes numbered 0, 1, ... whose env
+/// steps add up their lengths and stay within `env_steps`. Returns the rows and the bytes they span
+/// (header included); nothing is written, so a damaged file is refused before anything is cut.
+pub fn read_vouched_metrics(
+    path: &Path,
+    rows: u64,
+    env_steps: u64,
+) -> Result<(Vec<EpisodeRecord>, usize), ExperimentError> {
+    let bad = |message: String| ExperimentError::BadRunFile {
+        path: path.display().to_string(),
+        message,
+    };
+    let text = fs::read(path).map_err(|e| ExperimentError::io(path, e))?;
+    let header = format!("{METRICS_HEADER}\n");
+    if !text.starts_with(header.as_bytes()) {
+        return Err(bad(format!("the first line is not `{METRICS_HEADER}`")));
+    }
+    let end = vouched_len(&text, rows, true, path)?;
+    let records = csv::Reader::from_reader(&text[..end])
+        .deserialize()
+        .collect::<Result<Vec<EpisodeRecord>, _>>()
+        .map_err(|e| bad(e.to_string().replace('\n', " ")))?;
+    if records.len() as u64 != rows {
+        return Err(bad(format!(
+            "holds {} rows where the checkpoint records {rows}",
+            records.len()
+        )));
+    }
+    let mut steps = 0u64;
+    for (i, r) in records.iter().enumerate() {
+        steps += u64::from(r.length);
+        if r.episode != i as u64 || r.env_steps != steps || steps > env_steps {
+            return Err(bad(format!(
+                "row {} (episode {}, env step {}, length {}) does not follow the rows before it or the checkpoint at env step {env_steps}",
+                i + 1,
+                r.episode,
+                r.env_steps,
+                r.length
+            )));
+        }
+    }
+    Ok((records, end))
+}
+
+/// Cuts the file at `path`, whose content is `text`, to its first `len` bytes (atomically).
+fn cut_to(path: &Path, text: &[u8], len: usize) -> Result<(), ExperimentError> {
+    if len < text.len() {
+        write_atomic(path, &text[..len]).map_err(|e| ExperimentError::io(path, e))?;
     }
     Ok(())
 }
@@ -584,13 +652,19 @@ pub fn train(
                     path: dir.join(CHECKPOINT_FILE).display().to_string(),
                     message: format!("learner checkpoint: {e}"),
                 })?;
+            // Both files are checked before either is cut back to what the checkpoint vouches
+            // for, so a damaged one is refused with nothing changed.
             let metrics_path = dir.join(METRICS_FILE);
-            cut_file(&metrics_path, ck.metrics_rows, true)?;
-            cut_file(&dir.join(LOG_FILE), ck.log_lines, false)?;
-            for row in read_metrics(&metrics_path)?
-                .iter()
-                .filter(|r| r.is_complete())
-            {
+            let (rows, metrics_len) =
+                read_vouched_metrics(&metrics_path, ck.metrics_rows, ck.trainer.env_steps)?;
+            let log_path = dir.join(LOG_FILE);
+            let log = fs::read(&log_path).map_err(|e| ExperimentError::io(&log_path, e))?;
+            let log_len = vouched_len(&log, ck.log_lines, false, &log_path)?;
+            let metrics =
+                fs::read(&metrics_path).map_err(|e| ExperimentError::io(&metrics_path, e))?;
+            cut_to(&metrics_path, &metrics, metrics_len)?;
+            cut_to(&log_path, &log, log_len)?;
+            for row in rows.iter().filter(|r| r.is_complete()) {
                 recent.push(row.is_success());
             }
             let mut files = RunFiles::open(dir, ck.metrics_rows, ck.log_lines)?;
@@ -821,13 +895,12 @@ mod tests {
     }
 
     #[test]
-    fn cut_file_keeps_whole_lines_and_refuses_too_few() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("m.csv");
-        fs::write(&p, "h\na\nb\nc,par").unwrap();
-        cut_file(&p, 2, true).unwrap();
-        assert_eq!(fs::read_to_string(&p).unwrap(), "h\na\nb\n");
-        assert!(cut_file(&p, 3, true).is_err());
+    fn vouched_len_keeps_whole_lines_and_refuses_too_few() {
+        let p = Path::new("m.csv");
+        let text = b"h\na\nb\nc,par";
+        assert_eq!(vouched_len(text, 2, true, p).unwrap(), 6);
+        assert_eq!(vouched_len(text, 2, false, p).unwrap(), 4);
+        assert!(vouched_len(text, 3, true, p).is_err());
     }
 
     #[test]
