@@ -230,10 +230,12 @@ fn flag_named(e: experiment::ExperimentError) -> anyhow::Error {
     }
 }
 
-/// Set by Ctrl-C; training loops poll it and stop at the next step with a checkpoint.
+/// Set by Ctrl-C, SIGTERM or SIGHUP; training loops poll it and stop at the next step with a
+/// checkpoint.
 static STOP: AtomicBool = AtomicBool::new(false);
 
-/// Installs the Ctrl-C handler: the first press asks the runs to checkpoint and stop, a second one
+/// Installs the handler of SIGINT (Ctrl-C), SIGTERM (what a cluster sends before it kills a job)
+/// and SIGHUP (a closed terminal): the first asks the runs to checkpoint and stop, a second one
 /// exits at once (the last checkpoint still stands).
 fn install_ctrlc() -> Result<&'static AtomicBool> {
     ctrlc::set_handler(|| {
@@ -241,7 +243,7 @@ fn install_ctrlc() -> Result<&'static AtomicBool> {
             std::process::exit(130);
         }
     })
-    .context("cannot install the Ctrl-C handler")?;
+    .context("cannot install the Ctrl-C / SIGTERM / SIGHUP handler")?;
     Ok(&STOP)
 }
 

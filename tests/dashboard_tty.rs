@@ -56,6 +56,11 @@ impl Tmux {
     /// `None` (and a note on stderr) where tmux is not installed.
     fn start(test: &str) -> Option<Tmux> {
         if Command::new("tmux").arg("-V").output().is_err() {
+            // CI installs tmux, so there a missing one is a failure, not a skip.
+            assert!(
+                std::env::var("CI").as_deref() != Ok("true"),
+                "{test}: tmux is not installed (CI=true)"
+            );
             eprintln!("skipping {test}: tmux is not installed");
             return None;
         }
@@ -138,10 +143,19 @@ impl Drop for Tmux {
 }
 
 /// After the dashboard quit: exit status 0, the alternate screen left, cooked mode back.
-fn assert_clean_exit(tmux: &Tmux) {
+fn assert_clean_exit(tmux: &Tmux) -> String {
+    assert_exit(tmux, 0)
+}
+
+/// After the dashboard stopped: exit status `code`, the alternate screen left, cooked mode back;
+/// returns the screen.
+fn assert_exit(tmux: &Tmux, code: i32) -> String {
     // The shell prints the mode last, so once it shows everything else has run.
-    let screen = tmux.wait_for(&["EXIT=", "icanon"], Duration::from_secs(30));
-    assert!(screen.contains("EXIT=0"), "exit status; screen:\n{screen}");
+    let screen = tmux.wait_for(&["EXIT=", "icanon"], Duration::from_secs(60));
+    assert!(
+        screen.contains(&format!("EXIT={code}")),
+        "exit status; screen:\n{screen}"
+    );
     let mode = screen
         .lines()
         .map(str::trim)
@@ -156,6 +170,7 @@ fn assert_clean_exit(tmux: &Tmux) {
         !screen.contains("Learners") && !screen.contains("Arena"),
         "dashboard left on screen:\n{screen}"
     );
+    screen
 }
 
 #[test]
@@ -226,4 +241,59 @@ fn replay_quits_cleanly_on_ctrl_c() {
     // In raw mode Ctrl-C is a key press, which the dashboard treats as quit.
     tmux.keys(&["C-c"]);
     assert_clean_exit(&tmux);
+}
+
+/// Starts the training dashboard in `tmux` with `env` (`VAR=value ...`, may be empty), its PID
+/// written to `dir/pid`, and waits until it trains.
+fn launch_training(tmux: &Tmux, dir: &Path, env: &str) {
+    tmux.launch(dir, &format!("sh -c 'echo $$ > pid; exec env {env} {BIN}'"));
+    tmux.wait_for(&["Learners", "training episode"], Duration::from_secs(120));
+}
+
+fn signal_dashboard(tmux: &Tmux, signal: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    launch_training(tmux, dir.path(), "");
+    let pid = std::fs::read_to_string(dir.path().join("pid")).unwrap();
+    let status = Command::new("kill")
+        .args([format!("-{signal}"), pid.trim().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let screen = assert_exit(tmux, 1);
+    assert!(
+        screen.contains("error: the dashboard was stopped by a signal"),
+        "SIG{signal}; screen:\n{screen}"
+    );
+}
+
+#[test]
+fn sigterm_restores_the_terminal() {
+    let Some(tmux) = Tmux::start("sigterm") else {
+        return;
+    };
+    signal_dashboard(&tmux, "TERM");
+}
+
+#[test]
+fn sighup_restores_the_terminal() {
+    let Some(tmux) = Tmux::start("sighup") else {
+        return;
+    };
+    signal_dashboard(&tmux, "HUP");
+}
+
+#[test]
+fn a_panicking_worker_thread_restores_the_terminal_and_prints_the_error() {
+    let Some(tmux) = Tmux::start("panic") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    // The debug build's fault hook (src/dashboard/worker.rs): the DQN thread panics after its
+    // third episode.
+    tmux.launch(dir.path(), &format!("EVASION_FAULT_PANIC=dqn:3 {BIN}"));
+    let screen = assert_exit(&tmux, 1);
+    assert!(
+        screen.contains("error: the dqn training thread panicked: injected fault"),
+        "screen:\n{screen}"
+    );
 }

@@ -12,7 +12,8 @@
 //! steps/s measurement, so paused time never shows as slow training.
 //!
 //! The terminal is restored on quit (`q`, Esc, Ctrl-C — in raw mode Ctrl-C is a key, not a
-//! signal), on error, and on panic (the hook `ratatui::init` installs). Without a terminal on
+//! signal), on SIGTERM and SIGHUP (they quit like `q`, then the exit code is 1), on error, and on
+//! panic, in the UI thread or a worker (the hook `ratatui::init` installs is process-wide). Without a terminal on
 //! stdout the dashboard refuses to start with [`NotATerminal`]; the binary exits with code 2.
 
 pub mod app;
@@ -27,11 +28,12 @@ mod tests;
 use crate::agent::{Agent, Learner};
 use crate::scenario::Scenario;
 use app::{App, ScenarioInfo};
-use crossterm::event::Event;
+use crossterm::event::{Event, KeyCode, KeyEvent, KeyModifiers};
 use ratatui::backend::Backend;
 use ratatui::Terminal;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use worker::{spawn_replay, spawn_trainer, TrainerSpec, WorkerSettings};
 
@@ -62,18 +64,41 @@ pub trait EventSource {
     fn next_event(&mut self, timeout: Duration) -> std::io::Result<Option<Event>>;
 }
 
-/// Events from the real terminal, through crossterm.
-pub struct TerminalEvents;
+/// Events from the real terminal, through crossterm; a termination signal (SIGTERM, SIGHUP, or a
+/// SIGINT sent from outside) arrives as the quit key, so the dashboard quits the way `q` does and
+/// the terminal is restored.
+pub struct TerminalEvents {
+    /// Set by the signal handler.
+    pub signalled: &'static AtomicBool,
+}
+
+impl TerminalEvents {
+    fn quit_key() -> Event {
+        Event::Key(KeyEvent::new(KeyCode::Char('q'), KeyModifiers::NONE))
+    }
+}
 
 impl EventSource for TerminalEvents {
     fn next_event(&mut self, timeout: Duration) -> std::io::Result<Option<Event>> {
-        if crossterm::event::poll(timeout)? {
-            crossterm::event::read().map(Some)
-        } else {
-            Ok(None)
+        if self.signalled.load(Ordering::SeqCst) {
+            return Ok(Some(TerminalEvents::quit_key()));
+        }
+        match crossterm::event::poll(timeout) {
+            Ok(true) => crossterm::event::read().map(Some),
+            Ok(false) => Ok(None),
+            // A signal can interrupt the wait.
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => Ok(None),
+            Err(e) => Err(e),
         }
     }
 }
+
+/// Set by SIGINT, SIGTERM or SIGHUP while the dashboard runs.
+static SIGNALLED: AtomicBool = AtomicBool::new(false);
+
+/// The message a dashboard stopped by a signal ends with (exit code 1, like `train`).
+pub const SIGNAL_MESSAGE: &str =
+    "the dashboard was stopped by a signal (SIGTERM, SIGHUP or SIGINT); the terminal is restored";
 
 /// The fixed-rate loop: each tick drains the channels, advances the drawing and redraws; input
 /// is handled between ticks as it arrives. Returns when the app wants to quit.
@@ -117,6 +142,18 @@ pub fn run_app<B: Backend>(
 /// happened (a panic is covered by the hook `ratatui::init` installs).
 fn with_terminal<T>(body: impl FnOnce(&mut ratatui::DefaultTerminal) -> T) -> T {
     let mut terminal = ratatui::init();
+    // The hook `ratatui::init` installed restores the terminal at once, from whichever thread
+    // panics. From a worker that is too early: the UI thread would go on drawing over the restored
+    // screen. So a worker's panic is left to the UI thread, which sees the thread end, quits and
+    // restores the terminal; its message comes back through the join and is printed after
+    // (`App::shutdown`).
+    let ui = std::thread::current().id();
+    let restore_and_report = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if std::thread::current().id() == ui {
+            restore_and_report(info);
+        }
+    }));
     let result = body(&mut terminal);
     ratatui::restore();
     result
@@ -178,12 +215,19 @@ pub fn run_replay(
 fn finish(app: &mut App) -> anyhow::Result<()> {
     let tick = Duration::from_secs(1) / TICKS_PER_SECOND;
     app.tick_rate = f64::from(TICKS_PER_SECOND);
-    let result = with_terminal(|terminal| run_app(terminal, app, &mut TerminalEvents, tick));
+    // In raw mode Ctrl-C is a key; these signals come from outside (a closed terminal, `kill`).
+    ctrlc::set_handler(|| SIGNALLED.store(true, Ordering::SeqCst))
+        .map_err(|e| anyhow::anyhow!("cannot install the SIGTERM / SIGHUP handler: {e}"))?;
+    let mut events = TerminalEvents {
+        signalled: &SIGNALLED,
+    };
+    let result = with_terminal(|terminal| run_app(terminal, app, &mut events, tick));
     // Threads stop after the terminal is back, so a slow join never holds the screen.
     let failure = app.shutdown();
     result?;
     match failure {
         Some(f) => anyhow::bail!(f),
+        None if SIGNALLED.load(Ordering::SeqCst) => anyhow::bail!(SIGNAL_MESSAGE),
         None => Ok(()),
     }
 }

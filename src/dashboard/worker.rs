@@ -376,6 +376,8 @@ impl TrainLoop {
                 }));
             }
             self.pending.finished.push(record);
+            #[cfg(debug_assertions)]
+            fault::maybe_panic(&self.name, self.trainer.state.episodes);
             self.pending.switches.extend(event.phase_switch);
             self.maybe_start_recording();
         }
@@ -509,4 +511,30 @@ pub fn spawn_replay(
         episodes: rx,
         join: Some(join),
     })
+}
+
+/// A fault for the terminal tests (`tests/dashboard_tty.rs`), in debug builds only: with
+/// `EVASION_FAULT_PANIC=<learner>:<episodes>` that learner's training thread panics once it has
+/// finished that many episodes, so the test can check that the terminal is restored and the
+/// error printed.
+#[cfg(debug_assertions)]
+mod fault {
+    /// The environment variable read.
+    pub const VAR: &str = "EVASION_FAULT_PANIC";
+
+    /// Read once: the check runs at every episode end.
+    static SPEC: std::sync::OnceLock<Option<(String, u64)>> = std::sync::OnceLock::new();
+
+    pub fn maybe_panic(learner: &str, episodes: u64) {
+        let spec = SPEC.get_or_init(|| {
+            let spec = std::env::var(VAR).ok()?;
+            let (name, after) = spec.split_once(':')?;
+            Some((name.to_string(), after.parse().ok()?))
+        });
+        if let Some((name, after)) = spec {
+            if name == learner && episodes >= *after {
+                panic!("injected fault ({VAR}) in the {learner} thread after {episodes} episodes");
+            }
+        }
+    }
 }
