@@ -6,6 +6,7 @@
 
 pub mod compare;
 pub mod eval;
+pub mod lock;
 pub mod progress;
 pub mod run;
 pub mod selection;
@@ -46,8 +47,8 @@ pub enum ExperimentError {
     BadRunFile { path: String, message: String },
     #[error("{0} is not a run folder (it has no config.toml)")]
     NotARun(String),
-    #[error("{0} is being trained by another process")]
-    Busy(String),
+    #[error("{dir} is being trained by another process ({holder}); wait for it to end or stop it")]
+    Busy { dir: String, holder: String },
     #[error("{0} already holds this run; continue it with `evasion train --resume {0}`")]
     SameRunExists(String),
     #[error("{dir} already holds a different run ({difference}); choose another --out")]

@@ -15,6 +15,7 @@
 //! counts. So a resumed run ends with the same files, wall-time column aside, as an uninterrupted
 //! one: checkpoints fall on fixed env steps and never touch an RNG.
 
+use super::lock::RunLock;
 use super::progress::{Progress, RunObserver};
 use super::selection::Selection;
 use super::ExperimentError;
@@ -43,8 +44,8 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
 pub const POLICY_FILE: &str = "policy.bin";
 /// Start, resume, interrupt, finish and the reward-schedule switch.
 pub const LOG_FILE: &str = "log.txt";
-/// Held (advisory lock) by the process training the run.
-pub const LOCK_FILE: &str = ".lock";
+/// Held (advisory lock) by the process training the run ([`RunLock`]).
+pub use super::lock::LOCK_FILE;
 
 /// Env steps between checkpoints unless `--checkpoint-every` says otherwise.
 pub const DEFAULT_CHECKPOINT_EVERY: u64 = 20_000;
@@ -611,22 +612,9 @@ pub fn train(
     stop: &AtomicBool,
 ) -> Result<RunOutcome, ExperimentError> {
     let config = RunConfig::load(dir)?;
-    // Two processes appending to one run would interleave rows; the OS drops the lock when its
-    // holder dies, even by SIGKILL, so a killed run never leaves a stale one.
-    let lock_path = dir.join(LOCK_FILE);
-    let lock = OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&lock_path)
-        .map_err(|e| ExperimentError::io(&lock_path, e))?;
-    match lock.try_lock() {
-        Ok(()) => {}
-        Err(std::fs::TryLockError::WouldBlock) => {
-            return Err(ExperimentError::Busy(dir.display().to_string()))
-        }
-        Err(std::fs::TryLockError::Error(e)) => return Err(ExperimentError::io(&lock_path, e)),
-    }
+    // Two processes appending to one run would interleave rows (see `lock.rs` for what the lock
+    // relies on).
+    let (_lock, stale_lock) = RunLock::acquire(dir)?;
     let checkpoint = Checkpoint::load(dir)?;
     if let Some(ck) = checkpoint.as_ref().filter(|c| c.complete) {
         if dir.join(POLICY_FILE).is_file() {
@@ -692,6 +680,11 @@ pub fn train(
             (trainer, files, 0.0, false)
         }
     };
+    if let Some(holder) = stale_lock {
+        files.log(&format!(
+            "took over the lock of {holder}, which was stopped without releasing it"
+        ))?;
+    }
     let wall = |session: &Instant| wall_offset + session.elapsed().as_secs_f64();
     let start_steps = trainer.state.env_steps;
     let mut selection = Selection::open(

@@ -92,18 +92,24 @@ pub fn compare(
     let mut order: Vec<usize> = (0..tasks.len()).collect();
     order.sort_by_key(|&i| std::cmp::Reverse(cost_rank(&tasks[i])));
     let next = AtomicUsize::new(0);
+    // A run another process is training (another compare on the same folder): no new runs are
+    // started here, and the compare ends with that process named.
+    let busy = AtomicBool::new(false);
     let results: Mutex<Vec<Option<TaskResult>>> =
         Mutex::new((0..tasks.len()).map(|_| None).collect());
     let eval_settings = spec.eval_settings();
     pool.scope(|scope| {
         for _ in 0..spec.jobs {
             scope.spawn(|_| loop {
-                if stop.load(Ordering::Relaxed) {
+                if stop.load(Ordering::Relaxed) || busy.load(Ordering::Relaxed) {
                     break;
                 }
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 let Some(&i) = order.get(k) else { break };
                 let result = execute(&tasks[i], &eval_settings, &progress, stop);
+                if matches!(result, Err(ExperimentError::Busy { .. })) {
+                    busy.store(true, Ordering::Relaxed);
+                }
                 results.lock().expect("results lock")[i] = Some(result);
             });
         }
@@ -119,6 +125,7 @@ pub fn compare(
         match r {
             Some(Ok(Some(result))) => finished.push(result),
             Some(Ok(None)) | None => {}
+            Some(Err(e @ ExperimentError::Busy { .. })) => return Err(e),
             Some(Err(e)) => failures.push(format!("{}: {e}", task.dir.display())),
         }
     }
