@@ -18,6 +18,11 @@ use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+/// Most hidden layers a DQN may have.
+pub const MAX_HIDDEN_LAYERS: usize = 16;
+/// Widest hidden layer a DQN may have (a 4096 x 4096 layer is 64 MB of weights).
+pub const MAX_WIDTH: usize = 4096;
+
 /// DQN settings. Every field has a default; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -135,6 +140,25 @@ impl DqnConfig {
             return bad(
                 "hidden",
                 format!("widths must be >= 1, got {:?}", self.hidden),
+            );
+        }
+        if self.hidden.len() > MAX_HIDDEN_LAYERS || self.hidden.iter().any(|&w| w > MAX_WIDTH) {
+            return bad(
+                "hidden",
+                format!(
+                    "must have at most {MAX_HIDDEN_LAYERS} layers of at most {MAX_WIDTH} units, got {:?}",
+                    self.hidden
+                ),
+            );
+        }
+        if self.buffer_capacity > super::replay::MAX_CAPACITY {
+            return bad(
+                "buffer_capacity",
+                format!(
+                    "must be <= {}, got {}",
+                    super::replay::MAX_CAPACITY,
+                    self.buffer_capacity
+                ),
             );
         }
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
@@ -506,7 +530,7 @@ fn decode_policy(
         message,
     };
     let config: DqnConfig =
-        toml::from_str(&file.settings).map_err(|e| decode(e.message().to_string()))?;
+        toml::from_str(&file.settings).map_err(|e| decode(e.message().replace('\n', " ")))?;
     let params: MlpParams =
         bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
     let online = Mlp::from_params(&params).map_err(|e| decode(e.to_string()))?;

@@ -528,6 +528,23 @@ impl Mlp {
 
     /// Rebuilds a network from a snapshot, checking every tensor's length.
     pub fn from_params(params: &MlpParams) -> Result<Self, MlpError> {
+        check_sizes(&params.sizes)?;
+        // The tensors must match the sizes before anything is allocated from the sizes: a damaged
+        // size (say 2^46) would otherwise ask for more memory than exists.
+        let n_layers = params.sizes.len() - 1;
+        if params.weights.len() == n_layers && params.biases.len() == n_layers {
+            for (l, w) in params.sizes.windows(2).enumerate() {
+                let expected = w[1].checked_mul(w[0]).unwrap_or(usize::MAX);
+                if params.weights[l].len() != expected {
+                    return Err(MlpError::TensorLength {
+                        what: "weight",
+                        layer: l,
+                        expected,
+                        got: params.weights[l].len(),
+                    });
+                }
+            }
+        }
         let mut mlp = Self::zeros(&params.sizes)?;
         let n_layers = mlp.n_layers();
         for (what, got) in [

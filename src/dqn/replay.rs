@@ -11,6 +11,10 @@ use rand::Rng;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use thiserror::Error;
 
+/// The largest replay capacity (transitions): about 3 GB at 8 pursuers. A config or checkpoint
+/// asking for more is refused instead of failing to allocate.
+pub const MAX_CAPACITY: usize = 10_000_000;
+
 /// A replay snapshot whose parts do not fit together.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum ReplayError {
@@ -31,6 +35,20 @@ pub enum ReplayError {
         head: usize,
         /// Ring size.
         capacity: usize,
+    },
+    /// A capacity beyond [`MAX_CAPACITY`].
+    #[error("replay capacity {capacity} exceeds the largest this build allows ({MAX_CAPACITY})")]
+    TooLarge {
+        /// Capacity given.
+        capacity: usize,
+    },
+    /// A stored action that is not one of the game's.
+    #[error("replay snapshot holds action {action}, the game has {count}")]
+    Action {
+        /// The action index found.
+        action: u32,
+        /// The number of actions.
+        count: usize,
     },
     /// A stored column of the wrong length.
     #[error("replay snapshot field `{field}` has {got} values, expected {expected}")]
@@ -329,6 +347,13 @@ impl TryFrom<ReplaySnapshot> for ReplayBuffer {
         let (capacity, obs_dim) = (s.capacity, s.obs_dim);
         if capacity == 0 || obs_dim == 0 {
             return Err(ReplayError::Empty { capacity, obs_dim });
+        }
+        if capacity > MAX_CAPACITY {
+            return Err(ReplayError::TooLarge { capacity });
+        }
+        let count = crate::sim::Action::COUNT;
+        if let Some(&action) = s.actions.iter().find(|&&a| a as usize >= count) {
+            return Err(ReplayError::Action { action, count });
         }
         let len = s.actions.len();
         // A partly filled ring writes right after its last transition; a full

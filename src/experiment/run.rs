@@ -634,6 +634,12 @@ pub fn train(
     let mut recent = RollingRate::new(ROLLING_WINDOW);
     let (mut trainer, mut files, wall_offset, complete) = match checkpoint {
         Some(ck) => {
+            Trainer::check_state(scenario, &ck.trainer).map_err(|message| {
+                ExperimentError::BadRunFile {
+                    path: dir.join(CHECKPOINT_FILE).display().to_string(),
+                    message,
+                }
+            })?;
             learner
                 .restore(&ck.learner)
                 .map_err(|e| ExperimentError::BadRunFile {

@@ -153,7 +153,7 @@ impl QTableConfig {
     pub fn from_toml(text: &str) -> Result<QTableConfig, QTableError> {
         let config: QTableConfig = toml::from_str(text).map_err(|e| QTableError::Invalid {
             key: "qtable".into(),
-            message: format!("settings do not parse: {}", e.message()),
+            message: format!("settings do not parse: {}", e.message().replace('\n', " ")),
         })?;
         config.validate()?;
         Ok(config)

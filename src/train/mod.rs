@@ -187,6 +187,35 @@ impl Trainer {
     /// Resumes from a saved state: the env is reset from the episode's seed, which restores the
     /// fast-regime start distances, and the saved mid-episode world is put back. The episode's
     /// closest approach restarts from that world; training never reads it.
+    /// Whether a saved `state` (from a checkpoint) can resume on `scenario`: its episode's world
+    /// has the scenario's pursuers, finite positions and velocities, and is within the horizon.
+    pub fn check_state(scenario: &Scenario, state: &TrainerState) -> Result<(), String> {
+        let w = &state.world;
+        if w.pursuer_count() != scenario.pursuers {
+            return Err(format!(
+                "the episode in progress has {} pursuers, the scenario {}",
+                w.pursuer_count(),
+                scenario.pursuers
+            ));
+        }
+        let finite = std::iter::once(&w.evader).chain(w.pursuers()).all(|a| {
+            a.pos.x.is_finite() && a.pos.y.is_finite() && a.vel.x.is_finite() && a.vel.y.is_finite()
+        });
+        if !finite || !w.time.is_finite() {
+            return Err(
+                "the episode in progress has a non-finite position, velocity or time".into(),
+            );
+        }
+        if w.step > scenario.horizon_steps() {
+            return Err(format!(
+                "the episode in progress is at step {}, past the horizon of {} steps",
+                w.step,
+                scenario.horizon_steps()
+            ));
+        }
+        Ok(())
+    }
+
     pub fn resume(scenario: &Scenario, learner: Box<dyn Learner>, state: TrainerState) -> Self {
         let mut env = Env::new(scenario);
         env.set_weights(state.schedule.weights());
