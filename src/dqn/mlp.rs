@@ -534,7 +534,7 @@ impl Mlp {
         let n_layers = params.sizes.len() - 1;
         if params.weights.len() == n_layers && params.biases.len() == n_layers {
             for (l, w) in params.sizes.windows(2).enumerate() {
-                let expected = w[1].checked_mul(w[0]).unwrap_or(usize::MAX);
+                let expected = w[1].saturating_mul(w[0]);
                 if params.weights[l].len() != expected {
                     return Err(MlpError::TensorLength {
                         what: "weight",
