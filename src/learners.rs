@@ -300,3 +300,47 @@ mod tests {
         assert!(err.contains("c.toml") && err.contains("line 2"), "{err}");
     }
 }
+
+/// A saved policy played from observations alone (both learners' greedy choice depends on the
+/// observation only), as the Python package's `Policy.act` uses it.
+pub struct ObservationPolicy {
+    agent: Box<dyn Agent>,
+    observation_size: usize,
+    /// Stands in for the percept's world, which neither learner reads.
+    world: crate::sim::World,
+    /// Greedy play draws nothing from it; the trait asks for one.
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl ObservationPolicy {
+    /// The policy in `file`, checked against `scenario`; `origin` names it in errors.
+    pub fn new(
+        file: &PolicyFile,
+        scenario: &Scenario,
+        origin: &str,
+    ) -> Result<ObservationPolicy, LearnerError> {
+        let agent = agent_from_policy(file, scenario, origin)?;
+        let world = crate::sim::Env::new(scenario).world().to_owned();
+        Ok(ObservationPolicy {
+            agent,
+            observation_size: scenario.observation_size(),
+            world,
+            rng: rand::SeedableRng::seed_from_u64(0),
+        })
+    }
+
+    pub fn observation_size(&self) -> usize {
+        self.observation_size
+    }
+
+    /// The greedy action for one observation.
+    pub fn act(&mut self, observation: &[f32]) -> crate::sim::Action {
+        assert_eq!(observation.len(), self.observation_size, "observation size");
+        let percept = crate::agent::Percept {
+            observation,
+            world: &self.world,
+        };
+        self.agent
+            .act(&percept, crate::agent::ActMode::Greedy, &mut self.rng)
+    }
+}

@@ -35,6 +35,18 @@ pub fn validation_episode_seed(run_seed: u64, index: u64) -> u64 {
     train_episode_seed(mix64(run_seed ^ 0x7A11_DA7E_0000_0001), index)
 }
 
+/// Start-state seed of episode `episode` of a stream seeded `seed` (the Python envs' `reset(seed=s)`
+/// and then plain `reset()`s, and each env of a [`crate::sim::batch::BatchEnv`] across autoresets):
+/// episode 0 is `seed` itself, so the first episode after `reset(seed=s)` is the one
+/// `Env::reset(s)` and `evasion rollout --seed s` play; later ones are mixed from both.
+pub fn stream_episode_seed(seed: u64, episode: u64) -> u64 {
+    if episode == 0 {
+        seed
+    } else {
+        mix64(mix64(seed ^ 0x5747_2EA3_0000_0001) ^ episode.wrapping_mul(0xD1B5_4A32_D192_ED03))
+    }
+}
+
 /// Seed of an agent's own RNG (exploration, replay sampling, initialisation) in a run.
 pub fn agent_seed(run_seed: u64) -> u64 {
     mix64(run_seed ^ 0xA6E7_5EED_0000_0001)
@@ -57,6 +69,19 @@ mod tests {
         assert_ne!(train_episode_seed(1, 0), train_episode_seed(1, 1));
         assert_ne!(train_episode_seed(1, 0), train_episode_seed(2, 0));
         assert_ne!(eval_episode_seed(0, 0), eval_episode_seed(0, 1));
+    }
+
+    #[test]
+    fn a_stream_starts_at_its_seed_and_then_moves_on() {
+        assert_eq!(stream_episode_seed(7, 0), 7);
+        let later: Vec<u64> = (1..100).map(|k| stream_episode_seed(7, k)).collect();
+        assert!(!later.contains(&7));
+        let mut dedup = later.clone();
+        dedup.sort_unstable();
+        dedup.dedup();
+        assert_eq!(dedup.len(), later.len(), "no repeats within a stream");
+        // Neighbouring streams (the envs of a batch seeded s, s+1, ...) do not share episodes.
+        assert!(!later.contains(&stream_episode_seed(8, 1)));
     }
 
     #[test]

@@ -41,3 +41,35 @@ fn steps_resets_and_observations_allocate_nothing() {
         }
     }
 }
+
+#[test]
+fn batched_steps_with_autoresets_allocate_nothing() {
+    use evasion::sim::batch::{BatchEnv, BatchOutput};
+    let s = Scenario::load("fast-3").unwrap();
+    let n = 64;
+    let mut batch = BatchEnv::new(&s, n, 1);
+    let mut obs = vec![0.0f32; n * batch.observation_size()];
+    let (mut rew, mut term, mut trunc, mut outc) =
+        (vec![0.0; n], vec![false; n], vec![false; n], vec![0u8; n]);
+    let seeds: Vec<u64> = (0..n as u64).collect();
+    batch.reset(&seeds, &mut obs);
+    let actions: Vec<Action> = (0..n).map(|i| Action::from_index(i % 5)).collect();
+    let mut ends = 0;
+    let count = count_allocations(|| {
+        for _ in 0..1000 {
+            batch.step(
+                &actions,
+                BatchOutput {
+                    observations: &mut obs,
+                    rewards: &mut rew,
+                    terminated: &mut term,
+                    truncated: &mut trunc,
+                    outcomes: &mut outc,
+                },
+            );
+            ends += term.iter().filter(|&&t| t).count();
+        }
+    });
+    assert!(ends > n, "autoresets happened ({ends} episode ends)");
+    assert_eq!(count, 0, "{count} allocations");
+}

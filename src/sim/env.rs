@@ -291,6 +291,34 @@ impl<D: Dynamics> Env<D> {
 
     /// Advances the game one step with the evader's `action`. Panics if the episode has ended.
     pub fn step(&mut self, action: Action) -> StepResult {
+        self.step_inner(action, None)
+    }
+
+    /// Advances the game one step with the evader's `action` and each pursuer's drive chosen from
+    /// outside (one of the same five, in the scenario's action frame, scaled by the pursuers'
+    /// thrust) instead of the scenario's pursuit strategy. `pursuers` has one action per pursuer.
+    /// The reward is still the evader's. Panics if the episode has ended.
+    pub fn step_with_pursuers(&mut self, action: Action, pursuers: &[Action]) -> StepResult {
+        assert_eq!(
+            pursuers.len(),
+            self.world.pursuer_count(),
+            "one action per pursuer"
+        );
+        self.step_inner(action, Some(pursuers))
+    }
+
+    /// Writes pursuer `i`'s observation into `out` (length [`Env::pursuer_observation_size`]):
+    /// the relative layout seen from that pursuer (see [`ObservationSpec::encode_pursuer`]).
+    pub fn observe_pursuer(&self, i: usize, out: &mut [f32]) {
+        self.observation.encode_pursuer(&self.world, i, out);
+    }
+
+    /// Length of a pursuer's observation vector.
+    pub fn pursuer_observation_size(&self) -> usize {
+        self.observation.pursuer_size(self.world.pursuer_count())
+    }
+
+    fn step_inner(&mut self, action: Action, pursuers: Option<&[Action]>) -> StepResult {
         assert!(
             self.outcome.is_none(),
             "step after the episode ended; call reset first"
@@ -301,9 +329,22 @@ impl<D: Dynamics> Env<D> {
         let n = before.pursuer_count();
 
         // Everyone decides on the state s, then everyone moves.
-        self.strategy
-            .drives(&before, &self.ctx, &mut self.drives[..n]);
-        let evader_drive = action.drive(self.scenario.physics.action_frame, before.evader.vel);
+        let frame = self.scenario.physics.action_frame;
+        match pursuers {
+            None => self
+                .strategy
+                .drives(&before, &self.ctx, &mut self.drives[..n]),
+            Some(actions) => {
+                for ((d, a), p) in self.drives[..n]
+                    .iter_mut()
+                    .zip(actions)
+                    .zip(before.pursuers())
+                {
+                    *d = a.drive(frame, p.vel);
+                }
+            }
+        }
+        let evader_drive = action.drive(frame, before.evader.vel);
         self.evader_body
             .advance(&mut self.world.evader, evader_drive, dt, l);
         for (p, drive) in self.world.pursuers_mut().iter_mut().zip(&self.drives[..n]) {

@@ -1,5 +1,6 @@
 //! The game: a pure, seeded simulator of N pursuers against one evader (paper §II-IV).
 
+pub mod batch;
 pub mod capture;
 pub mod dynamics;
 pub mod env;

@@ -122,4 +122,76 @@ impl ObservationSpec {
             put((1.0 - world.time / self.horizon).clamp(0.0, 1.0));
         }
     }
+
+    /// Length of a pursuer's observation for `n` pursuers: 6 + 4n, plus one when time-aware.
+    pub fn pursuer_size(&self, n: usize) -> usize {
+        6 + 4 * n + usize::from(self.time_aware)
+    }
+
+    /// Pursuer `me`'s observation, the relative layout from its side: its own velocity / v_p,max,
+    /// its four wall distances / 2L, the evader's relative position / 2L and velocity /
+    /// (v_e,max + v_p,max), then each other pursuer's relative position / 2L and velocity /
+    /// 2 v_p,max, nearest first; the remaining horizon fraction last when time-aware. Every entry
+    /// lies in [-1, 1]. (The start-margin entries are the evader's alone.)
+    pub fn encode_pursuer(&self, world: &World, me: usize, out: &mut [f32]) {
+        let l = self.half_width;
+        let inv_width = 0.5 / l;
+        let inv_vp = 1.0 / self.pursuer_max_speed;
+        let pursuers = world.pursuers();
+        let n = pursuers.len();
+        let p = &pursuers[me];
+        let mut k = 0;
+        let mut put = |v: f64| {
+            out[k] = v as f32;
+            k += 1;
+        };
+        put(p.vel.x * inv_vp);
+        put(p.vel.y * inv_vp);
+        put((l - p.pos.x) * inv_width);
+        put((p.pos.x + l) * inv_width);
+        put((l - p.pos.y) * inv_width);
+        put((p.pos.y + l) * inv_width);
+        let e = &world.evader;
+        let de: Vec2 = e.pos - p.pos;
+        let dve: Vec2 = e.vel - p.vel;
+        let inv_rel = 1.0 / (self.evader_max_speed + self.pursuer_max_speed);
+        put(de.x * inv_width);
+        put(de.y * inv_width);
+        put(dve.x * inv_rel);
+        put(dve.y * inv_rel);
+        // The others by distance from `me`, nearest first (insertion sort, no allocation; ties
+        // keep index order).
+        let mut order = [0usize; MAX_PURSUERS];
+        let mut dist = [0.0f64; MAX_PURSUERS];
+        let mut m = 0;
+        for (i, q) in pursuers.iter().enumerate() {
+            if i == me {
+                continue;
+            }
+            let d = q.pos.distance(p.pos);
+            let mut j = m;
+            while j > 0 && dist[j - 1] > d {
+                order[j] = order[j - 1];
+                dist[j] = dist[j - 1];
+                j -= 1;
+            }
+            order[j] = i;
+            dist[j] = d;
+            m += 1;
+        }
+        let inv_pp = 0.5 * inv_vp;
+        for &i in &order[..m] {
+            let q = &pursuers[i];
+            let dp: Vec2 = q.pos - p.pos;
+            let dv: Vec2 = q.vel - p.vel;
+            put(dp.x * inv_width);
+            put(dp.y * inv_width);
+            put(dv.x * inv_pp);
+            put(dv.y * inv_pp);
+        }
+        debug_assert_eq!(m, n - 1);
+        if self.time_aware {
+            put((1.0 - world.time / self.horizon).clamp(0.0, 1.0));
+        }
+    }
 }

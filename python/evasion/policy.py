@@ -1,0 +1,40 @@
+"""Saved policies (``policies/*.bin``) from Python."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+
+
+class Policy:
+    """A trained policy (DQN or Q-table) that plays greedily: the Rust CLI's choice.
+
+    ``Policy.load("policies/slow-3-dqn.bin").act(obs)`` returns an int for one observation of
+    shape ``(size,)`` and an int64 array for a batch ``(batch, size)``. The file is checked against
+    the scenario it was trained on (or ``scenario``): a mismatched, truncated or corrupt file raises
+    ``ValueError`` naming the problem.
+    """
+
+    def __init__(self, inner: _core.Policy) -> None:
+        self._inner = inner
+
+    @classmethod
+    def load(cls, path: str, scenario: str | None = None) -> "Policy":
+        return cls(_core.Policy.load(str(path), scenario))
+
+    def act(self, obs):
+        return self._inner.act(np.ascontiguousarray(obs, dtype=np.float32))
+
+    @property
+    def observation_size(self) -> int:
+        return self._inner.observation_size
+
+    @property
+    def learner(self) -> str:
+        """``"dqn"`` or ``"qtable"``."""
+        return self._inner.learner
+
+    @property
+    def scenario(self) -> str:
+        return self._inner.scenario
