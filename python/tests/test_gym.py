@@ -21,7 +21,8 @@ def test_every_builtin_scenario_is_shipped():
 def test_check_env_passes_without_warnings(scenario, render_mode):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        env = evasion.make(scenario, render_mode=render_mode)
+        # Through the registry, so the checker also tries the other render modes from the spec.
+        env = gymnasium.make(f"evasion/{scenario}-v0", render_mode=render_mode).unwrapped
         check_env(env, skip_render_check=False)
         env.close()
     assert [str(w.message) for w in caught] == []
