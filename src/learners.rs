@@ -261,46 +261,6 @@ pub fn agent_by_name_or_path(
     agent_from_policy(&file, scenario, name)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_config_file_overrides_only_the_keys_it_names() {
-        let tuned = LearnerConfig::preset(Preset::Tuned, Regime::Slow);
-        assert_eq!(tuned.dqn.n_step, 5);
-        assert_eq!(
-            LearnerConfig::preset(Preset::Tuned, Regime::Fast).dqn,
-            LearnerConfig::default().dqn
-        );
-        let c =
-            LearnerConfig::from_toml_over(&tuned, "[dqn]\ndiscount = 0.95\n", "c.toml").unwrap();
-        assert_eq!(c.dqn.discount, 0.95);
-        assert_eq!(c.dqn.n_step, tuned.dqn.n_step);
-        assert_eq!(c.selection, tuned.selection);
-        let paper = LearnerConfig::preset(Preset::Paper, Regime::Fast);
-        let c =
-            LearnerConfig::from_toml_over(&paper, "[selection]\nevery = 10\n", "c.toml").unwrap();
-        assert_eq!(c.selection.every, 10);
-        assert_eq!(c.dqn, paper.dqn);
-        // A discretizer of another kind replaces the preset's whole.
-        let c = LearnerConfig::from_toml_over(
-            &paper,
-            "[qtable.discretizer]\nkind = \"kmeans\"\nk = 16\n",
-            "c.toml",
-        )
-        .unwrap();
-        assert_eq!(
-            DiscretizerKind::of(&c.qtable.discretizer),
-            DiscretizerKind::Kmeans
-        );
-        let err = LearnerConfig::from_toml_over(&paper, "[dqn]\ndiscoutn = 0.9\n", "c.toml")
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("c.toml") && err.contains("line 2"), "{err}");
-    }
-}
-
 /// A saved policy played from observations alone (both learners' greedy choice depends on the
 /// observation only), as the Python package's `Policy.act` uses it.
 pub struct ObservationPolicy {
@@ -342,5 +302,45 @@ impl ObservationPolicy {
         };
         self.agent
             .act(&percept, crate::agent::ActMode::Greedy, &mut self.rng)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_config_file_overrides_only_the_keys_it_names() {
+        let tuned = LearnerConfig::preset(Preset::Tuned, Regime::Slow);
+        assert_eq!(tuned.dqn.n_step, 5);
+        assert_eq!(
+            LearnerConfig::preset(Preset::Tuned, Regime::Fast).dqn,
+            LearnerConfig::default().dqn
+        );
+        let c =
+            LearnerConfig::from_toml_over(&tuned, "[dqn]\ndiscount = 0.95\n", "c.toml").unwrap();
+        assert_eq!(c.dqn.discount, 0.95);
+        assert_eq!(c.dqn.n_step, tuned.dqn.n_step);
+        assert_eq!(c.selection, tuned.selection);
+        let paper = LearnerConfig::preset(Preset::Paper, Regime::Fast);
+        let c =
+            LearnerConfig::from_toml_over(&paper, "[selection]\nevery = 10\n", "c.toml").unwrap();
+        assert_eq!(c.selection.every, 10);
+        assert_eq!(c.dqn, paper.dqn);
+        // A discretizer of another kind replaces the preset's whole.
+        let c = LearnerConfig::from_toml_over(
+            &paper,
+            "[qtable.discretizer]\nkind = \"kmeans\"\nk = 16\n",
+            "c.toml",
+        )
+        .unwrap();
+        assert_eq!(
+            DiscretizerKind::of(&c.qtable.discretizer),
+            DiscretizerKind::Kmeans
+        );
+        let err = LearnerConfig::from_toml_over(&paper, "[dqn]\ndiscoutn = 0.9\n", "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("c.toml") && err.contains("line 2"), "{err}");
     }
 }
