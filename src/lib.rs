@@ -34,5 +34,5 @@ pub mod seeds;
 pub mod sim;
 pub mod stats;
 pub mod toml_error;
-pub mod two_sided;
 pub mod train;
+pub mod two_sided;
