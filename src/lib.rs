@@ -35,3 +35,4 @@ pub mod sim;
 pub mod stats;
 pub mod toml_error;
 pub mod train;
+pub mod two_sided;
