@@ -400,6 +400,9 @@ pub struct WatchArgs {
     /// Replay this policy file, or a baseline evader (random, straight, flee, planner), instead of training.
     #[arg(long)]
     pub policy: Option<String>,
+    /// Draw at wall-clock speed, one simulated second per second (`+`/`-` leave it).
+    #[arg(long)]
+    pub realtime: bool,
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -483,5 +486,6 @@ fn watch(args: WatchArgs) -> Result<()> {
         pursuers: args.pursuers,
         seed: args.seed,
         policy: args.policy,
+        realtime: args.realtime,
     })
 }

@@ -260,7 +260,9 @@ impl Planner {
             .map(|i| Vec2::from_angle(std::f64::consts::TAU * i as f64 / config.headings as f64))
             .collect();
         Ok(Planner {
-            env: Env::new(scenario),
+            // A robot scenario is planned on its point-mass counterpart: the model the planner
+            // knows, and what it transfers from.
+            env: Env::new(&scenario.point_mass()),
             flee: FleeEvader::new(scenario),
             motion: Motion::of(scenario),
             regime: scenario.regime,

@@ -9,18 +9,31 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The trajectory header for `n` pursuers: the state after each step, then the action and the reward
-/// breakdown. `r_m` (the fast regime's mobility term) comes last so the paper's columns keep their order.
-pub fn header(n: usize) -> String {
+/// breakdown. `r_m` (the fast regime's mobility term) comes last so the paper's columns keep their order;
+/// robot scenarios (`headings`) append `evader_heading, p1_heading, ...` in radians after it.
+pub fn header(n: usize, headings: bool) -> String {
     let mut h = String::from("t,evader_x,evader_y,evader_vx,evader_vy");
     for i in 1..=n {
         let _ = write!(h, ",p{i}_x,p{i}_y,p{i}_vx,p{i}_vy");
     }
     h.push_str(",action,r_g,r_v,r_c,r_ce,r_su,d,reward,terminated,truncated,r_m");
+    if headings {
+        h.push_str(",evader_heading");
+        for i in 1..=n {
+            let _ = write!(h, ",p{i}_heading");
+        }
+    }
     h
 }
 
-/// Appends one CSV row: the world, then (except for the start row) the action and reward terms.
-pub fn push_row(out: &mut String, world: &World, step: Option<(Action, &StepResult)>) {
+/// Appends one CSV row: the world, then (except for the start row) the action and reward terms,
+/// then with `headings` every robot's heading.
+pub fn push_row(
+    out: &mut String,
+    world: &World,
+    step: Option<(Action, &StepResult)>,
+    headings: bool,
+) {
     let e = &world.evader;
     let _ = write!(
         out,
@@ -50,6 +63,12 @@ pub fn push_row(out: &mut String, world: &World, step: Option<(Action, &StepResu
                 r.terminated,
                 b.r_m
             );
+        }
+    }
+    if headings {
+        let _ = write!(out, ",{}", world.evader.heading);
+        for p in world.pursuers() {
+            let _ = write!(out, ",{}", p.heading);
         }
     }
     out.push('\n');
@@ -89,6 +108,18 @@ pub struct RolloutMeta {
     pub strategy: &'static str,
     pub shaping: crate::scenario::Shaping,
     pub observation_layout: &'static str,
+    /// Robot scenarios: the robots' disc radius, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub body_radius: Option<f64>,
+    /// Robot scenarios: the turn-rate cap, rad/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_turn_rate: Option<f64>,
+    /// Robot scenarios: the wheel base, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wheel_base: Option<f64>,
+    /// Robot scenarios: the physics substep, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub substep: Option<f64>,
     pub outcome: &'static str,
     pub steps: u32,
     pub survival_s: f64,
@@ -135,6 +166,10 @@ impl RolloutMeta {
             strategy: s.strategy.as_str(),
             shaping: r.shaping,
             observation_layout: s.observation.layout.as_str(),
+            body_radius: s.robot.as_ref().map(|r| r.body_radius),
+            max_turn_rate: s.robot.as_ref().map(|r| r.max_turn_rate),
+            wheel_base: s.robot.as_ref().map(|r| r.wheel_base),
+            substep: s.robot.as_ref().map(|r| r.substep),
             outcome: summary.outcome.as_str(),
             steps: summary.steps,
             survival_s: summary.survival_s,
@@ -158,11 +193,12 @@ pub fn record_episode(
     rng: &mut dyn rand::RngCore,
     csv_path: &Path,
 ) -> std::io::Result<EpisodeSummary> {
-    let mut text = header(env.world().pursuer_count());
+    let headings = env.robots().is_some();
+    let mut text = header(env.world().pursuer_count(), headings);
     text.push('\n');
     let weights = env.weights();
     let summary = play_episode(env, agent, seed, mode, rng, |world, step| {
-        push_row(&mut text, world, step)
+        push_row(&mut text, world, step, headings)
     });
     let meta = RolloutMeta::new(env.scenario(), agent.name(), seed, weights, &summary);
     write_atomic(csv_path, text.as_bytes())?;

@@ -31,6 +31,22 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("slow-4", include_str!("../data/scenarios/slow-4.toml")),
     ("fast-3", include_str!("../data/scenarios/fast-3.toml")),
     ("fast-4", include_str!("../data/scenarios/fast-4.toml")),
+    (
+        "robot-slow-3",
+        include_str!("../data/scenarios/robot-slow-3.toml"),
+    ),
+    (
+        "robot-slow-4",
+        include_str!("../data/scenarios/robot-slow-4.toml"),
+    ),
+    (
+        "robot-fast-3",
+        include_str!("../data/scenarios/robot-fast-3.toml"),
+    ),
+    (
+        "robot-fast-4",
+        include_str!("../data/scenarios/robot-fast-4.toml"),
+    ),
 ];
 
 /// The scenario the dashboard and examples use when none is named.
@@ -117,6 +133,31 @@ pub enum ActionFrame {
     Body,
 }
 
+/// How the agents move (README, "Robots").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum DynamicsKind {
+    /// The paper's point mass (eqs. 2, 15, 16).
+    #[default]
+    PointMass,
+    /// Disc-shaped differential-drive robots on a rigid-body engine, set by the `[robot]` table.
+    DiffDrive,
+}
+
+impl DynamicsKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DynamicsKind::PointMass => "point-mass",
+            DynamicsKind::DiffDrive => "diff-drive",
+        }
+    }
+
+    /// Whether this is the point mass (the default, left out when a scenario is written).
+    pub fn is_point_mass(&self) -> bool {
+        *self == DynamicsKind::PointMass
+    }
+}
+
 /// Which observation vector the learners see (eqs. 17-19 and our variant).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -180,6 +221,27 @@ pub struct PhysicsConfig {
     /// World-frame or body-frame evader actions.
     #[serde(default)]
     pub action_frame: ActionFrame,
+    /// Point masses (default) or differential-drive robots (then `[robot]` is required). A robot's
+    /// wheel-speed limit is its role's max speed, its wheel acceleration limit and its sideways
+    /// grip its role's drive acceleration (thrust ratio x g).
+    #[serde(default, skip_serializing_if = "DynamicsKind::is_point_mass")]
+    pub dynamics: DynamicsKind,
+}
+
+/// The robots' bodies, for `physics.dynamics = "diff-drive"` (README, "Robots").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Radius of every robot's disc, metres.
+    pub body_radius: f64,
+    /// Distance between the two wheels, metres (at most the body's diameter).
+    pub wheel_base: f64,
+    /// Mass of every robot, kg; the disc's moment of inertia is m r^2 / 2.
+    pub mass: f64,
+    /// Largest turn rate, rad/s (at speed the sideways grip limits it further).
+    pub max_turn_rate: f64,
+    /// Physics substep, seconds; `time.dt` must be a whole number of substeps.
+    pub substep: f64,
 }
 
 /// Capture and start placement.
@@ -462,6 +524,9 @@ pub struct ScenarioSpec {
     pub reward: RewardConfig,
     #[serde(default)]
     pub observation: ObservationConfig,
+    /// The robots' bodies; required by, and only allowed with, `physics.dynamics = "diff-drive"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot: Option<RobotConfig>,
 }
 
 /// A checked scenario: the only form the game accepts. Read its fields through `Deref` to
@@ -568,6 +633,7 @@ impl ScenarioSpec {
         positive("physics.evader_max_speed", p.evader_max_speed)?;
         positive("physics.pursuer_max_speed", p.pursuer_max_speed)?;
         positive("capture.radius", self.capture.radius)?;
+        self.validate_robot(origin)?;
         non_negative(
             "capture.min_start_separation",
             self.capture.min_start_separation,
@@ -633,6 +699,84 @@ impl ScenarioSpec {
         }
         Ok(())
     }
+
+    /// Checks the `[robot]` table against `physics.dynamics`, the clock and the capture radius.
+    fn validate_robot(&self, origin: &str) -> Result<(), ScenarioError> {
+        let bad = |key: &'static str, message: String| ScenarioError::Invalid {
+            origin: origin.to_string(),
+            key,
+            message,
+        };
+        let robot =
+            match (self.physics.dynamics, &self.robot) {
+                (DynamicsKind::PointMass, None) => return Ok(()),
+                (DynamicsKind::PointMass, Some(_)) => return Err(bad(
+                    "robot",
+                    "is only allowed with physics.dynamics = \"diff-drive\", got \"point-mass\""
+                        .into(),
+                )),
+                (DynamicsKind::DiffDrive, None) => {
+                    return Err(bad(
+                        "robot",
+                        "table is required by physics.dynamics = \"diff-drive\"".into(),
+                    ))
+                }
+                (DynamicsKind::DiffDrive, Some(r)) => r,
+            };
+        for (key, v) in [
+            ("robot.body_radius", robot.body_radius),
+            ("robot.wheel_base", robot.wheel_base),
+            ("robot.mass", robot.mass),
+            ("robot.max_turn_rate", robot.max_turn_rate),
+            ("robot.substep", robot.substep),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(key, format!("must be > 0, got {v}")));
+            }
+        }
+        if robot.wheel_base > 2.0 * robot.body_radius {
+            return Err(bad(
+                "robot.wheel_base",
+                format!(
+                    "must not exceed the body's diameter ({}), got {}",
+                    2.0 * robot.body_radius,
+                    robot.wheel_base
+                ),
+            ));
+        }
+        if robot.body_radius >= 0.5 * self.arena.half_width {
+            return Err(bad(
+                "robot.body_radius",
+                format!(
+                    "must be < arena.half_width / 2 ({}), got {}",
+                    0.5 * self.arena.half_width,
+                    robot.body_radius
+                ),
+            ));
+        }
+        let substeps = self.time.dt / robot.substep;
+        if robot.substep > self.time.dt || (substeps - substeps.round()).abs() > 1e-9 {
+            return Err(bad(
+                "robot.substep",
+                format!(
+                    "must divide time.dt ({}) into a whole number of substeps, got {}",
+                    self.time.dt, robot.substep
+                ),
+            ));
+        }
+        // Bodies never overlap, so centres never come closer than two radii.
+        if self.capture.radius <= 2.0 * robot.body_radius {
+            return Err(bad(
+                "capture.radius",
+                format!(
+                    "must exceed two robot radii ({}) since bodies never overlap, got {}",
+                    2.0 * robot.body_radius,
+                    self.capture.radius
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Scenario {
@@ -692,6 +836,23 @@ impl Scenario {
             s.name = format!("{}@n{n}", self.name);
         }
         s.check(&self.name)
+    }
+
+    /// The same game with point-mass agents: a robot scenario's counterpart, or itself.
+    pub fn point_mass(&self) -> Scenario {
+        let mut s = self.to_spec();
+        s.physics.dynamics = DynamicsKind::PointMass;
+        s.robot = None;
+        s.check(&self.name)
+            .expect("dropping the robots keeps a checked scenario valid")
+    }
+
+    /// Physics substeps per decision step, `dt / substep` (robot scenarios; 1 for point masses).
+    pub fn substeps(&self) -> u32 {
+        match &self.robot {
+            Some(r) => (self.time.dt / r.substep).round() as u32,
+            None => 1,
+        }
     }
 
     /// d: the per-step bias, 1.5/n unless set (eq. 31, paper §IV).

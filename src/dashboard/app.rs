@@ -43,6 +43,10 @@ pub struct ScenarioInfo {
     pub capture_radius: f64,
     /// T, seconds.
     pub horizon: f64,
+    /// dt, seconds (what `--realtime` paces a step to).
+    pub dt: f64,
+    /// Robot scenarios: the agents are drawn with a heading tick.
+    pub robots: bool,
 }
 
 impl From<&Scenario> for ScenarioInfo {
@@ -55,6 +59,8 @@ impl From<&Scenario> for ScenarioInfo {
             half_width: s.arena.half_width,
             capture_radius: s.capture.radius,
             horizon: s.time.horizon,
+            dt: s.time.dt,
+            robots: s.robot.is_some(),
         }
     }
 }
@@ -224,6 +230,8 @@ pub struct App {
     /// Pause freezes the drawing *and* the training threads (see the module docs of `dashboard`).
     pub paused: bool,
     speed: usize,
+    /// `--realtime`: one simulated second per wall-clock second, until `+`/`-` pick a speed.
+    realtime: bool,
     /// Ticks per second of the run loop, to show the drawing speed in steps per second.
     pub tick_rate: f64,
     pub status: Option<Status>,
@@ -265,6 +273,7 @@ impl App {
             playback: None,
             paused: false,
             speed: DEFAULT_SPEED,
+            realtime: false,
             tick_rate: 30.0,
             status: None,
             save_dir: PathBuf::from("policies"),
@@ -297,9 +306,25 @@ impl App {
         self.quit
     }
 
-    /// Drawing speed in simulation steps per tick.
+    /// Drawing speed in simulation steps per tick: in real time, one step of dt seconds per
+    /// dt x tick rate ticks.
     pub fn speed(&self) -> f64 {
-        SPEEDS[self.speed]
+        if self.realtime {
+            1.0 / (self.info.dt * self.tick_rate)
+        } else {
+            SPEEDS[self.speed]
+        }
+    }
+
+    /// Paces the drawing at wall-clock speed (`watch --realtime`), as the paper's validation ran.
+    pub fn with_realtime(mut self, realtime: bool) -> Self {
+        self.realtime = realtime;
+        self
+    }
+
+    /// Whether the drawing runs in real time.
+    pub fn is_realtime(&self) -> bool {
+        self.realtime
     }
 
     /// The learner whose episodes are drawn, if any.
@@ -369,10 +394,12 @@ impl App {
     }
 
     pub fn faster(&mut self) {
+        self.realtime = false;
         self.speed = (self.speed + 1).min(SPEEDS.len() - 1);
     }
 
     pub fn slower(&mut self) {
+        self.realtime = false;
         self.speed = self.speed.saturating_sub(1);
     }
 

@@ -48,7 +48,12 @@ pub struct ArenaView<'a> {
     pub trail_steps: usize,
     /// Set on the final frame of a captured episode: that pursuer's circle is drawn in red.
     pub capturing: bool,
+    /// Robot scenarios: each agent gets a tick along its heading.
+    pub headings: bool,
 }
+
+/// A heading tick is this many cell widths long, so that it leaves the agent's own cell.
+const TICK_CELLS: f64 = 2.5;
 
 /// The largest area inside `area`, centred, whose width is twice its height (cells are ~2:1 tall),
 /// so that the square arena looks square.
@@ -131,6 +136,18 @@ impl Widget for ArenaView<'_> {
                         Style::new().fg(color).add_modifier(Modifier::BOLD),
                     )
                 };
+                if self.headings {
+                    let tick = TICK_CELLS * cell_width;
+                    for (a, color) in world
+                        .pursuers()
+                        .iter()
+                        .map(|p| (p, PURSUER))
+                        .chain(std::iter::once((&world.evader, EVADER)))
+                    {
+                        let tip = a.pos + Vec2::from_angle(a.heading) * tick;
+                        ctx.draw(&segment(a.pos, tip, color));
+                    }
+                }
                 for p in world.pursuers() {
                     ctx.print(p.pos.x, p.pos.y, symbol(PURSUER));
                 }
@@ -212,6 +229,7 @@ mod tests {
             capture_radius: 20.0,
             trail_steps: 10,
             capturing: false,
+            headings: false,
         }
         .render(area, &mut buf);
         // 42x21 is already 2:1, so the canvas is the whole area; the centre is (20, 10).
@@ -235,6 +253,47 @@ mod tests {
         assert_ne!(near.symbol(), " ");
     }
 
+    /// A robot's heading tick leaves its cell along the heading, in its colour; without robots
+    /// the same cells stay empty.
+    #[test]
+    fn robots_are_drawn_with_a_heading_tick() {
+        let l = 1500.0;
+        let mut evader = at(0.0, 0.0);
+        evader.heading = 0.0; // +x: the tick runs right of the centre cell
+        let mut pursuer = at(-1000.0, 0.0);
+        pursuer.heading = std::f64::consts::FRAC_PI_2; // +y: the tick runs up
+        let world = World::new(evader, &[pursuer]);
+        let area = Rect::new(0, 0, 42, 21);
+        let draw = |headings| {
+            let mut buf = Buffer::empty(area);
+            ArenaView {
+                frames: &[world],
+                index: 0,
+                half_width: l,
+                capture_radius: 20.0,
+                trail_steps: 10,
+                capturing: false,
+                headings,
+            }
+            .render(area, &mut buf);
+            buf
+        };
+        let with = draw(true);
+        let without = draw(false);
+        // One cell is 3000 / 42 = 71 m wide; the tick is 2.5 cells, so it reaches two cells on.
+        let (ex, ey) = cell_of(area, l, Vec2::new(0.0, 0.0));
+        let right = &with[(ex + 2, ey)];
+        assert_ne!(right.symbol(), " ");
+        assert_eq!(right.fg, EVADER);
+        assert_eq!(without[(ex + 2, ey)].symbol(), " ");
+        // Up the screen from the pursuer (rows grow downwards), past its capture circle.
+        let (px, py) = cell_of(area, l, Vec2::new(-1000.0, 0.0));
+        let above = &with[(px, py - 2)];
+        assert_ne!(above.symbol(), " ");
+        assert_eq!(above.fg, PURSUER);
+        assert_eq!(without[(px, py - 2)].symbol(), " ");
+    }
+
     #[test]
     fn trails_fade_with_age() {
         let l = 1500.0;
@@ -253,6 +312,7 @@ mod tests {
             capture_radius: 20.0,
             trail_steps: 20,
             capturing: false,
+            headings: false,
         }
         .render(area, &mut buf);
         let canvas = square_area(area);

@@ -132,6 +132,8 @@ pub struct TrainingOptions {
     /// The command line, recorded in saved policies.
     pub command: String,
     pub worker: WorkerSettings,
+    /// Draw at wall-clock speed (`--realtime`).
+    pub realtime: bool,
 }
 
 /// Trains `learners` (name, learner) live and shows them until the user quits.
@@ -143,7 +145,8 @@ pub fn run_training(
     let names: Vec<&str> = learners.iter().map(|(n, _)| n.as_str()).collect();
     let mut app = App::training(ScenarioInfo::from(&options.scenario), &names)
         .with_save_dir(&options.save_dir)
-        .with_scenario(&options.scenario);
+        .with_scenario(&options.scenario)
+        .with_realtime(options.realtime);
     let mut handles = Vec::new();
     for (name, learner) in learners {
         handles.push(spawn_trainer(TrainerSpec {
@@ -160,17 +163,19 @@ pub fn run_training(
 }
 
 /// Replays `agent` (labelled `label`) greedily on held-out seeds from `seed_base` until the user
-/// quits.
+/// quits; `realtime` draws one simulated second per second.
 pub fn run_replay(
     scenario: &Scenario,
     label: &str,
     agent: Box<dyn Agent>,
     seed_base: u64,
+    realtime: bool,
 ) -> anyhow::Result<()> {
     ensure_terminal()?;
     let mut app = App::replay(ScenarioInfo::from(scenario), label)
         .with_save_dir(Path::new("policies"))
-        .with_scenario(scenario);
+        .with_scenario(scenario)
+        .with_realtime(realtime);
     app.attach_replay(spawn_replay(label.to_string(), scenario, agent, seed_base)?);
     finish(&mut app)
 }
@@ -200,6 +205,8 @@ pub struct WatchRequest {
     pub seed: u64,
     /// A policy file or a baseline's name to replay instead of training.
     pub policy: Option<String>,
+    /// Draw at wall-clock speed: one simulated second per second.
+    pub realtime: bool,
 }
 
 /// `evasion watch`: the live training dashboard, or a replay of a policy file or baseline.
@@ -243,12 +250,19 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
             save_dir: PathBuf::from("policies"),
             command,
             worker: WorkerSettings::default(),
+            realtime: request.realtime,
         };
         return run_training(options, learners);
     };
     if let Some(kind) = BaselineKind::from_name(policy) {
         let scenario = load(request.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO))?;
-        return run_replay(&scenario, policy, kind.build(&scenario), request.seed);
+        return run_replay(
+            &scenario,
+            policy,
+            kind.build(&scenario),
+            request.seed,
+            request.realtime,
+        );
     }
     let file = PolicyFile::load(Path::new(policy)).with_context(|| {
         format!(
@@ -265,5 +279,5 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
     let label = Path::new(policy)
         .file_name()
         .map_or(policy.clone(), |f| f.to_string_lossy().into_owned());
-    run_replay(&scenario, &label, agent, request.seed)
+    run_replay(&scenario, &label, agent, request.seed, request.realtime)
 }

@@ -417,6 +417,31 @@ fn speed_keys_change_frames_per_tick() {
     assert_eq!(app.speed(), 0.25, "the slowest speed is a floor");
 }
 
+/// `--realtime`: one simulated second per wall-clock second, i.e. at 30 ticks per second and
+/// dt = 1 s, one frame every 30 ticks; `+` leaves it for the speed list.
+#[test]
+fn realtime_draws_one_simulated_second_per_second() {
+    let mut app = App::training(info(), &["qtable"]).with_realtime(true);
+    assert_eq!(app.tick_rate, 30.0);
+    app.apply_snapshot(
+        0,
+        with_recording(recording("qtable", 0, 300, Outcome::Captured)),
+    );
+    app.on_tick();
+    for _ in 0..3 * 30 {
+        app.on_tick();
+    }
+    // Three seconds of ticks: three frames (up to the rounding of 90 x 1/30).
+    let frame = app.playback.as_ref().unwrap().frame_index();
+    assert!((2..=3).contains(&frame), "frame {frame} after 3 s");
+    let mut terminal = Terminal::new(TestBackend::new(120, 40)).unwrap();
+    terminal.draw(|f| f.render_widget(&app, f.area())).unwrap();
+    assert!(screen_text(terminal.backend().buffer()).contains("speed: real time"));
+    app.on_key(key(KeyCode::Char('+')));
+    assert!(!app.is_realtime());
+    assert_eq!(app.speed(), 8.0);
+}
+
 #[test]
 fn tab_switches_the_drawn_learner() {
     let mut app = App::training(info(), &["qtable", "dqn"]);

@@ -215,6 +215,7 @@ fn render_arena_panel(app: &App, area: Rect, buf: &mut Buffer) {
         half_width: info.half_width,
         capture_radius: info.capture_radius,
         trail_steps: TRAIL_STEPS,
+        headings: info.robots,
         capturing: playback.is_some_and(|p| p.at_end() && p.episode.outcome == Outcome::Captured),
     }
     .render(inner, buf);
@@ -614,7 +615,11 @@ fn render_footer(app: &App, area: Rect, buf: &mut Buffer) {
         key("p"),
         text(if app.paused { " resume  " } else { " pause  " }.into()),
         key("+/-"),
-        text(format!(" speed {steps_per_sec:.0} steps/s  ")),
+        text(if app.is_realtime() {
+            " speed: real time  ".to_string()
+        } else {
+            format!(" speed {steps_per_sec:.0} steps/s  ")
+        }),
     ];
     if app.mode == Mode::Training {
         let drawn = app.drawn_learner().map_or("-", |l| l.name.as_str());

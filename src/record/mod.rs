@@ -24,7 +24,7 @@
 //!
 //! Fixed frame `map`, metres, z = 0; an agent's heading is the direction of its velocity (point
 //! masses have no other), kept while it is at rest, and +y (yaw pi/2, the simulator's body frame
-//! at rest) before it first moves.
+//! at rest) before it first moves. A robot's heading is its body's, and its yaw rate its turn rate.
 //!
 //! | topic | type | when |
 //! |---|---|---|
@@ -226,6 +226,8 @@ pub struct McapRecorder {
     capture_radius: f64,
     influence_radius: f64,
     dt: f64,
+    /// Robot scenarios: headings and yaw rates are the bodies' own.
+    robots: bool,
     horizon: f64,
     trail_spacing: f64,
     capture_circle: Vec<[f64; 2]>,
@@ -478,6 +480,7 @@ impl McapRecorder {
             capture_radius: c,
             influence_radius: rho0,
             dt: scenario.time.dt,
+            robots: scenario.robot.is_some(),
             horizon: scenario.time.horizon,
             capture_circle: circle(c, 32),
             influence_circle: circle(rho0, 64),
@@ -610,7 +613,11 @@ impl McapRecorder {
             .enumerate()
         {
             ep.pos[k] = (a.pos.x, a.pos.y);
-            if a.vel.norm() > REST_SPEED {
+            if self.robots {
+                yaw_rate[k] = a.turn_rate;
+                ep.yaw[k] = a.heading;
+                ep.q[k] = msgs::yaw_quaternion(a.heading);
+            } else if a.vel.norm() > REST_SPEED {
                 let new = a.vel.y.atan2(a.vel.x);
                 if ep.started && self.dt > 0.0 {
                     yaw_rate[k] = wrap_angle(new - ep.yaw[k]) / self.dt;
@@ -839,7 +846,7 @@ impl McapRecorder {
             // World velocity in the body frame (x along the heading). A moving agent heads along
             // its velocity, so that is (speed, 0) exactly; at rest, the (tiny) velocity rotated.
             let speed = a.vel.norm();
-            let (bx, by) = if speed > REST_SPEED {
+            let (bx, by) = if speed > REST_SPEED && !self.robots {
                 (speed, 0.0)
             } else {
                 let (s, c) = ep.yaw[k].sin_cos();

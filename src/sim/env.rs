@@ -11,9 +11,12 @@ use super::reward::{
     is_surrounded, position_potential, pursuit_centre, sparse_reward, surround_reward,
     velocity_potential_at, RewardBreakdown,
 };
+use super::robot::RobotWorld;
 use super::vec2::Vec2;
 use super::world::{AgentState, Outcome, World};
-use crate::scenario::{ActionFrame, PhaseWeights, Regime, Scenario, Shaping, MAX_PURSUERS};
+use crate::scenario::{
+    ActionFrame, DynamicsKind, PhaseWeights, Regime, Scenario, Shaping, MAX_PURSUERS,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -120,6 +123,10 @@ pub struct Env<D: Dynamics = PointMass> {
     horizon_steps: u32,
     min_play_steps: u32,
     drives: [Vec2; MAX_PURSUERS],
+    /// Robot scenarios: the rigid-body world that moves everyone instead of `D`.
+    robots: Option<RobotWorld>,
+    /// Robot scenarios: the velocity each robot is told to follow (evader first).
+    desired: [Vec2; MAX_PURSUERS + 1],
 }
 
 impl Env<PointMass> {
@@ -182,6 +189,9 @@ impl<D: Dynamics> Env<D> {
             outcome: None,
             closest: f64::INFINITY,
             drives: [Vec2::ZERO; MAX_PURSUERS],
+            robots: (scenario.physics.dynamics == DynamicsKind::DiffDrive)
+                .then(|| RobotWorld::new(scenario)),
+            desired: [Vec2::ZERO; MAX_PURSUERS + 1],
         };
         env.reset(0);
         env
@@ -193,6 +203,11 @@ impl<D: Dynamics> Env<D> {
 
     pub fn world(&self) -> &World {
         &self.world
+    }
+
+    /// Robot scenarios: the rigid-body world (body radius, drive limits).
+    pub fn robots(&self) -> Option<&RobotWorld> {
+        self.robots.as_ref()
     }
 
     /// The outcome, once the episode has ended.
@@ -228,25 +243,46 @@ impl<D: Dynamics> Env<D> {
     }
 
     /// Starts a new episode from `seed`: positions uniform in the arena with every pursuer at least
-    /// the minimum start separation from the evader, everyone at rest.
+    /// the minimum start separation from the evader, everyone at rest. Robots are then moved
+    /// inside the walls by their radius, and get uniform headings drawn after the positions; a
+    /// pursuer that would overlap an earlier one is drawn again.
     pub fn reset(&mut self, seed: u64) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let l = self.scenario.arena.half_width;
         let min_sep = self.scenario.capture.min_start_separation;
         let uniform =
             |rng: &mut ChaCha8Rng| Vec2::new(rng.random_range(-l..=l), rng.random_range(-l..=l));
-        let evader = AgentState::new(uniform(&mut rng), Vec2::ZERO);
+        let radius = self.robots.as_ref().map(RobotWorld::body_radius);
+        let inside = |p: Vec2| match radius {
+            Some(r) => Vec2::new(p.x.clamp(r - l, l - r), p.y.clamp(r - l, l - r)),
+            None => p,
+        };
+        let mut evader = AgentState::new(inside(uniform(&mut rng)), Vec2::ZERO);
         let mut pursuers = [AgentState::default(); MAX_PURSUERS];
         let n = self.scenario.pursuers;
-        for p in pursuers[..n].iter_mut() {
+        for i in 0..n {
             // Rejection sampling; validation keeps min_sep < L, so a valid spot always exists.
             let pos = loop {
-                let candidate = uniform(&mut rng);
-                if candidate.distance(evader.pos) >= min_sep {
+                let candidate = inside(uniform(&mut rng));
+                let overlaps = radius.is_some_and(|r| {
+                    pursuers[..i]
+                        .iter()
+                        .any(|q| q.pos.distance(candidate) <= 2.0 * r)
+                });
+                if candidate.distance(evader.pos) >= min_sep && !overlaps {
                     break candidate;
                 }
             };
-            *p = AgentState::new(pos, Vec2::ZERO);
+            pursuers[i] = AgentState::new(pos, Vec2::ZERO);
+        }
+        if radius.is_some() {
+            let heading = |rng: &mut ChaCha8Rng| {
+                rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
+            };
+            evader.heading = heading(&mut rng);
+            for p in pursuers[..n].iter_mut() {
+                p.heading = heading(&mut rng);
+            }
         }
         self.set_world(World::new(evader, &pursuers[..n]));
     }
@@ -274,6 +310,9 @@ impl<D: Dynamics> Env<D> {
             "pursuer count must match the scenario"
         );
         self.world = world;
+        if let Some(robots) = &mut self.robots {
+            robots.load(&self.world);
+        }
         self.potentials = self.potentials_of(&self.world);
         self.outcome = None;
     }
@@ -301,24 +340,35 @@ impl<D: Dynamics> Env<D> {
         let n = before.pursuer_count();
 
         // Everyone decides on the state s, then everyone moves.
-        self.strategy
-            .drives(&before, &self.ctx, &mut self.drives[..n]);
         let evader_drive = action.drive(self.scenario.physics.action_frame, before.evader.vel);
-        self.evader_body
-            .advance(&mut self.world.evader, evader_drive, dt, l);
-        for (p, drive) in self.world.pursuers_mut().iter_mut().zip(&self.drives[..n]) {
-            self.pursuer_body.advance(p, *drive, dt, l);
-        }
+        let min_distance_sq = if let Some(robots) = &mut self.robots {
+            // The evader's desired velocity is the one the point-mass game would reach after this
+            // step under the same drive, so a point-mass policy drives a robot unchanged.
+            let mut ghost = before.evader;
+            self.evader_body.advance(&mut ghost, evader_drive, dt, l);
+            self.desired[0] = ghost.vel;
+            self.strategy
+                .desired_velocities(&before, &self.ctx, &mut self.desired[1..=n]);
+            robots.step(&mut self.world, &self.desired[..=n])
+        } else {
+            self.strategy
+                .drives(&before, &self.ctx, &mut self.drives[..n]);
+            self.evader_body
+                .advance(&mut self.world.evader, evader_drive, dt, l);
+            for (p, drive) in self.world.pursuers_mut().iter_mut().zip(&self.drives[..n]) {
+                self.pursuer_body.advance(p, *drive, dt, l);
+            }
+            // Swept capture check over the step (eqs. 3-4).
+            let mut min_distance_sq = f64::INFINITY;
+            for (p0, p1) in before.pursuers().iter().zip(self.world.pursuers()) {
+                let r0 = p0.pos - before.evader.pos;
+                let d = swept_min_distance_sq(r0, p1.pos - self.world.evader.pos);
+                min_distance_sq = min_distance_sq.min(d);
+            }
+            min_distance_sq
+        };
         self.world.step += 1;
         self.world.time = self.world.step as f64 * dt;
-
-        // Swept capture check over the step (eqs. 3-4).
-        let mut min_distance_sq = f64::INFINITY;
-        for (p0, p1) in before.pursuers().iter().zip(self.world.pursuers()) {
-            let r0 = p0.pos - before.evader.pos;
-            let d = swept_min_distance_sq(r0, p1.pos - self.world.evader.pos);
-            min_distance_sq = min_distance_sq.min(d);
-        }
         let min_distance = min_distance_sq.sqrt();
         self.closest = self.closest.min(min_distance);
 

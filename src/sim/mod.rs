@@ -6,6 +6,7 @@ pub mod env;
 pub mod observation;
 pub mod pursuit;
 pub mod reward;
+pub mod robot;
 pub mod vec2;
 pub mod voronoi;
 pub mod world;

@@ -40,9 +40,14 @@ impl PursuitContext {
     /// The drive that steers `p` towards flying at full speed straight for `target`: a velocity
     /// tracker with drag feed-forward, saturated at |u| = 1.
     pub fn steer_towards(&self, p: &AgentState, target: Vec2) -> Vec2 {
-        let desired = (target - p.pos).normalized_or_zero() * self.pursuer_max_speed;
+        let desired = self.desired_towards(p, target);
         let needed = (desired - p.vel) / self.dt + p.vel * self.pursuer_drag_per_mass;
         (needed / self.pursuer_drive_accel).clamp_norm(1.0)
+    }
+
+    /// The velocity a pursuer at `p` wants: full speed straight for `target`.
+    pub fn desired_towards(&self, p: &AgentState, target: Vec2) -> Vec2 {
+        (target - p.pos).normalized_or_zero() * self.pursuer_max_speed
     }
 
     fn clamp_to_arena(&self, p: Vec2) -> Vec2 {
@@ -63,9 +68,36 @@ impl PursuitContext {
     }
 }
 
-/// A pursuit strategy: fills `drives[i]` (|drive| <= 1, world frame) for every pursuer.
+/// A pursuit strategy: picks the point every pursuer heads for at full speed. A point mass steers
+/// there with [`PursuitContext::steer_towards`]; a robot is handed the desired velocity
+/// [`PursuitContext::desired_towards`] and steers with its own controller.
 pub trait PursuitStrategy: Send {
-    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]);
+    /// Fills `targets[i]` (world frame) for every pursuer.
+    fn targets(&mut self, world: &World, ctx: &PursuitContext, targets: &mut [Vec2]);
+
+    /// Fills `drives[i]` (|drive| <= 1, world frame) for every pursuer.
+    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]) {
+        let mut targets = [Vec2::ZERO; MAX_PURSUERS];
+        let targets = &mut targets[..drives.len()];
+        self.targets(world, ctx, targets);
+        for ((d, p), t) in drives.iter_mut().zip(world.pursuers()).zip(targets.iter()) {
+            *d = ctx.steer_towards(p, *t);
+        }
+    }
+
+    /// Fills `velocities[i]` with the velocity each pursuer wants.
+    fn desired_velocities(&mut self, world: &World, ctx: &PursuitContext, velocities: &mut [Vec2]) {
+        let mut targets = [Vec2::ZERO; MAX_PURSUERS];
+        let targets = &mut targets[..velocities.len()];
+        self.targets(world, ctx, targets);
+        for ((v, p), t) in velocities
+            .iter_mut()
+            .zip(world.pursuers())
+            .zip(targets.iter())
+        {
+            *v = ctx.desired_towards(p, *t);
+        }
+    }
 }
 
 /// Builds the strategy a scenario names.
@@ -83,10 +115,8 @@ pub fn build(kind: StrategyKind) -> Box<dyn PursuitStrategy> {
 pub struct Pure;
 
 impl PursuitStrategy for Pure {
-    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]) {
-        for (d, p) in drives.iter_mut().zip(world.pursuers()) {
-            *d = ctx.steer_towards(p, world.evader.pos);
-        }
+    fn targets(&mut self, world: &World, _ctx: &PursuitContext, targets: &mut [Vec2]) {
+        targets.fill(world.evader.pos);
     }
 }
 
@@ -95,9 +125,9 @@ impl PursuitStrategy for Pure {
 pub struct Intercept;
 
 impl PursuitStrategy for Intercept {
-    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]) {
-        for (d, p) in drives.iter_mut().zip(world.pursuers()) {
-            *d = ctx.steer_towards(p, ctx.predicted_meeting(p.pos, &world.evader));
+    fn targets(&mut self, world: &World, ctx: &PursuitContext, targets: &mut [Vec2]) {
+        for (t, p) in targets.iter_mut().zip(world.pursuers()) {
+            *t = ctx.predicted_meeting(p.pos, &world.evader);
         }
     }
 }
@@ -123,7 +153,7 @@ impl Default for Encircle {
 }
 
 impl PursuitStrategy for Encircle {
-    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]) {
+    fn targets(&mut self, world: &World, ctx: &PursuitContext, targets: &mut [Vec2]) {
         let e = world.evader.pos;
         let pursuers = world.pursuers();
         let n = pursuers.len();
@@ -145,13 +175,12 @@ impl PursuitStrategy for Encircle {
         for (k, &i) in order[..n].iter().enumerate() {
             let p = &pursuers[i];
             let range = p.pos.distance(e);
-            let target = if range < self.strike_radii * ctx.capture_radius {
+            targets[i] = if range < self.strike_radii * ctx.capture_radius {
                 ctx.predicted_meeting(p.pos, &world.evader)
             } else {
                 let slot = Vec2::from_angle(phase + spacing * k as f64);
                 ctx.clamp_to_arena(e + slot * (self.closing_fraction * range))
             };
-            drives[i] = ctx.steer_towards(p, target);
         }
     }
 }
@@ -163,7 +192,7 @@ impl PursuitStrategy for Encircle {
 pub struct VoronoiPursuit;
 
 impl PursuitStrategy for VoronoiPursuit {
-    fn drives(&mut self, world: &World, ctx: &PursuitContext, drives: &mut [Vec2]) {
+    fn targets(&mut self, world: &World, ctx: &PursuitContext, targets: &mut [Vec2]) {
         let pursuers = world.pursuers();
         let mut sites = [Vec2::ZERO; MAX_PURSUERS + 1];
         sites[0] = world.evader.pos;
@@ -178,12 +207,11 @@ impl PursuitStrategy for VoronoiPursuit {
             // Close to the evader, the centroid and the evader nearly coincide; aim at the evader
             // itself so the last metres are not spent on a shrinking cell.
             let near = p.pos.distance(world.evader.pos) < 4.0 * ctx.capture_radius;
-            let target = if !near && bordering & (1 << (i + 1)) != 0 {
+            targets[i] = if !near && bordering & (1 << (i + 1)) != 0 {
                 centroid
             } else {
                 world.evader.pos
             };
-            drives[i] = ctx.steer_towards(p, target);
         }
     }
 }

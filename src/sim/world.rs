@@ -4,16 +4,41 @@ use super::vec2::Vec2;
 use crate::scenario::MAX_PURSUERS;
 use serde::{Deserialize, Serialize};
 
-/// One point-mass agent: position g (m) and velocity v (m/s), eqs. 17-18.
+/// One agent: position g (m) and velocity v (m/s), eqs. 17-18; a robot also has a heading and a
+/// turn rate (both stay 0 for a point mass, which has neither).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct AgentState {
     pub pos: Vec2,
     pub vel: Vec2,
+    /// Robots: the body's heading, radians counter-clockwise from +x, in (-pi, pi]. Not in the
+    /// serialized form, which checkpoints written before robots existed fix; a checkpoint carries
+    /// the robots' headings beside it (`experiment::run`).
+    #[serde(skip)]
+    pub heading: f64,
+    /// Robots: the body's turn rate, rad/s (serialized like `heading`).
+    #[serde(skip)]
+    pub turn_rate: f64,
 }
 
 impl AgentState {
+    /// A point-mass agent (no heading).
     pub const fn new(pos: Vec2, vel: Vec2) -> Self {
-        AgentState { pos, vel }
+        AgentState {
+            pos,
+            vel,
+            heading: 0.0,
+            turn_rate: 0.0,
+        }
+    }
+
+    /// A robot at `pos` facing `heading`, with velocity `vel` and turn rate `turn_rate`.
+    pub const fn robot(pos: Vec2, vel: Vec2, heading: f64, turn_rate: f64) -> Self {
+        AgentState {
+            pos,
+            vel,
+            heading,
+            turn_rate,
+        }
     }
 }
 
