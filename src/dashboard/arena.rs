@@ -286,12 +286,13 @@ mod tests {
         assert_ne!(right.symbol(), " ");
         assert_eq!(right.fg, EVADER);
         assert_eq!(without[(ex + 2, ey)].symbol(), " ");
-        // Up the screen from the pursuer (rows grow downwards), past its capture circle.
+        // Up the screen from the pursuer (rows grow downwards; a row is 143 m): the tick, drawn
+        // over the capture circle, colours the cell above in the pursuer's colour.
         let (px, py) = cell_of(area, l, Vec2::new(-1000.0, 0.0));
-        let above = &with[(px, py - 2)];
+        let above = &with[(px, py - 1)];
         assert_ne!(above.symbol(), " ");
         assert_eq!(above.fg, PURSUER);
-        assert_eq!(without[(px, py - 2)].symbol(), " ");
+        assert_ne!(without[(px, py - 1)].fg, PURSUER);
     }
 
     #[test]
