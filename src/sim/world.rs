@@ -11,8 +11,8 @@ pub struct AgentState {
     pub pos: Vec2,
     pub vel: Vec2,
     /// Robots: the body's heading, radians counter-clockwise from +x, in (-pi, pi]. Not in the
-    /// serialized form, which checkpoints written before robots existed fix; a checkpoint carries
-    /// the robots' headings beside it (`experiment::run`).
+    /// serialized form, which the checkpoints written before robots existed fix: a robot run
+    /// resumed mid-episode restarts its robots facing +x (README, "Robots").
     #[serde(skip)]
     pub heading: f64,
     /// Robots: the body's turn rate, rad/s (serialized like `heading`).
