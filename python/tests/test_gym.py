@@ -13,7 +13,9 @@ SCENARIOS = evasion.scenarios()
 
 
 def test_every_builtin_scenario_is_shipped():
-    assert set(SCENARIOS) == {"slow-3", "slow-4", "fast-3", "fast-4", "paper-slow", "paper-fast"}
+    point_mass = {"slow-3", "slow-4", "fast-3", "fast-4", "paper-slow", "paper-fast"}
+    robots = {f"robot-{regime}-{n}" for regime in ("slow", "fast") for n in (3, 4)}
+    assert set(SCENARIOS) == point_mass | robots
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
