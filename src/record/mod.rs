@@ -106,8 +106,16 @@ pub enum RecordError {
         path: String,
         source: std::io::Error,
     },
+    /// The disk refused the bytes (full, read-only, gone): the OS's reason, not the `mcap` crate's
+    /// generic "I/O error", so that a full disk says "No space left on device".
     #[error("cannot write MCAP file {path}: {source}")]
     Write {
+        path: String,
+        source: std::io::Error,
+    },
+    /// The `mcap` writer refused the record itself.
+    #[error("cannot write MCAP file {path}: {source}")]
+    Mcap {
         path: String,
         source: mcap::McapError,
     },
@@ -118,6 +126,17 @@ pub enum RecordError {
     },
     #[error("MCAP file {path}: {what}")]
     Usage { path: String, what: String },
+}
+
+impl RecordError {
+    /// A writer's error on `path`, its I/O cause unwrapped.
+    fn write(path: &Path, error: mcap::McapError) -> RecordError {
+        let path = path.display().to_string();
+        match error {
+            mcap::McapError::Io(source) => RecordError::Write { path, source },
+            source => RecordError::Mcap { path, source },
+        }
+    }
 }
 
 /// What the recorder writes, beyond the scenario.
@@ -356,7 +375,7 @@ impl McapRecorder {
         }
         let tmp = temp_path(&path);
         let file = File::create(&tmp).map_err(|source| RecordError::Create {
-            path: shown.clone(),
+            path: shown,
             source,
         })?;
         let wopts = mcap::WriteOptions::new()
@@ -369,10 +388,7 @@ impl McapRecorder {
             .compression_threads(0)
             .compression_level(ZSTD_LEVEL)
             .chunk_size(Some(CHUNK_SIZE));
-        let werr = |source| RecordError::Write {
-            path: shown.clone(),
-            source,
-        };
+        let werr = |source| RecordError::write(&path, source);
         let mut writer = match wopts.create(BufWriter::new(file)) {
             Ok(w) => w,
             Err(source) => {
@@ -729,10 +745,9 @@ impl McapRecorder {
         self.with_writer(|w| w.write_metadata(&rosbag2))?;
         let shown = self.path.display().to_string();
         let mut writer = self.writer.take().expect("writer present until finish");
-        let summary = writer.finish().map_err(|source| RecordError::Write {
-            path: shown.clone(),
-            source,
-        })?;
+        let summary = writer
+            .finish()
+            .map_err(|source| RecordError::write(&self.path, source))?;
         let ferr = |source| RecordError::Finish {
             path: shown.clone(),
             source,
@@ -777,10 +792,7 @@ impl McapRecorder {
         f: impl FnOnce(&mut mcap::Writer<BufWriter<File>>) -> Result<T, mcap::McapError>,
     ) -> Result<T, RecordError> {
         let w = self.writer.as_mut().expect("writer present until finish");
-        f(w).map_err(|source| RecordError::Write {
-            path: self.path.display().to_string(),
-            source,
-        })
+        f(w).map_err(|source| RecordError::write(&self.path, source))
     }
 
     /// Sends the message in `self.cdr` on `chan` at `ns`.
@@ -805,10 +817,7 @@ impl McapRecorder {
         let writer = self.writer.as_mut().expect("writer present until finish");
         writer
             .write_to_known_channel(header, self.cdr.as_bytes())
-            .map_err(|source| RecordError::Write {
-                path: self.path.display().to_string(),
-                source,
-            })
+            .map_err(|source| RecordError::write(&self.path, source))
     }
 
     fn write_tf(&mut self, ep: &Episode, world: &World, ns: u64) -> Result<(), RecordError> {
