@@ -378,9 +378,10 @@ impl<D: Dynamics> Env<D> {
             self.evader_body.advance(&mut ghost, evader_drive, dt, l);
             self.desired[0] = ghost.vel;
             match pursuers {
-                None => self
-                    .strategy
-                    .desired_velocities(&before, &self.ctx, &mut self.desired[1..=n]),
+                None => {
+                    self.strategy
+                        .desired_velocities(&before, &self.ctx, &mut self.desired[1..=n])
+                }
                 Some(actions) => {
                     for (k, (a, p)) in actions.iter().zip(before.pursuers()).enumerate() {
                         let mut ghost = *p;

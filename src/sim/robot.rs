@@ -269,16 +269,16 @@ impl RobotWorld {
             *b = self.position(i);
         }
         for _ in 0..self.substeps {
-            for i in 0..n {
+            for (i, (&handle, &want)) in self.bodies[..n].iter().zip(desired).enumerate() {
                 let limits = *self.limits(i);
-                let body = &mut self.physics.bodies[self.bodies[i]];
+                let body = &mut self.physics.bodies[handle];
                 let heading = body.rotation().angle();
                 let forward = Vec2::from_angle(heading);
                 let current = WheelMotion {
                     speed: from_rapier(body.linvel()).dot(forward),
                     turn_rate: body.angvel(),
                 };
-                let target = steer(&limits, heading, current.speed, desired[i], self.substep);
+                let target = steer(&limits, heading, current.speed, want, self.substep);
                 let next = drive_wheels(&limits, current, target, self.substep);
                 // The tyre model: the velocity is the wheels', along the heading; sideways is gone.
                 body.set_linvel(to_rapier(forward * next.speed), true);
@@ -287,14 +287,11 @@ impl RobotWorld {
             self.physics.step();
             let evader_now = self.position(0);
             let evader_before = before[0];
-            for i in 1..n {
+            for (i, b) in before[..n].iter_mut().enumerate().skip(1) {
                 let now = self.position(i);
-                let d = super::capture::swept_min_distance_sq(
-                    before[i] - evader_before,
-                    now - evader_now,
-                );
+                let d = super::capture::swept_min_distance_sq(*b - evader_before, now - evader_now);
                 min_distance_sq = min_distance_sq.min(d);
-                before[i] = now;
+                *b = now;
             }
             before[0] = evader_now;
         }
