@@ -12,17 +12,23 @@ fn train_loop(c: &mut Criterion) {
     let mut group = c.benchmark_group("train_loop");
     group.throughput(Throughput::Elements(STEPS));
     group.sample_size(20);
-    for kind in [LearnerKind::Dqn, LearnerKind::Qtable] {
+    // `dqn-envs8`: eight environments stepped together, actions from one batched forward pass.
+    for (label, kind, envs) in [
+        ("dqn", LearnerKind::Dqn, 1),
+        ("dqn-envs8", LearnerKind::Dqn, 8),
+        ("qtable", LearnerKind::Qtable, 1),
+    ] {
         let s = Scenario::load("slow-3").unwrap();
         let mut config = LearnerConfig::default();
         config.dqn.learning_starts = 1000;
+        config.dqn.envs = envs;
         let learner = build_learner(kind, &config, &s, 0).unwrap();
         let mut trainer = Trainer::new(&s, learner, 0);
         // Past learning-starts, so every measured step is in the steady state.
         for _ in 0..2000 {
             trainer.step();
         }
-        group.bench_function(kind.as_str(), |b| {
+        group.bench_function(label, |b| {
             b.iter(|| {
                 for _ in 0..STEPS {
                     trainer.step();

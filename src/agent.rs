@@ -99,4 +99,32 @@ pub trait Learner: Agent {
 
     /// Live statistics.
     fn stats(&self) -> LearnerStats;
+
+    /// How many environments the trainer steps together for this learner (the DQN's `envs`,
+    /// README "Learners"); 1 for a learner that collects from one. With more than one, the trainer
+    /// asks for every environment's action at once ([`Learner::act_envs`]) and says which
+    /// environment each transition comes from ([`Learner::learn_env`]).
+    fn envs(&self) -> usize {
+        1
+    }
+
+    /// Exploring actions for `actions.len()` environments at once, from their observations laid
+    /// end to end (environment `i`'s at `observations[i * n..(i + 1) * n]`), drawing from `rng`
+    /// environment by environment. The trainer calls it only when [`Learner::envs`] is above 1;
+    /// a learner of one environment is asked through [`Agent::act`] instead.
+    fn act_envs(&mut self, _observations: &[f32], _actions: &mut [Action], _rng: &mut dyn RngCore) {
+        unreachable!("{} collects from one environment", self.name())
+    }
+
+    /// [`Agent::learn`] for a transition of environment `env` (below [`Learner::envs`]), whose
+    /// multi-step state (an n-step window) is its own.
+    fn learn_env(
+        &mut self,
+        env: usize,
+        transition: &Transition<'_>,
+        rng: &mut dyn RngCore,
+    ) -> LearnReport {
+        debug_assert_eq!(env, 0, "{} collects from one environment", self.name());
+        self.learn(transition, rng)
+    }
 }

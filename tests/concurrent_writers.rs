@@ -123,6 +123,7 @@ fn a_second_train_on_a_run_is_refused_and_a_killed_holders_lock_is_taken_over() 
         &dir.join(run::METRICS_FILE),
         after.metrics_rows(),
         after.env_steps(),
+        after.envs(),
     )
     .unwrap();
 }

@@ -370,13 +370,14 @@ fn damaged_metrics_are_refused_on_resume() {
         &base.join(run::METRICS_FILE),
         ck.metrics_rows(),
         ck.env_steps(),
+        ck.envs(),
     )
     .unwrap();
     assert!(rows.len() >= 2, "the checkpoint should vouch for rows");
     run_file_case(run::METRICS_FILE, 2048, 5, |dir, bytes| {
         let path = dir.join(run::METRICS_FILE);
         fs::write(&path, bytes).unwrap();
-        run::read_vouched_metrics(&path, ck.metrics_rows(), ck.env_steps())
+        run::read_vouched_metrics(&path, ck.metrics_rows(), ck.env_steps(), ck.envs())
             .map(drop)
             .map_err(|e| e.to_string())
     });

@@ -395,15 +395,24 @@ fn a_dueling_policy_round_trips_and_old_settings_read_as_before() {
 }
 
 fn continues_bit_identically(config: DqnConfig) {
+    continues_bit_identically_from(config, 1500);
+}
+
+/// Trains 3000 steps straight, and again stopped after `split` steps and resumed from the
+/// learner's checkpoint and the trainer's state: the same weights, learner checkpoint, trainer
+/// state and episode rows.
+fn continues_bit_identically_from(config: DqnConfig, split: u64) {
     let s = Scenario::load("fast-3").unwrap();
     let make = || Box::new(Dqn::new(config.clone(), s.observation_size(), 8).unwrap());
     let mut straight = evasion::train::Trainer::new(&s, make(), 8);
+    let mut straight_rows = Vec::new();
     for _ in 0..3000 {
-        straight.step();
+        straight_rows.extend(straight.step().episode_end);
     }
+    let mut rows = Vec::new();
     let mut first = evasion::train::Trainer::new(&s, make(), 8);
-    for _ in 0..1500 {
-        first.step();
+    for _ in 0..split {
+        rows.extend(first.step().episode_end);
     }
     let learner_bytes = first.learner.checkpoint();
     let state = first.state.clone();
@@ -411,9 +420,12 @@ fn continues_bit_identically(config: DqnConfig) {
     let mut learner = make();
     learner.restore(&learner_bytes).unwrap();
     let mut resumed = evasion::train::Trainer::resume(&s, learner, state);
-    for _ in 0..1500 {
-        resumed.step();
+    for _ in split..3000 {
+        rows.extend(resumed.step().episode_end);
     }
+    assert!(straight_rows.len() >= 4, "too few episodes");
+    assert_eq!(straight_rows, rows);
+    assert_eq!(straight.state, resumed.state);
     let a = straight
         .learner
         .policy(ScenarioFacts::of(&s), Provenance::default())
@@ -424,6 +436,185 @@ fn continues_bit_identically(config: DqnConfig) {
         .to_bytes();
     assert_eq!(a, b);
     assert_eq!(straight.learner.checkpoint(), resumed.learner.checkpoint());
+}
+
+/// The same on four environments stepped together, resumed at a round's start and in the middle
+/// of one (with episodes and n-step windows in progress in every environment); and a rerun gives
+/// the same bytes.
+#[test]
+fn four_envs_checkpoint_restore_continues_bit_identically() {
+    let config = DqnConfig {
+        learning_starts: 200,
+        n_step: 3,
+        envs: 4,
+        ..DqnConfig::default()
+    };
+    for split in [1500, 1501, 1503] {
+        continues_bit_identically_from(config.clone(), split);
+    }
+    let s = Scenario::load("fast-3").unwrap();
+    let run = || {
+        let dqn = Dqn::new(config.clone(), s.observation_size(), 2).unwrap();
+        let mut trainer = evasion::train::Trainer::new(&s, Box::new(dqn), 2);
+        let rows: Vec<_> = (0..2000)
+            .filter_map(|_| trainer.step().episode_end)
+            .collect();
+        (rows, trainer.learner.checkpoint(), trainer.state)
+    };
+    let (a, b) = (run(), run());
+    assert!(a.0.len() >= 4);
+    assert_eq!(a.0, b.0);
+    assert_eq!(a.1, b.1);
+    assert_eq!(a.2, b.2);
+}
+
+/// With K environments: steps go round-robin, env steps count every environment's, episodes are
+/// numbered as they end and their seeds as they start (each distinct), and the updates come at
+/// the rate per env step that one environment has.
+#[test]
+fn several_envs_step_in_turn_with_seeds_of_their_own() {
+    use evasion::seeds::train_episode_seed;
+    let s = Scenario::load("fast-3").unwrap();
+    let config = |envs| DqnConfig {
+        learning_starts: 300,
+        envs,
+        ..DqnConfig::default()
+    };
+    let mut updates = Vec::new();
+    for envs in [1, 8] {
+        let dqn = Dqn::new(config(envs), s.observation_size(), 4).unwrap();
+        let mut trainer = evasion::train::Trainer::new(&s, Box::new(dqn), 4);
+        assert_eq!(trainer.envs().len(), envs);
+        let mut seeds: Vec<u64> = trainer
+            .state
+            .in_progress
+            .iter()
+            .map(|e| e.episode_seed)
+            .collect();
+        let first: Vec<u64> = (0..envs as u64).map(|i| train_episode_seed(4, i)).collect();
+        assert_eq!(seeds, first);
+        let mut finished_steps = 0u64;
+        for step in 0..6000u64 {
+            let event = trainer.step();
+            assert_eq!(event.env, (step % envs as u64) as usize);
+            assert_eq!(trainer.state.env_steps, step + 1);
+            if let Some(row) = event.episode_end {
+                assert_eq!(row.episode + 1, trainer.state.episodes);
+                assert_eq!(row.env_steps, step + 1);
+                finished_steps += u64::from(row.length);
+                let started = trainer.state.episodes_started;
+                let seed = trainer.state.in_progress[event.env].episode_seed;
+                assert_eq!(seed, train_episode_seed(4, started - 1));
+                seeds.push(seed);
+            }
+            let in_progress: u64 = trainer
+                .state
+                .in_progress
+                .iter()
+                .map(|e| u64::from(e.episode_steps))
+                .sum();
+            assert_eq!(finished_steps + in_progress, trainer.state.env_steps);
+        }
+        assert!(trainer.state.episodes >= 8, "{}", trainer.state.episodes);
+        let mut distinct = seeds.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        assert_eq!(distinct.len(), seeds.len(), "an episode seed repeated");
+        let open = trainer
+            .state
+            .in_progress
+            .iter()
+            .filter(|e| e.episode_steps > 0)
+            .count();
+        assert!(open + 1 >= envs);
+        let cut = trainer.truncate();
+        assert_eq!(cut.len(), open);
+        assert!(cut.iter().all(|r| r.env_steps == 6000));
+        let cut_steps: u64 = cut.iter().map(|r| u64::from(r.length)).sum();
+        assert_eq!(finished_steps + cut_steps, 6000);
+        updates.push(trainer.learner.stats().updates);
+    }
+    // One update every 4 env steps from step 300 on, whatever the number of environments.
+    assert_eq!(updates[0], updates[1]);
+    assert_eq!(
+        updates[0],
+        (300..=6000u64).filter(|t| t % 4 == 0).count() as u64
+    );
+}
+
+/// A checkpoint of four environments restored into settings of one (or the other way round) is
+/// refused with a line naming the mismatch, by the learner and by the trainer.
+#[test]
+fn a_checkpoint_must_match_the_number_of_envs() {
+    let s = Scenario::load("slow-3").unwrap();
+    let config = |envs| DqnConfig {
+        learning_starts: 50,
+        n_step: 3,
+        envs,
+        ..DqnConfig::default()
+    };
+    let trained = |envs| {
+        let dqn = Dqn::new(config(envs), s.observation_size(), 3).unwrap();
+        let mut trainer = evasion::train::Trainer::new(&s, Box::new(dqn), 3);
+        for _ in 0..301 {
+            trainer.step();
+        }
+        (trainer.learner.checkpoint(), trainer.state)
+    };
+    let (four, four_state) = trained(4);
+    let (one, one_state) = trained(1);
+    let mut dqn = Dqn::new(config(1), s.observation_size(), 3).unwrap();
+    let err = dqn.restore(&four).unwrap_err().to_string();
+    assert!(err.contains("dqn.envs > 1"), "{err}");
+    let mut dqn = Dqn::new(config(4), s.observation_size(), 3).unwrap();
+    let err = dqn.restore(&one).unwrap_err().to_string();
+    assert!(
+        err.contains("n-step windows of other environments"),
+        "{err}"
+    );
+    let mut dqn = Dqn::new(config(2), s.observation_size(), 3).unwrap();
+    let err = dqn.restore(&four).unwrap_err().to_string();
+    assert!(
+        err.contains("4 environments, the settings collect from 2"),
+        "{err}"
+    );
+    use evasion::train::Trainer;
+    let err = Trainer::check_state(&s, &four_state, 1).unwrap_err();
+    assert!(
+        err.contains("4 environments, the settings collect from 1"),
+        "{err}"
+    );
+    assert!(Trainer::check_state(&s, &one_state, 4).is_err());
+    assert!(Trainer::check_state(&s, &four_state, 4).is_ok());
+    let mut restored = Dqn::new(config(4), s.observation_size(), 3).unwrap();
+    restored.restore(&four).unwrap();
+    assert_eq!(restored.checkpoint(), four);
+}
+
+/// `envs` is checked once, with a line naming the key and value, and at its default it is not
+/// written, so the settings of one environment serialize as before.
+#[test]
+fn the_envs_setting_is_checked_and_left_out_at_one() {
+    for bad in [0, 257] {
+        let c = DqnConfig {
+            envs: bad,
+            ..DqnConfig::default()
+        };
+        assert_eq!(
+            c.validate().unwrap_err().to_string(),
+            format!("dqn.envs must be in 1..=256, got {bad}")
+        );
+    }
+    let err = evasion::learners::LearnerConfig::from_toml("[dqn]\nenvs = 0\n", "c.toml")
+        .unwrap_err()
+        .to_string();
+    assert_eq!(err, "config c.toml: dqn.envs must be in 1..=256, got 0");
+    let eight: DqnConfig = toml::from_str("envs = 8").unwrap();
+    assert_eq!(eight.envs, 8);
+    assert!(toml::to_string(&eight).unwrap().contains("envs = 8"));
+    assert!(!toml::to_string(&DqnConfig::default())
+        .unwrap()
+        .contains("envs"));
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! The DQN learner acts and learns (replay push, sampling, forward, backward, Adam, target sync)
 //! without a heap allocation, counted by a global allocator over thousands of steps, with the
-//! plain and the dueling head and with uniform and prioritized replay.
+//! plain and the dueling head and with uniform and prioritized replay; and the trainer's
+//! collection from several environments (one batched forward pass a round, each environment's
+//! step, n-step window and episode ends) allocates nothing either.
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
@@ -11,6 +13,7 @@ use evasion::dqn::agent::{Dqn, DqnConfig};
 use evasion::dqn::prioritized::PrioritizedConfig;
 use evasion::scenario::Scenario;
 use evasion::sim::Env;
+use evasion::train::Trainer;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -81,5 +84,35 @@ fn acting_and_learning_allocate_nothing() {
             count, 0,
             "double={double_dqn} polyak={polyak_tau:?} extras={extras}"
         );
+    }
+}
+
+#[test]
+fn collecting_from_several_envs_allocates_nothing() {
+    let s = Scenario::load("fast-3").unwrap();
+    for (envs, dueling) in [(4, false), (8, true)] {
+        let config = DqnConfig {
+            learning_starts: 100,
+            n_step: 3,
+            dueling,
+            envs,
+            ..DqnConfig::default()
+        };
+        let dqn = Dqn::new(config, s.observation_size(), 1).unwrap();
+        let mut trainer = Trainer::new(&s, Box::new(dqn), 2);
+        for _ in 0..500 {
+            trainer.step();
+        }
+        let episodes = trainer.state.episodes;
+        let count = count_allocations(|| {
+            for _ in 0..6000 {
+                trainer.step();
+            }
+        });
+        assert!(
+            trainer.state.episodes > episodes + 2,
+            "episodes ended while counted"
+        );
+        assert_eq!(count, 0, "envs={envs} dueling={dueling}");
     }
 }

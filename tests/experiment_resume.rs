@@ -149,3 +149,15 @@ fn dqn_with_n_step_returns_lr_decay_and_selection_resumes_bit_for_bit() {
         "{log}"
     );
 }
+
+#[test]
+fn dqn_on_three_envs_resumes_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("envs.toml");
+    fs::write(&config, "[dqn]\nn_step = 3\nenvs = 3\n").unwrap();
+    let mut r = request(LearnerKind::Dqn, 4000);
+    r.config = Some(config);
+    // Stops land on progress reports (every 256 steps): 1280 and 2816 are in the middle of a
+    // round of three, with an episode and an n-step window in progress in every environment.
+    check_resume(r, &[1100, 2600]);
+}

@@ -171,6 +171,7 @@ fn train_into_a_full_disk_stops_cleanly_and_resumes_to_the_same_files() {
         &dir.join(run::METRICS_FILE),
         ck.metrics_rows(),
         ck.env_steps(),
+        ck.envs(),
     )
     .unwrap();
     let reference = metrics_without_wall(&whole);

@@ -83,8 +83,13 @@ fn stop_train(child: Child, dir: &Path, rows: usize, signal: &str) -> u64 {
     let ck = Checkpoint::load(dir).unwrap().expect("a checkpoint");
     assert_eq!(ck.env_steps(), at, "the checkpoint is at the step reached");
     // The rows it vouches for are on disk and check out.
-    let (kept, _) =
-        run::read_vouched_metrics(&dir.join(run::METRICS_FILE), ck.metrics_rows(), at).unwrap();
+    let (kept, _) = run::read_vouched_metrics(
+        &dir.join(run::METRICS_FILE),
+        ck.metrics_rows(),
+        at,
+        ck.envs(),
+    )
+    .unwrap();
     assert!(kept.len() as u64 == ck.metrics_rows() && kept.len() >= rows.min(1));
     assert!(!dir.join(run::POLICY_FILE).exists());
     at
@@ -174,6 +179,7 @@ fn sigterm_stops_compare_with_checkpoints_and_the_rerun_hint() {
         &dir.join(run::METRICS_FILE),
         ck.metrics_rows(),
         ck.env_steps(),
+        ck.envs(),
     )
     .unwrap();
     println!(

@@ -199,7 +199,8 @@ struct Pending {
 
 /// An episode being recorded.
 struct Recording {
-    index: u64,
+    /// The environment whose episode it is (a learner may train on several at once).
+    env: usize,
     seed: u64,
     frames: Vec<World>,
 }
@@ -278,7 +279,7 @@ impl TrainLoop {
             rate: Rate::new(0),
             last_send: None,
         };
-        this.maybe_start_recording();
+        this.maybe_start_recording(0);
         this
     }
 
@@ -348,13 +349,14 @@ impl TrainLoop {
     fn train_batch(&mut self) {
         for _ in 0..self.settings.batch_steps {
             let event = self.trainer.step();
+            let recorded = self.recording.as_ref().is_some_and(|r| r.env == event.env);
             let Some(record) = event.episode_end else {
-                if let Some(rec) = &mut self.recording {
-                    rec.frames.push(*self.trainer.env.world());
+                if let (true, Some(rec)) = (recorded, &mut self.recording) {
+                    rec.frames.push(*self.trainer.envs()[event.env].world());
                 }
                 continue;
             };
-            if let Some(rec) = self.recording.take() {
+            if let Some(rec) = self.recording.take_if(|_| recorded) {
                 let mut frames = rec.frames;
                 frames.extend(event.final_world);
                 let outcome = record
@@ -367,7 +369,7 @@ impl TrainLoop {
                     .fold(f64::INFINITY, f64::min);
                 self.pending.recording = Some(Box::new(RecordedEpisode {
                     source: self.name.clone(),
-                    index: rec.index,
+                    index: record.episode,
                     seed: rec.seed,
                     frames,
                     outcome,
@@ -379,14 +381,16 @@ impl TrainLoop {
             #[cfg(debug_assertions)]
             fault::maybe_panic(&self.name, self.trainer.state.episodes);
             self.pending.switches.extend(event.phase_switch);
-            self.maybe_start_recording();
+            if self.recording.is_none() {
+                self.maybe_start_recording(event.env);
+            }
         }
         self.rate.update(self.trainer.state.env_steps);
     }
 
-    /// Starts recording the episode that is about to be played, if it is a k-th one and the
-    /// last recording is old enough.
-    fn maybe_start_recording(&mut self) {
+    /// Starts recording the episode that environment `env` is about to play, if it is a k-th one
+    /// and the last recording is old enough.
+    fn maybe_start_recording(&mut self, env: usize) {
         let state = &self.trainer.state;
         let due = self
             .last_recording
@@ -398,10 +402,10 @@ impl TrainLoop {
         {
             self.last_recording = Some(Instant::now());
             let mut frames = Vec::with_capacity(self.scenario.horizon_steps() as usize + 1);
-            frames.push(*self.trainer.env.world());
+            frames.push(*self.trainer.envs()[env].world());
             self.recording = Some(Recording {
-                index: state.episodes,
-                seed: state.episode_seed,
+                env,
+                seed: state.in_progress[env].episode_seed,
                 frames,
             });
         }

@@ -24,6 +24,8 @@ use serde::{Deserialize, Serialize};
 pub const MAX_HIDDEN_LAYERS: usize = 16;
 /// Widest hidden layer a DQN may have (a 4096 x 4096 layer is 64 MB of weights).
 pub const MAX_WIDTH: usize = 4096;
+/// Most environments a DQN may collect from at once (`envs`).
+pub const MAX_ENVS: usize = 256;
 
 /// DQN settings. Every field has a default; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -83,6 +85,12 @@ pub struct DqnConfig {
     /// If set, prioritized replay (see [`super::prioritized`]) instead of uniform.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prioritized: Option<PrioritizedConfig>,
+    /// Environments the trainer steps together, round-robin (`crate::train::Trainer`): each
+    /// round, every environment's epsilon-greedy action comes from one batched forward pass over
+    /// their observations; each keeps its own episode and n-step window, and all feed the one
+    /// replay buffer. Updates stay at one per `train_every` env steps, counted over all of them.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub envs: usize,
 }
 
 // Defaults of the settings added after the first policy files: what those files meant. At these
@@ -133,6 +141,7 @@ impl Default for DqnConfig {
             reward_scale: 1.0,
             dueling: false,
             prioritized: None,
+            envs: 1,
         }
     }
 }
@@ -237,6 +246,12 @@ impl DqnConfig {
         }
         if let Some((key, message)) = self.prioritized.as_ref().and_then(|p| p.problem()) {
             return bad(key, message);
+        }
+        if !(1..=MAX_ENVS).contains(&self.envs) {
+            return bad(
+                "envs",
+                format!("must be in 1..={MAX_ENVS}, got {}", self.envs),
+            );
         }
         for (key, v) in [
             ("epsilon_start", self.epsilon_start),
@@ -403,7 +418,10 @@ pub struct Dqn {
     q_online_next: Mat<f32>,
     d_output: Mat<f32>,
     output_single: Vec<f32>,
-    pending: NStepWindow,
+    /// The batched forward pass of [`Learner::act_envs`], one column per environment.
+    envs_ws: Workspace,
+    /// Each environment's n-step window, environment 0 first.
+    pending: Vec<NStepWindow>,
     prioritized: Option<Prioritized>,
     env_steps: u64,
     updates: u64,
@@ -454,8 +472,9 @@ impl Dqn {
             q_online_next: Mat::zeros(Action::COUNT, b),
             d_output: Mat::zeros(online.n_outputs(), b),
             output_single: vec![0.0; online.n_outputs()],
+            envs_ws: Workspace::new(&online, config.envs),
             head: config.head(),
-            pending: NStepWindow::new(config.n_step, inputs),
+            pending: vec![NStepWindow::new(config.n_step, inputs); config.envs],
             prioritized: config
                 .prioritized
                 .clone()
@@ -502,13 +521,43 @@ impl Dqn {
         self.head.q_single(&self.output_single, out);
     }
 
-    /// Takes a decoded checkpoint's state after checking that it fits these settings.
-    fn install(&mut self, cp: DqnCheckpoint) -> Result<(), RestoreError> {
-        if cp.pending.capacity != self.config.n_step || cp.pending.obs_dim != self.replay.obs_dim()
-        {
+    /// Whether a checkpoint's n-step window fits these settings.
+    fn check_window(&self, window: &NStepWindow) -> Result<(), RestoreError> {
+        if window.capacity != self.config.n_step || window.obs_dim != self.replay.obs_dim() {
             return Err(RestoreError(
                 "dqn checkpoint n-step window does not match the settings".into(),
             ));
+        }
+        Ok(())
+    }
+
+    /// Takes a decoded checkpoint's state, with the n-step windows of environments 1.. and the
+    /// priorities the settings call for, after checking that all of it fits these settings.
+    fn install(
+        &mut self,
+        cp: DqnCheckpoint,
+        others: Vec<NStepWindow>,
+        priorities: Option<Priorities>,
+    ) -> Result<(), RestoreError> {
+        self.check_window(&cp.pending)?;
+        if others.len() + 1 != self.config.envs {
+            return Err(RestoreError(format!(
+                "dqn checkpoint holds the n-step windows of {} environments, the settings collect from {} (dqn.envs)",
+                others.len() + 1,
+                self.config.envs
+            )));
+        }
+        for window in &others {
+            self.check_window(window)?;
+        }
+        if let Some(p) = &priorities {
+            if p.capacity() != self.replay.capacity() {
+                return Err(RestoreError(format!(
+                    "dqn checkpoint priorities cover {} slots, the replay buffer has {}",
+                    p.capacity(),
+                    self.replay.capacity()
+                )));
+            }
         }
         let online = Mlp::from_params(&cp.online)
             .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
@@ -537,30 +586,11 @@ impl Dqn {
         self.replay = cp.replay;
         self.env_steps = cp.env_steps;
         self.updates = cp.updates;
-        self.pending = cp.pending;
-        Ok(())
-    }
-
-    /// A checkpoint of a prioritized-replay run: the uniform run's layout, then the priorities.
-    fn restore_prioritized(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
-        let mut rest = bytes;
-        let cp: DqnCheckpoint = bincode::deserialize_from(&mut rest)
-            .map_err(|e| RestoreError(format!("dqn checkpoint does not decode: {e}")))?;
-        let priorities: Priorities = bincode::deserialize_from(&mut rest).map_err(|e| {
-            RestoreError(format!(
-                "dqn checkpoint has no prioritized-replay state that decodes: {e}"
-            ))
-        })?;
-        if priorities.capacity() != self.replay.capacity() {
-            return Err(RestoreError(format!(
-                "dqn checkpoint priorities cover {} slots, the replay buffer has {}",
-                priorities.capacity(),
-                self.replay.capacity()
-            )));
-        }
-        self.install(cp)?;
-        if let Some(per) = &mut self.prioritized {
-            per.priorities = priorities;
+        self.pending.clear();
+        self.pending.push(cp.pending);
+        self.pending.extend(others);
+        if let (Some(per), Some(p)) = (&mut self.prioritized, priorities) {
+            per.priorities = p;
         }
         Ok(())
     }
@@ -569,6 +599,51 @@ impl Dqn {
     fn on_stored(&mut self, slot: usize) {
         if let Some(per) = &mut self.prioritized {
             per.priorities.on_push(slot);
+        }
+    }
+
+    /// Learns from a transition of environment `env`, which joins that environment's n-step
+    /// window.
+    fn learn_in(&mut self, env: usize, t: &Transition<'_>, rng: &mut dyn RngCore) -> LearnReport {
+        // The step joins the n-step window; once it holds n steps the oldest is stored with the
+        // return over them and s' = this step's next observation. At the task's end every pending
+        // step is stored as terminal (no bootstrap past it). Only `terminated` is stored: a
+        // truncated transition still bootstraps.
+        let omega = f64::from(self.config.discount);
+        let reward = t.reward * f64::from(self.config.reward_scale);
+        self.pending[env].push(t.observation, t.action.index() as u32, reward);
+        if t.terminated {
+            while self.pending[env].len > 0 {
+                let slot = self.pending[env].emit_oldest(
+                    &mut self.replay,
+                    omega,
+                    t.next_observation,
+                    true,
+                );
+                self.on_stored(slot);
+            }
+        } else if self.pending[env].len == self.config.n_step {
+            let slot =
+                self.pending[env].emit_oldest(&mut self.replay, omega, t.next_observation, false);
+            self.on_stored(slot);
+        }
+        if t.truncated {
+            // Cut off from outside: the steps still pending have no n-step successor to
+            // bootstrap from; they are dropped (with n = 1 nothing is pending).
+            self.pending[env].len = 0;
+        }
+        self.env_steps += 1;
+        let c = &self.config;
+        if self.env_steps < c.learning_starts
+            || !self.env_steps.is_multiple_of(c.train_every)
+            || self.replay.len() < c.batch_size
+        {
+            return LearnReport::default();
+        }
+        let (loss, q_mean) = self.update(rng);
+        LearnReport {
+            td_loss: Some(loss),
+            q_mean: Some(q_mean),
         }
     }
 
@@ -811,45 +886,7 @@ impl Agent for Dqn {
     }
 
     fn learn(&mut self, t: &Transition<'_>, rng: &mut dyn RngCore) -> LearnReport {
-        // The step joins the n-step window; once it holds n steps the oldest is stored with the
-        // return over them and s' = this step's next observation. At the task's end every pending
-        // step is stored as terminal (no bootstrap past it). Only `terminated` is stored: a
-        // truncated transition still bootstraps.
-        let omega = f64::from(self.config.discount);
-        let reward = t.reward * f64::from(self.config.reward_scale);
-        self.pending
-            .push(t.observation, t.action.index() as u32, reward);
-        if t.terminated {
-            while self.pending.len > 0 {
-                let slot =
-                    self.pending
-                        .emit_oldest(&mut self.replay, omega, t.next_observation, true);
-                self.on_stored(slot);
-            }
-        } else if self.pending.len == self.config.n_step {
-            let slot = self
-                .pending
-                .emit_oldest(&mut self.replay, omega, t.next_observation, false);
-            self.on_stored(slot);
-        }
-        if t.truncated {
-            // Cut off from outside: the steps still pending have no n-step successor to
-            // bootstrap from; they are dropped (with n = 1 nothing is pending).
-            self.pending.len = 0;
-        }
-        self.env_steps += 1;
-        let c = &self.config;
-        if self.env_steps < c.learning_starts
-            || !self.env_steps.is_multiple_of(c.train_every)
-            || self.replay.len() < c.batch_size
-        {
-            return LearnReport::default();
-        }
-        let (loss, q_mean) = self.update(rng);
-        LearnReport {
-            td_loss: Some(loss),
-            q_mean: Some(q_mean),
-        }
+        self.learn_in(0, t, rng)
     }
 
     fn epsilon(&self) -> f64 {
@@ -876,36 +913,67 @@ impl Learner for Dqn {
             replay: self.replay.clone(),
             env_steps: self.env_steps,
             updates: self.updates,
-            pending: self.pending.clone(),
+            pending: self.pending[0].clone(),
         };
         let mut bytes = bincode::serialize(&cp).expect("checkpoint serializes");
-        // Prioritized replay's tree follows the checkpoint, so uniform runs write what they did.
+        // Prioritized replay's tree, then the other environments' n-step windows, follow the
+        // checkpoint, so uniform runs of one environment write what they did.
         if let Some(per) = &self.prioritized {
             bincode::serialize_into(&mut bytes, &per.priorities).expect("priorities serialize");
+        }
+        if self.pending.len() > 1 {
+            bincode::serialize_into(&mut bytes, &self.pending[1..]).expect("windows serialize");
         }
         bytes
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
-        if self.prioritized.is_some() {
-            return self.restore_prioritized(bytes);
-        }
-        let cp: DqnCheckpoint = match bincode::deserialize(bytes) {
+        let mut rest = bytes;
+        let cp: DqnCheckpoint = match bincode::deserialize_from(&mut rest) {
             Ok(cp) => cp,
             Err(e) => match bincode::deserialize::<DqnCheckpointV1>(bytes) {
-                Ok(v1) => DqnCheckpoint {
-                    online: v1.online,
-                    target: v1.target,
-                    adam: v1.adam,
-                    replay: v1.replay,
-                    env_steps: v1.env_steps,
-                    updates: v1.updates,
-                    pending: NStepWindow::new(self.config.n_step, self.replay.obs_dim()),
-                },
-                Err(_) => return Err(RestoreError(format!("dqn checkpoint does not decode: {e}"))),
+                // Builds without n-step returns had neither prioritized replay nor several
+                // environments.
+                Ok(v1) if self.prioritized.is_none() && self.config.envs == 1 => {
+                    rest = &[];
+                    DqnCheckpoint {
+                        online: v1.online,
+                        target: v1.target,
+                        adam: v1.adam,
+                        replay: v1.replay,
+                        env_steps: v1.env_steps,
+                        updates: v1.updates,
+                        pending: NStepWindow::new(self.config.n_step, self.replay.obs_dim()),
+                    }
+                }
+                _ => return Err(RestoreError(format!("dqn checkpoint does not decode: {e}"))),
             },
         };
-        self.install(cp)
+        let priorities = match self.prioritized {
+            None => None,
+            Some(_) => Some(bincode::deserialize_from(&mut rest).map_err(|e| {
+                RestoreError(format!(
+                    "dqn checkpoint has no prioritized-replay state that decodes: {e}"
+                ))
+            })?),
+        };
+        let others: Vec<NStepWindow> = if self.config.envs > 1 {
+            bincode::deserialize_from(&mut rest).map_err(|e| {
+                RestoreError(format!(
+                    "dqn checkpoint has no n-step windows of other environments that decode (dqn.envs = {}): {e}",
+                    self.config.envs
+                ))
+            })?
+        } else {
+            Vec::new()
+        };
+        if !rest.is_empty() {
+            // A prioritized run, or one of several environments, restored into settings without.
+            return Err(RestoreError(
+                "dqn checkpoint holds state these settings do not use (prioritized replay or dqn.envs > 1)".into(),
+            ));
+        }
+        self.install(cp, others, priorities)
     }
 
     fn stats(&self) -> LearnerStats {
@@ -914,5 +982,151 @@ impl Learner for Dqn {
             updates: self.updates,
             coverage: None,
         }
+    }
+
+    fn envs(&self) -> usize {
+        self.config.envs
+    }
+
+    fn act_envs(&mut self, observations: &[f32], actions: &mut [Action], rng: &mut dyn RngCore) {
+        // One forward pass over every environment's observation (one per column, as the
+        // training batches are), then each environment's epsilon-greedy draw in turn, the same
+        // draws `act` makes for one.
+        let inputs = self.online.n_inputs();
+        let envs = actions.len();
+        let input = faer::MatRef::from_column_major_slice(observations, inputs, envs);
+        self.online.forward(input, &mut self.envs_ws);
+        let epsilon = self.current_epsilon();
+        let raw = self.envs_ws.output();
+        for (j, action) in actions.iter_mut().enumerate() {
+            *action = if rng.random::<f64>() < epsilon {
+                Action::from_index(rng.random_range(0..Action::COUNT))
+            } else {
+                let column = raw.col(j).try_as_col_major().expect("unit row stride");
+                Action::from_index(self.head.greedy(column.as_slice()))
+            };
+        }
+    }
+
+    fn learn_env(
+        &mut self,
+        env: usize,
+        transition: &Transition<'_>,
+        rng: &mut dyn RngCore,
+    ) -> LearnReport {
+        self.learn_in(env, transition, rng)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::Env;
+
+    /// Every environment's observation of a few steps into slow-3 episodes, end to end.
+    fn observations(scenario: &Scenario, envs: usize, seed: u64) -> Vec<f32> {
+        let n = scenario.observation_size();
+        let mut obs = vec![0.0; n * envs];
+        for (i, row) in obs.chunks_exact_mut(n).enumerate() {
+            let mut env = Env::new(scenario);
+            env.reset(seed + i as u64);
+            for t in 0..(3 * i + 1) {
+                if env.step(Action::from_index(t % Action::COUNT)).terminated {
+                    break;
+                }
+            }
+            env.observe(row);
+        }
+        obs
+    }
+
+    /// The batched forward pass of `act_envs` gives each environment the greedy action of its
+    /// own single-observation forward pass. The two sum in different orders (faer's product
+    /// against the hand loop of `Mlp::q_values`), so their Q-values are not bit-equal (none of
+    /// these rows is; they differ by at most 2.2e-7 relative, a few ulps): they are held to the
+    /// relative 1e-5 that `mlp.rs` states for the two paths, and the actions are compared
+    /// wherever the two best Q-values are further apart than that (every row here).
+    #[test]
+    fn batched_greedy_actions_equal_single_forwards() {
+        let scenario = Scenario::load("slow-3").unwrap();
+        let envs = 16;
+        for dueling in [false, true] {
+            let config = DqnConfig {
+                epsilon_start: 0.0,
+                epsilon_end: 0.0,
+                dueling,
+                envs,
+                ..DqnConfig::default()
+            };
+            let mut dqn = Dqn::new(config, scenario.observation_size(), 7).unwrap();
+            let n = scenario.observation_size();
+            let (mut compared, mut distinct) = (0, [false; Action::COUNT]);
+            for seed in [0, 100, 200] {
+                let obs = observations(&scenario, envs, seed);
+                let mut actions = vec![Action::Idle; envs];
+                let mut rng = ChaCha8Rng::seed_from_u64(1);
+                dqn.act_envs(&obs, &mut actions, &mut rng);
+                let mut batched = Mat::<f32>::zeros(Action::COUNT, envs);
+                let q = dqn.head.q_batch(dqn.envs_ws.output(), &mut batched);
+                let q: Vec<[f32; Action::COUNT]> = (0..envs)
+                    .map(|j| std::array::from_fn(|a| q[(a, j)]))
+                    .collect();
+                for (j, row) in obs.chunks_exact(n).enumerate() {
+                    let mut single = [0.0f32; Action::COUNT];
+                    dqn.q_values(row, &mut single);
+                    for (s, b) in single.iter().zip(&q[j]) {
+                        assert!((s - b).abs() <= 1e-5 * (1.0 + b.abs()), "{s} vs {b}");
+                    }
+                    let mut sorted = single;
+                    sorted.sort_by(|a, b| b.total_cmp(a));
+                    if sorted[0] - sorted[1] > 1e-5 * (1.0 + sorted[0].abs()) {
+                        let greedy = dqn.greedy(row);
+                        assert_eq!(actions[j].index(), greedy, "env {j} dueling={dueling}");
+                        compared += 1;
+                    }
+                    distinct[actions[j].index()] = true;
+                }
+            }
+            assert!(compared >= 40, "only {compared} clear-cut comparisons");
+            assert!(
+                distinct.iter().filter(|&&d| d).count() >= 2,
+                "one action only"
+            );
+        }
+    }
+
+    /// Exploration draws per environment what `act` draws for one: the same actions from the
+    /// same RNG, when every environment's Q-values are the same.
+    #[test]
+    fn batched_exploration_draws_as_act_does() {
+        let scenario = Scenario::load("slow-3").unwrap();
+        let envs = 8;
+        let config = DqnConfig {
+            envs,
+            epsilon_start: 0.6,
+            epsilon_end: 0.6,
+            ..DqnConfig::default()
+        };
+        let mut dqn = Dqn::new(config, scenario.observation_size(), 3).unwrap();
+        let one = observations(&scenario, 1, 5);
+        let obs = one.repeat(envs);
+        let world = *Env::new(&scenario).world();
+        let mut batched_rng = ChaCha8Rng::seed_from_u64(9);
+        let mut single_rng = batched_rng.clone();
+        let mut actions = vec![Action::Idle; envs];
+        let mut seen = [false; Action::COUNT];
+        for _ in 0..20 {
+            dqn.act_envs(&obs, &mut actions, &mut batched_rng);
+            for &a in &actions {
+                let percept = Percept {
+                    observation: &one,
+                    world: &world,
+                };
+                assert_eq!(a, dqn.act(&percept, ActMode::Explore, &mut single_rng));
+                seen[a.index()] = true;
+            }
+        }
+        assert!(seen.iter().all(|&s| s), "every action drawn: {seen:?}");
+        assert_eq!(batched_rng, single_rng);
     }
 }

@@ -364,6 +364,10 @@ pub fn read_metrics(path: &Path) -> Result<Vec<EpisodeRecord>, ExperimentError> 
 
 const CHECKPOINT_MAGIC: &[u8; 8] = b"EVASIONK";
 const CHECKPOINT_VERSION: u32 = 1;
+/// The format of a run on several environments: version 1's body, then the other environments'
+/// episodes and round ([`crate::train::OtherEnvs`]). Runs on one environment keep writing version
+/// 1, byte for byte.
+const CHECKPOINT_VERSION_ENVS: u32 = 2;
 
 /// `checkpoint.bin`: everything the rest of the run depends on.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -385,8 +389,14 @@ impl Checkpoint {
     /// A framed file ([`crate::codec`]) around the bincode body: a file copied or truncated by hand
     /// is refused instead of resuming from garbage.
     fn to_bytes(&self) -> Vec<u8> {
-        let body = bincode::serialize(self).expect("a checkpoint always encodes");
-        codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION, &body)
+        let mut body = bincode::serialize(self).expect("a checkpoint always encodes");
+        match self.trainer.other_envs() {
+            None => codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION, &body),
+            Some(others) => {
+                bincode::serialize_into(&mut body, &others).expect("a checkpoint always encodes");
+                codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION_ENVS, &body)
+            }
+        }
     }
 
     /// Decodes the bytes of a checkpoint as a resume does; `origin` names the file in errors.
@@ -395,18 +405,32 @@ impl Checkpoint {
             path: origin.display().to_string(),
             message: message.to_string(),
         };
-        let versions = CHECKPOINT_VERSION..=CHECKPOINT_VERSION;
-        let (_, body) = codec::decode(bytes, CHECKPOINT_MAGIC, versions).map_err(|e| match e {
+        let versions = CHECKPOINT_VERSION..=CHECKPOINT_VERSION_ENVS;
+        let (version, body) = codec::decode(bytes, CHECKPOINT_MAGIC, versions).map_err(|e| match e {
             FrameError::BadMagic => bad("not an evasion checkpoint"),
             FrameError::ShortHeader { .. } | FrameError::Truncated { .. } => {
                 bad("truncated checkpoint")
             }
             FrameError::Version { found } => bad(&format!(
-                "checkpoint format {found}, this build reads {CHECKPOINT_VERSION}"
+                "checkpoint format {found}, this build reads {CHECKPOINT_VERSION} to {CHECKPOINT_VERSION_ENVS}"
             )),
             FrameError::Checksum => bad("corrupt checkpoint (checksum mismatch)"),
         })?;
-        bincode::deserialize(body).map_err(|e| bad(&format!("cannot decode checkpoint: {e}")))
+        let mut rest = body;
+        let mut checkpoint: Checkpoint = bincode::deserialize_from(&mut rest)
+            .map_err(|e| bad(&format!("cannot decode checkpoint: {e}")))?;
+        if version == CHECKPOINT_VERSION_ENVS {
+            let others = bincode::deserialize_from(&mut rest).map_err(|e| {
+                bad(&format!(
+                    "cannot decode the checkpoint's other environments: {e}"
+                ))
+            })?;
+            checkpoint.trainer = checkpoint
+                .trainer
+                .with_other_envs(others)
+                .map_err(|message| bad(&message))?;
+        }
+        Ok(checkpoint)
     }
 
     /// The env step it was taken at.
@@ -417,6 +441,11 @@ impl Checkpoint {
     /// The rows of `metrics.csv` it vouches for.
     pub fn metrics_rows(&self) -> u64 {
         self.metrics_rows
+    }
+
+    /// The environments its run trains on.
+    pub fn envs(&self) -> usize {
+        self.trainer.envs()
     }
 
     /// The checkpoint of run folder `dir`, if it has one.
@@ -553,12 +582,15 @@ fn vouched_len(
 
 /// Reads the rows of `metrics.csv` that a checkpoint taken at `env_steps` vouches for (the first
 /// `rows`) and checks them: the header, rows that parse, episodes numbered 0, 1, ... whose env
-/// steps add up their lengths and stay within `env_steps`. Returns the rows and the bytes they span
-/// (header included); nothing is written, so a damaged file is refused before anything is cut.
+/// steps add up their lengths and stay within `env_steps`. On `envs` > 1 environments episodes
+/// overlap, so a row's env steps are only at least the lengths so far, and never fewer than the
+/// row before's. Returns the rows and the bytes they span (header included); nothing is written,
+/// so a damaged file is refused before anything is cut.
 pub fn read_vouched_metrics(
     path: &Path,
     rows: u64,
     env_steps: u64,
+    envs: usize,
 ) -> Result<(Vec<EpisodeRecord>, usize), ExperimentError> {
     let bad = |message: String| ExperimentError::BadRunFile {
         path: path.display().to_string(),
@@ -581,9 +613,16 @@ pub fn read_vouched_metrics(
         )));
     }
     let mut steps = 0u64;
+    let mut previous = 0u64;
     for (i, r) in records.iter().enumerate() {
         steps += u64::from(r.length);
-        if r.episode != i as u64 || r.env_steps != steps || steps > env_steps {
+        let follows = if envs == 1 {
+            r.env_steps == steps
+        } else {
+            r.env_steps >= steps && r.env_steps >= previous
+        };
+        previous = r.env_steps;
+        if r.episode != i as u64 || !follows || r.env_steps > env_steps {
             return Err(bad(format!(
                 "row {} (episode {}, env step {}, length {}) does not follow the rows before it or the checkpoint at env step {env_steps}",
                 i + 1,
@@ -634,7 +673,7 @@ pub fn train(
     let mut recent = RollingRate::new(ROLLING_WINDOW);
     let (mut trainer, mut files, wall_offset, complete) = match checkpoint {
         Some(ck) => {
-            Trainer::check_state(scenario, &ck.trainer).map_err(|message| {
+            Trainer::check_state(scenario, &ck.trainer, learner.envs()).map_err(|message| {
                 ExperimentError::BadRunFile {
                     path: dir.join(CHECKPOINT_FILE).display().to_string(),
                     message,
@@ -649,8 +688,12 @@ pub fn train(
             // Both files are checked before either is cut back to what the checkpoint vouches
             // for, so a damaged one is refused with nothing changed.
             let metrics_path = dir.join(METRICS_FILE);
-            let (rows, metrics_len) =
-                read_vouched_metrics(&metrics_path, ck.metrics_rows, ck.trainer.env_steps)?;
+            let (rows, metrics_len) = read_vouched_metrics(
+                &metrics_path,
+                ck.metrics_rows,
+                ck.trainer.env_steps,
+                ck.trainer.envs(),
+            )?;
             let log_path = dir.join(LOG_FILE);
             let log = fs::read(&log_path).map_err(|e| ExperimentError::io(&log_path, e))?;
             let log_len = vouched_len(&log, ck.log_lines, false, &log_path)?;
@@ -752,7 +795,7 @@ pub fn train(
                 observer.progress(&snapshot(&trainer, &recent));
             }
         }
-        if let Some(record) = trainer.truncate() {
+        for record in trainer.truncate() {
             files.row(&stamped(record, wall(&session)))?;
         }
         if config.learner.selection.is_on() && !selection.checked_at(budget) {
@@ -805,7 +848,7 @@ fn validate(
     provenance: Provenance,
 ) -> Result<(), ExperimentError> {
     let steps = trainer.state.env_steps;
-    let facts = ScenarioFacts::of(trainer.env.scenario());
+    let facts = ScenarioFacts::of(trainer.scenario());
     let row = selection.check(dir, trainer.learner.as_mut(), steps, facts, provenance)?;
     files.log(&format!(
         "validation at env step {steps}: success {:.3}, mean survival {:.1} s{}",

@@ -26,6 +26,7 @@ cells=(
   "c11 dqn c11 3000000 slow-3"
   "c12 dqn c12 3000000 slow-3"
   "c13 dqn c13 3000000 slow-3"
+  "c14 dqn c14 3000000 slow-3"
   "q1 qtable c2 3000000 slow-3"
   "q2 qtable q2 3000000 slow-3"
   "q3 qtable q3 3000000 slow-3"
