@@ -528,6 +528,22 @@ impl Dqn {
                 "dqn checkpoint n-step window does not match the settings".into(),
             ));
         }
+        // Between steps a window holds fewer than n steps (a full one is stored at once), its
+        // ring buffers are sized once, and every action is one of the game's drives.
+        let n = window.capacity;
+        let sized = window.obs.len() == n * window.obs_dim
+            && window.actions.len() == n
+            && window.rewards.len() == n;
+        if !sized || window.head >= n || window.len >= n {
+            return Err(RestoreError(
+                "dqn checkpoint n-step window is damaged (its sizes or position)".into(),
+            ));
+        }
+        if window.actions.iter().any(|&a| a as usize >= Action::COUNT) {
+            return Err(RestoreError(
+                "dqn checkpoint n-step window holds an action outside the game's five".into(),
+            ));
+        }
         Ok(())
     }
 
