@@ -138,6 +138,20 @@ pub fn run_app<B: Backend>(
     }
 }
 
+/// From now on only the calling (UI) thread's panics go to the panic hook. A worker that panics
+/// before the terminal is taken, as a fast one can, would otherwise print its message under the
+/// screen about to be drawn; its message comes back through the join instead (`App::shutdown`).
+/// Called before any worker is spawned.
+fn leave_worker_panics_to_the_ui() {
+    let ui = std::thread::current().id();
+    let report = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if std::thread::current().id() == ui {
+            report(info);
+        }
+    }));
+}
+
 /// Owns the real terminal for the duration of `body` and restores it afterwards, whatever
 /// happened (a panic is covered by the hook `ratatui::init` installs).
 fn with_terminal<T>(body: impl FnOnce(&mut ratatui::DefaultTerminal) -> T) -> T {
@@ -179,6 +193,7 @@ pub fn run_training(
     learners: Vec<(String, Box<dyn Learner>)>,
 ) -> anyhow::Result<()> {
     ensure_terminal()?;
+    leave_worker_panics_to_the_ui();
     let names: Vec<&str> = learners.iter().map(|(n, _)| n.as_str()).collect();
     let mut app = App::training(ScenarioInfo::from(&options.scenario), &names)
         .with_save_dir(&options.save_dir)
@@ -209,6 +224,7 @@ pub fn run_replay(
     realtime: bool,
 ) -> anyhow::Result<()> {
     ensure_terminal()?;
+    leave_worker_panics_to_the_ui();
     let mut app = App::replay(ScenarioInfo::from(scenario), label)
         .with_save_dir(Path::new("policies"))
         .with_scenario(scenario)
