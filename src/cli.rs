@@ -139,28 +139,6 @@ pub struct TrainArgs {
     /// Plain progress lines instead of a live bar.
     #[arg(long)]
     pub quiet: bool,
-    /// Train and evaluate only part I of K of the grid (0 <= I < K), into the same --out; the
-    /// report waits for --merge.
-    #[arg(long, value_name = "I/K", conflicts_with_all = ["merge", "status", "slurm"])]
-    pub shard: Option<experiment::compare::Shard>,
-    /// Write report.md, results.csv and plots/ of the grid in OUT from what its shards left.
-    #[arg(long, value_name = "OUT", conflicts_with_all = ["status", "slurm", "out"])]
-    pub merge: Option<PathBuf>,
-    /// Per shard of the grid in OUT: runs done, started and missing, env steps, ETA.
-    #[arg(long, value_name = "OUT", conflicts_with_all = ["slurm", "out"])]
-    pub status: Option<PathBuf>,
-    /// Write OUT/slurm/sweep.sbatch (an array of K tasks, one shard each) and merge.sbatch.
-    #[arg(long, value_name = "K")]
-    pub slurm: Option<usize>,
-    /// With --slurm: at most P array tasks at once (default K).
-    #[arg(long, value_name = "P", requires = "slurm")]
-    pub array_parallelism: Option<usize>,
-    /// With --slurm: the job script template ({{directives}}, {{cpus}}, {{command}}).
-    #[arg(long, value_name = "FILE", requires = "slurm")]
-    pub slurm_template: Option<PathBuf>,
-    /// With --slurm: submit both scripts with sbatch, the merge after the array.
-    #[arg(long, requires = "slurm")]
-    pub submit: bool,
 }
 
 #[derive(Debug, clap::Args)]
