@@ -134,7 +134,9 @@ impl LearnerConfig {
         // horizon (discount 0.99) with 5-step returns helps too; in the fast one, where success
         // comes within the first minute or not at all, it hurts, and the paper's discount stays.
         // Polyak targets, larger batches, a decaying step size, Double DQN and slower exploration
-        // were measured on top and did not help.
+        // were measured on top and did not help. Holding each decision for 4 steps (a drive
+        // turns the evader over seconds) lifts the slow regime and lets longer budgets keep
+        // paying; in the fast one it hurts.
         c.selection = SelectionConfig {
             every: 250_000,
             episodes: 100,
@@ -142,6 +144,7 @@ impl LearnerConfig {
         if regime == Regime::Slow {
             c.dqn.discount = 0.99;
             c.dqn.n_step = 5;
+            c.dqn.decision_interval = 4;
         }
         c
     }
@@ -278,10 +281,13 @@ pub fn agent_by_name_or_path(
 }
 
 /// A saved policy played from observations alone (both learners' greedy choice depends on the
-/// observation only), as the Python package's `Policy.act` uses it.
+/// observation only), as the Python package's `Policy.act` uses it. Every call is a decision: a
+/// policy whose decisions hold for k steps ([`ObservationPolicy::decision_interval`]) is asked at
+/// steps 0, k, 2k, .. of an episode, and its answer played until the next.
 pub struct ObservationPolicy {
     agent: Box<dyn Agent>,
     observation_size: usize,
+    decision_interval: usize,
     /// Stands in for the percept's world, which neither learner reads.
     world: crate::sim::World,
     /// Greedy play draws nothing from it; the trait asks for one.
@@ -296,8 +302,16 @@ impl ObservationPolicy {
         origin: &str,
     ) -> Result<ObservationPolicy, LearnerError> {
         let agent = agent_from_policy(file, scenario, origin)?;
+        // At step 0 a held decision is always taken afresh.
         let world = crate::sim::Env::new(scenario).world().to_owned();
+        let decision_interval = match file.learner {
+            LearnerKind::Dqn => toml::from_str::<crate::dqn::agent::DqnConfig>(&file.settings)
+                .map(|c| c.decision_interval)
+                .unwrap_or(1),
+            LearnerKind::Qtable => 1,
+        };
         Ok(ObservationPolicy {
+            decision_interval,
             agent,
             observation_size: scenario.observation_size(),
             world,
@@ -307,6 +321,12 @@ impl ObservationPolicy {
 
     pub fn observation_size(&self) -> usize {
         self.observation_size
+    }
+
+    /// Env steps each decision holds its action for (the DQN's `decision_interval`; 1 for a
+    /// Q-table).
+    pub fn decision_interval(&self) -> usize {
+        self.decision_interval
     }
 
     /// The greedy action for one observation.

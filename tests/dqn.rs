@@ -690,3 +690,152 @@ fn n_step_returns_by_hand() {
         assert_eq!(d, terminal);
     }
 }
+
+/// Held decisions by hand: k = 2, n = 2, omega = 0.5, rewards 1, 2, 4, 8, 16 with the fifth step
+/// terminal. Decisions are taken at steps 0, 2 and 4; decision d carries the return of its own
+/// steps (1 + 0.5*2 = 2, 4 + 0.5*8 = 8, 16) and the window discounts per decision by 0.25. The
+/// first decision is stored once the second is complete: (s0, 2 + 0.25*8 = 4, s4, bootstrapping);
+/// the terminal step flushes (s2, 8 + 0.25*16 = 12, s5) and (s4, 16, s5), both terminal. The action
+/// stored is the one the decision took, not the later steps' (which the trainer would have held).
+#[test]
+fn held_decisions_by_hand() {
+    let config = DqnConfig {
+        hidden: vec![4],
+        discount: 0.5,
+        batch_size: 1,
+        buffer_capacity: 16,
+        learning_starts: 1_000,
+        n_step: 2,
+        decision_interval: 2,
+        ..DqnConfig::default()
+    };
+    let mut dqn = Dqn::new(config, 2, 0).unwrap();
+    let obs: Vec<[f32; 2]> = (0..6).map(|i| [i as f32, -(i as f32)]).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let stored_after = [0, 0, 0, 1, 3];
+    for (t, r) in [1.0, 2.0, 4.0, 8.0, 16.0].iter().enumerate() {
+        dqn.learn(
+            &transition(&obs[t], Action::from_index(t % 5), *r, &obs[t + 1], t == 4),
+            &mut rng,
+        );
+        assert_eq!(dqn.replay().len(), stored_after[t], "after step {t}");
+    }
+    let expect = [(0, 4.0, 4, false), (2, 12.0, 5, true), (4, 16.0, 5, true)];
+    for (slot, (s, ret, next, terminal)) in expect.into_iter().enumerate() {
+        let (o, a, r, n, d) = dqn.replay().get(slot);
+        assert_eq!(o, &obs[s][..], "slot {slot}");
+        assert_eq!(a as usize, s % 5, "slot {slot}");
+        assert_eq!(r, ret, "slot {slot}");
+        assert_eq!(n, &obs[next][..], "slot {slot}");
+        assert_eq!(d, terminal, "slot {slot}");
+    }
+}
+
+/// While training, the action chosen at a decision is played until the decision's k steps are
+/// done; a greedy player (the learner in selection, a saved policy) decides at steps 0, k, 2k, ..
+/// and holds in between, so a policy replays as it was validated.
+#[test]
+fn decisions_hold_their_action_in_training_and_in_play() {
+    let s = Scenario::load("slow-3").unwrap();
+    let config = DqnConfig {
+        decision_interval: 3,
+        epsilon_start: 1.0,
+        epsilon_end: 1.0,
+        ..DqnConfig::default()
+    };
+    let mut dqn = Dqn::new(config, s.observation_size(), 4).unwrap();
+    // The trainer's loop, by hand: act exploring, step, learn. Exploration is fully random, so
+    // held actions are the only reason consecutive steps agree.
+    let mut env = Env::new(&s);
+    env.reset(eval_episode_seed(3, 0));
+    let mut obs = vec![0.0; s.observation_size()];
+    let mut next = obs.clone();
+    env.observe(&mut obs);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let (mut changes_off_decision, mut changes_on_decision) = (0, 0);
+    let mut last: Option<Action> = None;
+    for episode in 1..4 {
+        loop {
+            let step = env.world().step;
+            let a = dqn.act(
+                &Percept {
+                    observation: &obs,
+                    world: env.world(),
+                },
+                ActMode::Explore,
+                &mut rng,
+            );
+            if step > 0 && Some(a) != last {
+                if step % 3 == 0 {
+                    changes_on_decision += 1;
+                } else {
+                    changes_off_decision += 1;
+                }
+            }
+            last = Some(a);
+            let result = env.step(a);
+            env.observe(&mut next);
+            dqn.learn(
+                &transition(&obs, a, result.reward.total, &next, result.terminated),
+                &mut rng,
+            );
+            obs.copy_from_slice(&next);
+            if result.terminated {
+                break;
+            }
+        }
+        dqn.end_episode();
+        env.reset(eval_episode_seed(3, episode));
+        env.observe(&mut obs);
+    }
+    assert_eq!(changes_off_decision, 0);
+    assert!(
+        changes_on_decision > 40,
+        "random decisions should change often, got {changes_on_decision}"
+    );
+
+    // Greedy play of the saved policy: a change of action only at a decision step.
+    let file = dqn.policy(ScenarioFacts::of(&s), Provenance::default());
+    let mut greedy = evasion::learners::agent_from_policy(&file, &s, "test").unwrap();
+    let mut env = Env::new(&s);
+    env.reset(eval_episode_seed(7, 0));
+    let mut obs = vec![0.0; s.observation_size()];
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut last: Option<Action> = None;
+    for _ in 0..200 {
+        env.observe(&mut obs);
+        let step = env.world().step;
+        let a = greedy.act(
+            &Percept {
+                observation: &obs,
+                world: env.world(),
+            },
+            ActMode::Greedy,
+            &mut rng,
+        );
+        if step % 3 != 0 {
+            assert_eq!(Some(a), last, "step {step}");
+        }
+        last = Some(a);
+        if env.step(a).terminated {
+            break;
+        }
+    }
+}
+
+/// Kill-and-resume with decisions in progress (splits at 1500 and 1501 land inside a decision
+/// of 4 steps at different points) continues bit-identically, n-step windows included.
+#[test]
+fn held_decisions_checkpoint_restore_continues_bit_identically() {
+    for split in [1500, 1501, 1502] {
+        continues_bit_identically_from(
+            DqnConfig {
+                learning_starts: 200,
+                n_step: 3,
+                decision_interval: 4,
+                ..DqnConfig::default()
+            },
+            split,
+        );
+    }
+}

@@ -3,15 +3,19 @@
 # preset (same seed, same budget), the hand-written `flee` and the `planner` ceiling on 1000
 # held-out episodes that no setting was chosen on (seed base 2000000).
 #
-#   data/study/ship-tuned.sh                 # 3M env steps per run, both cores
-#   STEPS=500000 data/study/ship-tuned.sh    # quicker
+#   data/study/ship-tuned.sh                 # both cores, about 25 min
+#   SLOW_STEPS=500000 FAST_STEPS=500000 PAPER_STEPS=500000 data/study/ship-tuned.sh  # quicker
 #
 # Run folders go to data/runs/tuned/ (git-ignored); the table goes to
 # data/study/results/tuned/table.md, the policies to policies/<scenario>-dqn.bin with a sidecar.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
-STEPS=${STEPS:-3000000}
+# Budgets fixed in advance from the sweep (README "The evader that wins"): the tuned slow preset
+# kept improving to 10M steps (cell c15_10M), so it gets 20M; the paper preset keeps 3M.
+SLOW_STEPS=${SLOW_STEPS:-20000000}
+FAST_STEPS=${FAST_STEPS:-3000000}
+PAPER_STEPS=${PAPER_STEPS:-3000000}
 SEED=${SEED:-1}        # fixed in advance: no seed is picked on held-out results
 EPISODES=${EPISODES:-1000}
 BASE=${BASE:-2000000}
@@ -32,9 +36,14 @@ for s in "${scenarios[@]}"; do
   done
 done | xargs -P 2 -n 2 sh -c '
   dir='"$work"'/$0-$1
-  if [ ! -f "$dir/policy.bin" ]; then
+  case "$1-$0" in
+    paper-*) steps='"$PAPER_STEPS"' ;;
+    tuned-slow-*) steps='"$SLOW_STEPS"' ;;
+    *) steps='"$FAST_STEPS"' ;;
+  esac
+  if [ ! -f "$dir/policy.bin" ] || ! grep -q "^steps = $steps$" "$dir/config.toml"; then
     rm -rf "$dir"
-    '"$bin"' train --scenario "$0" --agent dqn --preset "$1" --seed '"$SEED"' --steps '"$STEPS"' --out "$dir" --quiet >/dev/null
+    '"$bin"' train --scenario "$0" --agent dqn --preset "$1" --seed '"$SEED"' --steps "$steps" --out "$dir" --quiet >/dev/null
   fi'
 train_s=$(( $(date +%s) - start ))
 
@@ -52,15 +61,16 @@ rate() { python3 -c 'import json,sys; d=json.load(sys.stdin); print("%.3f [%.3f,
     ratio=$(python3 -c 'import json,sys; t=json.loads(sys.argv[1]); p=json.loads(sys.argv[2]); print("%.2f" % (t["success_rate"]/p["success_rate"]) if p["success_rate"] else "-")' "$tuned" "$planner")
     echo "| $s | $(rate <<<"$flee") | $(rate <<<"$paper") | $(rate <<<"$tuned") | $(rate <<<"$planner") | $ratio |"
     cp "$work/$s-tuned/policy.bin" "policies/$s-dqn.bin"
+    case "$s" in slow-*) steps=$SLOW_STEPS ;; *) steps=$FAST_STEPS ;; esac
     cat > "policies/$s-dqn.json" <<JSON
 {
   "policy": "policies/$s-dqn.bin",
-  "trained_by": "evasion train --scenario $s --agent dqn --preset tuned --seed $SEED --steps $STEPS",
+  "trained_by": "evasion train --scenario $s --agent dqn --preset tuned --seed $SEED --steps $steps",
   "scenario_trained_on": "$s",
   "agent": "dqn",
   "preset": "tuned",
   "seed": $SEED,
-  "env_steps": $STEPS,
+  "env_steps": $steps,
   "code_version": "$version",
   "selected_by": "seed fixed in advance; within the run, the best of the snapshots validated on validation episodes (its validation.csv)",
   "evaluation": $tuned
@@ -69,7 +79,8 @@ JSON
   done
   echo
   echo "Success rate [95% Wilson interval] over $EPISODES held-out episodes (seed base $BASE); one"
-  echo "training run per cell (seed $SEED, $STEPS env steps). This invocation trained the runs missing"
+  echo "training run per cell (seed $SEED; tuned preset $SLOW_STEPS env steps in the slow regime and"
+  echo "$FAST_STEPS in the fast one, paper preset $PAPER_STEPS). This invocation trained the runs missing"
   echo "from $work in ${train_s} s, two at a time on $(nproc) cores; total $(( $(date +%s) - start )) s. Code $version."
 } > "$out/table.md"
 cat "$out/table.md"

@@ -109,6 +109,9 @@ class Policy:
     @property
     def observation_size(self) -> int: ...
     @property
+    def decision_interval(self) -> int:
+        """Env steps each decision holds: ask ``act`` at steps 0, k, 2k, ... and hold its answer."""
+    @property
     def learner(self) -> str: ...
     @property
     def scenario(self) -> str: ...

@@ -13,7 +13,8 @@ class Policy:
     ``Policy.load("policies/slow-3-dqn.bin").act(obs)`` returns an int for one observation of
     shape ``(size,)`` and an int64 array for a batch ``(batch, size)``. The file is checked against
     the scenario it was trained on (or ``scenario``): a mismatched, truncated or corrupt file raises
-    ``ValueError`` naming the problem.
+    ``ValueError`` naming the problem. A policy whose decisions hold for ``decision_interval``
+    steps is asked once per decision.
     """
 
     def __init__(self, inner: _core.Policy) -> None:
@@ -29,6 +30,13 @@ class Policy:
     @property
     def observation_size(self) -> int:
         return self._inner.observation_size
+
+    @property
+    def decision_interval(self) -> int:
+        """Env steps each decision holds its action for (a DQN's ``decision_interval``; 1 for a
+        Q-table). ``act`` is a decision: ask at steps 0, k, 2k, ... of an episode and play its
+        answer until the next, as ``evasion eval`` does."""
+        return self._inner.decision_interval
 
     @property
     def learner(self) -> str:

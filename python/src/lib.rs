@@ -453,6 +453,16 @@ impl Policy {
         }
     }
 
+    /// Env steps each decision holds its action for: ask at steps 0, k, 2k, .. of an episode
+    /// and play the answer until the next (1: every step).
+    #[getter]
+    fn decision_interval(&self) -> usize {
+        self.player
+            .lock()
+            .expect("never poisoned")
+            .decision_interval()
+    }
+
     #[getter]
     fn observation_size(&self) -> usize {
         self.player

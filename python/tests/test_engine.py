@@ -87,19 +87,25 @@ def test_policy_act_equals_eval_on_the_observations_it_played(tmp_path, evasion_
         rows, meta = read_rollout(tmp_path / f"episode_{i}.csv")
         env = evasion.make(scenario)
         obs, _ = env.reset(seed=meta["seed"])
-        played = []
-        for row in rows[1:]:
+        # The policy decides at steps 0, k, 2k, .. and the CLI holds each decision in between.
+        k = p.decision_interval
+        played, chosen = [], []
+        for step, row in enumerate(rows[1:]):
             action = int(row["action"])
-            assert p.act(obs) == action, f"episode {i} t={row['t']}"
-            played.append(obs)
+            if step % k == 0:
+                assert p.act(obs) == action, f"episode {i} t={row['t']}"
+                played.append(obs)
+                chosen.append(action)
+            else:
+                assert action == chosen[-1], f"episode {i} t={row['t']} holds its decision"
             obs, reward, terminated, _, info = env.step(action)
             assert reward == pytest.approx(float(row["reward"]), rel=1e-12, abs=1e-12)
         assert info["outcome"] == meta["outcome"]
         batch = p.act(np.stack(played))
         assert batch.dtype == np.int64
-        np.testing.assert_array_equal(batch, [int(r["action"]) for r in rows[1:]])
+        np.testing.assert_array_equal(batch, chosen)
         decisions += len(played)
-    assert decisions > 100
+    assert decisions > 100 // p.decision_interval
 
 
 def test_a_policy_for_another_scenario_is_refused():

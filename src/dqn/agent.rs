@@ -26,6 +26,8 @@ pub const MAX_HIDDEN_LAYERS: usize = 16;
 pub const MAX_WIDTH: usize = 4096;
 /// Most environments a DQN may collect from at once (`envs`).
 pub const MAX_ENVS: usize = 256;
+/// Longest a DQN decision may hold its action (`decision_interval`), in env steps.
+pub const MAX_DECISION_INTERVAL: usize = 1000;
 
 /// DQN settings. Every field has a default; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -91,6 +93,20 @@ pub struct DqnConfig {
     /// replay buffer. Updates stay at one per `train_every` env steps, counted over all of them.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub envs: usize,
+    /// Env steps each decision holds its action for (action repeat): the learner decides at
+    /// steps 0, k, 2k, .. of an episode and stores one transition per decision, with the return
+    /// `sum_j omega^j r_j` over its k steps and a bootstrap discounted by `omega^k` (per n-step
+    /// entry). A drive changes the evader's course over seconds, not one step, so one step's
+    /// choice barely moves Q; holding it widens the gap between actions and divides the
+    /// decisions to credit by k. A greedy policy holds its choices the same way.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub decision_interval: usize,
+    /// If set, the greedy policy (what selection validates, what a policy file holds) is an
+    /// exponential moving average of the online network, `avg <- tau online + (1 - tau) avg`
+    /// after every update, rather than the online network of the moment, whose greedy
+    /// choices swing from one snapshot to the next. Exploration still follows the online network.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy_average: Option<f32>,
 }
 
 // Defaults of the settings added after the first policy files: what those files meant. At these
@@ -142,6 +158,8 @@ impl Default for DqnConfig {
             dueling: false,
             prioritized: None,
             envs: 1,
+            decision_interval: 1,
+            policy_average: None,
         }
     }
 }
@@ -251,6 +269,20 @@ impl DqnConfig {
             return bad(
                 "envs",
                 format!("must be in 1..={MAX_ENVS}, got {}", self.envs),
+            );
+        }
+        if let Some(tau) = self.policy_average {
+            if !(tau > 0.0 && tau <= 1.0) {
+                return bad("policy_average", format!("must be in (0, 1], got {tau}"));
+            }
+        }
+        if !(1..=MAX_DECISION_INTERVAL).contains(&self.decision_interval) {
+            return bad(
+                "decision_interval",
+                format!(
+                    "must be in 1..={MAX_DECISION_INTERVAL}, got {}",
+                    self.decision_interval
+                ),
             );
         }
         for (key, v) in [
@@ -375,6 +407,26 @@ impl NStepWindow {
     }
 }
 
+/// The decision an environment is holding (`decision_interval` > 1): the observation it was
+/// taken on, its action, and the discounted return of the steps played so far.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+struct HeldDecision {
+    obs: Vec<f32>,
+    action: u32,
+    /// sum_j omega^j r_j over the `len` steps played under this decision.
+    reward: f64,
+    len: usize,
+}
+
+impl HeldDecision {
+    fn new(obs_dim: usize) -> Self {
+        HeldDecision {
+            obs: vec![0.0; obs_dim],
+            ..HeldDecision::default()
+        }
+    }
+}
+
 /// Prioritized replay's state in a learner: its settings, the priorities over the replay ring,
 /// and the slots and importance weights of the last batch, sized once.
 struct Prioritized {
@@ -422,6 +474,12 @@ pub struct Dqn {
     envs_ws: Workspace,
     /// Each environment's n-step window, environment 0 first.
     pending: Vec<NStepWindow>,
+    /// Each environment's decision in progress (used when `decision_interval` > 1).
+    held: Vec<HeldDecision>,
+    /// The greedy decision held between decision steps when playing (selection, replay).
+    greedy_held: Option<Action>,
+    /// The moving average of the online network that plays greedily (`policy_average`).
+    averaged: Option<Mlp>,
     prioritized: Option<Prioritized>,
     env_steps: u64,
     updates: u64,
@@ -475,6 +533,9 @@ impl Dqn {
             envs_ws: Workspace::new(&online, config.envs),
             head: config.head(),
             pending: vec![NStepWindow::new(config.n_step, inputs); config.envs],
+            held: vec![HeldDecision::new(inputs); config.envs],
+            greedy_held: None,
+            averaged: config.policy_average.map(|_| online.clone()),
             prioritized: config
                 .prioritized
                 .clone()
@@ -625,9 +686,38 @@ impl Dqn {
         // return over them and s' = this step's next observation. At the task's end every pending
         // step is stored as terminal (no bootstrap past it). Only `terminated` is stored: a
         // truncated transition still bootstraps.
-        let omega = f64::from(self.config.discount);
+        let mut omega = f64::from(self.config.discount);
         let reward = t.reward * f64::from(self.config.reward_scale);
-        self.pending[env].push(t.observation, t.action.index() as u32, reward);
+        let k = self.config.decision_interval;
+        if k == 1 {
+            self.pending[env].push(t.observation, t.action.index() as u32, reward);
+        } else {
+            // A held decision becomes one entry of the window when its k steps are played (or
+            // the episode ends first); the window then discounts per decision, by omega^k.
+            let held = &mut self.held[env];
+            if held.len == 0 {
+                held.obs.copy_from_slice(t.observation);
+                held.action = t.action.index() as u32;
+                held.reward = 0.0;
+            }
+            held.reward += omega.powi(held.len as i32) * reward;
+            held.len += 1;
+            let decided = held.len == k || t.terminated;
+            if decided {
+                self.pending[env].push(&held.obs, held.action, held.reward);
+                held.len = 0;
+            }
+            if t.truncated {
+                held.len = 0;
+            }
+            omega = omega.powi(k as i32);
+            if !decided {
+                if t.truncated {
+                    self.pending[env].len = 0;
+                }
+                return self.count_step_and_update(rng);
+            }
+        }
         if t.terminated {
             while self.pending[env].len > 0 {
                 let slot = self.pending[env].emit_oldest(
@@ -648,6 +738,11 @@ impl Dqn {
             // bootstrap from; they are dropped (with n = 1 nothing is pending).
             self.pending[env].len = 0;
         }
+        self.count_step_and_update(rng)
+    }
+
+    /// Counts one env step and makes the update due at it, if any.
+    fn count_step_and_update(&mut self, rng: &mut dyn RngCore) -> LearnReport {
         self.env_steps += 1;
         let c = &self.config;
         if self.env_steps < c.learning_starts
@@ -668,6 +763,18 @@ impl Dqn {
         greedy_action(
             self.head,
             &self.online,
+            observation,
+            &mut self.single_ws,
+            &mut self.output_single,
+        )
+    }
+
+    /// The greedy action's index of the policy a file would hold: the averaged network's with
+    /// `policy_average`, else the online one's.
+    fn policy_greedy(&mut self, observation: &[f32]) -> usize {
+        greedy_action(
+            self.head,
+            self.averaged.as_ref().unwrap_or(&self.online),
             observation,
             &mut self.single_ws,
             &mut self.output_single,
@@ -779,6 +886,9 @@ impl Dqn {
         self.adam.config.learning_rate = self.current_learning_rate();
         self.adam.step(&mut self.online, &self.grads);
         self.updates += 1;
+        if let (Some(tau), Some(avg)) = (self.config.policy_average, &mut self.averaged) {
+            avg.polyak_from(&self.online, tau);
+        }
 
         // lambda^- follows theta: Polyak every update, or a hard copy every C updates.
         match self.config.polyak_tau {
@@ -826,6 +936,9 @@ fn decode_policy(
 /// mode (a saved policy does not explore).
 pub struct GreedyDqn {
     head: QHead,
+    /// Env steps each decision holds (the settings' `decision_interval`).
+    decision_interval: u64,
+    held: Option<Action>,
     online: Mlp,
     single_ws: SingleWorkspace,
     output_single: Vec<f32>,
@@ -841,6 +954,8 @@ impl GreedyDqn {
         let (config, online) = decode_policy(file, scenario, origin)?;
         Ok(GreedyDqn {
             head: config.head(),
+            decision_interval: config.decision_interval as u64,
+            held: None,
             single_ws: SingleWorkspace::new(&online),
             output_single: vec![0.0; online.n_outputs()],
             online,
@@ -879,13 +994,22 @@ impl Agent for GreedyDqn {
     }
 
     fn act(&mut self, percept: &Percept<'_>, _mode: ActMode, _rng: &mut dyn RngCore) -> Action {
-        Action::from_index(greedy_action(
+        // Decisions at steps 0, k, 2k, ..; the action is held in between.
+        if let Some(a) = self
+            .held
+            .filter(|_| u64::from(percept.world.step) % self.decision_interval != 0)
+        {
+            return a;
+        }
+        let a = Action::from_index(greedy_action(
             self.head,
             &self.online,
             percept.observation,
             &mut self.single_ws,
             &mut self.output_single,
-        ))
+        ));
+        self.held = Some(a);
+        a
     }
 }
 
@@ -895,10 +1019,31 @@ impl Agent for Dqn {
     }
 
     fn act(&mut self, percept: &Percept<'_>, mode: ActMode, rng: &mut dyn RngCore) -> Action {
-        if mode == ActMode::Explore && rng.random::<f64>() < self.current_epsilon() {
-            return Action::from_index(rng.random_range(0..Action::COUNT));
+        if self.config.decision_interval > 1 {
+            match mode {
+                // Training holds the decision its transitions are being gathered for.
+                ActMode::Explore if self.held[0].len > 0 => {
+                    return Action::from_index(self.held[0].action as usize)
+                }
+                ActMode::Explore => {}
+                ActMode::Greedy => {
+                    let k = self.config.decision_interval as u64;
+                    if let Some(a) = self.greedy_held.filter(|_| u64::from(percept.world.step) % k != 0) {
+                        return a;
+                    }
+                    let a = Action::from_index(self.policy_greedy(percept.observation));
+                    self.greedy_held = Some(a);
+                    return a;
+                }
+            }
         }
-        Action::from_index(self.greedy(percept.observation))
+        match mode {
+            ActMode::Explore if rng.random::<f64>() < self.current_epsilon() => {
+                Action::from_index(rng.random_range(0..Action::COUNT))
+            }
+            ActMode::Explore => Action::from_index(self.greedy(percept.observation)),
+            ActMode::Greedy => Action::from_index(self.policy_greedy(percept.observation)),
+        }
     }
 
     fn learn(&mut self, t: &Transition<'_>, rng: &mut dyn RngCore) -> LearnReport {
@@ -917,7 +1062,8 @@ impl Learner for Dqn {
             settings: toml::to_string(&self.config).expect("settings serialize"),
             facts,
             provenance,
-            payload: bincode::serialize(&self.online.to_params()).expect("weights serialize"),
+            payload: bincode::serialize(&self.averaged.as_ref().unwrap_or(&self.online).to_params())
+                .expect("weights serialize"),
         }
     }
 
@@ -939,6 +1085,12 @@ impl Learner for Dqn {
         }
         if self.pending.len() > 1 {
             bincode::serialize_into(&mut bytes, &self.pending[1..]).expect("windows serialize");
+        }
+        if self.config.decision_interval > 1 {
+            bincode::serialize_into(&mut bytes, &self.held).expect("decisions serialize");
+        }
+        if let Some(avg) = &self.averaged {
+            bincode::serialize_into(&mut bytes, &avg.to_params()).expect("average serializes");
         }
         bytes
     }
@@ -983,13 +1135,66 @@ impl Learner for Dqn {
         } else {
             Vec::new()
         };
+        let held: Vec<HeldDecision> = if self.config.decision_interval > 1 {
+            bincode::deserialize_from(&mut rest).map_err(|e| {
+                RestoreError(format!(
+                    "dqn checkpoint has no held decisions that decode (dqn.decision_interval = {}): {e}",
+                    self.config.decision_interval
+                ))
+            })?
+        } else {
+            Vec::new()
+        };
+        let averaged = match self.averaged {
+            None => None,
+            Some(_) => {
+                let params: MlpParams = bincode::deserialize_from(&mut rest).map_err(|e| {
+                    RestoreError(format!(
+                        "dqn checkpoint has no averaged policy network that decodes (dqn.policy_average): {e}"
+                    ))
+                })?;
+                let avg = Mlp::from_params(&params)
+                    .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+                if avg.sizes() != self.online.sizes() {
+                    return Err(RestoreError(format!(
+                        "dqn checkpoint averaged network is {:?}, this run's is {:?}",
+                        avg.sizes(),
+                        self.online.sizes()
+                    )));
+                }
+                Some(avg)
+            }
+        };
         if !rest.is_empty() {
-            // A prioritized run, or one of several environments, restored into settings without.
+            // A prioritized run, one of several environments, of held decisions or of an
+            // averaged policy, restored into settings without.
             return Err(RestoreError(
-                "dqn checkpoint holds state these settings do not use (prioritized replay or dqn.envs > 1)".into(),
+                "dqn checkpoint holds state these settings do not use (prioritized replay, dqn.envs > 1, dqn.decision_interval > 1 or dqn.policy_average)".into(),
             ));
         }
-        self.install(cp, others, priorities)
+        if self.config.decision_interval > 1 {
+            let obs_dim = self.replay.obs_dim();
+            let fits = held.len() == self.config.envs
+                && held.iter().all(|h| {
+                    h.obs.len() == obs_dim
+                        && h.len < self.config.decision_interval
+                        && (h.action as usize) < Action::COUNT
+                        && h.reward.is_finite()
+                });
+            if !fits {
+                return Err(RestoreError(
+                    "dqn checkpoint held decisions are damaged or do not match the settings".into(),
+                ));
+            }
+        }
+        self.install(cp, others, priorities)?;
+        if self.config.decision_interval > 1 {
+            self.held = held;
+        }
+        if averaged.is_some() {
+            self.averaged = averaged;
+        }
+        Ok(())
     }
 
     fn stats(&self) -> LearnerStats {
@@ -1015,6 +1220,10 @@ impl Learner for Dqn {
         let epsilon = self.current_epsilon();
         let raw = self.envs_ws.output();
         for (j, action) in actions.iter_mut().enumerate() {
+            if self.held[j].len > 0 {
+                *action = Action::from_index(self.held[j].action as usize);
+                continue;
+            }
             *action = if rng.random::<f64>() < epsilon {
                 Action::from_index(rng.random_range(0..Action::COUNT))
             } else {
