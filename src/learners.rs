@@ -136,11 +136,14 @@ impl LearnerConfig {
         // Polyak targets, larger batches, a decaying step size, Double DQN and slower exploration
         // were measured on top and did not help. Holding each decision for 4 steps (a drive
         // turns the evader over seconds) lifts the slow regime and lets longer budgets keep
-        // paying; in the fast one it hurts.
+        // paying; in the fast one it hurts. In both, playing a moving average of the online
+        // network (over about 10k updates) instead of the network of the moment steadies the
+        // greedy policy.
         c.selection = SelectionConfig {
             every: 250_000,
             episodes: 100,
         };
+        c.dqn.policy_average = Some(1e-4);
         if regime == Regime::Slow {
             c.dqn.discount = 0.99;
             c.dqn.n_step = 5;
@@ -349,8 +352,14 @@ mod tests {
     fn a_config_file_overrides_only_the_keys_it_names() {
         let tuned = LearnerConfig::preset(Preset::Tuned, Regime::Slow);
         assert_eq!(tuned.dqn.n_step, 5);
+        assert_eq!(tuned.dqn.decision_interval, 4);
+        let fast = LearnerConfig::preset(Preset::Tuned, Regime::Fast).dqn;
+        assert_eq!(fast.policy_average, Some(1e-4));
         assert_eq!(
-            LearnerConfig::preset(Preset::Tuned, Regime::Fast).dqn,
+            DqnConfig {
+                policy_average: None,
+                ..fast
+            },
             LearnerConfig::default().dqn
         );
         let c =

@@ -636,6 +636,25 @@ fn bad_settings_name_the_key() {
         .unwrap_err()
         .to_string()
         .contains("dqn.polyak_tau must be in (0, 1], got 1.5"));
+    let c = DqnConfig {
+        decision_interval: 0,
+        ..DqnConfig::default()
+    };
+    assert_eq!(
+        c.validate().unwrap_err().to_string(),
+        "dqn.decision_interval must be in 1..=1000, got 0"
+    );
+    let c = DqnConfig {
+        policy_average: Some(0.0),
+        ..DqnConfig::default()
+    };
+    assert_eq!(
+        c.validate().unwrap_err().to_string(),
+        "dqn.policy_average must be in (0, 1], got 0"
+    );
+    // Both are left out of a policy's settings at their defaults, so older files read the same.
+    let text = toml::to_string(&DqnConfig::default()).unwrap();
+    assert!(!text.contains("decision_interval") && !text.contains("policy_average"), "{text}");
 }
 
 /// n-step returns by hand: n = 3, omega = 0.5, rewards 1, 2, 4, 8 with the fourth step terminal.
@@ -838,4 +857,88 @@ fn held_decisions_checkpoint_restore_continues_bit_identically() {
             split,
         );
     }
+}
+
+/// `policy_average = tau`: after every update the played network moves `tau` of the way to the
+/// online one, `avg <- tau online + (1 - tau) avg`, starting from the initial weights. Followed by
+/// hand through 200 updates, it is what the policy file holds, bit for bit, while the online
+/// network has moved elsewhere.
+#[test]
+fn the_averaged_policy_follows_the_online_network_by_hand() {
+    let s = Scenario::load("slow-3").unwrap();
+    let tau = 0.25f32;
+    let config = DqnConfig {
+        learning_starts: 100,
+        train_every: 1,
+        policy_average: Some(tau),
+        ..DqnConfig::default()
+    };
+    let mut dqn = Dqn::new(config, s.observation_size(), 3).unwrap();
+    let mut avg = dqn.network().to_params();
+    let mut env = Env::new(&s);
+    env.reset(eval_episode_seed(5, 0));
+    let mut obs = vec![0.0; s.observation_size()];
+    let mut next = obs.clone();
+    env.observe(&mut obs);
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut updates = 0;
+    for t in 0..300 {
+        let a = Action::from_index(t % Action::COUNT);
+        let result = env.step(a);
+        env.observe(&mut next);
+        let report = dqn.learn(
+            &transition(&obs, a, result.reward.total, &next, result.terminated),
+            &mut rng,
+        );
+        if report.td_loss.is_some() {
+            updates += 1;
+            let online = dqn.network().to_params();
+            let mix = |d: &mut Vec<f32>, o: &Vec<f32>| {
+                for (d, &o) in d.iter_mut().zip(o) {
+                    *d = tau * o + (1.0 - tau) * *d;
+                }
+            };
+            avg.weights.iter_mut().zip(&online.weights).for_each(|(d, o)| mix(d, o));
+            avg.biases.iter_mut().zip(&online.biases).for_each(|(d, o)| mix(d, o));
+        }
+        obs.copy_from_slice(&next);
+        if result.terminated {
+            env.reset(eval_episode_seed(5, t as u64));
+            env.observe(&mut obs);
+        }
+    }
+    assert!(updates >= 150, "updates {updates}");
+    let file = dqn.policy(ScenarioFacts::of(&s), Provenance::default());
+    let saved: evasion::dqn::mlp::MlpParams = bincode::deserialize(&file.payload).unwrap();
+    assert_eq!(saved.weights, avg.weights);
+    assert_eq!(saved.biases, avg.biases);
+    assert_ne!(saved.weights, dqn.network().to_params().weights);
+}
+
+/// Kill-and-resume with an averaged policy and held decisions continues bit-identically (the
+/// average is checkpointed); a checkpoint without the average is refused by settings that ask
+/// for it.
+#[test]
+fn averaged_policy_checkpoint_restore_continues_bit_identically() {
+    let config = DqnConfig {
+        learning_starts: 200,
+        n_step: 3,
+        decision_interval: 4,
+        policy_average: Some(0.01),
+        ..DqnConfig::default()
+    };
+    continues_bit_identically_from(config.clone(), 1501);
+    let s = Scenario::load("fast-3").unwrap();
+    let plain = Dqn::new(
+        DqnConfig {
+            policy_average: None,
+            ..config.clone()
+        },
+        s.observation_size(),
+        1,
+    )
+    .unwrap();
+    let mut averaged = Dqn::new(config, s.observation_size(), 1).unwrap();
+    let err = averaged.restore(&plain.checkpoint()).unwrap_err();
+    assert!(err.0.contains("policy_average"), "{}", err.0);
 }

@@ -423,17 +423,27 @@ fn a_payload_whose_table_does_not_fit_its_discretizer_is_refused() {
 #[test]
 fn training_resumed_from_a_checkpoint_is_bit_identical() {
     let s = Scenario::load("slow-3").unwrap();
-    for config in [QTableConfig::default(), small_kmeans()] {
+    let held = QTableConfig {
+        decision_interval: 4,
+        ..QTableConfig::default()
+    };
+    for (config, split) in [
+        (QTableConfig::default(), 30_000),
+        (small_kmeans(), 30_000),
+        // Cut inside a held decision, at several points of it.
+        (held.clone(), 30_001),
+        (held, 30_002),
+    ] {
         let uninterrupted = train(&s, &config, 9, 60_000);
 
-        let half = train(&s, &config, 9, 30_000);
+        let half = train(&s, &config, 9, split);
         let bytes = half.learner.checkpoint();
         let state = half.state.clone();
         drop(half);
         let mut learner = build(&config, &s, 9).unwrap();
         learner.restore(&bytes).unwrap();
         let mut resumed = Trainer::resume(&s, Box::new(learner), state);
-        for _ in 0..30_000 {
+        for _ in split..60_000 {
             resumed.step();
         }
         assert_eq!(resumed.state.episodes, uninterrupted.state.episodes);
@@ -569,4 +579,75 @@ fn greedy_actions_match_the_table_along_trajectories() {
         );
     }
     assert!(checked > 100, "{checked}");
+}
+
+/// Held decisions by hand: k = 3, lr = 0.1, omega = 0.5. Three steps in state 0 with rewards 1, 2,
+/// 4 under one decision update Q(0, a) once, towards 1 + 0.5*2 + 0.25*4 = 3 plus 0.125 max Q(s'),
+/// with s' = state 1 holding a best value of 2: Q(0, a) = 0.1 * (3 + 0.25) = 0.325. The action is
+/// the decision's, and no update happens before its last step. A capture inside the next decision
+/// updates at once, without bootstrap (see the last case).
+#[test]
+fn held_decisions_update_once_per_decision_by_hand() {
+    let config = QTableConfig {
+        discount: 0.5,
+        decision_interval: 3,
+        ..QTableConfig::default()
+    };
+    let mut q = toy_learner(config.clone(), 1, vec![0.0, 1.0]);
+    // Give state 1 a best value of 2 (a one-step decision ended by a terminal reward of 20).
+    learn(&mut q, &[1.0], Action::Right, 20.0, &[0.0], (true, false));
+    assert!((q.table().get(1, 4) - 2.0).abs() < 1e-6);
+    let a = Action::Forward;
+    learn(&mut q, &[0.0], a, 1.0, &[0.0], (false, false));
+    learn(&mut q, &[0.0], Action::Backward, 2.0, &[0.0], (false, false));
+    assert_eq!(q.table().get(0, a.index()), 0.0, "no update inside a decision");
+    learn(&mut q, &[0.0], Action::Backward, 4.0, &[1.0], (false, false));
+    assert!((q.table().get(0, a.index()) - 0.325).abs() < 1e-6);
+    assert_eq!(q.table().get(0, Action::Backward.index()), 0.0);
+    // A decision from state 1 captured on its second step: target 10 + 0.5 * (-4) = 8, no
+    // bootstrap, so Q(1, Right) = 2 + 0.1 * (8 - 2) = 2.6.
+    learn(&mut q, &[1.0], Action::Right, 10.0, &[1.0], (false, false));
+    learn(&mut q, &[1.0], Action::Left, -4.0, &[0.0], (true, false));
+    assert!((q.table().get(1, 4) - 2.6).abs() < 1e-6);
+
+    // Greedily, decisions come at steps 0, 3, 6, .. and are held in between.
+    let s = Scenario::load("slow-3").unwrap();
+    let config = QTableConfig {
+        decision_interval: 3,
+        epsilon_start: 1.0,
+        epsilon_end: 1.0,
+        ..QTableConfig::default()
+    };
+    let mut t = Trainer::new(&s, Box::new(build(&config, &s, 1).unwrap()), 1);
+    for _ in 0..2000 {
+        t.step();
+    }
+    let file = t
+        .learner
+        .policy(ScenarioFacts::of(&s), Provenance::default());
+    let mut greedy = QTable::from_policy(&file, &s, "test").unwrap();
+    let mut env = Env::new(&s);
+    env.reset(eval_episode_seed(2, 0));
+    let mut obs = vec![0.0; s.observation_size()];
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut held: Option<Action> = None;
+    for _ in 0..150 {
+        env.observe(&mut obs);
+        let step = env.world().step;
+        let a = greedy.act(
+            &Percept {
+                observation: &obs,
+                world: env.world(),
+            },
+            ActMode::Greedy,
+            &mut rng,
+        );
+        if step % 3 != 0 {
+            assert_eq!(Some(a), held, "step {step}");
+        }
+        held = Some(a);
+        if env.step(a).terminated {
+            break;
+        }
+    }
 }

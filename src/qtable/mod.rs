@@ -73,7 +73,20 @@ pub struct QTableConfig {
     pub epsilon_decay: f64,
     /// How observations become states: `{ kind = "grid", ... }` or `{ kind = "kmeans", k = 256, ... }`.
     pub discretizer: DiscretizerConfig,
+    /// Env steps each decision holds its action for (as the DQN's `decision_interval`): the
+    /// table decides at steps 0, k, 2k, .. and updates once per decision, with the return
+    /// `sum_j omega^j r_j` over its steps and the bootstrap discounted by `omega^k` (eq. 13 over
+    /// a held decision).
+    #[serde(skip_serializing_if = "is_one")]
+    pub decision_interval: usize,
 }
+
+fn is_one(n: &usize) -> bool {
+    *n == 1
+}
+
+/// Longest a Q-table decision may hold its action, in env steps.
+pub const MAX_DECISION_INTERVAL: usize = 1000;
 
 impl Default for QTableConfig {
     fn default() -> Self {
@@ -84,6 +97,7 @@ impl Default for QTableConfig {
             epsilon_end: 0.02,
             epsilon_decay: 0.999,
             discretizer: DiscretizerConfig::default(),
+            decision_interval: 1,
         }
     }
 }
@@ -134,6 +148,15 @@ impl QTableConfig {
                 format!(
                     "must not exceed epsilon_start = {}, got {}",
                     self.epsilon_start, self.epsilon_end
+                ),
+            ));
+        }
+        if !(1..=MAX_DECISION_INTERVAL).contains(&self.decision_interval) {
+            return Err(bad(
+                "decision_interval",
+                format!(
+                    "must be in 1..={MAX_DECISION_INTERVAL}, got {}",
+                    self.decision_interval
                 ),
             ));
         }
@@ -297,6 +320,20 @@ pub struct QTable {
     updates: u64,
     updates_this_episode: u64,
     cache: StateCache,
+    /// The decision being held while training (`decision_interval` > 1).
+    held: HeldDecision,
+    /// The greedy decision held between decision steps when playing.
+    greedy_held: Option<Action>,
+}
+
+/// A training decision in progress: its state and action, and the discounted return of the
+/// steps played under it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+struct HeldDecision {
+    state: usize,
+    action: usize,
+    reward: f64,
+    len: usize,
 }
 
 /// The learner for `config` on `scenario`: validates the settings, builds the grid or fits the
@@ -332,6 +369,8 @@ impl QTable {
             updates: 0,
             updates_this_episode: 0,
             cache,
+            held: HeldDecision::default(),
+            greedy_held: None,
         }
     }
 
@@ -399,23 +438,69 @@ impl Agent for QTable {
     }
 
     fn act(&mut self, percept: &Percept<'_>, mode: ActMode, rng: &mut dyn RngCore) -> Action {
+        let k = self.config.decision_interval;
+        if k > 1 {
+            match mode {
+                ActMode::Explore if self.held.len > 0 => {
+                    return Action::from_index(self.held.action)
+                }
+                ActMode::Greedy => {
+                    let on_decision = u64::from(percept.world.step).is_multiple_of(k as u64);
+                    if let Some(a) = self.greedy_held.filter(|_| !on_decision) {
+                        return a;
+                    }
+                }
+                ActMode::Explore => {}
+            }
+        }
         let state = self.cache.state_of(&self.discretizer, percept.observation);
         let action = match mode {
             ActMode::Greedy => self.table.greedy(state),
             ActMode::Explore => self.table.epsilon_greedy(state, self.epsilon, rng),
         };
-        Action::from_index(action)
+        let action = Action::from_index(action);
+        if mode == ActMode::Greedy {
+            self.greedy_held = Some(action);
+        }
+        action
     }
 
     fn learn(&mut self, t: &Transition<'_>, _rng: &mut dyn RngCore) -> LearnReport {
-        let state = self.cache.state_of(&self.discretizer, t.observation);
+        let k = self.config.decision_interval;
+        let (state, action, reward, rule) = if k == 1 {
+            let state = self.cache.state_of(&self.discretizer, t.observation);
+            (state, t.action.index(), t.reward, self.rule)
+        } else {
+            // The decision's steps add up until k are played or the episode ends; then one
+            // update, discounting the bootstrap by omega^k.
+            if self.held.len == 0 {
+                self.held = HeldDecision {
+                    state: self.cache.state_of(&self.discretizer, t.observation),
+                    action: t.action.index(),
+                    reward: 0.0,
+                    len: 0,
+                };
+            }
+            self.held.reward += self.config.discount.powi(self.held.len as i32) * t.reward;
+            self.held.len += 1;
+            let done = self.held.len == k || t.terminated || t.truncated;
+            if !done {
+                return LearnReport::default();
+            }
+            let held = std::mem::take(&mut self.held);
+            let rule = UpdateRule {
+                discount: self.config.discount.powi(held.len as i32) as f32,
+                ..self.rule
+            };
+            (held.state, held.action, held.reward, rule)
+        };
         // eq. 13 bootstraps from s' unless the task ended; a truncated step (cut off from outside
         // the task) still bootstraps, because the game would have gone on.
         let next =
             (!t.terminated).then(|| self.cache.state_of(&self.discretizer, t.next_observation));
         let update = self
             .table
-            .update(state, t.action.index(), t.reward as f32, next, self.rule);
+            .update(state, action, reward as f32, next, rule);
         self.updates += 1;
         self.updates_this_episode += 1;
         LearnReport {
@@ -454,7 +539,7 @@ impl Learner for QTable {
     }
 
     fn checkpoint(&self) -> Vec<u8> {
-        bincode::serialize(&CheckpointData {
+        let mut bytes = bincode::serialize(&CheckpointData {
             settings: self.config.to_toml(),
             discretizer: self.discretizer.clone(),
             values: self.table.values().to_vec(),
@@ -464,11 +549,17 @@ impl Learner for QTable {
             updates: self.updates,
             updates_this_episode: self.updates_this_episode,
         })
-        .expect("a checkpoint always encodes")
+        .expect("a checkpoint always encodes");
+        // The decision in progress follows, so runs that hold none write what they did.
+        if self.config.decision_interval > 1 {
+            bincode::serialize_into(&mut bytes, &self.held).expect("a decision encodes");
+        }
+        bytes
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
-        let data: CheckpointData = bincode::deserialize(bytes)
+        let mut rest = bytes;
+        let data: CheckpointData = bincode::deserialize_from(&mut rest)
             .map_err(|e| RestoreError(format!("qtable checkpoint does not decode: {e}")))?;
         let config = QTableConfig::from_toml(&data.settings)
             .map_err(|e| RestoreError(format!("qtable checkpoint has bad settings: {e}")))?;
@@ -491,7 +582,25 @@ impl Learner for QTable {
                 "qtable checkpoint holds {n_values} values and {n_visits} visit counts for {states} states"
             ))
         })?;
+        let held = if config.decision_interval > 1 {
+            let held: HeldDecision = bincode::deserialize_from(&mut rest).map_err(|e| {
+                RestoreError(format!("qtable checkpoint has no held decision that decodes: {e}"))
+            })?;
+            if held.len >= config.decision_interval
+                || held.action >= table::ACTIONS
+                || held.state >= states
+                || !held.reward.is_finite()
+            {
+                return Err(RestoreError(
+                    "qtable checkpoint held decision is damaged".into(),
+                ));
+            }
+            held
+        } else {
+            HeldDecision::default()
+        };
         *self = QTable {
+            held,
             epsilon: data.epsilon,
             episodes: data.episodes,
             updates: data.updates,
