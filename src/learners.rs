@@ -138,7 +138,8 @@ impl LearnerConfig {
         // turns the evader over seconds) lifts the slow regime and lets longer budgets keep
         // paying; in the fast one it hurts. In both, playing a moving average of the online
         // network (over about 10k updates) instead of the network of the moment steadies the
-        // greedy policy.
+        // greedy policy. The Q-table holds its slow-regime decisions 4 steps too (at 30M steps
+        // 0.31 against 0.19, sweep cells q4_30M and q1_30M); a longer discount did not help it.
         c.selection = SelectionConfig {
             every: 250_000,
             episodes: 100,
@@ -148,6 +149,7 @@ impl LearnerConfig {
             c.dqn.discount = 0.99;
             c.dqn.n_step = 5;
             c.dqn.decision_interval = 4;
+            c.qtable.decision_interval = 4;
         }
         c
     }
@@ -311,7 +313,9 @@ impl ObservationPolicy {
             LearnerKind::Dqn => toml::from_str::<crate::dqn::agent::DqnConfig>(&file.settings)
                 .map(|c| c.decision_interval)
                 .unwrap_or(1),
-            LearnerKind::Qtable => 1,
+            LearnerKind::Qtable => crate::qtable::QTableConfig::from_toml(&file.settings)
+                .map(|c| c.decision_interval)
+                .unwrap_or(1),
         };
         Ok(ObservationPolicy {
             decision_interval,
@@ -326,8 +330,7 @@ impl ObservationPolicy {
         self.observation_size
     }
 
-    /// Env steps each decision holds its action for (the DQN's `decision_interval`; 1 for a
-    /// Q-table).
+    /// Env steps each decision holds its action for (the learner's `decision_interval`).
     pub fn decision_interval(&self) -> usize {
         self.decision_interval
     }
@@ -353,6 +356,9 @@ mod tests {
         let tuned = LearnerConfig::preset(Preset::Tuned, Regime::Slow);
         assert_eq!(tuned.dqn.n_step, 5);
         assert_eq!(tuned.dqn.decision_interval, 4);
+        assert_eq!(tuned.qtable.decision_interval, 4);
+        let fast_table = LearnerConfig::preset(Preset::Tuned, Regime::Fast).qtable;
+        assert_eq!(fast_table, LearnerConfig::default().qtable);
         let fast = LearnerConfig::preset(Preset::Tuned, Regime::Fast).dqn;
         assert_eq!(fast.policy_average, Some(1e-4));
         assert_eq!(

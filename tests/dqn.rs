@@ -654,7 +654,10 @@ fn bad_settings_name_the_key() {
     );
     // Both are left out of a policy's settings at their defaults, so older files read the same.
     let text = toml::to_string(&DqnConfig::default()).unwrap();
-    assert!(!text.contains("decision_interval") && !text.contains("policy_average"), "{text}");
+    assert!(
+        !text.contains("decision_interval") && !text.contains("policy_average"),
+        "{text}"
+    );
 }
 
 /// n-step returns by hand: n = 3, omega = 0.5, rewards 1, 2, 4, 8 with the fourth step terminal.
@@ -898,8 +901,14 @@ fn the_averaged_policy_follows_the_online_network_by_hand() {
                     *d = tau * o + (1.0 - tau) * *d;
                 }
             };
-            avg.weights.iter_mut().zip(&online.weights).for_each(|(d, o)| mix(d, o));
-            avg.biases.iter_mut().zip(&online.biases).for_each(|(d, o)| mix(d, o));
+            avg.weights
+                .iter_mut()
+                .zip(&online.weights)
+                .for_each(|(d, o)| mix(d, o));
+            avg.biases
+                .iter_mut()
+                .zip(&online.biases)
+                .for_each(|(d, o)| mix(d, o));
         }
         obs.copy_from_slice(&next);
         if result.terminated {

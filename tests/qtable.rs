@@ -599,9 +599,27 @@ fn held_decisions_update_once_per_decision_by_hand() {
     assert!((q.table().get(1, 4) - 2.0).abs() < 1e-6);
     let a = Action::Forward;
     learn(&mut q, &[0.0], a, 1.0, &[0.0], (false, false));
-    learn(&mut q, &[0.0], Action::Backward, 2.0, &[0.0], (false, false));
-    assert_eq!(q.table().get(0, a.index()), 0.0, "no update inside a decision");
-    learn(&mut q, &[0.0], Action::Backward, 4.0, &[1.0], (false, false));
+    learn(
+        &mut q,
+        &[0.0],
+        Action::Backward,
+        2.0,
+        &[0.0],
+        (false, false),
+    );
+    assert_eq!(
+        q.table().get(0, a.index()),
+        0.0,
+        "no update inside a decision"
+    );
+    learn(
+        &mut q,
+        &[0.0],
+        Action::Backward,
+        4.0,
+        &[1.0],
+        (false, false),
+    );
     assert!((q.table().get(0, a.index()) - 0.325).abs() < 1e-6);
     assert_eq!(q.table().get(0, Action::Backward.index()), 0.0);
     // A decision from state 1 captured on its second step: target 10 + 0.5 * (-4) = 8, no

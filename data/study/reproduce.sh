@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Regenerates the study: the learner comparison (slow and fast regimes, n = 3..8, tuned and paper
-# presets, the planner's ceiling), the ablations of the paper's claims, the distilled planner, and
+# Regenerates the study: the learner comparison (slow and fast regimes, n = 3..8 with the tuned
+# preset and the planner's ceiling, n = 3..6 with the paper preset), the ablations of the paper's claims, the distilled planner, and
 # the shipped Q-table policies with their held-out evaluations.
 #
-#   data/study/reproduce.sh            # full study (5 seeds, 1M env steps per learner run)
+#   data/study/reproduce.sh            # full study (5 seeds, 2M env steps per learner run)
 #   STEPS=200000 SEEDS=3 data/study/reproduce.sh   # a quicker, smaller version
 #
 # Run folders go to data/runs/study/ (git-ignored, large: DQN checkpoints hold the replay buffer);
@@ -12,7 +12,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
-STEPS=${STEPS:-1000000}
+STEPS=${STEPS:-2000000}
 SEEDS=${SEEDS:-5}
 JOBS=${JOBS:-2}
 EVAL=${EVAL:-200}
@@ -31,8 +31,8 @@ start=$(date +%s)
 "$bin" compare --scenarios slow-3 fast-3 --pursuers 3 4 5 6 7 8 --preset tuned \
   --agents random straight flee planner qtable-grid qtable-kmeans dqn "${common[@]}" --out "$work/main"
 
-# 1b. The paper's learner settings on the same grid, one flag away.
-"$bin" compare --scenarios slow-3 fast-3 --pursuers 3 4 5 6 7 8 --preset paper \
+# 1b. The paper's learner settings, one flag away, where the comparison's bar is set (n = 3..6).
+"$bin" compare --scenarios slow-3 fast-3 --pursuers 3 4 5 6 --preset paper \
   --agents qtable-grid dqn "${common[@]}" --out "$work/paper"
 
 # 2. The paper's claims, one setting changed at a time, DQN on slow-3 and fast-3.
@@ -79,9 +79,10 @@ while read -r ship family agent seed steps run base pursuers; do
   cat > "policies/$ship-$family.json" <<JSON
 {
   "policy": "$dest",
-  "trained_by": "evasion train --scenario $base --pursuers $pursuers --agent $learner$discretizer --seed $seed --steps $steps",
+  "trained_by": "evasion train --scenario $base --pursuers $pursuers --agent $learner$discretizer --preset tuned --seed $seed --steps $steps",
   "scenario_trained_on": "$base with $pursuers pursuers",
   "agent": "$agent",
+  "preset": "tuned",
   "seed": $seed,
   "env_steps": $steps,
   "code_version": "$version",

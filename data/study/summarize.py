@@ -86,11 +86,12 @@ for suffix, label in labels.items():
         cells.append(f"{r['iqm']:.2f} {r['ci']}; {r['survival']:.0f} s" if r else "-")
     print(f"| {label} | " + " | ".join(cells) + " |")
 
-print("\n**Shipped policies, evaluated afresh on 1000 held-out episodes (seed base 1000000)**\n")
-print("| policy | learner | seed | held-out success [95% Wilson] | mean survival (s) |")
-print("|---|---|---|---|---|")
+print("\n**Shipped policies, evaluated afresh on 1000 held-out episodes they were not picked on**\n")
+print("| policy | learner | preset | seed | env steps | seed base | held-out success [95% Wilson] | mean survival (s) |")
+print("|---|---|---|---|---|---|---|---|")
 for f in sorted(glob.glob("policies/*.json")):
     d = json.load(open(f))
     e = d["evaluation"]
-    print(f"| `{d['policy']}` | {d['agent']} | {d['seed']} | {e['success_rate']:.3f} "
-          f"[{e['wilson_low']:.3f}, {e['wilson_high']:.3f}] | {e['mean_survival_s']:.0f} |")
+    print(f"| `{d['policy']}` | {d['agent']} | {d.get('preset', '-')} | {d['seed']} | {d['env_steps']} | "
+          f"{e['seed_base']} | {e['success_rate']:.3f} [{e['wilson_low']:.3f}, {e['wilson_high']:.3f}] | "
+          f"{e['mean_survival_s']:.0f} |")

@@ -33,8 +33,8 @@ class Policy:
 
     @property
     def decision_interval(self) -> int:
-        """Env steps each decision holds its action for (a DQN's ``decision_interval``; 1 for a
-        Q-table). ``act`` is a decision: ask at steps 0, k, 2k, ... of an episode and play its
+        """Env steps each decision holds its action for (the learner's ``decision_interval``).
+        ``act`` is a decision: ask at steps 0, k, 2k, ... of an episode and play its
         answer until the next, as ``evasion eval`` does."""
         return self._inner.decision_interval
 

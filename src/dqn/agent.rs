@@ -1028,7 +1028,10 @@ impl Agent for Dqn {
                 ActMode::Explore => {}
                 ActMode::Greedy => {
                     let k = self.config.decision_interval as u64;
-                    if let Some(a) = self.greedy_held.filter(|_| u64::from(percept.world.step) % k != 0) {
+                    if let Some(a) = self
+                        .greedy_held
+                        .filter(|_| u64::from(percept.world.step) % k != 0)
+                    {
                         return a;
                     }
                     let a = Action::from_index(self.policy_greedy(percept.observation));
@@ -1062,8 +1065,10 @@ impl Learner for Dqn {
             settings: toml::to_string(&self.config).expect("settings serialize"),
             facts,
             provenance,
-            payload: bincode::serialize(&self.averaged.as_ref().unwrap_or(&self.online).to_params())
-                .expect("weights serialize"),
+            payload: bincode::serialize(
+                &self.averaged.as_ref().unwrap_or(&self.online).to_params(),
+            )
+            .expect("weights serialize"),
         }
     }
 

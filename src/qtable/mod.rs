@@ -498,9 +498,7 @@ impl Agent for QTable {
         // the task) still bootstraps, because the game would have gone on.
         let next =
             (!t.terminated).then(|| self.cache.state_of(&self.discretizer, t.next_observation));
-        let update = self
-            .table
-            .update(state, action, reward as f32, next, rule);
+        let update = self.table.update(state, action, reward as f32, next, rule);
         self.updates += 1;
         self.updates_this_episode += 1;
         LearnReport {
@@ -584,7 +582,9 @@ impl Learner for QTable {
         })?;
         let held = if config.decision_interval > 1 {
             let held: HeldDecision = bincode::deserialize_from(&mut rest).map_err(|e| {
-                RestoreError(format!("qtable checkpoint has no held decision that decodes: {e}"))
+                RestoreError(format!(
+                    "qtable checkpoint has no held decision that decodes: {e}"
+                ))
             })?;
             if held.len >= config.decision_interval
                 || held.action >= table::ACTIONS
