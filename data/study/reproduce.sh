@@ -3,7 +3,7 @@
 # preset and the planner's ceiling, n = 3..6 with the paper preset), the ablations of the paper's claims, the distilled planner, and
 # the shipped Q-table policies with their held-out evaluations.
 #
-#   data/study/reproduce.sh            # full study (5 seeds, 2M env steps per learner run)
+#   data/study/reproduce.sh            # full study (5 seeds, 1M env steps per learner run)
 #   STEPS=200000 SEEDS=3 data/study/reproduce.sh   # a quicker, smaller version
 #
 # Run folders go to data/runs/study/ (git-ignored, large: DQN checkpoints hold the replay buffer);
@@ -12,7 +12,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
-STEPS=${STEPS:-2000000}
+STEPS=${STEPS:-1000000}
 SEEDS=${SEEDS:-5}
 JOBS=${JOBS:-2}
 EVAL=${EVAL:-200}

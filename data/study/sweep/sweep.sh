@@ -11,6 +11,7 @@ here=data/study/sweep
 out=data/runs/sweep
 cargo build --release --locked
 bin=target/release/evasion
+mkdir -p "$out"
 # name  agent  config  steps  scenarios...
 cells=(
   "c1 dqn c1 3000000 slow-3"
