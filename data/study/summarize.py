@@ -1,6 +1,7 @@
 """Condenses the study's compare reports into the tables the README shows.
 
-Reads data/study/results/{main,paper,ablations}/report.md (written by `evasion compare`) and
+Reads data/study/results/{main,paper,ablations,tuned-ablations/*}/report.md (written by
+`evasion compare`) and
 data/study/results/distill/*.json (written by `evasion eval --json`), and prints
 markdown: success (IQM across seeds, stratified-bootstrap 95% CI) and mean survival per evader for
 slow and fast regimes and n = 3..8, and each ablation next to its base scenario.
@@ -85,6 +86,35 @@ for suffix, label in labels.items():
         r = next((r for r in abl if r["scenario"] == base + suffix), None)
         cells.append(f"{r['iqm']:.2f} {r['ci']}; {r['survival']:.0f} s" if r else "-")
     print(f"| {label} | " + " | ".join(cells) + " |")
+
+# The tuned preset's choices one at a time (data/study/results/tuned-ablations/<variant>/).
+choices = [("as tuned (slow: discount 0.99, 5-step returns, decisions held 4 steps; both: moving-average "
+            "policy, snapshot selection)", None, None),
+           ("without the moving-average policy", "slow-3-no-average", "fast-3-no-average"),
+           ("held decisions switched (slow: off; fast: on, 4 steps)", "slow-3-no-hold", "fast-3-hold-4"),
+           ("horizon switched (slow: discount 0.9, 1-step; fast: 0.99, 5-step)", "slow-3-short-horizon",
+            "fast-3-long-horizon"),
+           ("without snapshot selection (the last snapshot)", "slow-3-no-selection", "fast-3-no-selection"),
+           ("+ dueling head", "slow-3-dueling", "fast-3-dueling"),
+           ("+ prioritized replay", "slow-3-prioritized", "fast-3-prioritized"),
+           ("+ hidden layers 128-128", "slow-3-wide", "fast-3-wide"),
+           ("+ time and start-margin observations", "slow-3-time-margin", "fast-3-time-margin")]
+if glob.glob(f"{root}/tuned-ablations/*/report.md"):
+    print("\n**The tuned preset's choices one at a time (DQN, IQM held-out success across 5 seeds [95% CI]; "
+          "mean survival s)**\n")
+    print("| variant | slow-3 | fast-3 |")
+    print("|---|---|---|")
+    for label, slow, fast in choices:
+        cells = []
+        for base, variant in (("slow-3", slow), ("fast-3", fast)):
+            try:
+                found = main if variant is None else rows(f"{root}/tuned-ablations/{variant}/report.md")
+            except FileNotFoundError:
+                found = []
+            r = next((r for r in found if r["scenario"].startswith(base) and r["n"] == 3 and r["agent"] == "dqn"),
+                     None)
+            cells.append(f"{r['iqm']:.2f} {r['ci']}; {r['survival']:.0f} s" if r else "-")
+        print(f"| {label} | " + " | ".join(cells) + " |")
 
 print("\n**Shipped policies, evaluated afresh on 1000 held-out episodes they were not picked on**\n")
 print("| policy | learner | preset | seed | env steps | seed base | held-out success [95% Wilson] | mean survival (s) |")
