@@ -45,6 +45,8 @@ cells=(
   "f5 dqn f5 3000000 fast-3 fast-4"
   "f6 dqn f6 3000000 fast-3 fast-4"
   "f4_10M dqn f4 10000000 fast-3 fast-4"
+  "f8 dqn f8 3000000 fast-3 fast-4"
+  "c24 dqn c24 3000000 slow-3 slow-4"
   "f7 dqn f4 3000000 $here/fast-3-tasm.toml $here/fast-4-tasm.toml"
   "c22_s4 dqn c22 3000000 slow-4"
   "c15_s4f3 dqn c15 3000000 slow-4 fast-3"
