@@ -12,8 +12,10 @@
 //! into that many contiguous chunks stepped on a private rayon pool; the results do not depend on
 //! the thread count, since each env only touches its own state and rows.
 
-use super::env::{Action, Env};
-use super::world::Outcome;
+use super::env::{Action, GameState, Rules};
+use super::pursuit::Builtin;
+use super::robot::RobotWorld;
+use super::world::{Outcome, World};
 use crate::scenario::Scenario;
 use crate::seeds::stream_episode_seed;
 use rayon::prelude::*;
@@ -28,20 +30,23 @@ pub fn outcome_code(outcome: Option<Outcome>) -> u8 {
     }
 }
 
-/// One env of the batch with its seed stream.
+/// One env of the batch: its game state and its seed stream. Everything the games share (the
+/// scenario, bodies, constants, strategy) lives once in the [`BatchEnv`].
 struct Slot {
-    env: Env,
+    state: GameState,
     seed: u64,
     episode: u64,
     /// The last step ended the episode: the next step resets instead (next-step autoreset).
     needs_reset: bool,
+    /// Robot scenarios: this game's rigid-body world.
+    robots: Option<Box<RobotWorld>>,
 }
 
 impl Slot {
-    fn start(&mut self, seed: u64) {
+    fn start(&mut self, rules: &Rules, seed: u64) {
         self.seed = seed;
         self.episode = 0;
-        self.env.reset(seed);
+        rules.reset(&mut self.state, self.robots.as_deref_mut(), seed);
         self.needs_reset = false;
     }
 }
@@ -74,6 +79,8 @@ impl BatchOutput<'_> {
 
 /// `num_envs` games of one scenario.
 pub struct BatchEnv {
+    rules: Rules,
+    strategy: Builtin,
     slots: Vec<Slot>,
     observation_size: usize,
     pool: Option<rayon::ThreadPool>,
@@ -86,19 +93,21 @@ impl BatchEnv {
     pub fn new(scenario: &Scenario, num_envs: usize, threads: usize) -> BatchEnv {
         assert!(num_envs >= 1, "at least one env");
         assert!(threads >= 1, "at least one thread");
+        let rules = Rules::point_mass(scenario);
         let slots: Vec<Slot> = (0..num_envs)
             .map(|i| {
                 let mut slot = Slot {
-                    env: Env::new(scenario),
+                    state: rules.placeholder_state(),
                     seed: 0,
                     episode: 0,
                     needs_reset: false,
+                    robots: rules.robot_world().map(Box::new),
                 };
-                slot.start(i as u64);
+                slot.start(&rules, i as u64);
                 slot
             })
             .collect();
-        let observation_size = slots[0].env.observation_size();
+        let observation_size = rules.observation_size();
         let threads = threads.min(num_envs);
         let pool = (threads > 1).then(|| {
             rayon::ThreadPoolBuilder::new()
@@ -107,6 +116,8 @@ impl BatchEnv {
                 .expect("a rayon pool for the batch")
         });
         BatchEnv {
+            strategy: Builtin::new(scenario.strategy),
+            rules,
             slots,
             observation_size,
             pool,
@@ -126,9 +137,23 @@ impl BatchEnv {
         self.threads
     }
 
-    /// Env `i`'s game as it is now.
-    pub fn env(&self, i: usize) -> &Env {
-        &self.slots[i].env
+    pub fn scenario(&self) -> &Scenario {
+        self.rules.scenario()
+    }
+
+    /// Env `i`'s game state as it is now.
+    pub fn world(&self, i: usize) -> &World {
+        self.slots[i].state.world()
+    }
+
+    /// Env `i`'s outcome, once its episode has ended (until the step that resets it).
+    pub fn outcome(&self, i: usize) -> Option<Outcome> {
+        self.slots[i].state.outcome()
+    }
+
+    /// Env `i`'s smallest evader-pursuer distance so far this episode.
+    pub fn closest_approach(&self, i: usize) -> f64 {
+        self.slots[i].state.closest_approach()
     }
 
     /// Starts env `i`'s seed stream at `seeds[i]` and writes every first observation.
@@ -146,8 +171,8 @@ impl BatchEnv {
             .zip(seeds)
             .zip(observations.chunks_exact_mut(size))
         {
-            slot.start(seed);
-            slot.env.observe(row);
+            slot.start(&self.rules, seed);
+            self.rules.observe(&slot.state, row);
         }
     }
 
@@ -157,8 +182,10 @@ impl BatchEnv {
         let (n, size) = (self.num_envs(), self.observation_size);
         assert_eq!(actions.len(), n, "one action per env");
         out.check(n, size);
+        let rules = &self.rules;
+        let strategy = self.strategy;
         match &self.pool {
-            None => step_chunk(&mut self.slots, actions, size, out),
+            None => step_chunk(rules, strategy, &mut self.slots, actions, size, out),
             Some(pool) => {
                 let chunk = n.div_ceil(self.threads);
                 let slots = &mut self.slots;
@@ -186,7 +213,7 @@ impl BatchEnv {
                                     truncated,
                                     outcomes,
                                 };
-                                step_chunk(slots, actions, size, out)
+                                step_chunk(rules, strategy, slots, actions, size, out)
                             },
                         )
                 });
@@ -195,31 +222,47 @@ impl BatchEnv {
     }
 }
 
-fn step_chunk(slots: &mut [Slot], actions: &[Action], size: usize, out: BatchOutput<'_>) {
+/// Steps one contiguous run of envs; each thread has its own copy of the (stateless) strategy.
+fn step_chunk(
+    rules: &Rules,
+    mut strategy: Builtin,
+    slots: &mut [Slot],
+    actions: &[Action],
+    size: usize,
+    out: BatchOutput<'_>,
+) {
     let rows = out.observations.chunks_exact_mut(size);
     for (i, ((slot, &action), row)) in slots.iter_mut().zip(actions).zip(rows).enumerate() {
         if slot.needs_reset {
             slot.episode += 1;
-            slot.env.reset(stream_episode_seed(slot.seed, slot.episode));
+            let seed = stream_episode_seed(slot.seed, slot.episode);
+            rules.reset(&mut slot.state, slot.robots.as_deref_mut(), seed);
             slot.needs_reset = false;
             out.rewards[i] = 0.0;
             out.terminated[i] = false;
             out.outcomes[i] = 0;
         } else {
-            let r = slot.env.step(action);
+            let r = rules.step(
+                &mut slot.state,
+                &mut strategy,
+                slot.robots.as_deref_mut(),
+                action,
+                None,
+            );
             slot.needs_reset = r.terminated;
             out.rewards[i] = r.reward.total;
             out.terminated[i] = r.terminated;
             out.outcomes[i] = outcome_code(r.outcome);
         }
         out.truncated[i] = false;
-        slot.env.observe(row);
+        rules.observe(&slot.state, row);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::Env;
 
     struct Buffers {
         obs: Vec<f32>,
@@ -353,6 +396,6 @@ mod tests {
             "the first observation of episode 1, the action ignored"
         );
         assert_eq!((b.rew[0], b.term[0], b.outcome[0]), (0.0, false, 0));
-        assert_eq!(batch.env(0).world().step, 0);
+        assert_eq!(batch.world(0).step, 0);
     }
 }

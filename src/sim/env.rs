@@ -5,8 +5,8 @@
 
 use super::capture::swept_min_distance_sq;
 use super::dynamics::{Dynamics, PointMass};
-use super::observation::ObservationSpec;
-use super::pursuit::{self, PursuitContext, PursuitStrategy};
+use super::observation::{ObservationScales, ObservationSpec};
+use super::pursuit::{Builtin, PursuitContext, PursuitStrategy};
 use super::reward::{
     is_surrounded, position_potential, pursuit_centre, sparse_reward, surround_reward,
     velocity_potential_at, RewardBreakdown,
@@ -106,33 +106,53 @@ struct Potentials {
     distances: [f64; MAX_PURSUERS],
 }
 
-/// One game of the scenario, generic over the agents' body (the point mass by default).
-pub struct Env<D: Dynamics = PointMass> {
+/// What every game of one scenario shares and never changes while playing: the scenario, the
+/// bodies, the strategy's context, the observation spec and the constants derived from them. A
+/// [`Env`] is one of these and one [`GameState`]; the batched core (`sim::batch`) keeps one of
+/// these for all its games.
+pub(crate) struct Rules<D: Dynamics = PointMass> {
     scenario: Scenario,
     evader_body: D,
     pursuer_body: D,
     ctx: PursuitContext,
     observation: ObservationSpec,
-    strategy: Box<dyn PursuitStrategy>,
+    scales: ObservationScales,
+    horizon_steps: u32,
+    min_play_steps: u32,
+    /// d of eq. 31 ([`Scenario::bias`]).
+    bias: f64,
+    /// n v_e,max dt, the denominator of r_m.
+    mobility_scale: f64,
+}
+
+/// What one game changes from step to step (a robot game also has its rigid-body world).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct GameState {
     world: World,
     start_distances: [f64; MAX_PURSUERS],
     potentials: Potentials,
     weights: PhaseWeights,
     outcome: Option<Outcome>,
     closest: f64,
-    horizon_steps: u32,
-    min_play_steps: u32,
-    drives: [Vec2; MAX_PURSUERS],
-    /// Robot scenarios: the rigid-body world that moves everyone instead of `D`.
-    robots: Option<RobotWorld>,
-    /// Robot scenarios: the velocity each robot is told to follow (evader first).
-    desired: [Vec2; MAX_PURSUERS + 1],
 }
 
-impl Env<PointMass> {
-    /// A game of the checked `scenario` with point-mass agents, in the start state of seed 0. The
-    /// reward uses the schedule's first-phase weights until [`Env::set_weights`] says otherwise.
-    pub fn new(scenario: &Scenario) -> Self {
+impl GameState {
+    pub(crate) fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub(crate) fn outcome(&self) -> Option<Outcome> {
+        self.outcome
+    }
+
+    pub(crate) fn closest_approach(&self) -> f64 {
+        self.closest
+    }
+}
+
+impl Rules<PointMass> {
+    /// The rules of the checked `scenario` with point-mass agents.
+    pub(crate) fn point_mass(scenario: &Scenario) -> Self {
         let p = &scenario.physics;
         let drag_per_mass = p.drag / p.mass;
         let evader = PointMass {
@@ -145,13 +165,12 @@ impl Env<PointMass> {
             drag_per_mass,
             max_speed: p.pursuer_max_speed,
         };
-        Env::with_bodies(scenario, evader, pursuer)
+        Rules::new(scenario, evader, pursuer)
     }
 }
 
-impl<D: Dynamics> Env<D> {
-    /// A game with the given bodies for the evader and the pursuers.
-    pub fn with_bodies(scenario: &Scenario, evader_body: D, pursuer_body: D) -> Self {
+impl<D: Dynamics> Rules<D> {
+    pub(crate) fn new(scenario: &Scenario, evader_body: D, pursuer_body: D) -> Self {
         let ctx = PursuitContext::new(
             scenario.arena.half_width,
             scenario.time.dt,
@@ -168,91 +187,57 @@ impl<D: Dynamics> Env<D> {
             pursuer_max_speed: pursuer_body.max_speed(),
             horizon: scenario.time.horizon,
         };
-        let weights = scenario.reward.schedule.first_weights();
-        let placeholder = World::new(
-            AgentState::default(),
-            &vec![AgentState::default(); scenario.pursuers],
-        );
-        let mut env = Env {
-            strategy: pursuit::build(scenario.strategy),
+        Rules {
             horizon_steps: scenario.horizon_steps(),
             min_play_steps: (scenario.time.min_play / scenario.time.dt).ceil() as u32,
+            bias: scenario.bias(),
+            mobility_scale: scenario.pursuers as f64 * evader_body.max_speed() * scenario.time.dt,
             scenario: scenario.clone(),
             evader_body,
             pursuer_body,
             ctx,
+            scales: observation.scales(),
             observation,
-            world: placeholder,
-            start_distances: [0.0; MAX_PURSUERS],
-            potentials: Potentials::default(),
-            weights,
-            outcome: None,
-            closest: f64::INFINITY,
-            drives: [Vec2::ZERO; MAX_PURSUERS],
-            robots: (scenario.physics.dynamics == DynamicsKind::DiffDrive)
-                .then(|| RobotWorld::new(scenario)),
-            desired: [Vec2::ZERO; MAX_PURSUERS + 1],
-        };
-        env.reset(0);
-        env
+        }
     }
 
-    pub fn scenario(&self) -> &Scenario {
+    pub(crate) fn scenario(&self) -> &Scenario {
         &self.scenario
     }
 
-    pub fn world(&self) -> &World {
-        &self.world
+    pub(crate) fn observation_size(&self) -> usize {
+        self.observation.size(self.scenario.pursuers)
     }
 
-    /// Robot scenarios: the rigid-body world (body radius, drive limits).
-    pub fn robots(&self) -> Option<&RobotWorld> {
-        self.robots.as_ref()
+    /// The robot world a game of these rules needs, if any.
+    pub(crate) fn robot_world(&self) -> Option<RobotWorld> {
+        (self.scenario.physics.dynamics == DynamicsKind::DiffDrive)
+            .then(|| RobotWorld::new(&self.scenario))
     }
 
-    /// The outcome, once the episode has ended.
-    pub fn outcome(&self) -> Option<Outcome> {
-        self.outcome
+    /// A state at rest at the origin with the schedule's first-phase weights; reset it before use.
+    pub(crate) fn placeholder_state(&self) -> GameState {
+        GameState {
+            world: World::new(
+                AgentState::default(),
+                &[AgentState::default(); MAX_PURSUERS][..self.scenario.pursuers],
+            ),
+            start_distances: [0.0; MAX_PURSUERS],
+            potentials: Potentials::default(),
+            weights: self.scenario.reward.schedule.first_weights(),
+            outcome: None,
+            closest: f64::INFINITY,
+        }
     }
 
-    pub fn is_done(&self) -> bool {
-        self.outcome.is_some()
-    }
-
-    /// The smallest evader-pursuer distance so far this episode (swept over steps).
-    pub fn closest_approach(&self) -> f64 {
-        self.closest
-    }
-
-    /// Length of the observation vector.
-    pub fn observation_size(&self) -> usize {
-        self.observation.size(self.world.pursuer_count())
-    }
-
-    pub fn observation_spec(&self) -> &ObservationSpec {
-        &self.observation
-    }
-
-    /// The weights the reward uses from now on (the schedule's current phase).
-    pub fn set_weights(&mut self, weights: PhaseWeights) {
-        self.weights = weights;
-    }
-
-    pub fn weights(&self) -> PhaseWeights {
-        self.weights
-    }
-
-    /// Starts a new episode from `seed`: positions uniform in the arena with every pursuer at least
-    /// the minimum start separation from the evader, everyone at rest. Robots are then moved
-    /// inside the walls by their radius, and get uniform headings drawn after the positions; a
-    /// pursuer that would overlap an earlier one is drawn again.
-    pub fn reset(&mut self, seed: u64) {
+    /// [`Env::reset`] on `st` (and its robot world).
+    pub(crate) fn reset(&self, st: &mut GameState, robots: Option<&mut RobotWorld>, seed: u64) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let l = self.scenario.arena.half_width;
         let min_sep = self.scenario.capture.min_start_separation;
         let uniform =
             |rng: &mut ChaCha8Rng| Vec2::new(rng.random_range(-l..=l), rng.random_range(-l..=l));
-        let radius = self.robots.as_ref().map(RobotWorld::body_radius);
+        let radius = robots.as_deref().map(RobotWorld::body_radius);
         let inside = |p: Vec2| match radius {
             Some(r) => Vec2::new(p.x.clamp(r - l, l - r), p.y.clamp(r - l, l - r)),
             None => p,
@@ -284,162 +269,206 @@ impl<D: Dynamics> Env<D> {
                 p.heading = heading(&mut rng);
             }
         }
-        self.set_world(World::new(evader, &pursuers[..n]));
+        self.set_world(st, robots, World::new(evader, &pursuers[..n]));
     }
 
-    /// Puts the game in a given state (time included) and clears the episode's bookkeeping; the
-    /// start distances of the fast-regime rule are taken from this state.
-    pub fn set_world(&mut self, world: World) {
-        self.put_world(world);
-        self.start_distances = self.potentials.distances;
-        self.closest = self.world.nearest_distance();
+    /// [`Env::set_world`] on `st`.
+    pub(crate) fn set_world(
+        &self,
+        st: &mut GameState,
+        robots: Option<&mut RobotWorld>,
+        world: World,
+    ) {
+        self.put_world(st, robots, world);
+        st.start_distances = st.potentials.distances;
+        st.closest = st.world.nearest_distance();
     }
 
-    /// Puts back a mid-episode state saved from this same episode (after [`Env::reset`] with its
-    /// seed): the start distances of the fast-regime rule are kept from that reset.
-    pub fn restore_mid_episode(&mut self, world: World) {
-        self.put_world(world);
-        self.closest = self.closest.min(self.world.nearest_distance());
+    /// [`Env::restore_mid_episode`] on `st`.
+    pub(crate) fn restore_mid_episode(
+        &self,
+        st: &mut GameState,
+        robots: Option<&mut RobotWorld>,
+        world: World,
+    ) {
+        self.put_world(st, robots, world);
+        st.closest = st.closest.min(st.world.nearest_distance());
     }
 
     /// Installs `world` as the current state with its potentials, the episode not yet ended.
-    fn put_world(&mut self, world: World) {
+    fn put_world(&self, st: &mut GameState, robots: Option<&mut RobotWorld>, world: World) {
         assert_eq!(
             world.pursuer_count(),
             self.scenario.pursuers,
             "pursuer count must match the scenario"
         );
-        self.world = world;
-        if let Some(robots) = &mut self.robots {
-            robots.load(&self.world);
+        st.world = world;
+        if let Some(robots) = robots {
+            robots.load(&st.world);
         }
-        self.potentials = self.potentials_of(&self.world);
-        self.outcome = None;
+        st.potentials = self.potentials_of(&st.world);
+        st.outcome = None;
     }
 
-    /// Writes the current observation into `out` (length [`Env::observation_size`]).
-    pub fn observe(&self, out: &mut [f32]) {
+    /// [`Env::observe`] of `st`.
+    pub(crate) fn observe(&self, st: &GameState, out: &mut [f32]) {
         // The distances of the current state are already cached with its potentials.
-        self.observation.encode_with_distances(
-            &self.world,
-            &self.potentials.distances,
-            &self.start_distances,
+        self.observation.encode_scaled(
+            &st.world,
+            &st.potentials.distances,
+            &st.start_distances,
+            &self.scales,
             out,
         );
     }
 
-    /// Advances the game one step with the evader's `action`. Panics if the episode has ended.
-    pub fn step(&mut self, action: Action) -> StepResult {
-        self.step_inner(action, None)
+    /// One step of `st` (see [`Env::step`] and [`Env::step_with_pursuers`]). The strategy is
+    /// consulted only when `pursuers` is `None`.
+    pub(crate) fn step<S: PursuitStrategy + ?Sized>(
+        &self,
+        st: &mut GameState,
+        strategy: &mut S,
+        robots: Option<&mut RobotWorld>,
+        action: Action,
+        pursuers: Option<&[Action]>,
+    ) -> StepResult {
+        match robots {
+            Some(robots) => self.step_robots(st, strategy, robots, action, pursuers),
+            None => {
+                let mut drives = [Vec2::ZERO; MAX_PURSUERS + 1];
+                self.decide(st, strategy, action, pursuers, &mut drives);
+                self.advance(st, &drives)
+            }
+        }
     }
 
-    /// Advances the game one step with the evader's `action` and each pursuer's drive chosen from
-    /// outside (one of the same five, in the scenario's action frame, scaled by the pursuers'
-    /// thrust) instead of the scenario's pursuit strategy. `pursuers` has one action per pursuer.
-    /// The reward is still the evader's. Panics if the episode has ended.
-    pub fn step_with_pursuers(&mut self, action: Action, pursuers: &[Action]) -> StepResult {
-        assert_eq!(
-            pursuers.len(),
-            self.world.pursuer_count(),
-            "one action per pursuer"
-        );
-        self.step_inner(action, Some(pursuers))
-    }
-
-    /// Writes pursuer `i`'s observation into `out` (length [`Env::pursuer_observation_size`]):
-    /// the relative layout seen from that pursuer (see [`ObservationSpec::encode_pursuer`]).
-    pub fn observe_pursuer(&self, i: usize, out: &mut [f32]) {
-        self.observation.encode_pursuer(&self.world, i, out);
-    }
-
-    /// Length of a pursuer's observation vector.
-    pub fn pursuer_observation_size(&self) -> usize {
-        self.observation.pursuer_size(self.world.pursuer_count())
-    }
-
-    fn step_inner(&mut self, action: Action, pursuers: Option<&[Action]>) -> StepResult {
+    /// The first half of a point-mass step: everyone's drive on the state s, the evader's first,
+    /// then each pursuer's (from the strategy when `pursuers` is `None`). Nobody moves yet.
+    pub(crate) fn decide<S: PursuitStrategy + ?Sized>(
+        &self,
+        st: &GameState,
+        strategy: &mut S,
+        action: Action,
+        pursuers: Option<&[Action]>,
+        drives: &mut [Vec2; MAX_PURSUERS + 1],
+    ) {
         assert!(
-            self.outcome.is_none(),
+            st.outcome.is_none(),
+            "step after the episode ended; call reset first"
+        );
+        let n = st.world.pursuer_count();
+        let frame = self.scenario.physics.action_frame;
+        drives[0] = action.drive(frame, st.world.evader.vel);
+        match pursuers {
+            None => strategy.drives(&st.world, &self.ctx, &mut drives[1..=n]),
+            Some(actions) => {
+                for ((d, a), p) in drives[1..=n]
+                    .iter_mut()
+                    .zip(actions)
+                    .zip(st.world.pursuers())
+                {
+                    *d = a.drive(frame, p.vel);
+                }
+            }
+        }
+    }
+
+    /// The second half of a point-mass step: everyone moves under the `drives` [`Rules::decide`]
+    /// chose on s, then the swept capture check, the outcome and the reward.
+    pub(crate) fn advance(
+        &self,
+        st: &mut GameState,
+        drives: &[Vec2; MAX_PURSUERS + 1],
+    ) -> StepResult {
+        let dt = self.scenario.time.dt;
+        let l = self.scenario.arena.half_width;
+        let n = st.world.pursuer_count();
+        // The positions of s, for the swept check.
+        let evader_before = st.world.evader.pos;
+        let mut before = [Vec2::ZERO; MAX_PURSUERS];
+        for (b, p) in before.iter_mut().zip(st.world.pursuers()) {
+            *b = p.pos;
+        }
+        self.evader_body
+            .advance(&mut st.world.evader, drives[0], dt, l);
+        for (p, drive) in st.world.pursuers_mut().iter_mut().zip(&drives[1..=n]) {
+            self.pursuer_body.advance(p, *drive, dt, l);
+        }
+        // Swept capture check over the step (eqs. 3-4).
+        let mut min_distance_sq = f64::INFINITY;
+        let evader_after = st.world.evader.pos;
+        for (p0, p1) in before[..n].iter().zip(st.world.pursuers()) {
+            let r0 = *p0 - evader_before;
+            let d = swept_min_distance_sq(r0, p1.pos - evader_after);
+            min_distance_sq = min_distance_sq.min(d);
+        }
+        self.finish(st, min_distance_sq)
+    }
+
+    /// A robot step: everyone's desired velocity on s, then the rigid-body world moves them.
+    fn step_robots<S: PursuitStrategy + ?Sized>(
+        &self,
+        st: &mut GameState,
+        strategy: &mut S,
+        robots: &mut RobotWorld,
+        action: Action,
+        pursuers: Option<&[Action]>,
+    ) -> StepResult {
+        assert!(
+            st.outcome.is_none(),
             "step after the episode ended; call reset first"
         );
         let dt = self.scenario.time.dt;
         let l = self.scenario.arena.half_width;
-        let before = self.world;
-        let n = before.pursuer_count();
-
-        // Everyone decides on the state s, then everyone moves.
+        let n = st.world.pursuer_count();
         let frame = self.scenario.physics.action_frame;
-        let evader_drive = action.drive(frame, before.evader.vel);
-        let min_distance_sq = if let Some(robots) = &mut self.robots {
-            // The evader's desired velocity is the one the point-mass game would reach after this
-            // step under the same drive, so a point-mass policy drives a robot unchanged; pursuers
-            // driven from outside are treated the same way.
-            let mut ghost = before.evader;
-            self.evader_body.advance(&mut ghost, evader_drive, dt, l);
-            self.desired[0] = ghost.vel;
-            match pursuers {
-                None => {
-                    self.strategy
-                        .desired_velocities(&before, &self.ctx, &mut self.desired[1..=n])
-                }
-                Some(actions) => {
-                    for (k, (a, p)) in actions.iter().zip(before.pursuers()).enumerate() {
-                        let mut ghost = *p;
-                        self.pursuer_body
-                            .advance(&mut ghost, a.drive(frame, p.vel), dt, l);
-                        self.desired[k + 1] = ghost.vel;
-                    }
+        let evader_drive = action.drive(frame, st.world.evader.vel);
+        // The evader's desired velocity is the one the point-mass game would reach after this
+        // step under the same drive, so a point-mass policy drives a robot unchanged; pursuers
+        // driven from outside are treated the same way.
+        let mut desired = [Vec2::ZERO; MAX_PURSUERS + 1];
+        let mut ghost = st.world.evader;
+        self.evader_body.advance(&mut ghost, evader_drive, dt, l);
+        desired[0] = ghost.vel;
+        match pursuers {
+            None => strategy.desired_velocities(&st.world, &self.ctx, &mut desired[1..=n]),
+            Some(actions) => {
+                for (k, (a, p)) in actions.iter().zip(st.world.pursuers()).enumerate() {
+                    let mut ghost = *p;
+                    self.pursuer_body
+                        .advance(&mut ghost, a.drive(frame, p.vel), dt, l);
+                    desired[k + 1] = ghost.vel;
                 }
             }
-            robots.step(&mut self.world, &self.desired[..=n])
-        } else {
-            match pursuers {
-                None => self
-                    .strategy
-                    .drives(&before, &self.ctx, &mut self.drives[..n]),
-                Some(actions) => {
-                    for ((d, a), p) in self.drives[..n]
-                        .iter_mut()
-                        .zip(actions)
-                        .zip(before.pursuers())
-                    {
-                        *d = a.drive(frame, p.vel);
-                    }
-                }
-            }
-            self.evader_body
-                .advance(&mut self.world.evader, evader_drive, dt, l);
-            for (p, drive) in self.world.pursuers_mut().iter_mut().zip(&self.drives[..n]) {
-                self.pursuer_body.advance(p, *drive, dt, l);
-            }
-            // Swept capture check over the step (eqs. 3-4).
-            let mut min_distance_sq = f64::INFINITY;
-            for (p0, p1) in before.pursuers().iter().zip(self.world.pursuers()) {
-                let r0 = p0.pos - before.evader.pos;
-                let d = swept_min_distance_sq(r0, p1.pos - self.world.evader.pos);
-                min_distance_sq = min_distance_sq.min(d);
-            }
-            min_distance_sq
-        };
-        self.world.step += 1;
-        self.world.time = self.world.step as f64 * dt;
-        let min_distance = min_distance_sq.sqrt();
-        self.closest = self.closest.min(min_distance);
+        }
+        let min_distance_sq = robots.step(&mut st.world, &desired[..=n]);
+        self.finish(st, min_distance_sq)
+    }
 
-        let after = self.potentials_of(&self.world);
+    /// After everyone moved: the clock, the closest approach, the potentials of s', the outcome
+    /// and the reward.
+    fn finish(&self, st: &mut GameState, min_distance_sq: f64) -> StepResult {
+        let dt = self.scenario.time.dt;
+        let n = st.world.pursuer_count();
+        st.world.step += 1;
+        st.world.time = st.world.step as f64 * dt;
+        let min_distance = min_distance_sq.sqrt();
+        st.closest = st.closest.min(min_distance);
+
+        let after = self.potentials_of(&st.world);
         let outcome = if min_distance <= self.scenario.capture.radius {
             Some(Outcome::Captured)
         } else {
             match self.scenario.regime {
-                Regime::Slow => (self.world.step >= self.horizon_steps).then_some(Outcome::Escaped),
+                Regime::Slow => (st.world.step >= self.horizon_steps).then_some(Outcome::Escaped),
                 Regime::Fast => {
                     let farther = after.distances[..n]
                         .iter()
-                        .zip(&self.start_distances[..n])
+                        .zip(&st.start_distances[..n])
                         .all(|(now, start)| now > start);
-                    if self.world.step >= self.min_play_steps && farther {
+                    if st.world.step >= self.min_play_steps && farther {
                         Some(Outcome::Escaped)
-                    } else if self.world.step >= self.horizon_steps {
+                    } else if st.world.step >= self.horizon_steps {
                         Some(Outcome::Timeout)
                     } else {
                         None
@@ -447,9 +476,9 @@ impl<D: Dynamics> Env<D> {
                 }
             }
         };
-        let reward = self.reward(&self.potentials, &after, outcome);
-        self.potentials = after;
-        self.outcome = outcome;
+        let reward = self.reward(st, &after, outcome);
+        st.potentials = after;
+        st.outcome = outcome;
         StepResult {
             reward,
             outcome,
@@ -477,15 +506,17 @@ impl<D: Dynamics> Env<D> {
         pot
     }
 
-    /// Every term of eqs. 21-31 for the transition from `before` to `after`.
+    /// Every term of eqs. 21-31 for the transition from `st`'s cached potentials (s) to `after`
+    /// (s', whose world `st` now holds).
     fn reward(
         &self,
-        before: &Potentials,
+        st: &GameState,
         after: &Potentials,
         outcome: Option<Outcome>,
     ) -> RewardBreakdown {
+        let before = &st.potentials;
         let r = &self.scenario.reward;
-        let n = self.world.pursuer_count();
+        let n = st.world.pursuer_count();
         let (r_g, r_v) = match r.shaping {
             // eqs. 23, 26: r = -sum_i (U^i(s') - U^i(s))
             Shaping::Difference => (
@@ -508,14 +539,14 @@ impl<D: Dynamics> Env<D> {
         let r_c = sparse_reward(outcome, r.fail_penalty, r.success_bonus); // eq. 21
         let r_ce = after.centre_distance - before.centre_distance; // eq. 28
         let r_su = surround_reward(
-            is_surrounded(self.world.evader.pos, self.world.pursuers()),
+            is_surrounded(st.world.evader.pos, st.world.pursuers()),
             r.surround_weight,
         ); // eqs. 29-30
         let r_m = if self.scenario.regime == Regime::Fast {
             let opening: f64 = (0..n)
                 .map(|i| after.distances[i] - before.distances[i])
                 .sum();
-            opening / (n as f64 * self.evader_body.max_speed() * self.scenario.time.dt)
+            opening / self.mobility_scale
         } else {
             0.0
         };
@@ -526,12 +557,168 @@ impl<D: Dynamics> Env<D> {
             r_ce,
             r_su,
             r_m,
-            bias: self.scenario.bias(),
-            theta: self.weights.theta,
-            mobility_weight: self.weights.mobility,
+            bias: self.bias,
+            theta: st.weights.theta,
+            mobility_weight: st.weights.mobility,
             total: 0.0,
         };
         breakdown.total = breakdown.weighted_total(); // eq. 31
         breakdown
+    }
+}
+
+/// One game of the scenario, generic over the agents' body (the point mass by default): the
+/// scenario's [`Rules`] and one [`GameState`].
+pub struct Env<D: Dynamics = PointMass> {
+    rules: Rules<D>,
+    strategy: Builtin,
+    state: GameState,
+    /// Robot scenarios: the rigid-body world that moves everyone instead of `D`.
+    robots: Option<RobotWorld>,
+}
+
+impl Env<PointMass> {
+    /// A game of the checked `scenario` with point-mass agents, in the start state of seed 0. The
+    /// reward uses the schedule's first-phase weights until [`Env::set_weights`] says otherwise.
+    pub fn new(scenario: &Scenario) -> Self {
+        Env::from_rules(Rules::point_mass(scenario))
+    }
+}
+
+impl<D: Dynamics> Env<D> {
+    /// A game with the given bodies for the evader and the pursuers.
+    pub fn with_bodies(scenario: &Scenario, evader_body: D, pursuer_body: D) -> Self {
+        Env::from_rules(Rules::new(scenario, evader_body, pursuer_body))
+    }
+
+    fn from_rules(rules: Rules<D>) -> Self {
+        let mut env = Env {
+            strategy: Builtin::new(rules.scenario.strategy),
+            state: rules.placeholder_state(),
+            robots: rules.robot_world(),
+            rules,
+        };
+        env.reset(0);
+        env
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.rules.scenario
+    }
+
+    pub fn world(&self) -> &World {
+        &self.state.world
+    }
+
+    /// Robot scenarios: the rigid-body world (body radius, drive limits).
+    pub fn robots(&self) -> Option<&RobotWorld> {
+        self.robots.as_ref()
+    }
+
+    /// The outcome, once the episode has ended.
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.state.outcome
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.state.outcome.is_some()
+    }
+
+    /// The smallest evader-pursuer distance so far this episode (swept over steps).
+    pub fn closest_approach(&self) -> f64 {
+        self.state.closest
+    }
+
+    /// Length of the observation vector.
+    pub fn observation_size(&self) -> usize {
+        self.rules
+            .observation
+            .size(self.state.world.pursuer_count())
+    }
+
+    pub fn observation_spec(&self) -> &ObservationSpec {
+        &self.rules.observation
+    }
+
+    /// The weights the reward uses from now on (the schedule's current phase).
+    pub fn set_weights(&mut self, weights: PhaseWeights) {
+        self.state.weights = weights;
+    }
+
+    pub fn weights(&self) -> PhaseWeights {
+        self.state.weights
+    }
+
+    /// Starts a new episode from `seed`: positions uniform in the arena with every pursuer at least
+    /// the minimum start separation from the evader, everyone at rest. Robots are then moved
+    /// inside the walls by their radius, and get uniform headings drawn after the positions; a
+    /// pursuer that would overlap an earlier one is drawn again.
+    pub fn reset(&mut self, seed: u64) {
+        self.rules
+            .reset(&mut self.state, self.robots.as_mut(), seed);
+    }
+
+    /// Puts the game in a given state (time included) and clears the episode's bookkeeping; the
+    /// start distances of the fast-regime rule are taken from this state.
+    pub fn set_world(&mut self, world: World) {
+        self.rules
+            .set_world(&mut self.state, self.robots.as_mut(), world);
+    }
+
+    /// Puts back a mid-episode state saved from this same episode (after [`Env::reset`] with its
+    /// seed): the start distances of the fast-regime rule are kept from that reset.
+    pub fn restore_mid_episode(&mut self, world: World) {
+        self.rules
+            .restore_mid_episode(&mut self.state, self.robots.as_mut(), world);
+    }
+
+    /// Writes the current observation into `out` (length [`Env::observation_size`]).
+    pub fn observe(&self, out: &mut [f32]) {
+        self.rules.observe(&self.state, out);
+    }
+
+    /// Advances the game one step with the evader's `action`. Panics if the episode has ended.
+    pub fn step(&mut self, action: Action) -> StepResult {
+        self.rules.step(
+            &mut self.state,
+            &mut self.strategy,
+            self.robots.as_mut(),
+            action,
+            None,
+        )
+    }
+
+    /// Advances the game one step with the evader's `action` and each pursuer's drive chosen from
+    /// outside (one of the same five, in the scenario's action frame, scaled by the pursuers'
+    /// thrust) instead of the scenario's pursuit strategy. `pursuers` has one action per pursuer.
+    /// The reward is still the evader's. Panics if the episode has ended.
+    pub fn step_with_pursuers(&mut self, action: Action, pursuers: &[Action]) -> StepResult {
+        assert_eq!(
+            pursuers.len(),
+            self.state.world.pursuer_count(),
+            "one action per pursuer"
+        );
+        self.rules.step(
+            &mut self.state,
+            &mut self.strategy,
+            self.robots.as_mut(),
+            action,
+            Some(pursuers),
+        )
+    }
+
+    /// Writes pursuer `i`'s observation into `out` (length [`Env::pursuer_observation_size`]):
+    /// the relative layout seen from that pursuer (see [`ObservationSpec::encode_pursuer`]).
+    pub fn observe_pursuer(&self, i: usize, out: &mut [f32]) {
+        self.rules
+            .observation
+            .encode_pursuer(&self.state.world, i, out);
+    }
+
+    /// Length of a pursuer's observation vector.
+    pub fn pursuer_observation_size(&self) -> usize {
+        self.rules
+            .observation
+            .pursuer_size(self.state.world.pursuer_count())
     }
 }

@@ -19,6 +19,17 @@ pub struct ObservationSpec {
     pub horizon: f64,
 }
 
+/// An [`ObservationSpec`]'s normalising reciprocals: 1/L, 1/(2L), 1/v_e,max, 1/v_p,max and
+/// 1/(v_e,max + v_p,max).
+#[derive(Debug, Clone, Copy)]
+pub struct ObservationScales {
+    pub inv_l: f64,
+    pub inv_width: f64,
+    pub inv_ve: f64,
+    pub inv_vp: f64,
+    pub inv_rel_speed: f64,
+}
+
 impl ObservationSpec {
     /// Length of the vector for `n` pursuers.
     pub fn size(&self, n: usize) -> usize {
@@ -37,6 +48,20 @@ impl ObservationSpec {
         self.encode_with_distances(world, &distances, &distances, out);
     }
 
+    /// The reciprocals the encoder multiplies by, for [`ObservationSpec::encode_scaled`].
+    pub fn scales(&self) -> ObservationScales {
+        // Multiplying by reciprocals: a step encodes about twenty numbers, and divisions would
+        // dominate the cost. The rounding difference vanishes in the conversion to f32.
+        let inv_l = 1.0 / self.half_width;
+        ObservationScales {
+            inv_l,
+            inv_width: 0.5 * inv_l,
+            inv_ve: 1.0 / self.evader_max_speed,
+            inv_vp: 1.0 / self.pursuer_max_speed,
+            inv_rel_speed: 1.0 / (self.evader_max_speed + self.pursuer_max_speed),
+        }
+    }
+
     /// [`ObservationSpec::encode`] with the evader-pursuer distances, now and at the episode's
     /// start, already known.
     pub fn encode_with_distances(
@@ -46,12 +71,27 @@ impl ObservationSpec {
         start_distances: &[f64; MAX_PURSUERS],
         out: &mut [f32],
     ) {
-        // Multiplying by reciprocals: a step encodes about twenty numbers, and divisions would
-        // dominate the cost. The rounding difference vanishes in the conversion to f32.
+        self.encode_scaled(world, distances, start_distances, &self.scales(), out);
+    }
+
+    /// [`ObservationSpec::encode_with_distances`] with this spec's [`ObservationSpec::scales`]
+    /// computed once beforehand (the same numbers, so the same observation).
+    pub fn encode_scaled(
+        &self,
+        world: &World,
+        distances: &[f64; MAX_PURSUERS],
+        start_distances: &[f64; MAX_PURSUERS],
+        scales: &ObservationScales,
+        out: &mut [f32],
+    ) {
         let l = self.half_width;
-        let inv_l = 1.0 / l;
-        let inv_width = 0.5 * inv_l;
-        let inv_ve = 1.0 / self.evader_max_speed;
+        let ObservationScales {
+            inv_l,
+            inv_width,
+            inv_ve,
+            inv_vp,
+            inv_rel_speed,
+        } = *scales;
         let e = &world.evader;
         let mut k = 0;
         let mut put = |v: f64| {
@@ -79,7 +119,6 @@ impl ObservationSpec {
         match self.layout {
             ObservationLayout::Paper => {
                 // eqs. 17-19: [x_e, y_e, v_ex, v_ey, then each pursuer's], normalised.
-                let inv_vp = 1.0 / self.pursuer_max_speed;
                 put(e.pos.x * inv_l);
                 put(e.pos.y * inv_l);
                 put(e.vel.x * inv_ve);
@@ -100,7 +139,6 @@ impl ObservationSpec {
                 put((l - e.pos.y) * inv_width);
                 put((e.pos.y + l) * inv_width);
                 let pursuers = world.pursuers();
-                let inv_rel_speed = 1.0 / (self.evader_max_speed + self.pursuer_max_speed);
                 for &i in &order[..n] {
                     let p = &pursuers[i];
                     let dp: Vec2 = p.pos - e.pos;

@@ -2,7 +2,7 @@
 
 use super::dynamics::Dynamics;
 use super::vec2::Vec2;
-use super::voronoi::voronoi_cell;
+use super::voronoi::with_voronoi_cell;
 use super::world::{AgentState, World};
 use crate::scenario::{StrategyKind, MAX_PURSUERS};
 
@@ -110,6 +110,39 @@ pub fn build(kind: StrategyKind) -> Box<dyn PursuitStrategy> {
     }
 }
 
+/// One of the built-in strategies by value, dispatched without a virtual call. None of them keeps
+/// anything between steps, so one value can serve any number of games of a scenario.
+#[derive(Debug, Clone, Copy)]
+pub enum Builtin {
+    Pure(Pure),
+    Intercept(Intercept),
+    Encircle(Encircle),
+    Voronoi(VoronoiPursuit),
+}
+
+impl Builtin {
+    /// The strategy a scenario names, as [`build`] makes it.
+    pub fn new(kind: StrategyKind) -> Self {
+        match kind {
+            StrategyKind::Pure => Builtin::Pure(Pure),
+            StrategyKind::Intercept => Builtin::Intercept(Intercept),
+            StrategyKind::Encircle => Builtin::Encircle(Encircle::default()),
+            StrategyKind::Voronoi => Builtin::Voronoi(VoronoiPursuit),
+        }
+    }
+}
+
+impl PursuitStrategy for Builtin {
+    fn targets(&mut self, world: &World, ctx: &PursuitContext, targets: &mut [Vec2]) {
+        match self {
+            Builtin::Pure(s) => s.targets(world, ctx, targets),
+            Builtin::Intercept(s) => s.targets(world, ctx, targets),
+            Builtin::Encircle(s) => s.targets(world, ctx, targets),
+            Builtin::Voronoi(s) => s.targets(world, ctx, targets),
+        }
+    }
+}
+
 /// Pure pursuit: every pursuer heads for the evader's current position.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct Pure;
@@ -200,9 +233,9 @@ impl PursuitStrategy for VoronoiPursuit {
             *s = p.pos;
         }
         let sites = &sites[..=pursuers.len()];
-        let cell = voronoi_cell(sites, 0, ctx.half_width);
-        let centroid = cell.centroid();
-        let bordering = cell.bisector_mask();
+        let (centroid, bordering) = with_voronoi_cell(sites, 0, ctx.half_width, |cell| {
+            (cell.centroid(), cell.bisector_mask())
+        });
         for (i, p) in pursuers.iter().enumerate() {
             // Close to the evader, the centroid and the evader nearly coincide; aim at the evader
             // itself so the last metres are not spent on a shrinking cell.

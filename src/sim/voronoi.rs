@@ -44,8 +44,25 @@ impl ConvexPolygon {
         self.len < 3
     }
 
+    /// A polygon with no vertices, to be written by [`ConvexPolygon::clip_into`].
+    fn blank() -> Self {
+        ConvexPolygon {
+            vertices: [Vec2::ZERO; CAPACITY],
+            tags: [WALL; CAPACITY],
+            len: 0,
+        }
+    }
+
     /// Keeps the part where `normal . x <= offset`; the new edge along the cut is tagged `tag`.
     pub fn clip(&mut self, normal: Vec2, offset: f64, tag: u8) {
+        let before = *self;
+        before.clip_into(normal, offset, tag, self);
+    }
+
+    /// Writes into `out` the part of `self` where `normal . x <= offset`, the new edge along the
+    /// cut tagged `tag`, and returns true; returns false, leaving `out` alone, when the half-plane
+    /// holds all of `self` (then the cut polygon is `self` itself).
+    fn clip_into(&self, normal: Vec2, offset: f64, tag: u8, out: &mut ConvexPolygon) -> bool {
         let n = self.len;
         let mut side = [0.0f64; CAPACITY];
         let mut any_outside = false;
@@ -55,10 +72,8 @@ impl ConvexPolygon {
         }
         // Most cuts by a far site miss the polygon entirely: nothing to do.
         if !any_outside {
-            return;
+            return false;
         }
-        let mut out_v = [Vec2::ZERO; CAPACITY];
-        let mut out_t = [WALL; CAPACITY];
         let mut m = 0;
         for i in 0..n {
             let j = if i + 1 == n { 0 } else { i + 1 };
@@ -67,33 +82,32 @@ impl ConvexPolygon {
             let edge_tag = self.tags[i];
             if sa <= 0.0 {
                 // `a` is kept; the edge leaving it keeps its tag whether or not it is cut short.
-                out_v[m] = a;
-                out_t[m] = edge_tag;
+                out.vertices[m] = a;
+                out.tags[m] = edge_tag;
                 m += 1;
                 if sb > 0.0 {
                     // Leaving the half-plane: the cut edge starts at the crossing.
-                    out_v[m] = a + (b - a) * (sa / (sa - sb));
-                    out_t[m] = tag;
+                    out.vertices[m] = a + (b - a) * (sa / (sa - sb));
+                    out.tags[m] = tag;
                     m += 1;
                 }
             } else if sb <= 0.0 {
                 // Entering the half-plane: the crossing continues the original edge towards `b`.
-                out_v[m] = a + (b - a) * (sa / (sa - sb));
-                out_t[m] = edge_tag;
+                out.vertices[m] = a + (b - a) * (sa / (sa - sb));
+                out.tags[m] = edge_tag;
                 m += 1;
             }
         }
-        self.vertices[..m].copy_from_slice(&out_v[..m]);
-        self.tags[..m].copy_from_slice(&out_t[..m]);
-        self.len = m;
+        out.len = m;
+        true
     }
 
     /// Signed area (positive for counter-clockwise), shoelace formula.
     pub fn area(&self) -> f64 {
         let v = self.vertices();
         let mut a = 0.0;
-        for i in 0..v.len() {
-            a += v[i].cross(v[(i + 1) % v.len()]);
+        for (i, p) in v.iter().enumerate() {
+            a += p.cross(next_vertex(v, i));
         }
         a * 0.5
     }
@@ -103,8 +117,8 @@ impl ConvexPolygon {
         let v = self.vertices();
         let mut c = Vec2::ZERO;
         let mut a = 0.0;
-        for i in 0..v.len() {
-            let (p, q) = (v[i], v[(i + 1) % v.len()]);
+        for (i, &p) in v.iter().enumerate() {
+            let q = next_vertex(v, i);
             let w = p.cross(q);
             a += w;
             c += (p + q) * w;
@@ -150,10 +164,33 @@ impl ConvexPolygon {
     }
 }
 
+/// The vertex after `v[i]`, going round (a comparison instead of a remainder's division).
+#[inline]
+fn next_vertex(v: &[Vec2], i: usize) -> Vec2 {
+    if i + 1 == v.len() {
+        v[0]
+    } else {
+        v[i + 1]
+    }
+}
+
 /// The Voronoi cell of `sites[index]` among `sites`, clipped to the arena. Edges on the bisector with
 /// site `j` carry tag `j`.
 pub fn voronoi_cell(sites: &[Vec2], index: usize, half_width: f64) -> ConvexPolygon {
-    let mut cell = ConvexPolygon::square(half_width);
+    with_voronoi_cell(sites, index, half_width, |cell| *cell)
+}
+
+/// Hands [`voronoi_cell`]'s polygon to `f` where it was built, without copying it out. The cuts
+/// alternate between two buffers, so no cut copies the polygon either.
+pub fn with_voronoi_cell<R>(
+    sites: &[Vec2],
+    index: usize,
+    half_width: f64,
+    f: impl FnOnce(&ConvexPolygon) -> R,
+) -> R {
+    let mut a = ConvexPolygon::square(half_width);
+    let mut b = ConvexPolygon::blank();
+    let (mut front, mut back) = (&mut a, &mut b);
     let me = sites[index];
     for (j, &other) in sites.iter().enumerate() {
         if j == index || other == me {
@@ -162,7 +199,9 @@ pub fn voronoi_cell(sites: &[Vec2], index: usize, half_width: f64) -> ConvexPoly
         // Points no farther from `me` than from `other`: 2 x.(other - me) <= |other|^2 - |me|^2.
         let normal = other - me;
         let offset = 0.5 * (other.norm_sq() - me.norm_sq());
-        cell.clip(normal, offset, j as u8);
+        if front.clip_into(normal, offset, j as u8, back) {
+            std::mem::swap(&mut front, &mut back);
+        }
     }
-    cell
+    f(front)
 }
