@@ -788,7 +788,7 @@ fn decisions_hold_their_action_in_training_and_in_play() {
                 &mut rng,
             );
             if step > 0 && Some(a) != last {
-                if step % 3 == 0 {
+                if step.is_multiple_of(3) {
                     changes_on_decision += 1;
                 } else {
                     changes_off_decision += 1;
@@ -835,7 +835,7 @@ fn decisions_hold_their_action_in_training_and_in_play() {
             ActMode::Greedy,
             &mut rng,
         );
-        if step % 3 != 0 {
+        if !step.is_multiple_of(3) {
             assert_eq!(Some(a), last, "step {step}");
         }
         last = Some(a);
