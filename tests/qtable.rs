@@ -660,7 +660,7 @@ fn held_decisions_update_once_per_decision_by_hand() {
             ActMode::Greedy,
             &mut rng,
         );
-        if step % 3 != 0 {
+        if !step.is_multiple_of(3) {
             assert_eq!(Some(a), held, "step {step}");
         }
         held = Some(a);
