@@ -21,19 +21,20 @@ pub struct ConvexPolygon {
 impl ConvexPolygon {
     /// The square `[-half_width, half_width]^2`.
     pub fn square(half_width: f64) -> Self {
-        let h = half_width;
-        let mut p = ConvexPolygon {
-            vertices: [Vec2::ZERO; CAPACITY],
-            tags: [WALL; CAPACITY],
-            len: 4,
-        };
-        p.vertices[..4].copy_from_slice(&[
-            Vec2::new(-h, -h),
-            Vec2::new(h, -h),
-            Vec2::new(h, h),
-            Vec2::new(-h, h),
-        ]);
+        let mut p = ConvexPolygon::blank();
+        p.make_square(half_width);
         p
+    }
+
+    /// Turns `self` into [`ConvexPolygon::square`] in place.
+    fn make_square(&mut self, half_width: f64) {
+        let h = half_width;
+        self.vertices[0] = Vec2::new(-h, -h);
+        self.vertices[1] = Vec2::new(h, -h);
+        self.vertices[2] = Vec2::new(h, h);
+        self.vertices[3] = Vec2::new(-h, h);
+        self.tags[..4].fill(WALL);
+        self.len = 4;
     }
 
     pub fn vertices(&self) -> &[Vec2] {
@@ -188,7 +189,8 @@ pub fn with_voronoi_cell<R>(
     half_width: f64,
     f: impl FnOnce(&ConvexPolygon) -> R,
 ) -> R {
-    let mut a = ConvexPolygon::square(half_width);
+    let mut a = ConvexPolygon::blank();
+    a.make_square(half_width);
     let mut b = ConvexPolygon::blank();
     let (mut front, mut back) = (&mut a, &mut b);
     let me = sites[index];
