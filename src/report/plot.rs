@@ -443,8 +443,9 @@ impl Figure for SuccessVsPursuers<'_> {
                     .map(|p| Circle::new((p.0, p.1), 4, colour.filled())),
             )?;
         }
-        // Success usually falls as pursuers are added, leaving the upper right free.
-        legend_style(&mut chart, SeriesLabelPosition::UpperRight)
+        // Success usually falls as pursuers are added, leaving the right free, except at the top,
+        // where a ceiling such as the planner's stays at 1.
+        legend_style(&mut chart, SeriesLabelPosition::MiddleRight)
     }
 }
 
