@@ -3,7 +3,7 @@
 # preset (same seed, same budget), the hand-written `flee` and the `planner` ceiling on 1000
 # held-out episodes that no setting was chosen on (seed base 2000000).
 #
-#   data/study/ship-tuned.sh                 # both cores, about 25 min
+#   data/study/ship-tuned.sh                 # both cores, about 12 min
 #   SLOW_STEPS=500000 FAST_STEPS=500000 PAPER_STEPS=500000 data/study/ship-tuned.sh  # quicker
 #
 # Run folders go to data/runs/tuned/ (git-ignored); the table goes to
