@@ -15,6 +15,9 @@ use evasion::sim::{Action, Env, World};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+#[path = "support/held_play.rs"]
+mod held_play;
+
 /// A world for percepts where the learner only reads the observation.
 fn dummy_world() -> World {
     let s = Scenario::load("slow-3").unwrap();
@@ -819,30 +822,7 @@ fn decisions_hold_their_action_in_training_and_in_play() {
     // Greedy play of the saved policy: a change of action only at a decision step.
     let file = dqn.policy(ScenarioFacts::of(&s), Provenance::default());
     let mut greedy = evasion::learners::agent_from_policy(&file, &s, "test").unwrap();
-    let mut env = Env::new(&s);
-    env.reset(eval_episode_seed(7, 0));
-    let mut obs = vec![0.0; s.observation_size()];
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut last: Option<Action> = None;
-    for _ in 0..200 {
-        env.observe(&mut obs);
-        let step = env.world().step;
-        let a = greedy.act(
-            &Percept {
-                observation: &obs,
-                world: env.world(),
-            },
-            ActMode::Greedy,
-            &mut rng,
-        );
-        if !step.is_multiple_of(3) {
-            assert_eq!(Some(a), last, "step {step}");
-        }
-        last = Some(a);
-        if env.step(a).terminated {
-            break;
-        }
-    }
+    held_play::assert_greedy_holds(greedy.as_mut(), &s, eval_episode_seed(7, 0), 3, 200);
 }
 
 /// Kill-and-resume with decisions in progress (splits at 1500 and 1501 land inside a decision

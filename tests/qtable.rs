@@ -16,6 +16,9 @@ use evasion::train::Trainer;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+#[path = "support/held_play.rs"]
+mod held_play;
+
 /// A placeholder world for percepts of toy tasks: the learner reads only the observation.
 fn dummy_world() -> World {
     World::new(AgentState::default(), &[AgentState::default()])
@@ -644,28 +647,5 @@ fn held_decisions_update_once_per_decision_by_hand() {
         .learner
         .policy(ScenarioFacts::of(&s), Provenance::default());
     let mut greedy = QTable::from_policy(&file, &s, "test").unwrap();
-    let mut env = Env::new(&s);
-    env.reset(eval_episode_seed(2, 0));
-    let mut obs = vec![0.0; s.observation_size()];
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut held: Option<Action> = None;
-    for _ in 0..150 {
-        env.observe(&mut obs);
-        let step = env.world().step;
-        let a = greedy.act(
-            &Percept {
-                observation: &obs,
-                world: env.world(),
-            },
-            ActMode::Greedy,
-            &mut rng,
-        );
-        if !step.is_multiple_of(3) {
-            assert_eq!(Some(a), held, "step {step}");
-        }
-        held = Some(a);
-        if env.step(a).terminated {
-            break;
-        }
-    }
+    held_play::assert_greedy_holds(&mut greedy, &s, eval_episode_seed(2, 0), 3, 150);
 }
