@@ -12,11 +12,14 @@
 //! into that many contiguous chunks stepped on a private rayon pool; the results do not depend on
 //! the thread count, since each env only touches its own state and rows.
 
+use super::block::{Block, Stepped, Workspace};
+use super::dynamics::PointMass;
 use super::env::{Action, GameState, Rules};
+use super::lanes::WIDTH;
 use super::pursuit::Builtin;
 use super::robot::RobotWorld;
 use super::world::{Outcome, World};
-use crate::scenario::Scenario;
+use crate::scenario::{PhaseWeights, Scenario};
 use crate::seeds::stream_episode_seed;
 use rayon::prelude::*;
 
@@ -30,25 +33,59 @@ pub fn outcome_code(outcome: Option<Outcome>) -> u8 {
     }
 }
 
-/// One env of the batch: its game state and its seed stream. Everything the games share (the
-/// scenario, bodies, constants, strategy) lives once in the [`BatchEnv`].
-struct Slot {
-    state: GameState,
+/// One env's seed stream.
+#[derive(Debug, Clone, Copy)]
+struct Stream {
     seed: u64,
     episode: u64,
     /// The last step ended the episode: the next step resets instead (next-step autoreset).
     needs_reset: bool,
-    /// Robot scenarios: this game's rigid-body world.
-    robots: Option<Box<RobotWorld>>,
 }
 
-impl Slot {
-    fn start(&mut self, rules: &Rules, seed: u64) {
-        self.seed = seed;
-        self.episode = 0;
-        rules.reset(&mut self.state, self.robots.as_deref_mut(), seed);
-        self.needs_reset = false;
+impl Stream {
+    fn start(seed: u64) -> Stream {
+        Stream {
+            seed,
+            episode: 0,
+            needs_reset: false,
+        }
     }
+
+    /// The seed of the stream's next episode.
+    fn next_episode(&mut self) -> u64 {
+        self.episode += 1;
+        self.needs_reset = false;
+        stream_episode_seed(self.seed, self.episode)
+    }
+}
+
+/// [`WIDTH`] point-mass envs stepped together (`sim::block`), each with its seed stream.
+struct Lanes {
+    block: Block,
+    streams: [Stream; WIDTH],
+}
+
+impl Lanes {
+    /// Resets lane `lane` from `seed` through the scalar reset, with `scratch` as its workspace.
+    fn reset_lane(&mut self, rules: &Rules, scratch: &mut GameState, lane: usize, seed: u64) {
+        rules.reset(scratch, None, seed);
+        self.block.load(lane, scratch);
+    }
+}
+
+/// A robot env: its game state, its rigid-body world and its seed stream.
+struct Slot {
+    state: GameState,
+    robots: Box<RobotWorld>,
+    stream: Stream,
+}
+
+/// The games of a batch. Point-mass games are stepped [`WIDTH`] at a time, structure of arrays; the
+/// last group is padded with games that play on unseen. Robot games step one by one, each in its
+/// own rigid-body world.
+enum Games {
+    Lanes(Vec<Lanes>),
+    Robots(Vec<Slot>),
 }
 
 /// The caller's output buffers for one batched call, one row or entry per env.
@@ -75,16 +112,36 @@ impl BatchOutput<'_> {
         assert_eq!(self.truncated.len(), n, "truncated: one per env");
         assert_eq!(self.outcomes.len(), n, "outcomes: one per env");
     }
+
+    /// Env `i`'s results for a step that started its next episode.
+    fn put_reset(&mut self, i: usize) {
+        self.rewards[i] = 0.0;
+        self.terminated[i] = false;
+        self.truncated[i] = false;
+        self.outcomes[i] = 0;
+    }
+
+    /// Env `i`'s results for a played step.
+    fn put_step(&mut self, i: usize, reward: f64, outcome: Option<Outcome>) {
+        self.rewards[i] = reward;
+        self.terminated[i] = outcome.is_some();
+        self.truncated[i] = false;
+        self.outcomes[i] = outcome_code(outcome);
+    }
 }
 
 /// `num_envs` games of one scenario.
 pub struct BatchEnv {
     rules: Rules,
     strategy: Builtin,
-    slots: Vec<Slot>,
+    /// The reward's weights: the schedule's first phase, for every game.
+    weights: PhaseWeights,
+    games: Games,
+    num_envs: usize,
     observation_size: usize,
     pool: Option<rayon::ThreadPool>,
     threads: usize,
+    extension: Extension,
 }
 
 impl BatchEnv {
@@ -94,21 +151,40 @@ impl BatchEnv {
         assert!(num_envs >= 1, "at least one env");
         assert!(threads >= 1, "at least one thread");
         let rules = Rules::point_mass(scenario);
-        let slots: Vec<Slot> = (0..num_envs)
-            .map(|i| {
-                let mut slot = Slot {
-                    state: rules.placeholder_state(),
-                    seed: 0,
-                    episode: 0,
-                    needs_reset: false,
-                    robots: rules.robot_world().map(Box::new),
-                };
-                slot.start(&rules, i as u64);
-                slot
-            })
-            .collect();
-        let observation_size = rules.observation_size();
-        let threads = threads.min(num_envs);
+        let mut scratch = rules.placeholder_state();
+        let games = match rules.robot_world() {
+            None => Games::Lanes(
+                (0..num_envs.div_ceil(WIDTH))
+                    .map(|b| {
+                        let mut lanes = Lanes {
+                            block: Block::new(),
+                            streams: [Stream::start(0); WIDTH],
+                        };
+                        for lane in 0..WIDTH {
+                            let seed = (b * WIDTH + lane) as u64;
+                            lanes.streams[lane] = Stream::start(seed);
+                            lanes.reset_lane(&rules, &mut scratch, lane, seed);
+                        }
+                        lanes
+                    })
+                    .collect(),
+            ),
+            Some(_) => Games::Robots(
+                (0..num_envs)
+                    .map(|i| {
+                        let mut slot = Slot {
+                            state: rules.placeholder_state(),
+                            robots: Box::new(rules.robot_world().expect("a robot scenario")),
+                            stream: Stream::start(i as u64),
+                        };
+                        rules.reset(&mut slot.state, Some(&mut slot.robots), i as u64);
+                        slot
+                    })
+                    .collect(),
+            ),
+        };
+        // Blocks of WIDTH games are the unit of work a thread takes.
+        let threads = threads.min(num_envs.div_ceil(WIDTH)).max(1);
         let pool = (threads > 1).then(|| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -117,16 +193,19 @@ impl BatchEnv {
         });
         BatchEnv {
             strategy: Builtin::new(scenario.strategy),
+            weights: scenario.reward.schedule.first_weights(),
+            observation_size: rules.observation_size(),
             rules,
-            slots,
-            observation_size,
+            games,
+            num_envs,
             pool,
             threads,
+            extension: Extension::detect(),
         }
     }
 
     pub fn num_envs(&self) -> usize {
-        self.slots.len()
+        self.num_envs
     }
 
     pub fn observation_size(&self) -> usize {
@@ -142,120 +221,248 @@ impl BatchEnv {
     }
 
     /// Env `i`'s game state as it is now.
-    pub fn world(&self, i: usize) -> &World {
-        self.slots[i].state.world()
+    pub fn world(&self, i: usize) -> World {
+        match &self.games {
+            Games::Lanes(groups) => groups[i / WIDTH]
+                .block
+                .world(i % WIDTH, self.rules.scenario().pursuers),
+            Games::Robots(slots) => *slots[i].state.world(),
+        }
     }
 
     /// Env `i`'s outcome, once its episode has ended (until the step that resets it).
     pub fn outcome(&self, i: usize) -> Option<Outcome> {
-        self.slots[i].state.outcome()
+        match &self.games {
+            Games::Lanes(groups) => groups[i / WIDTH].block.outcome(i % WIDTH),
+            Games::Robots(slots) => slots[i].state.outcome(),
+        }
     }
 
     /// Env `i`'s smallest evader-pursuer distance so far this episode.
     pub fn closest_approach(&self, i: usize) -> f64 {
-        self.slots[i].state.closest_approach()
+        match &self.games {
+            Games::Lanes(groups) => groups[i / WIDTH].block.closest_approach(i % WIDTH),
+            Games::Robots(slots) => slots[i].state.closest_approach(),
+        }
     }
 
     /// Starts env `i`'s seed stream at `seeds[i]` and writes every first observation.
     pub fn reset(&mut self, seeds: &[u64], observations: &mut [f32]) {
-        let (n, size) = (self.num_envs(), self.observation_size);
+        let (n, size) = (self.num_envs, self.observation_size);
         assert_eq!(seeds.len(), n, "one seed per env");
         assert_eq!(
             observations.len(),
             n * size,
             "observations: num_envs x size"
         );
-        for ((slot, &seed), row) in self
-            .slots
-            .iter_mut()
-            .zip(seeds)
-            .zip(observations.chunks_exact_mut(size))
-        {
-            slot.start(&self.rules, seed);
-            self.rules.observe(&slot.state, row);
+        let rules = &self.rules;
+        let rows = observations.chunks_exact_mut(size);
+        match &mut self.games {
+            Games::Lanes(groups) => {
+                let mut scratch = rules.placeholder_state();
+                for (i, (&seed, row)) in seeds.iter().zip(rows).enumerate() {
+                    let (lanes, lane) = (&mut groups[i / WIDTH], i % WIDTH);
+                    lanes.streams[lane] = Stream::start(seed);
+                    lanes.reset_lane(rules, &mut scratch, lane, seed);
+                    lanes.block.observe(rules, lane, row);
+                }
+            }
+            Games::Robots(slots) => {
+                for ((slot, &seed), row) in slots.iter_mut().zip(seeds).zip(rows) {
+                    slot.stream = Stream::start(seed);
+                    rules.reset(&mut slot.state, Some(&mut slot.robots), seed);
+                    rules.observe(&slot.state, row);
+                }
+            }
         }
     }
 
     /// Steps every env with its action (ignored by an env that resets on this step) and writes the
     /// results into `out`. Allocation-free.
     pub fn step(&mut self, actions: &[Action], out: BatchOutput<'_>) {
-        let (n, size) = (self.num_envs(), self.observation_size);
+        let (n, size) = (self.num_envs, self.observation_size);
         assert_eq!(actions.len(), n, "one action per env");
         out.check(n, size);
-        let rules = &self.rules;
-        let strategy = self.strategy;
-        match &self.pool {
-            None => step_chunk(rules, strategy, &mut self.slots, actions, size, out),
-            Some(pool) => {
-                let chunk = n.div_ceil(self.threads);
-                let slots = &mut self.slots;
-                pool.install(|| {
-                    slots
-                        .par_chunks_mut(chunk)
-                        .zip(actions.par_chunks(chunk))
-                        .zip(out.observations.par_chunks_mut(chunk * size))
-                        .zip(out.rewards.par_chunks_mut(chunk))
-                        .zip(out.terminated.par_chunks_mut(chunk))
-                        .zip(out.truncated.par_chunks_mut(chunk))
-                        .zip(out.outcomes.par_chunks_mut(chunk))
-                        .for_each(
-                            |(
-                                (
-                                    ((((slots, actions), observations), rewards), terminated),
-                                    truncated,
-                                ),
-                                outcomes,
-                            )| {
-                                let out = BatchOutput {
-                                    observations,
-                                    rewards,
-                                    terminated,
-                                    truncated,
-                                    outcomes,
-                                };
-                                step_chunk(rules, strategy, slots, actions, size, out)
-                            },
-                        )
-                });
+        let job = Job {
+            rules: &self.rules,
+            strategy: self.strategy,
+            weights: &self.weights,
+            size,
+            extension: self.extension,
+        };
+        let Some(pool) = &self.pool else {
+            match &mut self.games {
+                Games::Lanes(groups) => job.step_lanes(groups, actions, out),
+                Games::Robots(slots) => job.step_robots(slots, actions, out),
             }
-        }
+            return;
+        };
+        // Contiguous chunks of whole lane groups, one per thread.
+        let groups_per_thread = n.div_ceil(WIDTH).div_ceil(self.threads);
+        let envs = groups_per_thread * WIDTH;
+        let chunks = out
+            .observations
+            .par_chunks_mut(envs * size)
+            .zip(out.rewards.par_chunks_mut(envs))
+            .zip(out.terminated.par_chunks_mut(envs))
+            .zip(out.truncated.par_chunks_mut(envs))
+            .zip(out.outcomes.par_chunks_mut(envs))
+            .zip(actions.par_chunks(envs))
+            .map(
+                |(((((observations, rewards), terminated), truncated), outcomes), actions)| {
+                    let out = BatchOutput {
+                        observations,
+                        rewards,
+                        terminated,
+                        truncated,
+                        outcomes,
+                    };
+                    (actions, out)
+                },
+            );
+        pool.install(|| match &mut self.games {
+            Games::Lanes(groups) => groups
+                .par_chunks_mut(groups_per_thread)
+                .zip(chunks)
+                .for_each(|(groups, (actions, out))| job.step_lanes(groups, actions, out)),
+            Games::Robots(slots) => slots
+                .par_chunks_mut(envs)
+                .zip(chunks)
+                .for_each(|(slots, (actions, out))| job.step_robots(slots, actions, out)),
+        });
     }
 }
 
-/// Steps one contiguous run of envs; each thread has its own copy of the (stateless) strategy.
-fn step_chunk(
-    rules: &Rules,
-    mut strategy: Builtin,
-    slots: &mut [Slot],
-    actions: &[Action],
-    size: usize,
-    out: BatchOutput<'_>,
-) {
-    let rows = out.observations.chunks_exact_mut(size);
-    for (i, ((slot, &action), row)) in slots.iter_mut().zip(actions).zip(rows).enumerate() {
-        if slot.needs_reset {
-            slot.episode += 1;
-            let seed = stream_episode_seed(slot.seed, slot.episode);
-            rules.reset(&mut slot.state, slot.robots.as_deref_mut(), seed);
-            slot.needs_reset = false;
-            out.rewards[i] = 0.0;
-            out.terminated[i] = false;
-            out.outcomes[i] = 0;
-        } else {
-            let r = rules.step(
-                &mut slot.state,
-                &mut strategy,
-                slot.robots.as_deref_mut(),
-                action,
-                None,
-            );
-            slot.needs_reset = r.terminated;
-            out.rewards[i] = r.reward.total;
-            out.terminated[i] = r.terminated;
-            out.outcomes[i] = outcome_code(r.outcome);
+/// The vector extension the lane arithmetic is compiled for. The block step is compiled once more
+/// for each, and the widest this CPU has is taken: the same operations, so the same results, in
+/// fewer instructions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Extension {
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Extension {
+    fn detect() -> Extension {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Extension::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Extension::Avx2;
+            }
         }
-        out.truncated[i] = false;
-        rules.observe(&slot.state, row);
+        Extension::Portable
+    }
+}
+
+/// What every chunk of a batched step shares.
+#[derive(Clone, Copy)]
+struct Job<'a> {
+    rules: &'a Rules<PointMass>,
+    strategy: Builtin,
+    weights: &'a PhaseWeights,
+    size: usize,
+    extension: Extension,
+}
+
+impl Job<'_> {
+    /// Steps a contiguous run of lane groups; `actions` and `out` cover their real envs.
+    fn step_lanes(&self, groups: &mut [Lanes], actions: &[Action], out: BatchOutput<'_>) {
+        match self.extension {
+            // SAFETY: `Extension::detect` found the extension on this CPU.
+            #[cfg(target_arch = "x86_64")]
+            Extension::Avx512 => unsafe { self.step_lanes_avx512(groups, actions, out) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Extension::Avx2 => unsafe { self.step_lanes_avx2(groups, actions, out) },
+            Extension::Portable => self.step_lanes_portable(groups, actions, out),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn step_lanes_avx512(&self, groups: &mut [Lanes], actions: &[Action], out: BatchOutput<'_>) {
+        self.step_lanes_portable(groups, actions, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn step_lanes_avx2(&self, groups: &mut [Lanes], actions: &[Action], out: BatchOutput<'_>) {
+        self.step_lanes_portable(groups, actions, out)
+    }
+
+    #[inline(always)]
+    fn step_lanes_portable(
+        &self,
+        groups: &mut [Lanes],
+        actions: &[Action],
+        mut out: BatchOutput<'_>,
+    ) {
+        let mut scratch = self.rules.placeholder_state();
+        let mut workspace = Workspace::new();
+        for (g, lanes) in groups.iter_mut().enumerate() {
+            let first = g * WIDTH;
+            let real = actions.len().saturating_sub(first).min(WIDTH);
+            let mut group_actions = [Action::Idle; WIDTH];
+            group_actions[..real].copy_from_slice(&actions[first..first + real]);
+            let Stepped { rewards, outcomes } = lanes.block.step(
+                self.rules,
+                self.strategy,
+                self.weights,
+                &group_actions,
+                &mut workspace,
+            );
+            for (lane, outcome) in outcomes.into_iter().enumerate() {
+                let i = first + lane;
+                let stream = &mut lanes.streams[lane];
+                if stream.needs_reset {
+                    let seed = stream.next_episode();
+                    lanes.reset_lane(self.rules, &mut scratch, lane, seed);
+                    if lane < real {
+                        out.put_reset(i);
+                    }
+                } else {
+                    stream.needs_reset = outcome.is_some();
+                    if lane < real {
+                        out.put_step(i, rewards.0[lane], outcome);
+                    }
+                }
+                if lane < real {
+                    let row = &mut out.observations[i * self.size..(i + 1) * self.size];
+                    lanes.block.observe(self.rules, lane, row);
+                }
+            }
+        }
+    }
+
+    /// Steps a contiguous run of robot envs, one by one.
+    fn step_robots(&self, slots: &mut [Slot], actions: &[Action], mut out: BatchOutput<'_>) {
+        let mut strategy = self.strategy;
+        for (i, (slot, &action)) in slots.iter_mut().zip(actions).enumerate() {
+            if slot.stream.needs_reset {
+                let seed = slot.stream.next_episode();
+                self.rules
+                    .reset(&mut slot.state, Some(&mut slot.robots), seed);
+                out.put_reset(i);
+            } else {
+                let r = self.rules.step(
+                    &mut slot.state,
+                    &mut strategy,
+                    Some(&mut slot.robots),
+                    action,
+                    None,
+                );
+                slot.stream.needs_reset = r.terminated;
+                out.put_step(i, r.reward.total, r.outcome);
+            }
+            let row = &mut out.observations[i * self.size..(i + 1) * self.size];
+            self.rules.observe(&slot.state, row);
+        }
     }
 }
 
@@ -345,6 +552,123 @@ mod tests {
         assert!(
             ends >= 2 * n,
             "several autoresets were exercised, got {ends}"
+        );
+    }
+
+    /// Point-mass scenarios covering every branch of the lane step: both regimes and layouts,
+    /// each strategy, one, three and eight pursuers, both shapings, the time and start-margin
+    /// observations and body-frame drives.
+    fn variants() -> Vec<(String, Scenario)> {
+        let swap = |text: &str, from: &str, to: &str| {
+            assert!(text.contains(from), "{from} is in the scenario");
+            text.replace(from, to)
+        };
+        let mut out = Vec::new();
+        for name in [
+            "paper-slow",
+            "paper-fast",
+            "slow-3",
+            "slow-4",
+            "fast-3",
+            "fast-4",
+        ] {
+            let (_, text) = crate::scenario::BUILTIN
+                .iter()
+                .find(|(n, _)| *n == name)
+                .unwrap();
+            for strategy in ["pure", "intercept", "encircle", "voronoi"] {
+                let text = swap(
+                    text,
+                    "strategy = \"voronoi\"",
+                    &format!("strategy = \"{strategy}\""),
+                );
+                for n in [1, 3, 8] {
+                    let s = Scenario::from_toml(&text, name).unwrap();
+                    out.push((
+                        format!("{name} {strategy} n={n}"),
+                        s.with_pursuers(n).unwrap(),
+                    ));
+                }
+            }
+            let changes = [
+                ("shaping = \"difference\"", "shaping = \"potential-based\""),
+                (
+                    "time_aware = false",
+                    "time_aware = true\nstart_margin = true",
+                ),
+                ("action_frame = \"world\"", "action_frame = \"body\""),
+            ];
+            for (from, to) in changes {
+                let s = Scenario::from_toml(&swap(text, from, to), name).unwrap();
+                out.push((format!("{name} {to}"), s));
+            }
+        }
+        out
+    }
+
+    /// Every env of a batch, stepped with every vector extension this CPU has and the portable
+    /// code, equals a lone Env on its seed stream bit for bit: observations, rewards, outcomes.
+    #[test]
+    fn lanes_are_lone_envs_bit_for_bit_in_every_variant() {
+        let n = WIDTH + 3; // a padded last lane group
+        let extensions = [Extension::detect(), Extension::Portable];
+        let mut episodes_ended = 0;
+        for (label, s) in variants() {
+            let size = Env::new(&s).observation_size();
+            let seeds: Vec<u64> = (0..n as u64).map(|i| 1000 + 17 * i).collect();
+            // The lone envs' trace.
+            let mut lone: Vec<Env> = seeds
+                .iter()
+                .map(|&seed| {
+                    let mut e = Env::new(&s);
+                    e.reset(seed);
+                    e
+                })
+                .collect();
+            let mut streams: Vec<(u64, bool)> = vec![(0, false); n];
+            let mut expect = Vec::new();
+            let mut row = vec![0.0f32; size];
+            for t in 0..450 {
+                for i in 0..n {
+                    let (episode, pending) = &mut streams[i];
+                    if *pending {
+                        *episode += 1;
+                        lone[i].reset(stream_episode_seed(seeds[i], *episode));
+                        *pending = false;
+                        expect.push((0.0f64.to_bits(), 0u8));
+                    } else {
+                        let r = lone[i].step(action(t, i));
+                        *pending = r.terminated;
+                        episodes_ended += usize::from(r.terminated);
+                        expect.push((r.reward.total.to_bits(), outcome_code(r.outcome)));
+                    }
+                    lone[i].observe(&mut row);
+                    expect.extend(row.iter().map(|v| (v.to_bits() as u64, 9)));
+                }
+            }
+            for extension in extensions {
+                let mut batch = BatchEnv::new(&s, n, 1);
+                batch.extension = extension;
+                let mut b = Buffers::new(n, size);
+                batch.reset(&seeds, &mut b.obs);
+                let mut got = Vec::with_capacity(expect.len());
+                for t in 0..450 {
+                    let actions: Vec<Action> = (0..n).map(|i| action(t, i)).collect();
+                    batch.step(&actions, b.out());
+                    for i in 0..n {
+                        got.push((b.rew[i].to_bits(), b.outcome[i]));
+                        let obs = &b.obs[i * size..(i + 1) * size];
+                        got.extend(obs.iter().map(|v| (v.to_bits() as u64, 9)));
+                    }
+                }
+                if let Some(k) = (0..expect.len()).find(|&k| got[k] != expect[k]) {
+                    panic!("{label}, {extension:?}: entry {k} differs");
+                }
+            }
+        }
+        assert!(
+            episodes_ended > 1000,
+            "autoresets exercised: {episodes_ended}"
         );
     }
 

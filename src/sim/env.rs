@@ -95,15 +95,15 @@ pub struct StepResult {
 
 /// Potentials of one state, cached so each step computes them once (for s').
 #[derive(Debug, Clone, Copy, Default)]
-struct Potentials {
+pub(super) struct Potentials {
     /// sum_i U_g^i (eq. 22).
-    position: f64,
+    pub(super) position: f64,
     /// sum_i U_v^i (eq. 24).
-    velocity: f64,
+    pub(super) velocity: f64,
     /// rho(g_e, g_ce) (eqs. 27-28).
-    centre_distance: f64,
+    pub(super) centre_distance: f64,
     /// rho_i for each pursuer.
-    distances: [f64; MAX_PURSUERS],
+    pub(super) distances: [f64; MAX_PURSUERS],
 }
 
 /// What every game of one scenario shares and never changes while playing: the scenario, the
@@ -111,29 +111,29 @@ struct Potentials {
 /// [`Env`] is one of these and one [`GameState`]; the batched core (`sim::batch`) keeps one of
 /// these for all its games.
 pub(crate) struct Rules<D: Dynamics = PointMass> {
-    scenario: Scenario,
-    evader_body: D,
-    pursuer_body: D,
-    ctx: PursuitContext,
-    observation: ObservationSpec,
-    scales: ObservationScales,
-    horizon_steps: u32,
-    min_play_steps: u32,
+    pub(super) scenario: Scenario,
+    pub(super) evader_body: D,
+    pub(super) pursuer_body: D,
+    pub(super) ctx: PursuitContext,
+    pub(super) observation: ObservationSpec,
+    pub(super) scales: ObservationScales,
+    pub(super) horizon_steps: u32,
+    pub(super) min_play_steps: u32,
     /// d of eq. 31 ([`Scenario::bias`]).
-    bias: f64,
+    pub(super) bias: f64,
     /// n v_e,max dt, the denominator of r_m.
-    mobility_scale: f64,
+    pub(super) mobility_scale: f64,
 }
 
 /// What one game changes from step to step (a robot game also has its rigid-body world).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct GameState {
-    world: World,
-    start_distances: [f64; MAX_PURSUERS],
-    potentials: Potentials,
-    weights: PhaseWeights,
-    outcome: Option<Outcome>,
-    closest: f64,
+    pub(super) world: World,
+    pub(super) start_distances: [f64; MAX_PURSUERS],
+    pub(super) potentials: Potentials,
+    pub(super) weights: PhaseWeights,
+    pub(super) outcome: Option<Outcome>,
+    pub(super) closest: f64,
 }
 
 impl GameState {

@@ -1,9 +1,11 @@
 //! The game: a pure, seeded simulator of N pursuers against one evader (paper §II-IV).
 
 pub mod batch;
+mod block;
 pub mod capture;
 pub mod dynamics;
 pub mod env;
+pub mod lanes;
 pub mod observation;
 pub mod pursuit;
 pub mod reward;
