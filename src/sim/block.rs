@@ -579,12 +579,15 @@ impl Cells {
             // continues the original edge.
             let crossing_tag = select(a_in, F64s::splat(tag), self.tags[k]);
             for (lane, w) in written.iter_mut().enumerate() {
-                out.vertices[*w].set_lane(lane, a.lane(lane));
-                out.tags[*w].0[lane] = self.tags[k].0[lane];
-                *w += keeps.count(lane);
-                out.vertices[*w].set_lane(lane, crossing.lane(lane));
-                out.tags[*w].0[lane] = crossing_tag.0[lane];
-                *w += crosses.count(lane);
+                // A cut adds at most one vertex, so `w` stays below the capacity; the mask only
+                // spares the bounds checks.
+                let at = *w % CAPACITY;
+                out.vertices[at].set_lane(lane, a.lane(lane));
+                out.tags[at].0[lane] = self.tags[k].0[lane];
+                let at = (at + keeps.count(lane)) % CAPACITY;
+                out.vertices[at].set_lane(lane, crossing.lane(lane));
+                out.tags[at].0[lane] = crossing_tag.0[lane];
+                *w = at + crosses.count(lane);
             }
             sa = sb;
         }
