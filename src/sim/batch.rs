@@ -432,11 +432,9 @@ impl Job<'_> {
                         out.put_step(i, rewards.0[lane], outcome);
                     }
                 }
-                if lane < real {
-                    let row = &mut out.observations[i * self.size..(i + 1) * self.size];
-                    lanes.block.observe(self.rules, lane, row);
-                }
             }
+            let rows = &mut out.observations[first * self.size..(first + real) * self.size];
+            lanes.block.observe_rows(self.rules, rows, self.size, real);
         }
     }
 

@@ -14,7 +14,7 @@ use super::pursuit::{Builtin, PursuitContext, PursuitStrategy};
 use super::vec2::Vec2;
 use super::voronoi::WALL;
 use super::world::{AgentState, Outcome, World};
-use crate::scenario::{PhaseWeights, Regime, Shaping, MAX_PURSUERS};
+use crate::scenario::{ObservationLayout, PhaseWeights, Regime, Shaping, MAX_PURSUERS};
 
 /// Position and velocity of one agent in every game of a block.
 #[derive(Debug, Clone, Copy)]
@@ -186,6 +186,117 @@ impl Block {
             &rules.scales,
             out,
         );
+    }
+
+    /// [`Rules::observe`] of the block's first `games` games into consecutive rows of `out`
+    /// (`games` rows of `size`): `ObservationSpec::encode_scaled`'s entries, computed for every
+    /// game at once, then written in each game's order.
+    #[inline(always)]
+    pub(super) fn observe_rows(
+        &self,
+        rules: &Rules<PointMass>,
+        out: &mut [f32],
+        size: usize,
+        games: usize,
+    ) {
+        let spec = &rules.observation;
+        let sc = &rules.scales;
+        let n = rules.scenario.pursuers;
+        let l = spec.half_width;
+        let e = &self.evader;
+        let single = |v: F64s| v.0.map(|x| x as f32);
+        // The evader's entries, then each pursuer's by index (eqs. 17-19, or relative).
+        let (head, head_len): ([[f32; WIDTH]; 6], usize) = match spec.layout {
+            ObservationLayout::Paper => {
+                let z = [0.0; WIDTH];
+                let head = [
+                    single(e.pos.x * sc.inv_l),
+                    single(e.pos.y * sc.inv_l),
+                    single(e.vel.x * sc.inv_ve),
+                    single(e.vel.y * sc.inv_ve),
+                    z,
+                    z,
+                ];
+                (head, 4)
+            }
+            ObservationLayout::Relative => {
+                let head = [
+                    single(e.vel.x * sc.inv_ve),
+                    single(e.vel.y * sc.inv_ve),
+                    single((l - e.pos.x) * sc.inv_width),
+                    single((e.pos.x + l) * sc.inv_width),
+                    single((l - e.pos.y) * sc.inv_width),
+                    single((e.pos.y + l) * sc.inv_width),
+                ];
+                (head, 6)
+            }
+        };
+        let mut per = [[[0.0f32; WIDTH]; 4]; MAX_PURSUERS];
+        let mut margin = [[0.0f32; WIDTH]; MAX_PURSUERS];
+        for (i, p) in self.pursuers[..n].iter().enumerate() {
+            per[i] = match spec.layout {
+                ObservationLayout::Paper => [
+                    single(p.pos.x * sc.inv_l),
+                    single(p.pos.y * sc.inv_l),
+                    single(p.vel.x * sc.inv_vp),
+                    single(p.vel.y * sc.inv_vp),
+                ],
+                ObservationLayout::Relative => {
+                    let dp = p.pos - e.pos;
+                    let dv = p.vel - e.vel;
+                    [
+                        single(dp.x * sc.inv_width),
+                        single(dp.y * sc.inv_width),
+                        single(dv.x * sc.inv_rel_speed),
+                        single(dv.y * sc.inv_rel_speed),
+                    ]
+                }
+            };
+            let opening = self.potentials.distances[i] - self.start_distances[i];
+            margin[i] = single((opening * sc.inv_width).clamp(-1.0, 1.0));
+        }
+        let time = single((1.0 - self.time / spec.horizon).clamp(0.0, 1.0));
+        // Each pursuer's place: by index, or nearest first with ties by index (the scalar
+        // encoder's insertion sort): after the earlier ones no nearer, before the later farther.
+        let d = &self.potentials.distances;
+        let mut place = [[0usize; WIDTH]; MAX_PURSUERS];
+        if spec.layout == ObservationLayout::Relative {
+            for i in 0..n {
+                for j in 0..n {
+                    let before = if j < i { d[j].le(d[i]) } else { d[j].lt(d[i]) };
+                    if j != i {
+                        for (p, lane) in place[i].iter_mut().zip(0..WIDTH) {
+                            *p += before.count(lane);
+                        }
+                    }
+                }
+            }
+        } else {
+            for (i, p) in place[..n].iter_mut().enumerate() {
+                *p = [i; WIDTH];
+            }
+        }
+        for (lane, row) in out.chunks_exact_mut(size).take(games).enumerate() {
+            for (r, h) in row.iter_mut().zip(&head[..head_len]) {
+                *r = h[lane];
+            }
+            for i in 0..n {
+                let at = head_len + 4 * place[i][lane];
+                for (r, v) in row[at..at + 4].iter_mut().zip(&per[i]) {
+                    *r = v[lane];
+                }
+            }
+            let mut k = head_len + 4 * n;
+            if spec.start_margin {
+                for i in 0..n {
+                    row[k + place[i][lane]] = margin[i][lane];
+                }
+                k += n;
+            }
+            if spec.time_aware {
+                row[k] = time[lane];
+            }
+        }
     }
 
     /// [`Rules::step`] of every game with its evader action and the built-in `strategy`. A game
