@@ -464,6 +464,10 @@ impl Block {
             *d = rho;
             // Both potentials vanish outside rho_0 (eqs. 22, 24).
             let inside = rho.le(influence);
+            // Far from every game's evader, the common case: nothing to add.
+            if !inside.any() {
+                continue;
+            }
             // eq. 22, rho clamped below at the capture radius.
             let u_g = r.position_gain * (1.0 / rho.max(capture_radius) - 1.0 / r.influence_radius);
             pot.position = select(inside, pot.position + u_g, pot.position);
@@ -682,10 +686,15 @@ impl Cells {
             let a = self.vertices[k];
             let b = Vec2s::select(last, self.vertices[0], self.vertices[k + 1]);
             let sb = select(last, first_side, side_of(self.vertices[k + 1]));
-            let crossing = a + (b - a) * (sa / (sa - sb));
             let (a_in, b_in) = (sa.le(ZERO), sb.le(ZERO));
             let keeps = exists & a_in;
             let crosses = exists & ((a_in & !b_in) | (!a_in & b_in));
+            // Written in every game but kept only where the edge crosses the cut.
+            let crossing = if crosses.any() {
+                a + (b - a) * (sa / (sa - sb))
+            } else {
+                a
+            };
             // Leaving the half-plane the cut edge starts (the new tag); entering, the crossing
             // continues the original edge.
             let crossing_tag = select(a_in, F64s::splat(tag), self.tags[k]);

@@ -104,6 +104,12 @@ impl Mask {
         0u64.wrapping_sub(u64::from(v))
     }
 
+    /// Whether any lane's condition holds: a block may skip work no game needs.
+    #[inline(always)]
+    pub fn any(&self) -> bool {
+        self.0.iter().fold(0, |acc, m| acc | m) != 0
+    }
+
     /// Lane `i`'s condition.
     #[inline(always)]
     pub fn lane(&self, i: usize) -> bool {
@@ -265,6 +271,10 @@ impl Vec2s {
     pub fn clamp_norm(self, max: f64) -> Vec2s {
         let n2 = self.norm_sq();
         let over = n2.gt(F64s::splat(max * max));
+        // Within bounds in every game (an evader's unit drive always is): no square root.
+        if !over.any() {
+            return self;
+        }
         let scaled = self * (max / n2.sqrt());
         Vec2s::select(over, scaled, self)
     }
