@@ -341,8 +341,10 @@ mod tests {
     /// Every lane equals the scalar operation, signed zeros and the clamp's boundary included.
     #[test]
     fn lanes_are_the_scalar_operations() {
-        let a = F64s([-0.0, 0.0, 1.5, -2.25, 3.0, 1e-13, -7.0, 0.1]);
-        let b = F64s([0.0, -0.0, -1.5, 4.0, 3.0, 2.0, 0.3, 0.1]);
+        let xs = [-0.0, 0.0, 1.5, -2.25, 3.0, 1e-13, -7.0, 0.1];
+        let ys = [0.0, -0.0, -1.5, 4.0, 3.0, 2.0, 0.3, 0.1];
+        let a = F64s(std::array::from_fn(|i| xs[i % xs.len()]));
+        let b = F64s(std::array::from_fn(|i| ys[i % ys.len()]));
         let bits = |v: F64s| v.0.map(f64::to_bits);
         for i in 0..WIDTH {
             let (x, y) = (a.0[i], b.0[i]);
