@@ -1,11 +1,12 @@
 //! The batched core (`sim::batch::BatchEnv`): env steps per second over 1024 games of slow-3
-//! (voronoi pursuers, n = 3) with next-step autoresets, on one thread and on two; and the lone
-//! `Env` step with the same action pattern, for the per-core ratio. benches/python_steps.sh reads
-//! these beside the Python figures.
+//! (voronoi pursuers, n = 3) with next-step autoresets, on one thread and on two; on one thread
+//! with each vector extension this CPU has (`extension/<name>`); and the lone `Env` step with the
+//! same action pattern, for the per-core ratio. benches/python_steps.sh reads these beside the
+//! Python figures.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use evasion::scenario::Scenario;
-use evasion::sim::batch::{BatchEnv, BatchOutput};
+use evasion::sim::batch::{BatchEnv, BatchOutput, VectorExtension};
 use evasion::sim::{Action, Env};
 use std::hint::black_box;
 
@@ -16,8 +17,25 @@ fn batch_step(c: &mut Criterion) {
     let s = Scenario::load("slow-3").unwrap();
     let mut group = c.benchmark_group("batch_step");
     group.throughput(Throughput::Elements((NUM_ENVS * STEPS) as u64));
-    for threads in [1usize, 2] {
+    let extensions = [
+        VectorExtension::Avx512,
+        VectorExtension::Avx2,
+        VectorExtension::Portable,
+    ]
+    .into_iter()
+    .filter(|e| e.is_available());
+    let runs = [(1usize, None), (2, None)]
+        .into_iter()
+        .chain(extensions.map(|e| (1, Some(e))));
+    for (threads, extension) in runs {
         let mut batch = BatchEnv::new(&s, NUM_ENVS, threads);
+        if let Some(e) = extension {
+            batch.set_vector_extension(e).unwrap();
+        }
+        let id = match extension {
+            None => BenchmarkId::new("threads", threads),
+            Some(e) => BenchmarkId::new("extension", e.name()),
+        };
         let size = batch.observation_size();
         let mut obs = vec![0.0f32; NUM_ENVS * size];
         let (mut rew, mut term, mut trunc, mut outc) = (
@@ -35,7 +53,7 @@ fn batch_step(c: &mut Criterion) {
                     .collect()
             })
             .collect();
-        group.bench_with_input(BenchmarkId::new("threads", threads), &threads, |b, _| {
+        group.bench_function(id, |b| {
             b.iter(|| {
                 for a in &actions {
                     batch.step(

@@ -30,6 +30,9 @@ for n in (1, 64, 1024, 4096):
 print(f"| `evasion.make` single env, from Python | {fmt(float(lines['evasion_single']))} |")
 print(f"| native batched core, 1024 envs, 1 thread (`cargo bench --bench batch_step`) | {fmt(core1)} |")
 print(f"| native batched core, 1024 envs, 2 threads | {fmt(core2)} |")
+for ext in ("avx512", "avx2", "portable"):
+    if (crit / "extension" / ext).is_dir():
+        print(f"| native batched core, 1 thread, `{ext}` lanes forced | {fmt(native('extension/' + ext))} |")
 print(f"| native single `Env` step (same bench) | {fmt(single)} |")
 mpe = lines.get("mpe_simple_tag_3adv")
 print(f"| MPE2 `simple_tag` 3 adversaries, PettingZoo parallel | {fmt(float(mpe)) if mpe else 'not installed'} |")

@@ -141,7 +141,7 @@ pub struct BatchEnv {
     observation_size: usize,
     pool: Option<rayon::ThreadPool>,
     threads: usize,
-    extension: Extension,
+    extension: VectorExtension,
 }
 
 impl BatchEnv {
@@ -200,7 +200,7 @@ impl BatchEnv {
             num_envs,
             pool,
             threads,
-            extension: Extension::detect(),
+            extension: VectorExtension::best(),
         }
     }
 
@@ -218,6 +218,24 @@ impl BatchEnv {
 
     pub fn scenario(&self) -> &Scenario {
         self.rules.scenario()
+    }
+
+    /// The vector extension point-mass steps run on ([`VectorExtension::best`] unless set).
+    pub fn vector_extension(&self) -> VectorExtension {
+        self.extension
+    }
+
+    /// Runs point-mass steps on `extension` from now on (to compare extensions: the results are
+    /// the same on every one), if this CPU has it.
+    pub fn set_vector_extension(
+        &mut self,
+        extension: VectorExtension,
+    ) -> Result<(), UnavailableExtension> {
+        if !extension.is_available() {
+            return Err(UnavailableExtension(extension));
+        }
+        self.extension = extension;
+        Ok(())
     }
 
     /// Env `i`'s game state as it is now.
@@ -333,30 +351,52 @@ impl BatchEnv {
     }
 }
 
-/// The vector extension the lane arithmetic is compiled for. The block step is compiled once more
-/// for each, and the widest this CPU has is taken: the same operations, so the same results, in
-/// fewer instructions.
+/// The vector extension the batched core's lane arithmetic runs on. The block step is compiled
+/// once for each, and a batch takes the widest this CPU has: the same operations in the same order,
+/// so the same results, in fewer instructions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Extension {
+pub enum VectorExtension {
+    /// The target's baseline (SSE2 on x86-64).
     Portable,
-    #[cfg(target_arch = "x86_64")]
+    /// x86-64 AVX2.
     Avx2,
-    #[cfg(target_arch = "x86_64")]
+    /// x86-64 AVX-512 (foundation).
     Avx512,
 }
 
-impl Extension {
-    fn detect() -> Extension {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Extension::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Extension::Avx2;
-            }
+/// [`BatchEnv::set_vector_extension`] with an extension this CPU lacks.
+#[derive(Debug, thiserror::Error)]
+#[error("this CPU has no {}", .0.name())]
+pub struct UnavailableExtension(pub VectorExtension);
+
+impl VectorExtension {
+    /// The widest extension this CPU has.
+    pub fn best() -> VectorExtension {
+        [VectorExtension::Avx512, VectorExtension::Avx2]
+            .into_iter()
+            .find(|e| e.is_available())
+            .unwrap_or(VectorExtension::Portable)
+    }
+
+    /// Whether this CPU has the extension.
+    pub fn is_available(self) -> bool {
+        match self {
+            VectorExtension::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            VectorExtension::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            VectorExtension::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
         }
-        Extension::Portable
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            VectorExtension::Portable => "portable",
+            VectorExtension::Avx2 => "avx2",
+            VectorExtension::Avx512 => "avx512",
+        }
     }
 }
 
@@ -367,20 +407,20 @@ struct Job<'a> {
     strategy: Builtin,
     weights: &'a PhaseWeights,
     size: usize,
-    extension: Extension,
+    extension: VectorExtension,
 }
 
 impl Job<'_> {
     /// Steps a contiguous run of lane groups; `actions` and `out` cover their real envs.
     fn step_lanes(&self, groups: &mut [Lanes], actions: &[Action], out: BatchOutput<'_>) {
         match self.extension {
-            // SAFETY: `Extension::detect` found the extension on this CPU.
+            // SAFETY: a batch only takes an extension this CPU has (`is_available`).
             #[cfg(target_arch = "x86_64")]
-            Extension::Avx512 => unsafe { self.step_lanes_avx512(groups, actions, out) },
+            VectorExtension::Avx512 => unsafe { self.step_lanes_avx512(groups, actions, out) },
             // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
-            Extension::Avx2 => unsafe { self.step_lanes_avx2(groups, actions, out) },
-            Extension::Portable => self.step_lanes_portable(groups, actions, out),
+            VectorExtension::Avx2 => unsafe { self.step_lanes_avx2(groups, actions, out) },
+            _ => self.step_lanes_portable(groups, actions, out),
         }
     }
 
@@ -604,12 +644,18 @@ mod tests {
         out
     }
 
-    /// Every env of a batch, stepped with every vector extension this CPU has and the portable
-    /// code, equals a lone Env on its seed stream bit for bit: observations, rewards, outcomes.
+    /// Every env of a batch, stepped with every vector extension this CPU has, equals a lone Env on its seed stream bit for bit: observations, rewards, outcomes.
     #[test]
     fn lanes_are_lone_envs_bit_for_bit_in_every_variant() {
         let n = WIDTH + 3; // a padded last lane group
-        let extensions = [Extension::detect(), Extension::Portable];
+        let extensions: Vec<VectorExtension> = [
+            VectorExtension::Avx512,
+            VectorExtension::Avx2,
+            VectorExtension::Portable,
+        ]
+        .into_iter()
+        .filter(|e| e.is_available())
+        .collect();
         let mut episodes_ended = 0;
         for (label, s) in variants() {
             let size = Env::new(&s).observation_size();
@@ -644,9 +690,9 @@ mod tests {
                     expect.extend(row.iter().map(|v| (v.to_bits() as u64, 9)));
                 }
             }
-            for extension in extensions {
+            for &extension in &extensions {
                 let mut batch = BatchEnv::new(&s, n, 1);
-                batch.extension = extension;
+                batch.set_vector_extension(extension).unwrap();
                 let mut b = Buffers::new(n, size);
                 batch.reset(&seeds, &mut b.obs);
                 let mut got = Vec::with_capacity(expect.len());
@@ -667,6 +713,31 @@ mod tests {
         assert!(
             episodes_ended > 1000,
             "autoresets exercised: {episodes_ended}"
+        );
+    }
+
+    #[test]
+    fn only_an_available_extension_is_taken() {
+        let s = Scenario::load("slow-3").unwrap();
+        let mut batch = BatchEnv::new(&s, 3, 1);
+        assert_eq!(batch.vector_extension(), VectorExtension::best());
+        assert!(VectorExtension::best().is_available());
+        for e in [
+            VectorExtension::Portable,
+            VectorExtension::Avx2,
+            VectorExtension::Avx512,
+        ] {
+            match batch.set_vector_extension(e) {
+                Ok(()) => assert!(e.is_available() && batch.vector_extension() == e),
+                Err(err) => {
+                    assert!(!e.is_available());
+                    assert_eq!(err.to_string(), format!("this CPU has no {}", e.name()));
+                }
+            }
+        }
+        assert_eq!(
+            UnavailableExtension(VectorExtension::Avx2).to_string(),
+            "this CPU has no avx2"
         );
     }
 
