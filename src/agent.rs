@@ -81,6 +81,23 @@ pub struct LearnerStats {
 #[error("{0}")]
 pub struct RestoreError(pub String);
 
+/// The next of a checkpoint's optional trailing sections, which a learner writes only when its
+/// settings use it: decoded from `rest` when `present`, else `None`. One that does not decode is
+/// the one-line error "`<learner>` checkpoint has no `<what>`: why".
+pub(crate) fn optional_section<T: serde::de::DeserializeOwned>(
+    rest: &mut &[u8],
+    present: bool,
+    learner: &str,
+    what: &str,
+) -> Result<Option<T>, RestoreError> {
+    if !present {
+        return Ok(None);
+    }
+    bincode::deserialize_from(rest)
+        .map(Some)
+        .map_err(|e| RestoreError(format!("{learner} checkpoint has no {what}: {e}")))
+}
+
 /// An evader that learns, and can be saved as a policy and checkpointed whole.
 pub trait Learner: Agent {
     /// The greedy policy as a file (settings, scenario facts, parameters).

@@ -10,7 +10,8 @@ use super::mlp::{Gradients, Mlp, MlpParams, SingleWorkspace, Workspace};
 use super::prioritized::{Priorities, PrioritizedConfig};
 use super::replay::{Batch, ReplayBuffer};
 use crate::agent::{
-    ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
+    optional_section, ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError,
+    Transition,
 };
 use crate::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::scenario::Scenario;
@@ -1122,42 +1123,41 @@ impl Learner for Dqn {
                 _ => return Err(RestoreError(format!("dqn checkpoint does not decode: {e}"))),
             },
         };
-        let priorities = match self.prioritized {
+        let priorities = optional_section(
+            &mut rest,
+            self.prioritized.is_some(),
+            "dqn",
+            "prioritized-replay state that decodes",
+        )?;
+        let others: Vec<NStepWindow> = optional_section(
+            &mut rest,
+            self.config.envs > 1,
+            "dqn",
+            &format!(
+                "n-step windows of other environments that decode (dqn.envs = {})",
+                self.config.envs
+            ),
+        )?
+        .unwrap_or_default();
+        let held: Vec<HeldDecision> = optional_section(
+            &mut rest,
+            self.config.decision_interval > 1,
+            "dqn",
+            &format!(
+                "held decisions that decode (dqn.decision_interval = {})",
+                self.config.decision_interval
+            ),
+        )?
+        .unwrap_or_default();
+        let averaged: Option<MlpParams> = optional_section(
+            &mut rest,
+            self.averaged.is_some(),
+            "dqn",
+            "averaged policy network that decodes (dqn.policy_average)",
+        )?;
+        let averaged = match averaged {
             None => None,
-            Some(_) => Some(bincode::deserialize_from(&mut rest).map_err(|e| {
-                RestoreError(format!(
-                    "dqn checkpoint has no prioritized-replay state that decodes: {e}"
-                ))
-            })?),
-        };
-        let others: Vec<NStepWindow> = if self.config.envs > 1 {
-            bincode::deserialize_from(&mut rest).map_err(|e| {
-                RestoreError(format!(
-                    "dqn checkpoint has no n-step windows of other environments that decode (dqn.envs = {}): {e}",
-                    self.config.envs
-                ))
-            })?
-        } else {
-            Vec::new()
-        };
-        let held: Vec<HeldDecision> = if self.config.decision_interval > 1 {
-            bincode::deserialize_from(&mut rest).map_err(|e| {
-                RestoreError(format!(
-                    "dqn checkpoint has no held decisions that decode (dqn.decision_interval = {}): {e}",
-                    self.config.decision_interval
-                ))
-            })?
-        } else {
-            Vec::new()
-        };
-        let averaged = match self.averaged {
-            None => None,
-            Some(_) => {
-                let params: MlpParams = bincode::deserialize_from(&mut rest).map_err(|e| {
-                    RestoreError(format!(
-                        "dqn checkpoint has no averaged policy network that decodes (dqn.policy_average): {e}"
-                    ))
-                })?;
+            Some(params) => {
                 let avg = Mlp::from_params(&params)
                     .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
                 if avg.sizes() != self.online.sizes() {

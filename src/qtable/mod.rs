@@ -16,7 +16,8 @@ pub mod kmeans;
 pub mod table;
 
 use crate::agent::{
-    ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
+    optional_section, ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError,
+    Transition,
 };
 use crate::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::scenario::Scenario;
@@ -580,25 +581,20 @@ impl Learner for QTable {
                 "qtable checkpoint holds {n_values} values and {n_visits} visit counts for {states} states"
             ))
         })?;
-        let held = if config.decision_interval > 1 {
-            let held: HeldDecision = bincode::deserialize_from(&mut rest).map_err(|e| {
-                RestoreError(format!(
-                    "qtable checkpoint has no held decision that decodes: {e}"
-                ))
-            })?;
-            if held.len >= config.decision_interval
+        let holds = config.decision_interval > 1;
+        let held: HeldDecision =
+            optional_section(&mut rest, holds, "qtable", "held decision that decodes")?
+                .unwrap_or_default();
+        if holds
+            && (held.len >= config.decision_interval
                 || held.action >= table::ACTIONS
                 || held.state >= states
-                || !held.reward.is_finite()
-            {
-                return Err(RestoreError(
-                    "qtable checkpoint held decision is damaged".into(),
-                ));
-            }
-            held
-        } else {
-            HeldDecision::default()
-        };
+                || !held.reward.is_finite())
+        {
+            return Err(RestoreError(
+                "qtable checkpoint held decision is damaged".into(),
+            ));
+        }
         *self = QTable {
             held,
             epsilon: data.epsilon,
