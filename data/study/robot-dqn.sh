@@ -3,8 +3,8 @@
 # study's budget of 1M env steps, on robot-slow-3 and robot-fast-3, evaluated on the transfer
 # study's held-out episodes (200 at seed base 3,000,000). Writes data/study/transfer/robot-dqn.md.
 #
-#   data/study/robot-dqn.sh             # about 25 min on one core (7k decisions/s)
-#   JOBS=2 data/study/robot-dqn.sh      # two runs at a time
+#   data/study/robot-dqn.sh             # one run at a time (about 4 min a run)
+#   JOBS=2 data/study/robot-dqn.sh      # two runs at a time: 21 min on 2 cores
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 JOBS=${JOBS:-1}
