@@ -9,8 +9,9 @@
 //!
 //! Env `i` reset with seed `s_i` plays the episodes `seeds::stream_episode_seed(s_i, 0, 1, ...)`,
 //! the same as one [`Env`] reset with those seeds in turn. With `threads > 1` the envs are split
-//! into that many contiguous chunks stepped on a private rayon pool; the results do not depend on
-//! the thread count, since each env only touches its own state and rows.
+//! into up to that many contiguous chunks (of whole lane groups for point-mass games, see
+//! [`Games`]) stepped on a private rayon pool; the results do not depend on the thread count,
+//! since each env only touches its own state and rows.
 
 use super::block::{Block, Stepped, Workspace};
 use super::dynamics::PointMass;
@@ -88,6 +89,16 @@ enum Games {
     Robots(Vec<Slot>),
 }
 
+impl Games {
+    /// How many games a thread takes at a time: a lane group, or one robot game.
+    fn unit(&self) -> usize {
+        match self {
+            Games::Lanes(_) => WIDTH,
+            Games::Robots(_) => 1,
+        }
+    }
+}
+
 /// The caller's output buffers for one batched call, one row or entry per env.
 pub struct BatchOutput<'a> {
     /// `num_envs x observation_size`, row-major.
@@ -145,7 +156,9 @@ pub struct BatchEnv {
 }
 
 impl BatchEnv {
-    /// `num_envs` games of `scenario`, stepped on `threads` threads (1: the calling thread only).
+    /// `num_envs` games of `scenario`, stepped on up to `threads` threads (1: the calling thread
+    /// only; point-mass games are shared out in groups of [`WIDTH`], so at most one thread per
+    /// group; [`BatchEnv::threads`] says how many).
     /// Each env starts as if reset with seed `i`; call [`BatchEnv::reset`] before stepping.
     pub fn new(scenario: &Scenario, num_envs: usize, threads: usize) -> BatchEnv {
         assert!(num_envs >= 1, "at least one env");
@@ -183,8 +196,7 @@ impl BatchEnv {
                     .collect(),
             ),
         };
-        // Blocks of WIDTH games are the unit of work a thread takes.
-        let threads = threads.min(num_envs.div_ceil(WIDTH)).max(1);
+        let threads = threads.min(num_envs.div_ceil(games.unit()));
         let pool = (threads > 1).then(|| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -315,9 +327,10 @@ impl BatchEnv {
             }
             return;
         };
-        // Contiguous chunks of whole lane groups, one per thread.
-        let groups_per_thread = n.div_ceil(WIDTH).div_ceil(self.threads);
-        let envs = groups_per_thread * WIDTH;
+        // Contiguous chunks of whole units (lane groups, or robot games), one per thread.
+        let unit = self.games.unit();
+        let units_per_thread = n.div_ceil(unit).div_ceil(self.threads);
+        let envs = units_per_thread * unit;
         let chunks = out
             .observations
             .par_chunks_mut(envs * size)
@@ -340,7 +353,7 @@ impl BatchEnv {
             );
         pool.install(|| match &mut self.games {
             Games::Lanes(groups) => groups
-                .par_chunks_mut(groups_per_thread)
+                .par_chunks_mut(units_per_thread)
                 .zip(chunks)
                 .for_each(|(groups, (actions, out))| job.step_lanes(groups, actions, out)),
             Games::Robots(slots) => slots
@@ -763,6 +776,35 @@ mod tests {
         let one = run(1);
         assert_eq!(one, run(2));
         assert_eq!(one, run(3));
+    }
+
+    /// Robot games are shared out one by one: every requested thread up to one per game.
+    #[test]
+    fn robot_batches_use_a_thread_per_game_and_do_not_depend_on_it() {
+        let s = Scenario::load("robot-fast-3").unwrap();
+        let n = 5;
+        let run = |threads| {
+            let mut batch = BatchEnv::new(&s, n, threads);
+            assert_eq!(batch.threads(), threads.min(n));
+            let mut b = Buffers::new(n, batch.observation_size());
+            let seeds: Vec<u64> = (0..n as u64).collect();
+            batch.reset(&seeds, &mut b.obs);
+            let mut trace = Vec::new();
+            for t in 0..150 {
+                let actions: Vec<Action> = (0..n).map(|i| action(t, i)).collect();
+                batch.step(&actions, b.out());
+                trace.extend(b.obs.iter().map(|v| v.to_bits() as u64));
+                trace.extend(b.rew.iter().map(|v| v.to_bits()));
+            }
+            trace
+        };
+        let one = run(1);
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(5));
+        assert_eq!(
+            BatchEnv::new(&Scenario::load("slow-3").unwrap(), 9, 4).threads(),
+            2
+        );
     }
 
     #[test]

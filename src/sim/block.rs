@@ -519,8 +519,9 @@ impl Block {
             F64s::splat(r.success_bonus),
             select(ended, F64s::splat(-r.fail_penalty), ZERO),
         );
-        let r_ce = after.centre_distance - before.centre_distance; // eq. 28
-                                                                   // eqs. 29-30: inside the pursuers' bounding box.
+        // eq. 28
+        let r_ce = after.centre_distance - before.centre_distance;
+        // eqs. 29-30: inside the pursuers' bounding box.
         let (mut lo, mut hi) = (
             Vec2s::splat(Vec2::new(f64::MAX, f64::MAX)),
             Vec2s::splat(Vec2::new(f64::MIN, f64::MIN)),
@@ -699,8 +700,9 @@ impl Cells {
             // continues the original edge.
             let crossing_tag = select(a_in, F64s::splat(tag), self.tags[k]);
             for (lane, w) in written.iter_mut().enumerate() {
-                // A cut adds at most one vertex, so `w` stays below the capacity; the mask only
-                // spares the bounds checks.
+                // A convex cell cut by a line gains at most one vertex, so with at most eight
+                // pursuers a cell has at most 12 of the 16 slots; the mask relies on that bound
+                // and only spares the bounds checks.
                 let at = *w % CAPACITY;
                 out.vertices[at].set_lane(lane, a.lane(lane));
                 out.tags[at].0[lane] = self.tags[k].0[lane];

@@ -3,8 +3,9 @@
 //!
 //! Every operation applies the scalar `f64` operation (the same method, in the same order) to each
 //! lane, so a lane computes bit for bit what the scalar simulator computes, and no branch depends on
-//! one lane: where the scalar code branches, both sides are computed and [`select`] keeps one. The
-//! fixed width lets the compiler turn each operation into a few vector instructions.
+//! one lane: where the scalar code branches, both sides are computed and [`select`] keeps one (a
+//! caller may skip a side that no lane needs, [`Mask::any`]). The fixed width lets the compiler turn
+//! each operation into a few vector instructions.
 
 use super::vec2::Vec2;
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
@@ -349,8 +350,8 @@ mod tests {
         for i in 0..WIDTH {
             let (x, y) = (a.0[i], b.0[i]);
             // Rust leaves the sign of min(-0, +0) open (and vector and scalar code differ),
-            // so zeros compare by value; the simulator never takes min or max of two zeros of
-            // opposite signs.
+            // so zeros compare by value. The simulator's one such call, a wall's `vel.min(0.0)`,
+            // never sees -0: velocities start at +0 and a sum is -0 only when both terms are.
             assert_eq!(a.min(b).0[i], x.min(y));
             assert_eq!(a.max(b).0[i], x.max(y));
             if x != 0.0 || y != 0.0 {
