@@ -286,18 +286,22 @@ impl BatchEnv {
             "observations: num_envs x size"
         );
         let rules = &self.rules;
-        let rows = observations.chunks_exact_mut(size);
         match &mut self.games {
             Games::Lanes(groups) => {
                 let mut scratch = rules.placeholder_state();
-                for (i, (&seed, row)) in seeds.iter().zip(rows).enumerate() {
-                    let (lanes, lane) = (&mut groups[i / WIDTH], i % WIDTH);
-                    lanes.streams[lane] = Stream::start(seed);
-                    lanes.reset_lane(rules, &mut scratch, lane, seed);
-                    lanes.block.observe(rules, lane, row);
+                let group_rows = observations.chunks_mut(WIDTH * size);
+                for ((lanes, seeds), rows) in
+                    groups.iter_mut().zip(seeds.chunks(WIDTH)).zip(group_rows)
+                {
+                    for (lane, &seed) in seeds.iter().enumerate() {
+                        lanes.streams[lane] = Stream::start(seed);
+                        lanes.reset_lane(rules, &mut scratch, lane, seed);
+                    }
+                    lanes.block.observe_rows(rules, rows, size, seeds.len());
                 }
             }
             Games::Robots(slots) => {
+                let rows = observations.chunks_exact_mut(size);
                 for ((slot, &seed), row) in slots.iter_mut().zip(seeds).zip(rows) {
                     slot.stream = Stream::start(seed);
                     rules.reset(&mut slot.state, Some(&mut slot.robots), seed);
@@ -757,54 +761,42 @@ mod tests {
     #[test]
     fn results_do_not_depend_on_the_thread_count() {
         let s = Scenario::load("fast-4").unwrap();
-        let n = 37;
-        let run = |threads| {
-            let mut batch = BatchEnv::new(&s, n, threads);
-            let mut b = Buffers::new(n, batch.observation_size());
-            let seeds: Vec<u64> = (0..n as u64).collect();
-            batch.reset(&seeds, &mut b.obs);
-            let mut trace = Vec::new();
-            for t in 0..600 {
-                let actions: Vec<Action> = (0..n).map(|i| action(t, i)).collect();
-                batch.step(&actions, b.out());
-                trace.extend(b.obs.iter().map(|v| v.to_bits() as u64));
-                trace.extend(b.rew.iter().map(|v| v.to_bits()));
-                trace.extend(b.outcome.iter().map(|&v| v as u64));
-            }
-            trace
-        };
-        let one = run(1);
-        assert_eq!(one, run(2));
-        assert_eq!(one, run(3));
+        let one = threaded_trace(&s, 37, 1, 600);
+        assert_eq!(one, threaded_trace(&s, 37, 2, 600));
+        assert_eq!(one, threaded_trace(&s, 37, 3, 600));
     }
 
     /// Robot games are shared out one by one: every requested thread up to one per game.
     #[test]
     fn robot_batches_use_a_thread_per_game_and_do_not_depend_on_it() {
         let s = Scenario::load("robot-fast-3").unwrap();
-        let n = 5;
-        let run = |threads| {
-            let mut batch = BatchEnv::new(&s, n, threads);
-            assert_eq!(batch.threads(), threads.min(n));
-            let mut b = Buffers::new(n, batch.observation_size());
-            let seeds: Vec<u64> = (0..n as u64).collect();
-            batch.reset(&seeds, &mut b.obs);
-            let mut trace = Vec::new();
-            for t in 0..150 {
-                let actions: Vec<Action> = (0..n).map(|i| action(t, i)).collect();
-                batch.step(&actions, b.out());
-                trace.extend(b.obs.iter().map(|v| v.to_bits() as u64));
-                trace.extend(b.rew.iter().map(|v| v.to_bits()));
-            }
-            trace
-        };
-        let one = run(1);
-        assert_eq!(one, run(2));
-        assert_eq!(one, run(5));
+        let one = threaded_trace(&s, 5, 1, 150);
+        assert_eq!(one, threaded_trace(&s, 5, 2, 150));
+        assert_eq!(one, threaded_trace(&s, 5, 5, 150));
         assert_eq!(
             BatchEnv::new(&Scenario::load("slow-3").unwrap(), 9, 4).threads(),
             2
         );
+    }
+
+    /// Observations, rewards and outcomes of `n` envs of `s` on `threads` threads over `steps`
+    /// steps, as bits; checks the batch took every thread it could (one per unit of work).
+    fn threaded_trace(s: &Scenario, n: usize, threads: usize, steps: usize) -> Vec<u64> {
+        let mut batch = BatchEnv::new(s, n, threads);
+        let unit = batch.games.unit();
+        assert_eq!(batch.threads(), threads.min(n.div_ceil(unit)));
+        let mut b = Buffers::new(n, batch.observation_size());
+        let seeds: Vec<u64> = (0..n as u64).collect();
+        batch.reset(&seeds, &mut b.obs);
+        let mut trace = Vec::new();
+        for t in 0..steps {
+            let actions: Vec<Action> = (0..n).map(|i| action(t, i)).collect();
+            batch.step(&actions, b.out());
+            trace.extend(b.obs.iter().map(|v| v.to_bits() as u64));
+            trace.extend(b.rew.iter().map(|v| v.to_bits()));
+            trace.extend(b.outcome.iter().map(|&v| v as u64));
+        }
+        trace
     }
 
     #[test]

@@ -9,7 +9,6 @@
 use super::dynamics::PointMass;
 use super::env::{Action, GameState, Rules};
 use super::lanes::{select, F64s, Mask, Vec2s, WIDTH};
-use super::observation::GameView;
 use super::pursuit::{Builtin, PursuitContext, PursuitStrategy};
 use super::vec2::Vec2;
 use super::voronoi::WALL;
@@ -50,37 +49,6 @@ pub(super) struct Block {
     potentials: PotentialsLanes,
     outcome: [Option<Outcome>; WIDTH],
     closest: F64s,
-}
-
-/// One game of a block, as the observation encoder reads it.
-struct LaneView<'a> {
-    block: &'a Block,
-    lane: usize,
-    n: usize,
-}
-
-impl GameView for LaneView<'_> {
-    #[inline]
-    fn pursuer_count(&self) -> usize {
-        self.n
-    }
-
-    #[inline]
-    fn evader(&self) -> (Vec2, Vec2) {
-        let e = &self.block.evader;
-        (e.pos.lane(self.lane), e.vel.lane(self.lane))
-    }
-
-    #[inline]
-    fn pursuer(&self, i: usize) -> (Vec2, Vec2) {
-        let p = &self.block.pursuers[i];
-        (p.pos.lane(self.lane), p.vel.lane(self.lane))
-    }
-
-    #[inline]
-    fn time(&self) -> f64 {
-        self.block.time.0[self.lane]
-    }
 }
 
 /// A block step's working memory, kept between steps so a step neither zeroes nor copies it.
@@ -168,24 +136,6 @@ impl Block {
 
     pub(super) fn closest_approach(&self, lane: usize) -> f64 {
         self.closest.0[lane]
-    }
-
-    /// [`Rules::observe`] of game `lane`.
-    #[inline(always)]
-    pub(super) fn observe(&self, rules: &Rules<PointMass>, lane: usize, out: &mut [f32]) {
-        let n = rules.scenario.pursuers;
-        let lane_of = |v: &[F64s; MAX_PURSUERS]| v.map(|d| d.0[lane]);
-        rules.observation.encode_scaled(
-            &LaneView {
-                block: self,
-                lane,
-                n,
-            },
-            &lane_of(&self.potentials.distances),
-            &lane_of(&self.start_distances),
-            &rules.scales,
-            out,
-        );
     }
 
     /// [`Rules::observe`] of the block's first `games` games into consecutive rows of `out`

@@ -4,41 +4,6 @@ use super::vec2::Vec2;
 use super::world::World;
 use crate::scenario::{ObservationLayout, MAX_PURSUERS};
 
-/// What the encoder reads of a game: positions, velocities and the clock. A [`World`] is one; the
-/// batched core shows each of its games through one without building a `World`.
-pub trait GameView {
-    fn pursuer_count(&self) -> usize;
-    /// The evader's position and velocity.
-    fn evader(&self) -> (Vec2, Vec2);
-    /// Pursuer `i`'s position and velocity.
-    fn pursuer(&self, i: usize) -> (Vec2, Vec2);
-    /// Seconds since the start.
-    fn time(&self) -> f64;
-}
-
-impl GameView for World {
-    #[inline]
-    fn pursuer_count(&self) -> usize {
-        World::pursuer_count(self)
-    }
-
-    #[inline]
-    fn evader(&self) -> (Vec2, Vec2) {
-        (self.evader.pos, self.evader.vel)
-    }
-
-    #[inline]
-    fn pursuer(&self, i: usize) -> (Vec2, Vec2) {
-        let p = &self.pursuers()[i];
-        (p.pos, p.vel)
-    }
-
-    #[inline]
-    fn time(&self) -> f64 {
-        self.time
-    }
-}
-
 /// What the encoder needs besides the world: scales for normalisation.
 #[derive(Debug, Clone, Copy)]
 pub struct ObservationSpec {
@@ -111,9 +76,9 @@ impl ObservationSpec {
 
     /// [`ObservationSpec::encode_with_distances`] with this spec's [`ObservationSpec::scales`]
     /// computed once beforehand (the same numbers, so the same observation).
-    pub fn encode_scaled<G: GameView>(
+    pub fn encode_scaled(
         &self,
-        world: &G,
+        world: &World,
         distances: &[f64; MAX_PURSUERS],
         start_distances: &[f64; MAX_PURSUERS],
         scales: &ObservationScales,
@@ -127,7 +92,7 @@ impl ObservationSpec {
             inv_vp,
             inv_rel_speed,
         } = *scales;
-        let (e_pos, e_vel) = world.evader();
+        let e = &world.evader;
         let mut k = 0;
         let mut put = |v: f64| {
             out[k] = v as f32;
@@ -154,30 +119,30 @@ impl ObservationSpec {
         match self.layout {
             ObservationLayout::Paper => {
                 // eqs. 17-19: [x_e, y_e, v_ex, v_ey, then each pursuer's], normalised.
-                put(e_pos.x * inv_l);
-                put(e_pos.y * inv_l);
-                put(e_vel.x * inv_ve);
-                put(e_vel.y * inv_ve);
-                for i in 0..n {
-                    let (pos, vel) = world.pursuer(i);
-                    put(pos.x * inv_l);
-                    put(pos.y * inv_l);
-                    put(vel.x * inv_vp);
-                    put(vel.y * inv_vp);
+                put(e.pos.x * inv_l);
+                put(e.pos.y * inv_l);
+                put(e.vel.x * inv_ve);
+                put(e.vel.y * inv_ve);
+                for p in world.pursuers() {
+                    put(p.pos.x * inv_l);
+                    put(p.pos.y * inv_l);
+                    put(p.vel.x * inv_vp);
+                    put(p.vel.y * inv_vp);
                 }
             }
             ObservationLayout::Relative => {
-                put(e_vel.x * inv_ve);
-                put(e_vel.y * inv_ve);
+                put(e.vel.x * inv_ve);
+                put(e.vel.y * inv_ve);
                 // Distances to the east, west, north and south walls, over the arena width.
-                put((l - e_pos.x) * inv_width);
-                put((e_pos.x + l) * inv_width);
-                put((l - e_pos.y) * inv_width);
-                put((e_pos.y + l) * inv_width);
+                put((l - e.pos.x) * inv_width);
+                put((e.pos.x + l) * inv_width);
+                put((l - e.pos.y) * inv_width);
+                put((e.pos.y + l) * inv_width);
+                let pursuers = world.pursuers();
                 for &i in &order[..n] {
-                    let (pos, vel) = world.pursuer(i);
-                    let dp: Vec2 = pos - e_pos;
-                    let dv: Vec2 = vel - e_vel;
+                    let p = &pursuers[i];
+                    let dp: Vec2 = p.pos - e.pos;
+                    let dv: Vec2 = p.vel - e.vel;
                     put(dp.x * inv_width);
                     put(dp.y * inv_width);
                     put(dv.x * inv_rel_speed);
@@ -192,7 +157,7 @@ impl ObservationSpec {
         }
         // Time stays last, where the Q-table's grid reads it.
         if self.time_aware {
-            put((1.0 - world.time() / self.horizon).clamp(0.0, 1.0));
+            put((1.0 - world.time / self.horizon).clamp(0.0, 1.0));
         }
     }
 
