@@ -1,32 +1,42 @@
-//! The whole DQN training loop: env step, observation, epsilon-greedy action, replay push, and one
-//! update (batch 64, 20-64-64-5-sized net for n = 3 relative) every 4 env steps. Env steps per second.
+//! The whole training loop of each learner on slow-3 with the tuned preset: env steps, actions,
+//! learning and updates, env steps per second. `dqn`: one environment, a replay update every 4
+//! env steps; `pqn`: 128 games on the batched core, one batched forward pass a step and an update
+//! per rollout; `qtable` on one game and `qtable-envs128` on 128 batched games. `*-paper`: the
+//! learners' first defaults (the DQN's `dqn-envs8` collects from eight environments).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use evasion::learn::presets::{LearnerConfig, LearnerKind};
+use evasion::learn::presets::{LearnerConfig, LearnerKind, Preset};
 use evasion::learn::registry::build_learner;
 use evasion::learn::train::Trainer;
-use evasion::scenario::Scenario;
+use evasion::scenario::{Regime, Scenario};
 
-const STEPS: u64 = 4000;
+const STEPS: u64 = 8192;
 
 fn train_loop(c: &mut Criterion) {
     let mut group = c.benchmark_group("train_loop");
     group.throughput(Throughput::Elements(STEPS));
     group.sample_size(20);
-    // `dqn-envs8`: eight environments stepped together, actions from one batched forward pass.
-    for (label, kind, envs) in [
-        ("dqn", LearnerKind::Dqn, 1),
-        ("dqn-envs8", LearnerKind::Dqn, 8),
-        ("qtable", LearnerKind::Qtable, 1),
+    let tuned = LearnerConfig::preset(Preset::Tuned, Regime::Slow);
+    let mut batched_table = tuned.clone();
+    batched_table.qtable.envs = 128;
+    let mut paper = LearnerConfig::default();
+    paper.dqn.learning_starts = 1000;
+    let mut paper_envs8 = paper.clone();
+    paper_envs8.dqn.envs = 8;
+    for (label, kind, config) in [
+        ("dqn", LearnerKind::Dqn, &tuned),
+        ("pqn", LearnerKind::Pqn, &tuned),
+        ("qtable", LearnerKind::Qtable, &tuned),
+        ("qtable-envs128", LearnerKind::Qtable, &batched_table),
+        ("dqn-paper", LearnerKind::Dqn, &paper),
+        ("dqn-envs8-paper", LearnerKind::Dqn, &paper_envs8),
     ] {
         let s = Scenario::load("slow-3").unwrap();
-        let mut config = LearnerConfig::default();
-        config.dqn.learning_starts = 1000;
-        config.dqn.envs = envs;
-        let learner = build_learner(kind, &config, &s, 0).unwrap();
+        let learner = build_learner(kind, config, &s, 0).unwrap();
         let mut trainer = Trainer::new(&s, learner, 0);
-        // Past learning-starts, so every measured step is in the steady state.
-        for _ in 0..2000 {
+        // Past the DQN's learning-starts and PQN's first rollouts, so every measured step is in
+        // the steady state.
+        for _ in 0..20_000 {
             trainer.step();
         }
         group.bench_function(label, |b| {

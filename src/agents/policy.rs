@@ -75,10 +75,12 @@ pub enum LearnerKind {
     Qtable,
     /// Deep Q-network with a target network (eq. 14).
     Dqn,
+    /// PQN: Q(lambda) on many games at once, a LayerNorm network, no target network or replay.
+    Pqn,
 }
 
 impl crate::persist::names::Named for LearnerKind {
-    const ALL: &'static [Self] = &[LearnerKind::Qtable, LearnerKind::Dqn];
+    const ALL: &'static [Self] = &[LearnerKind::Qtable, LearnerKind::Dqn, LearnerKind::Pqn];
     fn as_str(self) -> &'static str {
         LearnerKind::as_str(self)
     }
@@ -89,6 +91,7 @@ impl LearnerKind {
         match self {
             LearnerKind::Qtable => "qtable",
             LearnerKind::Dqn => "dqn",
+            LearnerKind::Pqn => "pqn",
         }
     }
 }
@@ -105,8 +108,9 @@ impl TryFrom<String> for LearnerKind {
         match name.as_str() {
             "qtable" => Ok(LearnerKind::Qtable),
             "dqn" => Ok(LearnerKind::Dqn),
+            "pqn" => Ok(LearnerKind::Pqn),
             other => Err(format!(
-                "unknown learner `{other}` (expected qtable or dqn)"
+                "unknown learner `{other}` (expected qtable, dqn or pqn)"
             )),
         }
     }

@@ -32,6 +32,9 @@ impl Help for LearnerKind {
         match self {
             LearnerKind::Qtable => "Tabular Q-learning on a discretized state (eq. 13)",
             LearnerKind::Dqn => "Deep Q-network with a target network (eq. 14)",
+            LearnerKind::Pqn => {
+                "PQN: Q(lambda) over many games at once, LayerNorm, no target network"
+            }
         }
     }
 }

@@ -1,4 +1,4 @@
-//! The terminal dashboard (`evasion`, `evasion watch`): both learners training live, side by side,
+//! The terminal dashboard (`evasion`, `evasion watch`): the learners training live, side by side,
 //! or a saved policy replayed greedily.
 //!
 //! Pieces: [`app::App`] owns the state and the key handlers change it; `ui.rs` draws it
@@ -271,7 +271,7 @@ pub struct WatchRequest {
     pub scenario: Option<String>,
     /// Pursuer-count override.
     pub pursuers: Option<usize>,
-    /// Run seed of both learners; with `policy`, the base of the held-out episode seeds.
+    /// Run seed of every learner; with `policy`, the base of the held-out episode seeds.
     pub seed: u64,
     /// A policy file or a baseline's name to replay instead of training.
     pub policy: Option<String>,
@@ -300,7 +300,7 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
         // on the hand-made feature grid: no fitting pass before training can start.
         let config = LearnerConfig::preset(crate::learn::presets::Preset::Tuned, scenario.regime)
             .with_discretizer(DiscretizerKind::Grid);
-        let learners = [LearnerKind::Qtable, LearnerKind::Dqn]
+        let learners = [LearnerKind::Qtable, LearnerKind::Dqn, LearnerKind::Pqn]
             .into_iter()
             .map(|kind| {
                 let learner = build_learner(kind, &config, &scenario, request.seed)

@@ -598,7 +598,7 @@ fn render_status(app: &App, area: Rect, buf: &mut Buffer) {
             Line::from(format!(" {}", s.text)).fg(color)
         }
         None => Line::from(match app.mode {
-            Mode::Training => " training both learners in the background; pause stops training too",
+            Mode::Training => " training the learners in the background; pause stops training too",
             Mode::Replay => " replaying greedily, episode after episode",
         })
         .fg(MUTED),

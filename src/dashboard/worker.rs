@@ -352,7 +352,7 @@ impl TrainLoop {
             let recorded = self.recording.as_ref().is_some_and(|r| r.env == event.env);
             let Some(record) = event.episode_end else {
                 if let (true, Some(rec)) = (recorded, &mut self.recording) {
-                    rec.frames.push(*self.trainer.envs()[event.env].world());
+                    rec.frames.push(self.trainer.world(event.env));
                 }
                 continue;
             };
@@ -402,7 +402,7 @@ impl TrainLoop {
         {
             self.last_recording = Some(Instant::now());
             let mut frames = Vec::with_capacity(self.scenario.horizon_steps() as usize + 1);
-            frames.push(*self.trainer.envs()[env].world());
+            frames.push(self.trainer.world(env));
             self.recording = Some(Recording {
                 env,
                 seed: state.in_progress[env].episode_seed,

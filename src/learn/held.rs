@@ -7,7 +7,20 @@ use crate::sim::Action;
 use serde::{Deserialize, Serialize};
 
 /// A training decision in progress: what it was taken on (`state`), its action, and the
-/// discounted return of the steps played under it so far.
+/// discounted return of the steps played under it so far. The one held-decision protocol of
+/// every learner: the learner writes `state` and `action` when a decision opens
+/// ([`HeldDecision::is_open`] is false), then every env step goes in through
+/// [`HeldDecision::play`], and a finished decision, or nothing, comes out.
+///
+/// # Truncation
+/// A decision ends when its k steps are played or the task ends (terminated: the return is
+/// complete and nothing is bootstrapped). A decision **cut short by truncation** (a budget's
+/// cut-off after fewer than k steps) is dropped: its steps estimate the value of holding the
+/// action for fewer than k steps and then re-deciding, not the value Q(s, a) of holding it for
+/// k, so learning from it would pull Q(s, a) toward another action's value; and the k-step
+/// continuation that would make it an honest sample is what the truncation took away. A
+/// decision whose k-th step is the truncated one is whole and finishes as usual, bootstrapping
+/// from the state after it (with k = 1 every step is such a decision).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub(crate) struct HeldDecision<S, A> {
     pub(crate) state: S,
@@ -17,16 +30,54 @@ pub(crate) struct HeldDecision<S, A> {
     pub(crate) len: usize,
 }
 
+/// A decision that [`HeldDecision::play`] closed: its return over `len` steps (the held
+/// decision's `state` and `action` still hold what it was taken on and did).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Finished {
+    /// sum_j omega^j r_j over its steps.
+    pub(crate) reward: f64,
+    /// Env steps it was held for (k, or fewer if the task ended first).
+    pub(crate) len: usize,
+    /// The task ended on its last step: its target does not bootstrap.
+    pub(crate) terminal: bool,
+}
+
+/// One env step played under a held decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct HeldStep {
+    /// k, the env steps a decision holds for.
+    pub(crate) interval: usize,
+    /// omega, per env step.
+    pub(crate) discount: f64,
+    pub(crate) reward: f64,
+    pub(crate) terminated: bool,
+    pub(crate) truncated: bool,
+}
+
 impl<S, A> HeldDecision<S, A> {
     /// Whether a decision is being held (a step has been played under it).
     pub(crate) fn is_open(&self) -> bool {
         self.len > 0
     }
 
-    /// One more step under the decision, its reward discounted by omega^(steps before it).
-    pub(crate) fn add_step(&mut self, discount: f64, reward: f64) {
-        self.reward += discount.powi(self.len as i32) * reward;
+    /// Plays one step under the decision (which the caller has opened): the finished decision
+    /// once its k steps are played or the task ends, `None` while it holds or when a
+    /// truncation drops it (see the type's docs).
+    pub(crate) fn play(&mut self, step: HeldStep) -> Option<Finished> {
+        self.reward += step.discount.powi(self.len as i32) * step.reward;
         self.len += 1;
+        let whole = self.len >= step.interval;
+        if !(whole || step.terminated || step.truncated) {
+            return None;
+        }
+        let finished = Finished {
+            reward: self.reward,
+            len: self.len,
+            terminal: step.terminated,
+        };
+        self.len = 0;
+        self.reward = 0.0;
+        (whole || step.terminated).then_some(finished)
     }
 }
 
@@ -56,5 +107,47 @@ impl GreedyHold {
     pub(crate) fn hold(&mut self, action: Action) -> Action {
         self.action = Some(action);
         action
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step(reward: f64, terminated: bool, truncated: bool) -> HeldStep {
+        HeldStep {
+            interval: 3,
+            discount: 0.5,
+            reward,
+            terminated,
+            truncated,
+        }
+    }
+
+    /// By hand, k = 3, omega = 0.5: 1 + 0.5 * 2 + 0.25 * 4 = 3 after three steps; a terminal
+    /// second step closes at 1 + 0.5 * 2 = 2; a truncation after two steps drops the decision,
+    /// one on the third step closes it whole.
+    #[test]
+    fn a_step_goes_in_and_a_finished_decision_or_nothing_comes_out() {
+        let mut held = HeldDecision::<usize, usize>::default();
+        assert_eq!(held.play(step(1.0, false, false)), None);
+        assert!(held.is_open());
+        assert_eq!(held.play(step(2.0, false, false)), None);
+        let done = held.play(step(4.0, false, false)).unwrap();
+        assert_eq!((done.reward, done.len, done.terminal), (3.0, 3, false));
+        assert!(!held.is_open());
+
+        assert_eq!(held.play(step(1.0, false, false)), None);
+        let done = held.play(step(2.0, true, false)).unwrap();
+        assert_eq!((done.reward, done.len, done.terminal), (2.0, 2, true));
+
+        assert_eq!(held.play(step(1.0, false, false)), None);
+        assert_eq!(held.play(step(2.0, false, true)), None);
+        assert!(!held.is_open(), "a decision cut short is dropped");
+
+        held.play(step(1.0, false, false));
+        held.play(step(1.0, false, false));
+        let done = held.play(step(1.0, false, true)).unwrap();
+        assert_eq!((done.reward, done.len, done.terminal), (1.75, 3, false));
     }
 }

@@ -1,10 +1,11 @@
-//! Learners: the Q-table (eq. 13) and its discretizers, the DQN (eq. 14), the step-wise trainer
+//! Learners: the Q-table (eq. 13) and its discretizers, the DQN (eq. 14), PQN, the step-wise trainer
 //! with the reward schedule, the presets, distillation of the planner, and the registry that
 //! turns a name or a policy file into a player.
 
 pub mod distill;
 pub mod dqn;
 pub(crate) mod held;
+pub mod pqn;
 pub mod presets;
 pub mod qtable;
 pub mod registry;

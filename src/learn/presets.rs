@@ -3,6 +3,7 @@
 
 use crate::agents::policy::PolicyError;
 use crate::learn::dqn::agent::{DqnConfig, DqnConfigError};
+use crate::learn::pqn::{PqnConfig, PqnConfigError};
 use crate::learn::qtable::{DiscretizerConfig, QTableConfig, QTableError};
 use crate::learn::train::selection::SelectionConfig;
 use crate::persist::names::Named;
@@ -56,6 +57,7 @@ pub fn agent_label(kind: LearnerKind, learner: &LearnerConfig) -> String {
             DiscretizerKind::of(&learner.qtable.discretizer).as_str()
         ),
         LearnerKind::Dqn => "dqn".into(),
+        LearnerKind::Pqn => "pqn".into(),
     }
 }
 
@@ -96,6 +98,10 @@ impl Preset {
 pub struct LearnerConfig {
     pub qtable: QTableConfig,
     pub dqn: DqnConfig,
+    /// Written only when it differs from the defaults, so the configs of the other learners'
+    /// runs read and write as before.
+    #[serde(skip_serializing_if = "PqnConfig::is_default")]
+    pub pqn: PqnConfig,
     /// Snapshot selection on validation episodes (off in configs written before it existed).
     #[serde(
         default = "SelectionConfig::off",
@@ -113,6 +119,8 @@ pub enum LearnerError {
     QTable(#[from] QTableError),
     #[error("config: {0}")]
     Dqn(#[from] DqnConfigError),
+    #[error("config: {0}")]
+    Pqn(#[from] PqnConfigError),
     #[error(transparent)]
     Policy(#[from] PolicyError),
 }
@@ -123,6 +131,7 @@ impl LearnerError {
         let message = match &self {
             LearnerError::QTable(e) => e.to_string(),
             LearnerError::Dqn(e) => e.to_string(),
+            LearnerError::Pqn(e) => e.to_string(),
             LearnerError::Parse { origin: o, message } if o == "config" => message.clone(),
             _ => return self,
         };
@@ -215,6 +224,7 @@ impl LearnerConfig {
     pub fn validate(&self) -> Result<(), LearnerError> {
         self.qtable.validate()?;
         self.dqn.validate()?;
+        self.pqn.check()?;
         self.selection
             .validate()
             .map_err(|message| LearnerError::Parse {

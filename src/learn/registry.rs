@@ -5,6 +5,7 @@
 use crate::agents::policy::{LearnerKind, PolicyFile};
 use crate::agents::{Agent, BaselineKind, Learner};
 use crate::learn::dqn::agent::{Dqn, GreedyDqn};
+use crate::learn::pqn::{GreedyPqn, Pqn};
 use crate::learn::presets::{LearnerConfig, LearnerError};
 use crate::learn::qtable::{self, QTable};
 use crate::scenario::Scenario;
@@ -24,6 +25,7 @@ pub fn build_learner(
             scenario.observation_size(),
             seed,
         )?),
+        LearnerKind::Pqn => Box::new(Pqn::new(&config.pqn, scenario.observation_size(), seed)?),
     })
 }
 
@@ -35,6 +37,7 @@ pub fn agent_from_policy(
 ) -> Result<Box<dyn Agent>, LearnerError> {
     Ok(match file.learner {
         LearnerKind::Dqn => Box::new(GreedyDqn::from_policy(file, scenario, origin)?),
+        LearnerKind::Pqn => Box::new(GreedyPqn::from_policy(file, scenario, origin)?),
         // The table itself is what a greedy player needs; there is nothing lighter to load.
         LearnerKind::Qtable => Box::new(QTable::from_policy(file, scenario, origin)?),
     })

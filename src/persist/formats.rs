@@ -32,3 +32,17 @@ pub const CHECKPOINT_V2_ENVS: FormatVersion = FormatVersion {
     magic: b"EVASIONK",
     version: 2,
 };
+
+/// A run's `checkpoint.bin` taken mid-round on a batched simulator, version 3: version 2's body,
+/// then what the round's batched step played ahead of the trainer
+/// ([`crate::learn::train::RoundAhead`]). Between rounds a run writes version 2 (or 1).
+pub const CHECKPOINT_V3_ROUND: FormatVersion = FormatVersion {
+    magic: b"EVASIONK",
+    version: 3,
+};
+
+/// The learner section of a PQN run's checkpoint (inside `CHECKPOINT_V2_ENVS`, or version 1 for
+/// one game), version 1: the network with its normalisation, both optimiser states, the rollout
+/// in progress, every game's held decision and the counters. The section starts with this
+/// number, so a later layout is refused by name rather than misread.
+pub const PQN_CHECKPOINT_SECTION_V1: u32 = 1;

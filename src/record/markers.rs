@@ -43,12 +43,16 @@ impl McapRecorder {
                 },
             );
         }
+        // Walls L/75 wide (20 m on the shipped arenas): Rviz draws a line as a ribbon turned to a
+        // camera 500 m above the view's centre, so a top-down view of the whole arena sees the
+        // walls' ribbons at a slant, a third of their width at the wall's middle and less towards
+        // the corners; narrower walls vanish in parts (docs/recordings.md).
         msgs::marker(
             w,
             &MarkerSpec {
                 ns: "arena",
                 kind: marker_type::LINE_STRIP,
-                scale: [(l / 300.0).max(1.0), 0.0, 0.0],
+                scale: [(l / 75.0).max(1.0), 0.0, 0.0],
                 color: [0.6, 0.6, 0.6, 1.0],
                 points: &corners,
                 ..base

@@ -311,6 +311,59 @@ impl BatchEnv {
         }
     }
 
+    /// Starts env `i`'s next episode now, from `seed` (outside its seed stream), and writes its
+    /// first observation into `row`: a trainer that numbers its own episodes resets an env on the
+    /// step that ended it, so the next [`BatchEnv::step`] plays the new episode.
+    pub fn reset_env(&mut self, i: usize, seed: u64, row: &mut [f32]) {
+        self.put_env(i, seed, None, row);
+    }
+
+    /// Env `i` mid-episode: the episode started from `seed`, then `world` installed as its state
+    /// (what [`Env::restore_mid_episode`] does for one game); its observation goes into `row`.
+    pub fn restore_env(&mut self, i: usize, seed: u64, world: World, row: &mut [f32]) {
+        self.put_env(i, seed, Some(world), row);
+    }
+
+    fn put_env(&mut self, i: usize, seed: u64, world: Option<World>, row: &mut [f32]) {
+        assert!(i < self.num_envs, "env {i} of {}", self.num_envs);
+        assert_eq!(row.len(), self.observation_size, "one observation row");
+        let rules = &self.rules;
+        match &mut self.games {
+            Games::Blocks(groups) => {
+                let mut scratch = rules.placeholder_state();
+                rules.reset(&mut scratch, None, seed);
+                if let Some(world) = world {
+                    rules.restore_mid_episode(&mut scratch, None, world);
+                }
+                rules.observe(&scratch, row);
+                let lanes = &mut groups[i / WIDTH];
+                lanes.block.load(i % WIDTH, &scratch);
+                lanes.streams[i % WIDTH].needs_reset = false;
+            }
+            Games::Robots(slots) => {
+                let slot = &mut slots[i];
+                let weights = slot.state.weights;
+                rules.reset(&mut slot.state, Some(&mut slot.robots), seed);
+                if let Some(world) = world {
+                    rules.restore_mid_episode(&mut slot.state, Some(&mut slot.robots), world);
+                }
+                slot.state.weights = weights;
+                slot.stream.needs_reset = false;
+                rules.observe(&slot.state, row);
+            }
+        }
+    }
+
+    /// The weights every game's reward uses from now on (the reward schedule's current phase).
+    pub fn set_weights(&mut self, weights: PhaseWeights) {
+        self.weights = weights;
+        if let Games::Robots(slots) = &mut self.games {
+            for slot in slots {
+                slot.state.weights = weights;
+            }
+        }
+    }
+
     /// Steps every env with its action (ignored by an env that resets on this step) and writes the
     /// results into `out`. Allocation-free.
     pub fn step(&mut self, actions: &[Action], out: BatchOutput<'_>) {

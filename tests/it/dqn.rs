@@ -419,10 +419,11 @@ fn continues_bit_identically_from(config: DqnConfig, split: u64) {
     }
     let learner_bytes = first.learner.checkpoint();
     let state = first.state.clone();
+    let round = first.round_ahead();
     drop(first);
     let mut learner = make();
     learner.restore(&learner_bytes).unwrap();
-    let mut resumed = evasion::learn::train::Trainer::resume(&s, learner, state);
+    let mut resumed = evasion::learn::train::Trainer::resume(&s, learner, state, round);
     for _ in split..3000 {
         rows.extend(resumed.step().episode_end);
     }
@@ -487,7 +488,7 @@ fn several_envs_step_in_turn_with_seeds_of_their_own() {
     for envs in [1, 8] {
         let dqn = Dqn::new(config(envs), s.observation_size(), 4).unwrap();
         let mut trainer = evasion::learn::train::Trainer::new(&s, Box::new(dqn), 4);
-        assert_eq!(trainer.envs().len(), envs);
+        assert_eq!(trainer.env_count(), envs);
         let mut seeds: Vec<u64> = trainer
             .state
             .in_progress

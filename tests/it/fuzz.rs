@@ -457,6 +457,10 @@ fn too_large_to_build(c: &LearnerConfig, kind: LearnerKind) -> bool {
                 || c.dqn.hidden.len() > 8
                 || c.dqn.batch_size > 4096
         }
+        LearnerKind::Pqn => {
+            let widths: u64 = c.pqn.hidden.iter().map(|&w| w as u64).sum();
+            widths > 2048 || c.pqn.hidden.len() > 8 || c.pqn.envs * c.pqn.rollout_steps > 100_000
+        }
         // Fitting a codebook takes seconds; the grid builds at once.
         LearnerKind::Qtable => matches!(c.qtable.discretizer, DiscretizerConfig::KMeans(_)),
     }
@@ -479,7 +483,7 @@ fn fuzz_learner_toml() {
             let text = std::str::from_utf8(bytes).map_err(|e| format!("{origin}: {e}"))?;
             let config =
                 LearnerConfig::from_toml_over(&base, text, origin).map_err(|e| e.to_string())?;
-            for kind in [LearnerKind::Qtable, LearnerKind::Dqn] {
+            for kind in [LearnerKind::Qtable, LearnerKind::Dqn, LearnerKind::Pqn] {
                 if too_large_to_build(&config, kind) {
                     continue;
                 }

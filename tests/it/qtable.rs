@@ -441,10 +441,11 @@ fn training_resumed_from_a_checkpoint_is_bit_identical() {
         let half = train(&s, &config, 9, split);
         let bytes = half.learner.checkpoint();
         let state = half.state.clone();
+        let round = half.round_ahead();
         drop(half);
         let mut learner = build(&config, &s, 9).unwrap();
         learner.restore(&bytes).unwrap();
-        let mut resumed = Trainer::resume(&s, Box::new(learner), state);
+        let mut resumed = Trainer::resume(&s, Box::new(learner), state, round);
         for _ in split..60_000 {
             resumed.step();
         }

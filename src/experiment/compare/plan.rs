@@ -28,6 +28,7 @@ pub(super) struct Task {
 pub(super) fn cost_rank(task: &Task) -> u8 {
     match task.config.as_ref().map(|c| c.run.agent) {
         Some(LearnerKind::Dqn) => 2,
+        Some(LearnerKind::Pqn) => 2,
         Some(LearnerKind::Qtable) => 1,
         None => 0,
     }
@@ -189,6 +190,8 @@ pub(super) fn expected_cost(task: &Task, eval_episodes: u64) -> u64 {
         None => 0,
         Some(c) => match c.run.agent {
             LearnerKind::Dqn => c.run.steps * 25,
+            // About one tenth of the DQN's cost per env step (`docs/performance.md`).
+            LearnerKind::Pqn => c.run.steps * 5 / 2,
             LearnerKind::Qtable => {
                 let fit = match DiscretizerKind::of(&c.learner.qtable.discretizer) {
                     DiscretizerKind::Kmeans => 5_000_000,

@@ -2,14 +2,17 @@
 //! `CHECKPOINT_V1` / `CHECKPOINT_V2_ENVS`, `docs/formats.md`), replaced atomically.
 
 use super::*;
+use crate::learn::train::RoundAhead;
 use crate::persist::codec::{self, FrameError};
-use crate::persist::formats::{CHECKPOINT_V1, CHECKPOINT_V2_ENVS};
+use crate::persist::formats::{CHECKPOINT_V1, CHECKPOINT_V2_ENVS, CHECKPOINT_V3_ROUND};
 
 const CHECKPOINT_MAGIC: &[u8; 8] = CHECKPOINT_V1.magic;
 const CHECKPOINT_VERSION: u32 = CHECKPOINT_V1.version;
 /// The other environments' episodes and round follow version 1's body
 /// ([`crate::learn::train::OtherEnvs`]).
 const CHECKPOINT_VERSION_ENVS: u32 = CHECKPOINT_V2_ENVS.version;
+/// The round played ahead follows version 2's body ([`RoundAhead`]).
+const CHECKPOINT_VERSION_ROUND: u32 = CHECKPOINT_V3_ROUND.version;
 
 /// `checkpoint.bin`: everything the rest of the run depends on.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -25,6 +28,9 @@ pub struct Checkpoint {
     pub(super) wall_s: f64,
     /// The budget was reached and the last episode closed; only the policy may be missing.
     pub(super) complete: bool,
+    /// Taken mid-round on a batched simulator: what its step played ahead (format 3 only).
+    #[serde(skip)]
+    pub(super) round: Option<RoundAhead>,
 }
 
 impl Checkpoint {
@@ -36,7 +42,14 @@ impl Checkpoint {
             None => codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION, &body),
             Some(others) => {
                 bincode::serialize_into(&mut body, &others).expect("a checkpoint always encodes");
-                codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION_ENVS, &body)
+                match &self.round {
+                    None => codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION_ENVS, &body),
+                    Some(round) => {
+                        bincode::serialize_into(&mut body, round)
+                            .expect("a checkpoint always encodes");
+                        codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION_ROUND, &body)
+                    }
+                }
             }
         }
     }
@@ -47,21 +60,21 @@ impl Checkpoint {
             path: origin.display().to_string(),
             message: message.to_string(),
         };
-        let versions = CHECKPOINT_VERSION..=CHECKPOINT_VERSION_ENVS;
+        let versions = CHECKPOINT_VERSION..=CHECKPOINT_VERSION_ROUND;
         let (version, body) = codec::decode(bytes, CHECKPOINT_MAGIC, versions).map_err(|e| match e {
             FrameError::BadMagic => bad("not an evasion checkpoint"),
             FrameError::ShortHeader { .. } | FrameError::Truncated { .. } => {
                 bad("truncated checkpoint")
             }
             FrameError::Version { found } => bad(&format!(
-                "checkpoint format {found}, this build reads {CHECKPOINT_VERSION} to {CHECKPOINT_VERSION_ENVS}"
+                "checkpoint format {found}, this build reads {CHECKPOINT_VERSION} to {CHECKPOINT_VERSION_ROUND}"
             )),
             FrameError::Checksum => bad("corrupt checkpoint (checksum mismatch)"),
         })?;
         let mut rest = body;
         let mut checkpoint: Checkpoint = bincode::deserialize_from(&mut rest)
             .map_err(|e| bad(&format!("cannot decode checkpoint: {e}")))?;
-        if version == CHECKPOINT_VERSION_ENVS {
+        if version >= CHECKPOINT_VERSION_ENVS {
             let others = bincode::deserialize_from(&mut rest).map_err(|e| {
                 bad(&format!(
                     "cannot decode the checkpoint's other environments: {e}"
@@ -71,6 +84,14 @@ impl Checkpoint {
                 .trainer
                 .with_other_envs(others)
                 .map_err(|message| bad(&message))?;
+        }
+        if version == CHECKPOINT_VERSION_ROUND {
+            let round = bincode::deserialize_from(&mut rest).map_err(|e| {
+                bad(&format!(
+                    "cannot decode the checkpoint's round in progress: {e}"
+                ))
+            })?;
+            checkpoint.round = Some(round);
         }
         Ok(checkpoint)
     }
@@ -117,6 +138,7 @@ pub(super) fn write_checkpoint(
         log_lines: files.log_lines,
         wall_s,
         complete,
+        round: trainer.round_ahead(),
     };
     let path = dir.join(CHECKPOINT_FILE);
     write_atomic(&path, &ck.to_bytes()).map_err(|e| ExperimentError::io(&path, e))

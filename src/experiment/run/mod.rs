@@ -304,12 +304,15 @@ pub fn train(
     let mut recent = RollingRate::new(ROLLING_WINDOW);
     let (mut trainer, mut files, wall_offset, complete) = match checkpoint {
         Some(ck) => {
-            Trainer::check_state(scenario, &ck.trainer, learner.envs()).map_err(|message| {
-                ExperimentError::BadRunFile {
+            Trainer::check_state(scenario, &ck.trainer, learner.envs())
+                .and_then(|()| match &ck.round {
+                    Some(round) => Trainer::check_round(scenario, &ck.trainer, round),
+                    None => Ok(()),
+                })
+                .map_err(|message| ExperimentError::BadRunFile {
                     path: dir.join(CHECKPOINT_FILE).display().to_string(),
                     message,
-                }
-            })?;
+                })?;
             learner
                 .restore(&ck.learner)
                 .map_err(|e| ExperimentError::BadRunFile {
@@ -340,7 +343,7 @@ pub fn train(
                 "resumed at env step {} (episode {})",
                 ck.trainer.env_steps, ck.trainer.episodes
             ))?;
-            let trainer = Trainer::resume(scenario, learner, ck.trainer);
+            let trainer = Trainer::resume(scenario, learner, ck.trainer, ck.round);
             (trainer, files, ck.wall_s, ck.complete)
         }
         None => {

@@ -146,25 +146,7 @@ impl Adam {
             2 * params.n_layers(),
             "optimiser built for another network"
         );
-        self.step += 1;
-        let AdamConfig {
-            learning_rate,
-            beta1,
-            beta2,
-            epsilon,
-        } = self.config;
-        // Bias corrections in f64: 1 - 0.999^t is tiny early on and the
-        // powers are computed from scratch so a long run does not drift.
-        let t = self.step as f64;
-        let correction1 = 1.0 - f64::from(beta1).powf(t);
-        let correction2 = 1.0 - f64::from(beta2).powf(t);
-        let coefficients = AdamCoefficients {
-            beta1,
-            beta2,
-            step_size: (f64::from(learning_rate) / correction1) as f32,
-            inv_sqrt_correction2: (1.0 / correction2.sqrt()) as f32,
-            epsilon,
-        };
+        let coefficients = self.next_coefficients();
         let update = |theta: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
             assert_eq!(
                 theta.len(),
@@ -205,6 +187,76 @@ impl Adam {
                 &mut m_rest[0],
                 &mut v_rest[0],
             );
+        }
+    }
+}
+
+impl Adam {
+    /// Zero moments for plain tensors of these lengths: parameters that live outside an
+    /// [`Mlp`] (LayerNorm's gains and shifts), stepped by [`Adam::step_tensors`].
+    pub fn for_tensors(lengths: &[usize], config: AdamConfig) -> Self {
+        Self {
+            config,
+            step: 0,
+            m: lengths.iter().map(|&n| vec![0.0; n]).collect(),
+            v: lengths.iter().map(|&n| vec![0.0; n]).collect(),
+        }
+    }
+
+    /// Whether this state's moments fit tensors of these lengths.
+    pub fn fits_tensors(&self, lengths: &[usize]) -> bool {
+        [&self.m, &self.v].iter().all(|moments| {
+            moments.len() == lengths.len()
+                && moments.iter().zip(lengths).all(|(b, &n)| b.len() == n)
+        })
+    }
+
+    /// [`Adam::step`] over plain tensors; allocates nothing.
+    ///
+    /// # Panics
+    /// If the tensors do not have the shapes the moments were built for.
+    pub fn step_tensors(&mut self, params: &mut [Vec<f32>], grads: &[Vec<f32>]) {
+        assert_eq!(
+            params.len(),
+            self.m.len(),
+            "optimiser built for other tensors"
+        );
+        assert_eq!(grads.len(), self.m.len(), "gradients of other tensors");
+        let coefficients = self.next_coefficients();
+        for (((theta, g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
+            assert!(
+                theta.len() == m.len() && g.len() == m.len(),
+                "tensor length"
+            );
+            kernels::adam_update(theta, g, m, v, coefficients);
+        }
+    }
+
+    /// Counts one step and gives its update coefficients.
+    fn next_coefficients(&mut self) -> AdamCoefficients {
+        self.step += 1;
+        let AdamConfig {
+            learning_rate,
+            beta1,
+            beta2,
+            epsilon,
+        } = self.config;
+        // Bias corrections in f64: 1 - 0.999^t is tiny early on and the
+        // powers are computed from scratch so a long run does not drift.
+        let t = self.step as f64;
+        let correction1 = 1.0 - f64::from(beta1).powf(t);
+        let correction2 = 1.0 - f64::from(beta2).powf(t);
+        AdamCoefficients {
+            beta1,
+            beta2,
+            step_size: (f64::from(learning_rate) / correction1) as f32,
+            inv_sqrt_correction2: (1.0 / correction2.sqrt()) as f32,
+            epsilon,
         }
     }
 }

@@ -14,7 +14,7 @@
 pub mod adam;
 pub mod agent;
 pub mod head;
-mod kernels;
+pub(crate) mod kernels;
 pub mod loss;
 pub mod mlp;
 pub mod prioritized;

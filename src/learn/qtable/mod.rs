@@ -20,7 +20,7 @@ use crate::agents::{
     optional_section, ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError,
     Transition,
 };
-use crate::learn::held::GreedyHold;
+use crate::learn::held::{GreedyHold, HeldStep};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use grid::{GridConfig, GridDiscretizer};
@@ -81,6 +81,15 @@ pub struct QTableConfig {
     /// a held decision).
     #[serde(skip_serializing_if = "is_one")]
     pub decision_interval: usize,
+    /// Games the trainer steps together as one batched simulator (`learn::train`): every game's
+    /// action at a round's start, then each game's steps update the one table in the order they
+    /// were taken, game 0 first. Each game holds its own decision.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub envs: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 fn is_one(n: &usize) -> bool {
@@ -89,6 +98,8 @@ fn is_one(n: &usize) -> bool {
 
 /// Longest a Q-table decision may hold its action, in env steps.
 pub const MAX_DECISION_INTERVAL: usize = 1000;
+/// Most games a table may learn from at once (`envs`).
+pub const MAX_ENVS: usize = 4096;
 
 impl Default for QTableConfig {
     fn default() -> Self {
@@ -100,6 +111,7 @@ impl Default for QTableConfig {
             epsilon_decay: 0.999,
             discretizer: DiscretizerConfig::default(),
             decision_interval: 1,
+            envs: 1,
         }
     }
 }
@@ -160,6 +172,12 @@ impl QTableConfig {
                     "must be in 1..={MAX_DECISION_INTERVAL}, got {}",
                     self.decision_interval
                 ),
+            ));
+        }
+        if !(1..=MAX_ENVS).contains(&self.envs) {
+            return Err(bad(
+                "envs",
+                format!("must be in 1..={MAX_ENVS}, got {}", self.envs),
             ));
         }
         let checked = match &self.discretizer {
@@ -321,9 +339,10 @@ pub struct QTable {
     /// Updates so far.
     updates: u64,
     updates_this_episode: u64,
-    cache: StateCache,
-    /// The decision being held while training (`decision_interval` > 1).
-    held: HeldDecision,
+    /// Each game's last observation and its state.
+    caches: Vec<StateCache>,
+    /// Each game's decision being held while training (`decision_interval` > 1).
+    held: Vec<HeldDecision>,
     /// The greedy decision held between decision steps when playing.
     greedy_held: GreedyHold,
 }
@@ -350,8 +369,9 @@ impl QTable {
     }
 
     fn from_table(config: QTableConfig, discretizer: FittedDiscretizer, table: QValues) -> Self {
-        let cache = StateCache::new(discretizer.observation_size());
+        let caches = vec![StateCache::new(discretizer.observation_size()); config.envs];
         let decision_interval = config.decision_interval;
+        let held = vec![HeldDecision::default(); config.envs];
         QTable {
             rule: UpdateRule {
                 learning_rate: config.learning_rate as f32,
@@ -364,8 +384,8 @@ impl QTable {
             episodes: 0,
             updates: 0,
             updates_this_episode: 0,
-            cache,
-            held: HeldDecision::default(),
+            caches,
+            held,
             greedy_held: GreedyHold::new(decision_interval),
         }
     }
@@ -428,6 +448,54 @@ impl QTable {
     }
 }
 
+impl QTable {
+    /// Learns from a step of game `env` (eq. 13; over held decisions when k > 1).
+    fn learn_in(&mut self, env: usize, t: &Transition<'_>) -> LearnReport {
+        let k = self.config.decision_interval;
+        let (state, action, reward, rule) = if k == 1 {
+            let state = self.caches[env].state_of(&self.discretizer, t.observation);
+            (state, t.action.index(), t.reward, self.rule)
+        } else {
+            // The decision's steps add up until k are played or the episode ends; then one
+            // update, discounting the bootstrap by omega^k.
+            if !self.held[env].is_open() {
+                self.held[env].state = self.caches[env].state_of(&self.discretizer, t.observation);
+                self.held[env].action = t.action.index();
+            }
+            let Some(done) = self.held[env].play(HeldStep {
+                interval: k,
+                discount: self.config.discount,
+                reward: t.reward,
+                terminated: t.terminated,
+                truncated: t.truncated,
+            }) else {
+                return LearnReport::default();
+            };
+            let rule = UpdateRule {
+                discount: self.config.discount.powi(done.len as i32) as f32,
+                ..self.rule
+            };
+            (
+                self.held[env].state,
+                self.held[env].action,
+                done.reward,
+                rule,
+            )
+        };
+        // eq. 13 bootstraps from s' unless the task ended; a truncated step (cut off from outside
+        // the task) still bootstraps, because the game would have gone on.
+        let next = (!t.terminated)
+            .then(|| self.caches[env].state_of(&self.discretizer, t.next_observation));
+        let update = self.table.update(state, action, reward as f32, next, rule);
+        self.updates += 1;
+        self.updates_this_episode += 1;
+        LearnReport {
+            td_loss: Some(f64::from(update.td_error.abs())),
+            q_mean: Some(f64::from(update.value)),
+        }
+    }
+}
+
 impl Agent for QTable {
     fn name(&self) -> &str {
         LEARNER_NAME
@@ -441,8 +509,8 @@ impl Agent for QTable {
         let k = self.config.decision_interval;
         if k > 1 {
             match mode {
-                ActMode::Explore if self.held.is_open() => {
-                    return Action::from_index(self.held.action)
+                ActMode::Explore if self.held[0].is_open() => {
+                    return Action::from_index(self.held[0].action)
                 }
                 ActMode::Greedy => {
                     if let Some(a) = self.greedy_held.at(percept.world.step) {
@@ -452,7 +520,7 @@ impl Agent for QTable {
                 ActMode::Explore => {}
             }
         }
-        let state = self.cache.state_of(&self.discretizer, percept.observation);
+        let state = self.caches[0].state_of(&self.discretizer, percept.observation);
         let action = match mode {
             ActMode::Greedy => self.table.greedy(state),
             ActMode::Explore => self.table.epsilon_greedy(state, self.epsilon, rng),
@@ -465,44 +533,7 @@ impl Agent for QTable {
     }
 
     fn learn(&mut self, t: &Transition<'_>, _rng: &mut dyn RngCore) -> LearnReport {
-        let k = self.config.decision_interval;
-        let (state, action, reward, rule) = if k == 1 {
-            let state = self.cache.state_of(&self.discretizer, t.observation);
-            (state, t.action.index(), t.reward, self.rule)
-        } else {
-            // The decision's steps add up until k are played or the episode ends; then one
-            // update, discounting the bootstrap by omega^k.
-            if !self.held.is_open() {
-                self.held = HeldDecision {
-                    state: self.cache.state_of(&self.discretizer, t.observation),
-                    action: t.action.index(),
-                    reward: 0.0,
-                    len: 0,
-                };
-            }
-            self.held.add_step(self.config.discount, t.reward);
-            let done = self.held.len == k || t.terminated || t.truncated;
-            if !done {
-                return LearnReport::default();
-            }
-            let held = std::mem::take(&mut self.held);
-            let rule = UpdateRule {
-                discount: self.config.discount.powi(held.len as i32) as f32,
-                ..self.rule
-            };
-            (held.state, held.action, held.reward, rule)
-        };
-        // eq. 13 bootstraps from s' unless the task ended; a truncated step (cut off from outside
-        // the task) still bootstraps, because the game would have gone on.
-        let next =
-            (!t.terminated).then(|| self.cache.state_of(&self.discretizer, t.next_observation));
-        let update = self.table.update(state, action, reward as f32, next, rule);
-        self.updates += 1;
-        self.updates_this_episode += 1;
-        LearnReport {
-            td_loss: Some(f64::from(update.td_error.abs())),
-            q_mean: Some(f64::from(update.value)),
-        }
+        self.learn_in(0, t)
     }
 
     fn end_episode(&mut self) {
@@ -546,9 +577,13 @@ impl Learner for QTable {
             updates_this_episode: self.updates_this_episode,
         })
         .expect("a checkpoint always encodes");
-        // The decision in progress follows, so runs that hold none write what they did.
+        // The decision in progress follows, so runs that hold none write what they did; with
+        // several games, the other games' decisions after it.
         if self.config.decision_interval > 1 {
-            bincode::serialize_into(&mut bytes, &self.held).expect("a decision encodes");
+            bincode::serialize_into(&mut bytes, &self.held[0]).expect("a decision encodes");
+            if self.config.envs > 1 {
+                bincode::serialize_into(&mut bytes, &self.held[1..]).expect("decisions encode");
+            }
         }
         bytes
     }
@@ -579,15 +614,24 @@ impl Learner for QTable {
             ))
         })?;
         let holds = config.decision_interval > 1;
-        let held: HeldDecision =
+        let first: HeldDecision =
             optional_section(&mut rest, holds, "qtable", "held decision that decodes")?
                 .unwrap_or_default();
-        if holds
-            && (held.len >= config.decision_interval
-                || held.action >= table::ACTIONS
-                || held.state >= states
-                || !held.reward.is_finite())
-        {
+        let others: Vec<HeldDecision> = optional_section(
+            &mut rest,
+            holds && config.envs > 1,
+            "qtable",
+            "held decisions of its other games that decode",
+        )?
+        .unwrap_or_else(|| vec![HeldDecision::default(); config.envs - 1]);
+        let held: Vec<HeldDecision> = std::iter::once(first).chain(others).collect();
+        let damaged = |h: &HeldDecision| {
+            h.len >= config.decision_interval
+                || h.action >= table::ACTIONS
+                || h.state >= states
+                || !h.reward.is_finite()
+        };
+        if held.len() != config.envs || (holds && held.iter().any(damaged)) {
             return Err(RestoreError(
                 "qtable checkpoint held decision is damaged".into(),
             ));
@@ -609,5 +653,27 @@ impl Learner for QTable {
             updates: self.updates,
             coverage: Some(self.table.coverage()),
         }
+    }
+
+    fn envs(&self) -> usize {
+        self.config.envs
+    }
+
+    fn act_envs(&mut self, observations: &[f32], actions: &mut [Action], rng: &mut dyn RngCore) {
+        // Each game's epsilon-greedy draw in turn, the draws `act` makes for one.
+        let n = self.discretizer.observation_size();
+        for (i, action) in actions.iter_mut().enumerate() {
+            if self.config.decision_interval > 1 && self.held[i].is_open() {
+                *action = Action::from_index(self.held[i].action);
+                continue;
+            }
+            let state =
+                self.caches[i].state_of(&self.discretizer, &observations[i * n..(i + 1) * n]);
+            *action = Action::from_index(self.table.epsilon_greedy(state, self.epsilon, rng));
+        }
+    }
+
+    fn learn_env(&mut self, env: usize, t: &Transition<'_>, _rng: &mut dyn RngCore) -> LearnReport {
+        self.learn_in(env, t)
     }
 }

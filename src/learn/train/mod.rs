@@ -31,6 +31,7 @@ pub mod selection;
 use crate::agents::{ActMode, Learner, Percept, Transition};
 use crate::scenario::Phase;
 use crate::scenario::Scenario;
+use crate::sim::batch::{BatchEnv, BatchOutput};
 use crate::sim::seeds::{agent_seed, train_episode_seed};
 use crate::sim::{Action, Env, Outcome, World};
 use rand::SeedableRng;
@@ -292,10 +293,99 @@ impl TrainerState {
     }
 }
 
+/// What a round's batched step has played ahead of the trainer: environments `next_env..` are
+/// already stepped (their worlds after the step, their results), while the trainer's state still
+/// shows them before it. A checkpoint taken mid-round keeps it (checkpoint format
+/// `CHECKPOINT_V3_ROUND`, `docs/formats.md`), so a resume hands out the same results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RoundAhead {
+    /// Each stepped environment's world after the step, environment `next_env` first.
+    pub worlds: Vec<World>,
+    /// Their observations after the step, end to end.
+    pub observations: Vec<f32>,
+    pub rewards: Vec<f64>,
+    /// [`crate::sim::batch::outcome_code`] of each.
+    pub outcomes: Vec<u8>,
+}
+
+/// The games a trainer steps: one [`Env`], or with several environments one [`BatchEnv`] that
+/// steps a whole round in one call (its games are bit for bit lone `Env`s, `sim::batch`).
+enum Games {
+    One(Box<Env>),
+    Batch {
+        batch: BatchEnv,
+        /// The round's results, one entry or row per environment, written by one batched step.
+        observations: Vec<f32>,
+        rewards: Vec<f64>,
+        terminated: Vec<bool>,
+        truncated: Vec<bool>,
+        outcomes: Vec<u8>,
+    },
+}
+
+impl Games {
+    fn new(scenario: &Scenario, envs: usize) -> Games {
+        if envs == 1 {
+            return Games::One(Box::new(Env::new(scenario)));
+        }
+        let batch = BatchEnv::new(scenario, envs, 1);
+        let size = batch.observation_size();
+        Games::Batch {
+            batch,
+            observations: vec![0.0; envs * size],
+            rewards: vec![0.0; envs],
+            terminated: vec![false; envs],
+            truncated: vec![false; envs],
+            outcomes: vec![0; envs],
+        }
+    }
+
+    fn scenario(&self) -> &Scenario {
+        match self {
+            Games::One(env) => env.scenario(),
+            Games::Batch { batch, .. } => batch.scenario(),
+        }
+    }
+
+    fn world(&self, i: usize) -> World {
+        match self {
+            Games::One(env) => *env.world(),
+            Games::Batch { batch, .. } => batch.world(i),
+        }
+    }
+
+    fn set_weights(&mut self, weights: crate::scenario::PhaseWeights) {
+        match self {
+            Games::One(env) => env.set_weights(weights),
+            Games::Batch { batch, .. } => batch.set_weights(weights),
+        }
+    }
+
+    /// Starts environment `i`'s episode from `seed` (resumed at `world` if given) and writes its
+    /// observation into `row`.
+    fn start(&mut self, i: usize, seed: u64, world: Option<World>, row: &mut [f32]) {
+        match self {
+            Games::One(env) => {
+                env.reset(seed);
+                // The fast-regime rule compares with the distances at the episode's start, which
+                // `reset` recomputed; the mid-episode state itself is then put back as saved.
+                if let Some(world) = world {
+                    env.restore_mid_episode(world);
+                }
+                env.observe(row);
+            }
+            Games::Batch { batch, .. } => match world {
+                Some(world) => batch.restore_env(i, seed, world, row),
+                None => batch.reset_env(i, seed, row),
+            },
+        }
+    }
+}
+
 /// A training run in progress.
 pub struct Trainer {
     /// The environments, one per episode in progress (`state.in_progress`).
-    envs: Vec<Env>,
+    games: Games,
     pub learner: Box<dyn Learner>,
     pub state: TrainerState,
     /// Every environment's current observation, end to end (environment i's at `i * n..`), as
@@ -310,16 +400,16 @@ impl Trainer {
     pub fn new(scenario: &Scenario, learner: Box<dyn Learner>, run_seed: u64) -> Self {
         let k = learner.envs();
         let schedule = RewardSchedule::new(&scenario.reward.schedule);
-        let mut envs = Vec::with_capacity(k);
-        let mut in_progress = Vec::with_capacity(k);
-        for i in 0..k {
-            let mut env = Env::new(scenario);
-            env.set_weights(schedule.weights());
-            let episode_seed = train_episode_seed(run_seed, i as u64);
-            env.reset(episode_seed);
-            in_progress.push(EnvEpisode::start(*env.world(), episode_seed));
-            envs.push(env);
-        }
+        let in_progress = (0..k)
+            .map(|i| {
+                let episode_seed = train_episode_seed(run_seed, i as u64);
+                // The world is the game's once `around` has started it.
+                EnvEpisode::start(
+                    World::new(Default::default(), &[Default::default()]),
+                    episode_seed,
+                )
+            })
+            .collect();
         let state = TrainerState {
             run_seed,
             env_steps: 0,
@@ -335,18 +425,36 @@ impl Trainer {
             },
             episodes_started: k as u64,
         };
-        Trainer::around(envs, learner, state)
+        Trainer::around(scenario, learner, state, false)
     }
 
-    /// The trainer around built environments, their observations taken.
-    fn around(envs: Vec<Env>, learner: Box<dyn Learner>, state: TrainerState) -> Self {
-        let n = envs[0].observation_size();
-        let mut obs = vec![0.0; n * envs.len()];
-        for (env, row) in envs.iter().zip(obs.chunks_exact_mut(n)) {
-            env.observe(row);
+    /// The trainer around `state`: every environment started from its episode's seed, and put
+    /// back at its saved world if `resumed` (and past the first step).
+    fn around(
+        scenario: &Scenario,
+        learner: Box<dyn Learner>,
+        mut state: TrainerState,
+        resumed: bool,
+    ) -> Self {
+        let k = state.envs();
+        let mut games = Games::new(scenario, k);
+        games.set_weights(state.schedule.weights());
+        let n = scenario.observation_size();
+        let mut obs = vec![0.0; n * k];
+        for (i, (episode, row)) in state
+            .in_progress
+            .iter_mut()
+            .zip(obs.chunks_exact_mut(n))
+            .enumerate()
+        {
+            let world = (resumed && episode.world.step > 0).then_some(episode.world);
+            games.start(i, episode.episode_seed, world, row);
+            if !resumed {
+                episode.world = games.world(i);
+            }
         }
         Trainer {
-            envs,
+            games,
             learner,
             state,
             obs,
@@ -364,7 +472,7 @@ impl Trainer {
     ) -> Result<(), String> {
         if state.envs() != envs {
             return Err(format!(
-                "the checkpoint holds the episodes of {} environments, the settings collect from {envs} (dqn.envs)",
+                "the checkpoint holds the episodes of {} environments, the settings collect from {envs} (the learner's envs)",
                 state.envs()
             ));
         }
@@ -405,79 +513,220 @@ impl Trainer {
     /// Resumes from a saved state (checked with [`Trainer::check_state`]): each env is reset from
     /// its episode's seed, which restores the fast-regime start distances, and the saved
     /// mid-episode world is put back. An episode's closest approach restarts from that world;
-    /// training never reads it.
-    pub fn resume(scenario: &Scenario, learner: Box<dyn Learner>, state: TrainerState) -> Self {
+    /// training never reads it. A state saved mid-round resumes with the round's batched step
+    /// as it was played ([`Trainer::round_ahead`]); without it (a checkpoint of format 2, whose
+    /// environments were stepped one at a time) the rest of the round is stepped now, with the
+    /// weights of now, as it would have been then.
+    pub fn resume(
+        scenario: &Scenario,
+        learner: Box<dyn Learner>,
+        state: TrainerState,
+        round: Option<RoundAhead>,
+    ) -> Self {
         assert_eq!(
             state.envs(),
             learner.envs(),
             "a state of another number of environments (see Trainer::check_state)"
         );
-        let envs = state
-            .in_progress
-            .iter()
-            .map(|episode| {
-                let mut env = Env::new(scenario);
-                env.set_weights(state.schedule.weights());
-                env.reset(episode.episode_seed);
-                // The fast-regime rule compares with the distances at the episode's start, which
-                // `reset` recomputed; the mid-episode state itself is then put back as saved.
-                if episode.world.step > 0 {
-                    env.restore_mid_episode(episode.world);
-                }
-                env
-            })
-            .collect();
-        Trainer::around(envs, learner, state)
+        let mut trainer = Trainer::around(scenario, learner, state, true);
+        trainer.resume_round(round);
+        trainer
     }
 
-    /// The environments, one per episode in progress.
-    pub fn envs(&self) -> &[Env] {
-        &self.envs
+    /// Puts back the part of a round that its batched step played ahead of a mid-round state.
+    fn resume_round(&mut self, round: Option<RoundAhead>) {
+        let j = self.state.next_env;
+        let Games::Batch {
+            batch,
+            observations,
+            rewards,
+            terminated,
+            truncated,
+            outcomes,
+        } = &mut self.games
+        else {
+            return;
+        };
+        if j == 0 {
+            return;
+        }
+        let n = batch.observation_size();
+        match round {
+            Some(round) => {
+                for (k, i) in (j..self.state.envs()).enumerate() {
+                    let row = &mut observations[i * n..(i + 1) * n];
+                    let seed = self.state.in_progress[i].episode_seed;
+                    batch.restore_env(i, seed, round.worlds[k], row);
+                    row.copy_from_slice(&round.observations[k * n..(k + 1) * n]);
+                    rewards[i] = round.rewards[k];
+                    outcomes[i] = round.outcomes[k];
+                    terminated[i] = round.outcomes[k] != 0;
+                }
+            }
+            None => {
+                batch.step(
+                    &self.state.round_actions,
+                    BatchOutput {
+                        observations,
+                        rewards,
+                        terminated,
+                        truncated,
+                        outcomes,
+                    },
+                );
+                // Environments before `j` had had their turn: put them back as they were.
+                let mut row = vec![0.0; n];
+                for i in 0..j {
+                    let episode = &self.state.in_progress[i];
+                    let world = (episode.world.step > 0).then_some(episode.world);
+                    match world {
+                        Some(w) => batch.restore_env(i, episode.episode_seed, w, &mut row),
+                        None => batch.reset_env(i, episode.episode_seed, &mut row),
+                    }
+                }
+            }
+        }
+    }
+
+    /// What the round in progress has played ahead of the state (`None` between rounds, and
+    /// with one environment): with [`Trainer::state`], everything a resume needs.
+    pub fn round_ahead(&self) -> Option<RoundAhead> {
+        let j = self.state.next_env;
+        let Games::Batch {
+            batch,
+            observations,
+            rewards,
+            outcomes,
+            ..
+        } = &self.games
+        else {
+            return None;
+        };
+        if j == 0 {
+            return None;
+        }
+        let (k, n) = (self.state.envs(), batch.observation_size());
+        Some(RoundAhead {
+            worlds: (j..k).map(|i| batch.world(i)).collect(),
+            observations: observations[j * n..].to_vec(),
+            rewards: rewards[j..].to_vec(),
+            outcomes: outcomes[j..].to_vec(),
+        })
+    }
+
+    /// Whether a round ahead fits this state: one entry per environment still to take its turn,
+    /// each world of the scenario's pursuers and finite, each outcome a known code.
+    pub fn check_round(
+        scenario: &Scenario,
+        state: &TrainerState,
+        round: &RoundAhead,
+    ) -> Result<(), String> {
+        let ahead = state.envs().saturating_sub(state.next_env);
+        let n = scenario.observation_size();
+        if state.next_env == 0
+            || round.worlds.len() != ahead
+            || round.rewards.len() != ahead
+            || round.outcomes.len() != ahead
+            || round.observations.len() != ahead * n
+        {
+            return Err("the round played ahead does not fit the environments in progress".into());
+        }
+        let finite = round.worlds.iter().all(|w| {
+            w.pursuer_count() == scenario.pursuers
+                && std::iter::once(&w.evader).chain(w.pursuers()).all(|a| {
+                    a.pos.x.is_finite()
+                        && a.pos.y.is_finite()
+                        && a.vel.x.is_finite()
+                        && a.vel.y.is_finite()
+                })
+        });
+        if !finite
+            || round.rewards.iter().any(|r| !r.is_finite())
+            || round.outcomes.iter().any(|&o| o > 3)
+            || round.observations.iter().any(|o| !o.is_finite())
+        {
+            return Err("the round played ahead holds a damaged world, reward or outcome".into());
+        }
+        Ok(())
+    }
+
+    /// Environment `i`'s world as it is now.
+    pub fn world(&self, i: usize) -> World {
+        self.games.world(i)
+    }
+
+    /// Environments this trainer steps.
+    pub fn env_count(&self) -> usize {
+        self.state.envs()
     }
 
     pub fn scenario(&self) -> &Scenario {
-        self.envs[0].scenario()
+        self.games.scenario()
     }
 
     /// One env step of the next environment in turn: act (exploring), step, learn, and on an
     /// episode end advance the schedule and start that environment's next episode.
     pub fn step(&mut self) -> StepEvent {
-        let k = self.envs.len();
+        let k = self.state.envs();
         let i = self.state.next_env;
         let n = self.next_obs.len();
-        let action = if k == 1 {
-            self.learner.act(
-                &Percept {
-                    observation: &self.obs,
-                    world: self.envs[0].world(),
-                },
-                ActMode::Explore,
-                &mut self.state.rng,
-            )
-        } else {
-            if i == 0 {
-                // The round's actions, all from the observations the environments have now
-                // (none of them changes before its turn).
-                self.learner.act_envs(
-                    &self.obs,
-                    &mut self.state.round_actions,
+        let (action, reward, outcome) = match &mut self.games {
+            Games::One(env) => {
+                let action = self.learner.act(
+                    &Percept {
+                        observation: &self.obs,
+                        world: env.world(),
+                    },
+                    ActMode::Explore,
                     &mut self.state.rng,
                 );
+                let result = env.step(action);
+                env.observe(&mut self.next_obs);
+                (action, result.reward.total, result.outcome)
             }
-            self.state.round_actions[i]
+            Games::Batch {
+                batch,
+                observations,
+                rewards,
+                terminated,
+                truncated,
+                outcomes,
+            } => {
+                if i == 0 {
+                    // The round's actions, all from the observations the environments have
+                    // now, and the whole round stepped at once: each game only reads its own
+                    // action, so stepping them together is stepping them in turn.
+                    self.learner.act_envs(
+                        &self.obs,
+                        &mut self.state.round_actions,
+                        &mut self.state.rng,
+                    );
+                    batch.step(
+                        &self.state.round_actions,
+                        BatchOutput {
+                            observations,
+                            rewards,
+                            terminated,
+                            truncated,
+                            outcomes,
+                        },
+                    );
+                }
+                self.next_obs
+                    .copy_from_slice(&observations[i * n..(i + 1) * n]);
+                let outcome = outcome_of_code(outcomes[i]);
+                (self.state.round_actions[i], rewards[i], outcome)
+            }
         };
-        let env = &mut self.envs[i];
-        let result = env.step(action);
-        env.observe(&mut self.next_obs);
         let obs = &mut self.obs[i * n..(i + 1) * n];
         let report = self.learner.learn_env(
             i,
             &Transition {
                 observation: obs,
                 action,
-                reward: result.reward.total,
+                reward,
                 next_observation: &self.next_obs,
-                terminated: result.terminated,
+                terminated: outcome.is_some(),
                 // The game never cuts an episode off; the budget's cut is `Trainer::truncate`.
                 truncated: false,
             },
@@ -488,7 +737,7 @@ impl Trainer {
         s.env_steps += 1;
         let episode = &mut s.in_progress[i];
         episode.episode_steps += 1;
-        episode.episode_return += result.reward.total;
+        episode.episode_return += reward;
         if let Some(loss) = report.td_loss {
             episode.loss_sum += loss;
             episode.q_sum += report.q_mean.unwrap_or(0.0);
@@ -500,22 +749,19 @@ impl Trainer {
             phase_switch: None,
             final_world: None,
         };
-        if let Some(outcome) = result.outcome {
+        if let Some(outcome) = outcome {
             self.learner.end_episode();
-            event.final_world = Some(*self.envs[i].world());
+            event.final_world = Some(self.games.world(i));
             let record = self.finish_episode(i, outcome.into());
             event.phase_switch = self
                 .state
                 .schedule
                 .on_episode_end(outcome != Outcome::Captured);
-            let weights = self.state.schedule.weights();
-            for env in &mut self.envs {
-                env.set_weights(weights);
-            }
+            self.games.set_weights(self.state.schedule.weights());
             event.episode_end = Some(record);
             self.start_episode(i);
         }
-        self.state.in_progress[i].world = *self.envs[i].world();
+        self.state.in_progress[i].world = self.games.world(i);
         self.state.next_env = (i + 1) % k;
         event
     }
@@ -524,7 +770,7 @@ impl Trainer {
     /// steps, in environment order; called once, at the budget.
     pub fn truncate(&mut self) -> Vec<EpisodeRecord> {
         let mut records = Vec::new();
-        for i in 0..self.envs.len() {
+        for i in 0..self.state.envs() {
             if self.state.in_progress[i].episode_steps > 0 {
                 records.push(self.finish_episode(i, EpisodeEnd::Truncated));
             }
@@ -556,10 +802,20 @@ impl Trainer {
         let s = &mut self.state;
         let episode_seed = train_episode_seed(s.run_seed, s.episodes_started);
         s.episodes_started += 1;
-        self.envs[env].reset(episode_seed);
-        s.in_progress[env] = EnvEpisode::start(*self.envs[env].world(), episode_seed);
         let n = self.next_obs.len();
-        self.envs[env].observe(&mut self.obs[env * n..(env + 1) * n]);
+        let row = &mut self.obs[env * n..(env + 1) * n];
+        self.games.start(env, episode_seed, None, row);
+        s.in_progress[env] = EnvEpisode::start(self.games.world(env), episode_seed);
+    }
+}
+
+/// The outcome a [`crate::sim::batch::outcome_code`] stands for.
+fn outcome_of_code(code: u8) -> Option<Outcome> {
+    match code {
+        1 => Some(Outcome::Captured),
+        2 => Some(Outcome::Escaped),
+        3 => Some(Outcome::Timeout),
+        _ => None,
     }
 }
 

@@ -14,7 +14,7 @@ use crate::agents::{
     optional_section, ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError,
     Transition,
 };
-use crate::learn::held::GreedyHold;
+use crate::learn::held::{GreedyHold, HeldStep};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use faer::Mat;
@@ -392,19 +392,19 @@ impl Dqn {
             if !held.is_open() {
                 held.state.copy_from_slice(t.observation);
                 held.action = t.action.index() as u32;
-                held.reward = 0.0;
             }
-            held.add_step(omega, reward);
-            let decided = held.len == k || t.terminated;
-            if decided {
-                self.pending[env].push(&held.state, held.action, held.reward);
-                held.len = 0;
-            }
-            if t.truncated {
-                held.len = 0;
+            let finished = held.play(HeldStep {
+                interval: k,
+                discount: omega,
+                reward,
+                terminated: t.terminated,
+                truncated: t.truncated,
+            });
+            if let Some(done) = finished {
+                self.pending[env].push(&held.state, held.action, done.reward);
             }
             omega = omega.powi(k as i32);
-            if !decided {
+            if finished.is_none() {
                 if t.truncated {
                     self.pending[env].len = 0;
                 }

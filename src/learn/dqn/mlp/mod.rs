@@ -119,7 +119,7 @@ pub fn param_count(sizes: &[usize]) -> usize {
 /// ran 4x slower, depending on heap history. Allocating the padded height
 /// as zeros and truncating keeps the padding zero, and nothing in this
 /// module ever writes past the visible rows.
-fn padded_zeros(rows: usize, cols: usize) -> Mat<f32> {
+pub(crate) fn padded_zeros(rows: usize, cols: usize) -> Mat<f32> {
     let mut mat = Mat::zeros(rows.next_multiple_of(16), cols);
     mat.truncate(rows, cols);
     mat

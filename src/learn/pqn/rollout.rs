@@ -1,0 +1,155 @@
+//! One rollout's decisions, game by game: each game's finished decisions in the order they were
+//! taken, in a segment of its own (a decision finishes on an env step, so a game of T steps has
+//! at most T), with what the targets need.
+
+use super::returns::{lambda_returns, Decision};
+use serde::{Deserialize, Serialize};
+
+/// The decisions of a rollout of `steps` env steps over `envs` games.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Rollout {
+    envs: usize,
+    /// T: a segment's capacity, plus the slot of a decision still open.
+    steps: usize,
+    obs_dim: usize,
+    /// Game `i`'s finished decisions in this rollout.
+    counts: Vec<usize>,
+    /// Slot `i * (steps + 1) + j`: the observation decision `j` of game `i` was taken on.
+    observations: Vec<f32>,
+    actions: Vec<u8>,
+    decisions: Vec<Decision>,
+    /// Game `i`'s last finished decision still waits for the value of the state after it.
+    awaiting: Vec<bool>,
+}
+
+impl Rollout {
+    pub fn new(envs: usize, steps: usize, obs_dim: usize) -> Rollout {
+        let slots = envs * (steps + 1);
+        Rollout {
+            envs,
+            steps,
+            obs_dim,
+            counts: vec![0; envs],
+            observations: vec![0.0; slots * obs_dim],
+            actions: vec![0; slots],
+            decisions: vec![
+                Decision {
+                    reward: 0.0,
+                    discount: 0.0,
+                    terminal: false,
+                    next_value: 0.0,
+                };
+                slots
+            ],
+            awaiting: vec![false; envs],
+        }
+    }
+
+    fn slot(&self, env: usize, j: usize) -> usize {
+        env * (self.steps + 1) + j
+    }
+
+    /// Whether these buffers fit the settings (a checkpoint's, say).
+    pub fn fits(&self, envs: usize, steps: usize, obs_dim: usize) -> bool {
+        let slots = envs * (steps + 1);
+        (self.envs, self.steps, self.obs_dim) == (envs, steps, obs_dim)
+            && self.counts.len() == envs
+            && self.counts.iter().all(|&c| c <= steps)
+            && self.observations.len() == slots * obs_dim
+            && self.actions.len() == slots
+            && self.decisions.len() == slots
+            && self.awaiting.len() == envs
+            && self
+                .actions
+                .iter()
+                .all(|&a| usize::from(a) < crate::sim::Action::COUNT)
+    }
+
+    /// Game `env` opens a decision: `action` on `observation`, in the slot after its finished
+    /// ones.
+    pub fn open(&mut self, env: usize, observation: &[f32], action: usize) {
+        let slot = self.slot(env, self.counts[env]);
+        let n = self.obs_dim;
+        self.observations[slot * n..(slot + 1) * n].copy_from_slice(observation);
+        self.actions[slot] = action as u8;
+    }
+
+    /// Game `env`'s open decision finished with `reward` over steps discounted `discount` after.
+    pub fn finish(&mut self, env: usize, reward: f32, discount: f32, terminal: bool) {
+        let slot = self.slot(env, self.counts[env]);
+        self.decisions[slot] = Decision {
+            reward,
+            discount,
+            terminal,
+            next_value: 0.0,
+        };
+        self.counts[env] += 1;
+        self.awaiting[env] = !terminal;
+    }
+
+    /// The value of the state game `env` decides on now, which follows its last finished
+    /// decision, if that one waits for it.
+    pub fn bootstrap(&mut self, env: usize, value: f32) {
+        if std::mem::take(&mut self.awaiting[env]) {
+            let slot = self.slot(env, self.counts[env] - 1);
+            self.decisions[slot].next_value = value;
+        }
+    }
+
+    /// Whether game `env`'s last finished decision waits for a value.
+    pub fn is_awaiting(&self, env: usize) -> bool {
+        self.awaiting[env]
+    }
+
+    /// Finished decisions in all.
+    pub fn len(&self) -> usize {
+        self.counts.iter().sum()
+    }
+
+    /// The finished decisions' slots, game by game.
+    pub fn slots(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.envs).flat_map(move |i| (0..self.counts[i]).map(move |j| self.slot(i, j)))
+    }
+
+    pub fn observation(&self, slot: usize) -> &[f32] {
+        &self.observations[slot * self.obs_dim..(slot + 1) * self.obs_dim]
+    }
+
+    pub fn action(&self, slot: usize) -> usize {
+        usize::from(self.actions[slot])
+    }
+
+    /// Every finished decision's lambda-return into `targets` (indexed by slot).
+    pub fn targets(&self, lambda: f32, targets: &mut [f32]) {
+        for i in 0..self.envs {
+            let start = self.slot(i, 0);
+            let end = start + self.counts[i];
+            lambda_returns(
+                &self.decisions[start..end],
+                lambda,
+                &mut targets[start..end],
+            );
+        }
+    }
+
+    /// Starts the next rollout: the finished decisions are gone; a decision still open moves to
+    /// its game's first slot (`open[i]`).
+    pub fn clear(&mut self, open: impl Fn(usize) -> bool) {
+        let n = self.obs_dim;
+        for i in 0..self.envs {
+            let (from, to) = (self.slot(i, self.counts[i]), self.slot(i, 0));
+            if open(i) && from != to {
+                self.observations
+                    .copy_within(from * n..(from + 1) * n, to * n);
+                self.actions[to] = self.actions[from];
+            }
+            self.counts[i] = 0;
+            self.awaiting[i] = false;
+        }
+    }
+
+    /// Slots in all (the length a `targets` buffer needs).
+    pub fn capacity(&self) -> usize {
+        self.actions.len()
+    }
+}
