@@ -40,7 +40,7 @@ class Policy:
 
     @property
     def learner(self) -> str:
-        """``"dqn"`` or ``"qtable"``."""
+        """``"qtable"``, ``"dqn"`` or ``"pqn"``."""
         return self._inner.learner
 
     @property

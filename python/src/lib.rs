@@ -519,7 +519,7 @@ impl Policy {
             .expect("never poisoned")
             .observation_size()
     }
-    /// `"dqn"` or `"qtable"`.
+    /// `"qtable"`, `"dqn"` or `"pqn"`.
     #[getter]
     fn learner(&self) -> &'static str {
         self.learner

@@ -128,7 +128,7 @@ pub struct TrainArgs {
     /// Learner settings the config file overrides: the tuned defaults, or the paper's.
     #[arg(long, value_enum, default_value_t = Preset::Tuned)]
     pub preset: Preset,
-    /// Learner settings: a TOML file with [qtable], [dqn] and/or [selection] tables, whose keys
+    /// Learner settings: a TOML file with [qtable], [dqn], [pqn] and/or [selection] tables, whose keys
     /// override the preset's.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -177,7 +177,7 @@ pub struct CompareArgs {
     /// Scenarios (built-in names or .toml paths).
     #[arg(long, num_args = 1.., required_unless_present_any = ["merge", "status"])]
     pub scenarios: Vec<String>,
-    /// Agents: qtable, qtable-grid, qtable-kmeans, dqn (trained); random, straight, flee, planner
+    /// Agents: qtable, qtable-grid, qtable-kmeans, dqn, pqn (trained); random, straight, flee, planner
     /// (evaluated only).
     #[arg(long, num_args = 1.., default_values_t = ["qtable".to_string(), "dqn".to_string()])]
     pub agents: Vec<String>,
@@ -209,7 +209,7 @@ pub struct CompareArgs {
     /// Learner settings the config file overrides: the tuned defaults, or the paper's.
     #[arg(long, value_enum, default_value_t = Preset::Tuned)]
     pub preset: Preset,
-    /// Learner settings: a TOML file with [qtable], [dqn] and/or [selection] tables, whose keys
+    /// Learner settings: a TOML file with [qtable], [dqn], [pqn] and/or [selection] tables, whose keys
     /// override the preset's.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,

@@ -429,12 +429,21 @@ fn training_resumed_from_a_checkpoint_is_bit_identical() {
         decision_interval: 4,
         ..QTableConfig::default()
     };
+    let batched = |decision_interval| QTableConfig {
+        envs: 16,
+        decision_interval,
+        ..QTableConfig::default()
+    };
     for (config, split) in [
         (QTableConfig::default(), 30_000),
         (small_kmeans(), 30_000),
         // Cut inside a held decision, at several points of it.
         (held.clone(), 30_001),
         (held, 30_002),
+        // The batched table, cut mid-round (30 005 = 1875 rounds of 16 and 5 steps), with and
+        // without held decisions.
+        (batched(1), 30_005),
+        (batched(4), 30_005),
     ] {
         let uninterrupted = train(&s, &config, 9, 60_000);
 
@@ -648,4 +657,77 @@ fn held_decisions_update_once_per_decision_by_hand() {
         .policy(ScenarioFacts::of(&s), Provenance::default());
     let mut greedy = QTable::from_policy(&file, &s, "test").unwrap();
     held_play::assert_greedy_holds(&mut greedy, &s, eval_episode_seed(2, 0), 3, 150);
+}
+
+/// The batched table (`envs = 4` on one batched simulator) learns exactly what the same table
+/// learns from four lone `Env`s stepped in turn: the same actions from the same draws, every
+/// game's steps in order, episodes reseeded as they end, the reward schedule moved per episode
+/// and applied from the next round.
+#[test]
+fn the_batched_table_is_four_lone_games_stepped_in_turn() {
+    use evasion::learn::train::schedule::RewardSchedule;
+    use evasion::sim::seeds::{agent_seed, train_episode_seed};
+    let s = Scenario::load("fast-3").unwrap();
+    let config = QTableConfig {
+        envs: 4,
+        decision_interval: 3,
+        ..QTableConfig::default()
+    };
+    let (run_seed, rounds) = (5, 3000usize);
+    let batched = train(&s, &config, run_seed, (rounds * 4) as u64);
+
+    let mut learner = build(&config, &s, run_seed).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(agent_seed(run_seed));
+    let mut schedule = RewardSchedule::new(&s.reward.schedule);
+    let n = s.observation_size();
+    let mut envs: Vec<Env> = (0..4)
+        .map(|i| {
+            let mut env = Env::new(&s);
+            env.set_weights(schedule.weights());
+            env.reset(train_episode_seed(run_seed, i));
+            env
+        })
+        .collect();
+    let mut started = 4;
+    let mut obs = vec![0.0f32; 4 * n];
+    for (env, row) in envs.iter().zip(obs.chunks_exact_mut(n)) {
+        env.observe(row);
+    }
+    let mut next = vec![0.0f32; n];
+    let mut actions = [Action::Idle; 4];
+    let mut episodes = 0;
+    for _ in 0..rounds {
+        learner.act_envs(&obs, &mut actions, &mut rng);
+        let weights = schedule.weights();
+        for (i, env) in envs.iter_mut().enumerate() {
+            env.set_weights(weights);
+            let r = env.step(actions[i]);
+            env.observe(&mut next);
+            let row = &mut obs[i * n..(i + 1) * n];
+            learner.learn_env(
+                i,
+                &Transition {
+                    observation: row,
+                    action: actions[i],
+                    reward: r.reward.total,
+                    next_observation: &next,
+                    terminated: r.terminated,
+                    truncated: false,
+                },
+                &mut rng,
+            );
+            row.copy_from_slice(&next);
+            if let Some(outcome) = r.outcome {
+                learner.end_episode();
+                episodes += 1;
+                schedule.on_episode_end(outcome != evasion::sim::Outcome::Captured);
+                env.reset(train_episode_seed(run_seed, started));
+                started += 1;
+                env.observe(row);
+            }
+        }
+    }
+    assert!(episodes > 20, "episodes ended: {episodes}");
+    assert_eq!(batched.state.episodes, episodes);
+    assert_eq!(batched.learner.checkpoint(), learner.checkpoint());
 }

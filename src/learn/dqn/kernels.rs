@@ -323,3 +323,142 @@ mod tests {
         assert_eq!((m[0], v[0], theta[0]), (0.0, 0.0, 1.0));
     }
 }
+
+/// The sum of `term(a_i, b_i)` over two slices of one length in a fixed order: eight
+/// interleaved partial sums, then the tail, so it vectorises and gives the same bits in every
+/// instantiation.
+#[inline(always)]
+fn sum_lanes(a: &[f32], b: &[f32], term: impl Fn(f32, f32) -> f32) -> f32 {
+    const LANES: usize = 8;
+    let mut acc = [0.0f32; LANES];
+    let (chunks_a, chunks_b) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (tail_a, tail_b) = (chunks_a.remainder(), chunks_b.remainder());
+    for (ca, cb) in chunks_a.zip(chunks_b) {
+        for ((acc, &x), &y) in acc.iter_mut().zip(ca).zip(cb) {
+            *acc += term(x, y);
+        }
+    }
+    let mut total = 0.0;
+    for a in acc {
+        total += a;
+    }
+    for (&x, &y) in tail_a.iter().zip(tail_b) {
+        total += term(x, y);
+    }
+    total
+}
+
+/// The variance floor of LayerNorm.
+pub(crate) const NORM_EPSILON: f32 = 1e-5;
+
+/// LayerNorm's forward pass over the first `batch` columns of `z` (a layer's product): per
+/// column, `z += bias`, `x = (z - mean z) / sqrt(var z + eps)` into `normed`, `1 / sqrt(var z +
+/// eps)` into `inv_std`, and `z = relu(gain * x + shift)`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn layer_norm_forward(
+    z: &mut Mat<f32>,
+    bias: &[f32],
+    gain: &[f32],
+    shift: &[f32],
+    normed: &mut Mat<f32>,
+    inv_std: &mut [f32],
+    batch: usize,
+) {
+    dispatch!(
+        layer_norm_forward_avx2,
+        layer_norm_forward_generic(z, bias, gain, shift, normed, inv_std, batch)
+    )
+}
+
+avx2_instance!(layer_norm_forward_avx2 = layer_norm_forward_generic(z: &mut Mat<f32>, bias: &[f32], gain: &[f32], shift: &[f32], normed: &mut Mat<f32>, inv_std: &mut [f32], batch: usize));
+
+#[inline(always)]
+fn layer_norm_forward_generic(
+    z: &mut Mat<f32>,
+    bias: &[f32],
+    gain: &[f32],
+    shift: &[f32],
+    normed: &mut Mat<f32>,
+    inv_std: &mut [f32],
+    batch: usize,
+) {
+    for j in 0..batch {
+        let z = z.col_as_slice_mut(j);
+        let n = z.len();
+        let (bias, gain, shift) = (&bias[..n], &gain[..n], &shift[..n]);
+        for (z, &b) in z.iter_mut().zip(bias) {
+            *z += b;
+        }
+        let mean = sum_lanes(z, z, |z, _| z) / n as f32;
+        let var = sum_lanes(z, z, |z, _| (z - mean) * (z - mean)) / n as f32;
+        let inv = 1.0 / (var + NORM_EPSILON).sqrt();
+        inv_std[j] = inv;
+        let x = &mut normed.col_as_slice_mut(j)[..n];
+        for (((z, x), &g), &s) in z.iter_mut().zip(x.iter_mut()).zip(gain).zip(shift) {
+            *x = (*z - mean) * inv;
+            *z = relu(g * *x + s);
+        }
+    }
+}
+
+/// LayerNorm's backward pass over the first `batch` columns: `d` holds dL/d(relu output) and
+/// becomes dL/dz; `act` is the layer's output, `normed` and `inv_std` what the forward pass kept.
+/// Adds each column's dL/d(gain) and dL/d(shift) into `d_gain`, `d_shift`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn layer_norm_backward(
+    d: &mut Mat<f32>,
+    act: &Mat<f32>,
+    normed: &Mat<f32>,
+    inv_std: &[f32],
+    gain: &[f32],
+    d_gain: &mut [f32],
+    d_shift: &mut [f32],
+    batch: usize,
+) {
+    dispatch!(
+        layer_norm_backward_avx2,
+        layer_norm_backward_generic(d, act, normed, inv_std, gain, d_gain, d_shift, batch)
+    )
+}
+
+avx2_instance!(layer_norm_backward_avx2 = layer_norm_backward_generic(d: &mut Mat<f32>, act: &Mat<f32>, normed: &Mat<f32>, inv_std: &[f32], gain: &[f32], d_gain: &mut [f32], d_shift: &mut [f32], batch: usize));
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn layer_norm_backward_generic(
+    d: &mut Mat<f32>,
+    act: &Mat<f32>,
+    normed: &Mat<f32>,
+    inv_std: &[f32],
+    gain: &[f32],
+    d_gain: &mut [f32],
+    d_shift: &mut [f32],
+    batch: usize,
+) {
+    for j in 0..batch {
+        let d = d.col_as_slice_mut(j);
+        let n = d.len();
+        let (act, x) = (&act.col_as_slice(j)[..n], &normed.col_as_slice(j)[..n]);
+        let (gain, d_gain, d_shift) = (&gain[..n], &mut d_gain[..n], &mut d_shift[..n]);
+        for (((((d, &a), &x), &g), dg), ds) in d
+            .iter_mut()
+            .zip(act)
+            .zip(x)
+            .zip(gain)
+            .zip(d_gain.iter_mut())
+            .zip(d_shift.iter_mut())
+        {
+            // relu'(y) = [y > 0] = [relu(y) > 0]
+            let dy = if a > 0.0 { *d } else { 0.0 };
+            *dg += dy * x;
+            *ds += dy;
+            *d = g * dy;
+        }
+        let mean_dx = sum_lanes(d, d, |d, _| d) / n as f32;
+        let mean_dx_x = sum_lanes(d, x, |d, x| d * x) / n as f32;
+        let inv = inv_std[j];
+        for (d, &x) in d.iter_mut().zip(x) {
+            *d = inv * (*d - mean_dx - x * mean_dx_x);
+        }
+    }
+}

@@ -14,14 +14,12 @@
 //! Batches are one sample per column, as in [`Mlp`]. Nothing here allocates after
 //! [`NormWorkspace::new`].
 
+use crate::learn::dqn::kernels;
 use crate::learn::dqn::mlp::{padded_zeros, Gradients, Mlp, MlpError, MlpParams};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
-
-/// The variance floor of the normalisation (the usual LayerNorm epsilon).
-const NORM_EPSILON: f32 = 1e-5;
 
 /// An [`Mlp`] whose hidden layers are each followed by a LayerNorm with a gain and a shift per
 /// unit (gains start at 1, shifts at 0).
@@ -137,27 +135,15 @@ impl NormMlp {
                 }
                 continue;
             }
-            let (gain, shift) = (&self.norm[2 * l], &self.norm[2 * l + 1]);
-            let normed = &mut ws.normed[l];
-            let inv_std = &mut ws.inv_std[l];
-            for j in 0..batch {
-                let z = dst.col_as_slice_mut(j);
-                let n = z.len() as f32;
-                let mut mean = 0.0;
-                for (z, &b) in z.iter_mut().zip(bias) {
-                    *z += b;
-                    mean += *z;
-                }
-                mean /= n;
-                let var = z.iter().map(|&z| (z - mean) * (z - mean)).sum::<f32>() / n;
-                let inv = 1.0 / (var + NORM_EPSILON).sqrt();
-                inv_std[j] = inv;
-                let x = normed.col_as_slice_mut(j);
-                for (((z, x), &g), &s) in z.iter_mut().zip(x).zip(gain).zip(shift) {
-                    *x = (*z - mean) * inv;
-                    *z = (g * *x + s).max(0.0);
-                }
-            }
+            kernels::layer_norm_forward(
+                dst,
+                bias,
+                &self.norm[2 * l],
+                &self.norm[2 * l + 1],
+                &mut ws.normed[l],
+                &mut ws.inv_std[l],
+                batch,
+            );
         }
     }
 
@@ -221,48 +207,58 @@ impl NormMlp {
                 1.0,
                 Par::Seq,
             );
-            let gain = &self.norm[2 * h];
             let (d_gain, d_shift) = {
                 let (a, b) = grads.norm.split_at_mut(2 * h + 1);
                 (&mut a[2 * h], &mut b[0])
             };
             d_gain.fill(0.0);
             d_shift.fill(0.0);
-            for j in 0..batch {
-                let act = ws.acts[l].col_as_slice(j);
-                let x = ws.normed[h].col_as_slice(j);
-                let d = prev.col_as_slice_mut(j);
-                let n = d.len() as f32;
-                let (mut mean_dx, mut mean_dx_x) = (0.0, 0.0);
-                for i in 0..d.len() {
-                    let dy = if act[i] > 0.0 { d[i] } else { 0.0 };
-                    d_gain[i] += dy * x[i];
-                    d_shift[i] += dy;
-                    let dx = gain[i] * dy;
-                    d[i] = dx;
-                    mean_dx += dx;
-                    mean_dx_x += dx * x[i];
-                }
-                mean_dx /= n;
-                mean_dx_x /= n;
-                let inv = ws.inv_std[h][j];
-                for (d, &x) in d.iter_mut().zip(x) {
-                    *d = inv * (*d - mean_dx - x * mean_dx_x);
-                }
-            }
+            kernels::layer_norm_backward(
+                prev,
+                &ws.acts[l],
+                &ws.normed[h],
+                &ws.inv_std[h],
+                &self.norm[2 * h],
+                d_gain,
+                d_shift,
+                batch,
+            );
         }
     }
 
-    /// The greedy action of one observation (lowest index among ties), on `ws` (batch 1).
+    /// The greedy action of one observation (lowest index among ties), on `ws`: the layers one
+    /// sample at a time ([`kernels::dense_single`], cheaper than a product of one column), the
+    /// same arithmetic as a column of [`NormMlp::forward`] up to the order of the dot products'
+    /// sums.
     pub fn greedy(&self, observation: &[f32], ws: &mut NormWorkspace) -> usize {
-        let input = MatRef::from_column_major_slice(observation, self.n_inputs(), 1);
-        self.forward(input, ws);
-        let q = ws
-            .output()
-            .col(0)
-            .try_as_col_major()
-            .expect("unit row stride");
-        crate::learn::dqn::mlp::argmax(q.as_slice())
+        assert_eq!(observation.len(), self.n_inputs(), "observation length");
+        ws.batch = 1;
+        ws.acts[0].col_as_slice_mut(0).copy_from_slice(observation);
+        let layers = self.mlp.n_layers();
+        for l in 0..layers {
+            let (done, todo) = ws.acts.split_at_mut(l + 1);
+            let y = &mut todo[0];
+            kernels::dense_single(
+                &self.mlp.weights[l],
+                self.mlp.bias(l),
+                done[l].col_as_slice(0),
+                y.col_as_slice_mut(0),
+                false,
+            );
+            if l + 1 < layers {
+                kernels::layer_norm_forward(
+                    y,
+                    &ws.zeros,
+                    &self.norm[2 * l],
+                    &self.norm[2 * l + 1],
+                    &mut ws.normed[l],
+                    &mut ws.inv_std[l],
+                    1,
+                );
+            }
+        }
+        let q = &ws.acts[layers].col_as_slice(0)[..self.n_outputs()];
+        crate::learn::dqn::mlp::argmax(q)
     }
 }
 
@@ -280,6 +276,8 @@ pub struct NormWorkspace {
     /// dL/dz of hidden layer `l`.
     deltas: Vec<Mat<f32>>,
     d_output: Mat<f32>,
+    /// A zero bias as wide as the widest layer (the one-sample path adds the bias itself).
+    zeros: Vec<f32>,
 }
 
 impl NormWorkspace {
@@ -294,6 +292,7 @@ impl NormWorkspace {
             inv_std: hidden.iter().map(|_| vec![0.0; max_batch]).collect(),
             deltas: hidden.iter().map(|&n| padded_zeros(n, max_batch)).collect(),
             d_output: padded_zeros(net.n_outputs(), max_batch),
+            zeros: vec![0.0; *sizes.iter().max().expect("layers")],
         }
     }
 
@@ -425,6 +424,24 @@ mod tests {
             }
         }
         assert!(checked > 80);
+    }
+
+    /// The one-sample path picks the batched pass's action, with Q-values equal to 1e-5.
+    #[test]
+    fn greedy_agrees_with_the_batched_pass() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let net = NormMlp::new(&[7, 32, 24, 5], &mut rng).unwrap();
+        let mut batched = NormWorkspace::new(&net, 64);
+        let mut single = NormWorkspace::new(&net, 1);
+        let input = Mat::from_fn(7, 64, |_, _| rng.random_range(-1.0..1.0));
+        net.forward(input.as_ref(), &mut batched);
+        for j in 0..64 {
+            let obs: Vec<f32> = (0..7).map(|i| input[(i, j)]).collect();
+            let a = net.greedy(&obs, &mut single);
+            let q: Vec<f32> = (0..5).map(|i| batched.output()[(i, j)]).collect();
+            let best = q.iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+            assert!(q[a] >= best - 1e-5, "column {j}: {q:?} -> {a}");
+        }
     }
 
     /// By hand: one hidden unit pair [1, 3] normalises to [-1, 1] (mean 2, sd 1), so with gain 1

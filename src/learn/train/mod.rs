@@ -4,13 +4,16 @@
 //!
 //! # Several environments
 //!
-//! A learner whose [`Learner::envs`] is K > 1 (the DQN's `envs`) is trained on K environments
-//! stepped round-robin, one env step per [`Trainer::step`]: a round steps environment 0, 1, ..,
-//! K - 1, and at its start every environment's action comes from one call
-//! ([`Learner::act_envs`], one batched forward pass), on the observations they have then. Each
-//! transition goes to the learner with its environment ([`Learner::learn_env`], whose n-step
-//! window is that environment's); `env_steps` counts every environment's steps, so updates come
-//! at the rate per env step that one environment has. What is per episode stays well defined:
+//! A learner whose [`Learner::envs`] is K > 1 (the DQN's, the Q-table's or PQN's `envs`) is
+//! trained on K environments, one [`BatchEnv`] (the batched simulator core), handed out
+//! round-robin, one env step per [`Trainer::step`]: at a round's start every environment's
+//! action comes from one call ([`Learner::act_envs`], one batched forward pass) on the
+//! observations they have then, and one batched call steps all K games; the round then gives
+//! environment 0, 1, .., K - 1 its transition in turn ([`Learner::learn_env`], whose n-step window
+//! or held decision is that environment's). Each game only reads its own action, and the batched
+//! games are lone [`Env`]s bit for bit, so this is stepping them in turn. `env_steps` counts every
+//! environment's steps, so updates come at the rate per env step that one environment has. What
+//! is per episode stays well defined:
 //!
 //! - Episodes are numbered (the `episode` column of `metrics.csv`) in the order they end, and an
 //!   episode's row, its reward-schedule step and the learner's `end_episode` happen at the env
@@ -20,8 +23,9 @@
 //!   `train_episode_seed(run_seed, i)`, and each later one, started when an episode ends, takes
 //!   the next number. So every training episode of a run has a seed of its own, a function of
 //!   the run seed and of the (deterministic) order of episode ends.
-//! - A reward-phase switch applies to every environment from its next step, episodes in
-//!   progress included; a row's `phase` is the phase at the episode's end.
+//! - A reward-phase switch applies to every environment from the next round, episodes in
+//!   progress included (the round's batched step has already been played); a row's `phase` is
+//!   the phase at the episode's end.
 //!
 //! With K = 1 all of this is what one environment has always done, step for step.
 
