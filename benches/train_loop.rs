@@ -1,7 +1,8 @@
 //! The whole training loop of each learner on slow-3 with the tuned preset: env steps, actions,
 //! learning and updates, env steps per second. `dqn`: one environment, a replay update every 4
 //! env steps; `pqn`: 128 games on the batched core, one batched forward pass a step and an update
-//! per rollout; `qtable` on one game and `qtable-envs128` on 128 batched games. `*-paper`: the
+//! per rollout; `qtable` on one game and `qtable-envs128` on 128 batched games; `*-threads2`: the
+//! batched simulator on two threads. `*-paper`: the
 //! learners' first defaults (the DQN's `dqn-envs8` collects from eight environments).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -19,6 +20,10 @@ fn train_loop(c: &mut Criterion) {
     let tuned = LearnerConfig::preset(Preset::Tuned, Regime::Slow);
     let mut batched_table = tuned.clone();
     batched_table.qtable.envs = 128;
+    let mut batched_table_2 = batched_table.clone();
+    batched_table_2.qtable.threads = 2;
+    let mut pqn_2 = tuned.clone();
+    pqn_2.pqn.threads = 2;
     let mut paper = LearnerConfig::default();
     paper.dqn.learning_starts = 1000;
     let mut paper_envs8 = paper.clone();
@@ -28,6 +33,12 @@ fn train_loop(c: &mut Criterion) {
         ("pqn", LearnerKind::Pqn, &tuned),
         ("qtable", LearnerKind::Qtable, &tuned),
         ("qtable-envs128", LearnerKind::Qtable, &batched_table),
+        (
+            "qtable-envs128-threads2",
+            LearnerKind::Qtable,
+            &batched_table_2,
+        ),
+        ("pqn-threads2", LearnerKind::Pqn, &pqn_2),
         ("dqn-paper", LearnerKind::Dqn, &paper),
         ("dqn-envs8-paper", LearnerKind::Dqn, &paper_envs8),
     ] {

@@ -131,6 +131,12 @@ pub trait Learner: Agent {
         1
     }
 
+    /// Threads the batched simulator of [`Learner::envs`] environments steps them on (their
+    /// results do not depend on it).
+    fn threads(&self) -> usize {
+        1
+    }
+
     /// Exploring actions for `actions.len()` environments at once, from their observations laid
     /// end to end (environment `i`'s at `observations[i * n..(i + 1) * n]`), drawing from `rng`
     /// environment by environment. The trainer calls it only when [`Learner::envs`] is above 1;

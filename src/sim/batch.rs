@@ -260,6 +260,15 @@ impl BatchEnv {
         }
     }
 
+    /// [`BatchEnv::world`] written over `world`, which must have the scenario's pursuer count: no
+    /// copy of a whole world per call, for a caller that keeps every game's world.
+    pub fn world_into(&self, i: usize, world: &mut World) {
+        match &self.games {
+            Games::Blocks(groups) => groups[i / WIDTH].block.world_into(i % WIDTH, world),
+            Games::Robots(slots) => *world = *slots[i].state.world(),
+        }
+    }
+
     /// Env `i`'s outcome, once its episode has ended (until the step that resets it).
     pub fn outcome(&self, i: usize) -> Option<Outcome> {
         match &self.games {

@@ -143,6 +143,16 @@ impl Block {
         world
     }
 
+    /// [`Block::world`] written over `world` in place (its pursuer count is kept).
+    pub(super) fn world_into(&self, lane: usize, world: &mut World) {
+        world.evader = AgentState::new(self.evader.pos.lane(lane), self.evader.vel.lane(lane));
+        for (p, a) in world.pursuers_mut().iter_mut().zip(&self.pursuers) {
+            *p = AgentState::new(a.pos.lane(lane), a.vel.lane(lane));
+        }
+        world.step = self.step[lane];
+        world.time = self.time.0[lane];
+    }
+
     pub(super) fn outcome(&self, lane: usize) -> Option<Outcome> {
         self.outcome[lane]
     }

@@ -227,3 +227,37 @@ fn one_game_trains_through_act_and_learn() {
     }
     assert_eq!(t.learner.stats().updates, 5 * 2 * 2);
 }
+
+/// The batched simulator's thread count changes nothing: PQN and the batched table learn the
+/// same bytes on one thread and on two.
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    use evasion::learn::presets::{LearnerConfig, LearnerKind};
+    use evasion::learn::registry::build_learner;
+    let s = Scenario::load("fast-3").unwrap();
+    for kind in [LearnerKind::Pqn, LearnerKind::Qtable] {
+        let run = |threads: usize| {
+            let mut config = LearnerConfig::default();
+            config.pqn = PqnConfig {
+                threads,
+                ..small(2)
+            };
+            config.qtable.envs = 24;
+            config.qtable.threads = threads;
+            let learner = build_learner(kind, &config, &s, 7).unwrap();
+            let mut t = Trainer::new(&s, learner, 7);
+            for _ in 0..1500 {
+                t.step();
+            }
+            // The settings (which name the thread count) aside: the trainer, the weights or
+            // table, and for PQN the whole learner.
+            let payload = t
+                .learner
+                .policy(ScenarioFacts::of(&s), Provenance::default())
+                .payload;
+            let learner = (kind == LearnerKind::Pqn).then(|| t.learner.checkpoint());
+            (t.state.clone(), payload, learner)
+        };
+        assert_eq!(run(1), run(2), "{}", kind.as_str());
+    }
+}

@@ -45,6 +45,9 @@ pub struct PqnConfig {
     pub reward_scale: f32,
     /// k, env steps each decision holds its action for (`learn::held`).
     pub decision_interval: usize,
+    /// Threads the batched simulator steps the N games on (the results do not depend on it; the
+    /// network's passes stay on the trainer's thread).
+    pub threads: usize,
 }
 
 impl Default for PqnConfig {
@@ -53,7 +56,8 @@ impl Default for PqnConfig {
             envs: 128,
             rollout_steps: 32,
             hidden: vec![64, 64],
-            discount: 0.99,
+            // The paper's omega (the reference implementation's is 0.99, the tuned slow preset's).
+            discount: 0.9,
             lambda: 0.65,
             epochs: 2,
             minibatches: 32,
@@ -66,6 +70,7 @@ impl Default for PqnConfig {
             epsilon_decay_steps: 1_000_000,
             reward_scale: 1.0,
             decision_interval: 1,
+            threads: 1,
         }
     }
 }
@@ -115,6 +120,7 @@ impl PqnConfig {
             ("envs", self.envs, 1..=MAX_ENVS),
             ("rollout_steps", self.rollout_steps, 1..=MAX_ROLLOUT_STEPS),
             ("epochs", self.epochs, 1..=1000),
+            ("threads", self.threads, 1..=256),
             (
                 "minibatches",
                 self.minibatches,

@@ -433,6 +433,10 @@ impl Learner for Pqn {
         self.settings.envs
     }
 
+    fn threads(&self) -> usize {
+        self.settings.threads
+    }
+
     /// Step 1 (and, once a rollout is full, steps 3 and 4 before it).
     fn act_envs(&mut self, observations: &[f32], actions: &mut [Action], rng: &mut dyn RngCore) {
         if self.rollout_steps == self.settings.rollout_steps {

@@ -86,6 +86,9 @@ pub struct QTableConfig {
     /// were taken, game 0 first. Each game holds its own decision.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub envs: usize,
+    /// Threads the batched simulator steps those games on (the results do not depend on it).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub threads: usize,
 }
 
 fn one() -> usize {
@@ -100,6 +103,8 @@ fn is_one(n: &usize) -> bool {
 pub const MAX_DECISION_INTERVAL: usize = 1000;
 /// Most games a table may learn from at once (`envs`).
 pub const MAX_ENVS: usize = 4096;
+/// Most threads a batched simulator may take (`threads`).
+pub const MAX_THREADS: usize = 256;
 
 impl Default for QTableConfig {
     fn default() -> Self {
@@ -112,6 +117,7 @@ impl Default for QTableConfig {
             discretizer: DiscretizerConfig::default(),
             decision_interval: 1,
             envs: 1,
+            threads: 1,
         }
     }
 }
@@ -178,6 +184,12 @@ impl QTableConfig {
             return Err(bad(
                 "envs",
                 format!("must be in 1..={MAX_ENVS}, got {}", self.envs),
+            ));
+        }
+        if !(1..=MAX_THREADS).contains(&self.threads) {
+            return Err(bad(
+                "threads",
+                format!("must be in 1..={MAX_THREADS}, got {}", self.threads),
             ));
         }
         let checked = match &self.discretizer {
@@ -657,6 +669,10 @@ impl Learner for QTable {
 
     fn envs(&self) -> usize {
         self.config.envs
+    }
+
+    fn threads(&self) -> usize {
+        self.config.threads
     }
 
     fn act_envs(&mut self, observations: &[f32], actions: &mut [Action], rng: &mut dyn RngCore) {

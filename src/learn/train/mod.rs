@@ -328,11 +328,11 @@ enum Games {
 }
 
 impl Games {
-    fn new(scenario: &Scenario, envs: usize) -> Games {
+    fn new(scenario: &Scenario, envs: usize, threads: usize) -> Games {
         if envs == 1 {
             return Games::One(Box::new(Env::new(scenario)));
         }
-        let batch = BatchEnv::new(scenario, envs, 1);
+        let batch = BatchEnv::new(scenario, envs, threads.max(1));
         let size = batch.observation_size();
         Games::Batch {
             batch,
@@ -355,6 +355,14 @@ impl Games {
         match self {
             Games::One(env) => *env.world(),
             Games::Batch { batch, .. } => batch.world(i),
+        }
+    }
+
+    /// [`Games::world`] written over `world` (a world of the scenario's pursuers) in place.
+    fn world_into(&self, i: usize, world: &mut World) {
+        match self {
+            Games::One(env) => *world = *env.world(),
+            Games::Batch { batch, .. } => batch.world_into(i, world),
         }
     }
 
@@ -441,7 +449,7 @@ impl Trainer {
         resumed: bool,
     ) -> Self {
         let k = state.envs();
-        let mut games = Games::new(scenario, k);
+        let mut games = Games::new(scenario, k, learner.threads());
         games.set_weights(state.schedule.weights());
         let n = scenario.observation_size();
         let mut obs = vec![0.0; n * k];
@@ -716,27 +724,30 @@ impl Trainer {
                         },
                     );
                 }
-                self.next_obs
-                    .copy_from_slice(&observations[i * n..(i + 1) * n]);
                 let outcome = outcome_of_code(outcomes[i]);
                 (self.state.round_actions[i], rewards[i], outcome)
             }
         };
         let obs = &mut self.obs[i * n..(i + 1) * n];
+        // The batched step's row is the next observation itself.
+        let next_obs = match &self.games {
+            Games::One(_) => &self.next_obs[..],
+            Games::Batch { observations, .. } => &observations[i * n..(i + 1) * n],
+        };
         let report = self.learner.learn_env(
             i,
             &Transition {
                 observation: obs,
                 action,
                 reward,
-                next_observation: &self.next_obs,
+                next_observation: next_obs,
                 terminated: outcome.is_some(),
                 // The game never cuts an episode off; the budget's cut is `Trainer::truncate`.
                 truncated: false,
             },
             &mut self.state.rng,
         );
-        obs.copy_from_slice(&self.next_obs); // obs = next_obs
+        obs.copy_from_slice(next_obs); // obs = next_obs
         let s = &mut self.state;
         s.env_steps += 1;
         let episode = &mut s.in_progress[i];
@@ -765,8 +776,10 @@ impl Trainer {
             event.episode_end = Some(record);
             self.start_episode(i);
         }
-        self.state.in_progress[i].world = self.games.world(i);
-        self.state.next_env = (i + 1) % k;
+        self.games
+            .world_into(i, &mut self.state.in_progress[i].world);
+        // (i + 1) % k without a division per step.
+        self.state.next_env = if i + 1 == k { 0 } else { i + 1 };
         event
     }
 
