@@ -135,7 +135,7 @@ pub struct TrainArgs {
     /// Run folder (default data/runs/<scenario>__<agent>__<seed>__<UTC time>/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Env steps between checkpoints.
+    /// Env steps between checkpoints, per environment the learner steps (`envs`).
     #[arg(long, value_name = "STEPS", default_value_t = run::DEFAULT_CHECKPOINT_EVERY)]
     pub checkpoint_every: u64,
     /// Plain progress lines instead of a live bar.
@@ -213,7 +213,7 @@ pub struct CompareArgs {
     /// override the preset's.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Env steps between checkpoints of each run.
+    /// Env steps between checkpoints of each run, per environment its learner steps.
     #[arg(long, value_name = "STEPS", default_value_t = run::DEFAULT_CHECKPOINT_EVERY)]
     pub checkpoint_every: u64,
     /// Plain progress lines instead of a live bar.

@@ -166,12 +166,12 @@ impl LearnerConfig {
         };
         c.dqn.policy_average = Some(1e-4);
         // PQN (`docs/study.md`, "PQN"): exploration over the first 2M env steps and the step size
-        // decaying over 20M, a budget it trains in about half a minute; in the slow regime the
+        // decaying to 0 over 30M, the budget it trains in under a minute; in the slow regime the
         // reference's discount 0.99 with decisions held 4 steps (validation success at 5M env
         // steps 0.65 against 0.52 unheld), in the fast one the paper's 0.9 (0.38 at 20M against
         // 0.17 at 0.99).
         c.pqn.epsilon_decay_steps = 2_000_000;
-        c.pqn.learning_rate_decay_steps = 20_000_000;
+        c.pqn.learning_rate_decay_steps = 30_000_000;
         if regime == Regime::Slow {
             c.dqn.discount = 0.99;
             c.dqn.n_step = 5;

@@ -233,13 +233,25 @@ impl RunObserver for StopAt<'_> {
 /// A DQN run on slow-3 stopped after about 1200 env steps (checkpoints every 500), as Ctrl-C
 /// leaves it: config, metrics, log and a checkpoint that vouches for part of the metrics.
 fn interrupted_run(dir: &Path) {
+    interrupted_run_of(dir, LearnerKind::Dqn)
+}
+
+/// [`interrupted_run`] of `agent`; PQN on 10 games, so the stop (at a progress report, every 256
+/// env steps) falls mid-round and the checkpoint is of format 3.
+fn interrupted_run_of(dir: &Path, agent: LearnerKind) {
+    let settings = dir.with_extension("learner.toml");
+    fs::write(
+        &settings,
+        "[pqn]\nenvs = 10\nrollout_steps = 16\nminibatches = 4\n",
+    )
+    .unwrap();
     let config = RunRequest {
         scenario: "slow-3".into(),
         pursuers: None,
-        agent: LearnerKind::Dqn,
+        agent,
         discretizer: None,
         preset: Preset::Tuned,
-        config: None,
+        config: (agent == LearnerKind::Pqn).then(|| settings.clone()),
         seed: 4,
         steps: 4000,
         checkpoint_every: 500,
@@ -306,9 +318,20 @@ fn run_file_case(
     seed: u64,
     read: impl Fn(&Path, &[u8]) -> Result<(), String>,
 ) {
+    run_file_case_of(LearnerKind::Dqn, name, header, seed, read)
+}
+
+/// [`run_file_case`] on an interrupted run of `agent`.
+fn run_file_case_of(
+    agent: LearnerKind,
+    name: &str,
+    header: usize,
+    seed: u64,
+    read: impl Fn(&Path, &[u8]) -> Result<(), String>,
+) {
     let tmp = tempfile::tempdir().unwrap();
     let base = tmp.path().join("base");
-    interrupted_run(&base);
+    interrupted_run_of(&base, agent);
     let original = fs::read(base.join(name)).unwrap();
     let cases = damage(&original, header, seed);
     let work = tmp.path().join("run");
@@ -349,6 +372,23 @@ fn damaged_checkpoints_are_refused() {
             .map(drop)
             .map_err(|e| e.to_string())
     });
+}
+
+#[test]
+fn damaged_pqn_checkpoints_are_refused() {
+    run_file_case_of(
+        LearnerKind::Pqn,
+        run::CHECKPOINT_FILE,
+        PREAMBLE,
+        8,
+        |dir, bytes| {
+            let path = dir.join(run::CHECKPOINT_FILE);
+            let ck = Checkpoint::from_bytes(bytes, &path).map_err(|e| e.to_string())?;
+            // The undamaged file is the mid-round format this learner writes.
+            assert_eq!(ck.envs(), 10);
+            Ok(())
+        },
+    );
 }
 
 #[test]

@@ -143,6 +143,22 @@ fn dqn_with_n_step_returns_lr_decay_and_selection_resumes_bit_for_bit() {
 }
 
 #[test]
+fn pqn_resumes_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("pqn.toml");
+    fs::write(
+        &config,
+        "[pqn]\nenvs = 10\nrollout_steps = 16\nminibatches = 4\ndecision_interval = 3\n",
+    )
+    .unwrap();
+    let mut r = request(LearnerKind::Pqn, 20_000);
+    r.config = Some(config);
+    // Stops at progress reports (every 256 steps): 3072 and 11008 fall mid-round (rounds of 10),
+    // mid-rollout (160 steps) and inside held decisions; checkpoints every 10 000 steps.
+    check_resume(r, &[3000, 10_900]);
+}
+
+#[test]
 fn dqn_on_three_envs_resumes_bit_for_bit() {
     let tmp = tempfile::tempdir().unwrap();
     let config = tmp.path().join("envs.toml");

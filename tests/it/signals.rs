@@ -168,3 +168,57 @@ fn sigterm_stops_compare_with_checkpoints_and_the_rerun_hint() {
         ck.env_steps()
     );
 }
+
+/// PQN, killed outright (`kill -9`) and stopped by SIGTERM, then resumed each time, ends in the
+/// files of an uninterrupted run: the same rows (wall time aside) and the same policy bytes.
+#[test]
+fn pqn_killed_and_stopped_resumes_to_the_same_files() {
+    use crate::support::cli::{evasion, metrics_without_wall, ok};
+    let tmp = tempfile::tempdir().unwrap();
+    let args = |dir: &str| {
+        [
+            "train",
+            "--scenario",
+            "fast-3",
+            "--agent",
+            "pqn",
+            "--seed",
+            "2",
+            "--steps",
+            "1500000",
+            "--checkpoint-every",
+            "100",
+            "--out",
+            dir,
+            "--quiet",
+        ]
+        .map(String::from)
+    };
+    let whole = tmp.path().join("whole");
+    let whole_s = whole.display().to_string();
+    let a = args(&whole_s);
+    ok(&evasion(&a.iter().map(String::as_str).collect::<Vec<_>>()));
+
+    let dir = tmp.path().join("run");
+    let dir_s = dir.display().to_string();
+    let a = args(&dir_s);
+    let child = spawn(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    wait_until("training to write a checkpoint and rows", || {
+        metrics_rows(&dir) >= 200 && dir.join(run::CHECKPOINT_FILE).exists()
+    });
+    let (code, _) = signal_and_wait(child, "KILL");
+    assert_eq!(code, None, "killed by the signal");
+    let rows = metrics_rows(&dir);
+    let child = spawn(&["train", "--resume", &dir_s, "--quiet"]);
+    let at = stop_train(child, &dir, rows + 200, "TERM");
+    assert!(at > 0);
+    ok(&evasion(&["train", "--resume", &dir_s, "--quiet"]));
+    let (x, y) = (metrics_without_wall(&whole), metrics_without_wall(&dir));
+    assert!(x.len() > 1000, "episodes: {}", x.len());
+    assert_eq!(x, y);
+    assert_eq!(
+        fs::read(whole.join(run::POLICY_FILE)).unwrap(),
+        fs::read(dir.join(run::POLICY_FILE)).unwrap()
+    );
+    println!("signals: pqn killed at {rows} rows, stopped by SIGTERM at env step {at}, resumed to the uninterrupted run's files");
+}

@@ -75,7 +75,9 @@ pub struct RunSettings {
     pub seed: u64,
     /// Budget in env steps.
     pub steps: u64,
-    /// Env steps between checkpoints (does not change the results).
+    /// Env steps of each environment between checkpoints (does not change the results): a
+    /// learner of K environments checkpoints every `K * checkpoint_every` env steps in all, so a
+    /// batched learner does not spend its time writing checkpoints.
     pub checkpoint_every: u64,
     /// The `evasion train` command that regenerates this run; it is the provenance of `policy.bin`,
     /// so output and display flags are left out and the same run gives the same policy bytes
@@ -301,6 +303,10 @@ pub fn train(
     // Building counts as training time: fitting a k-means codebook is part of that learner's cost.
     let session = Instant::now();
     let mut learner = build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?;
+    let checkpoint_every = config
+        .run
+        .checkpoint_every
+        .saturating_mul(learner.envs() as u64);
     let mut recent = RollingRate::new(ROLLING_WINDOW);
     let (mut trainer, mut files, wall_offset, complete) = match checkpoint {
         Some(ck) => {
@@ -357,7 +363,7 @@ pub fn train(
                 "started: {} (evasion {}), checkpoint every {} env steps",
                 config.run.command,
                 env!("CARGO_PKG_VERSION"),
-                config.run.checkpoint_every
+                checkpoint_every
             ))?;
             let trainer = Trainer::new(scenario, learner, config.run.seed);
             (trainer, files, 0.0, false)
@@ -422,7 +428,7 @@ pub fn train(
                     provenance(steps),
                 )?;
             }
-            if steps % config.run.checkpoint_every == 0 && steps < budget {
+            if steps % checkpoint_every == 0 && steps < budget {
                 write_checkpoint(dir, &trainer, &mut files, wall(&session), false)?;
             }
             if steps % PROGRESS_EVERY == 0 {
