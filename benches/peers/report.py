@@ -139,7 +139,7 @@ def main():
     row("tabular Q update vs numpy Python loop", "numpy_tabular_loop", "qtable",
         "qtable/eq13_update", "updates/s", ">= 50 M/s", lambda v, r: v >= 50e6)
     row("DQN training loop env steps/s vs SB3 DQN CartPole", "sb3_dqn_cartpole", "train_loop",
-        "train_loop/dqn", "steps/s", ">= 50,000 steps/s", lambda v, r: v >= 5e4)
+        "train_loop/dqn-paper", "steps/s", ">= 50,000 steps/s", lambda v, r: v >= 5e4)
 
     print("| row | peer | ours | ratio | target: met? |")
     print("|---|---|---|---|---|")

@@ -96,6 +96,9 @@ class EvasionEnv(gym.Env[np.ndarray, np.int64]):
         return self._observe(), {"episode_seed": episode_seed}
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        # As gymnasium.make's order-enforcing wrapper refuses it: there is no episode yet.
+        if self._game.episode_seed is None:
+            raise gym.error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         terms, outcome, min_distance = self._game.step(action_index(action))
         info: dict[str, Any] = dict(zip(_core.Game.REWARD_TERMS, terms))
         info["outcome"] = outcome

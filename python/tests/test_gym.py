@@ -165,3 +165,14 @@ def test_record_video_wrapper_collects_frames(tmp_path):
         env.step(0)
     frames = env.render()
     assert len(frames) == 6 and all(f.shape == (400, 400, 3) for f in frames)
+
+
+def test_step_before_reset_is_refused_as_gymnasium_make_refuses_it():
+    made = evasion.make("slow-3")
+    with pytest.raises(gymnasium.error.ResetNeeded, match="before calling env.reset"):
+        made.step(0)
+    wrapped = gymnasium.make("evasion/slow-3-v0")
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        wrapped.step(0)
+    made.reset(seed=0)
+    assert made.step(0)[0].shape == made.observation_space.shape

@@ -954,3 +954,32 @@ fn averaged_policy_checkpoint_restore_continues_bit_identically() {
     let err = averaged.restore(&plain.checkpoint()).unwrap_err();
     assert!(err.0.contains("policy_average"), "{}", err.0);
 }
+
+/// A shipped DQN policy re-signed (a valid frame and checksum) with `decision_interval = 0` in
+/// its settings is refused where it is read, naming the key, as a config file's would be; the
+/// unedited file loads.
+#[test]
+fn a_policy_with_an_impossible_setting_is_refused_on_load() {
+    use evasion::learn::registry::agent_from_policy;
+    let s = Scenario::load("slow-3").unwrap();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/slow-3-dqn.bin");
+    let file = PolicyFile::load(&path).unwrap();
+    assert!(agent_from_policy(&file, &s, "p.bin").is_ok());
+    let mut edited = file.clone();
+    edited.settings = edited
+        .settings
+        .replace("decision_interval = 4", "decision_interval = 0");
+    assert_ne!(
+        edited.settings, file.settings,
+        "the shipped slow policy holds its decisions"
+    );
+    let resigned = PolicyFile::from_bytes(&edited.to_bytes(), "p.bin").unwrap();
+    let err = agent_from_policy(&resigned, &s, "p.bin")
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("dqn.decision_interval must be in 1..=1000, got 0") && !err.contains('\n'),
+        "{err}"
+    );
+}

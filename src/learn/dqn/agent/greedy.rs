@@ -17,6 +17,9 @@ pub(super) fn decode_policy(
     };
     let config: DqnConfig =
         toml::from_str(&file.settings).map_err(|e| decode(e.message().replace('\n', " ")))?;
+    // A well-formed file can still hold an impossible setting (a decision held 0 steps):
+    // checked as a config file's are.
+    config.validate().map_err(|e| decode(e.to_string()))?;
     let params: MlpParams =
         bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
     let online = Mlp::from_params(&params).map_err(|e| decode(e.to_string()))?;

@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# Trains the shipped PQN policies (policies/<scenario>-pqn.bin, with a sidecar) with the tuned
+# preset and measures them on the 1000 held-out episodes the shipped DQN policies were measured
+# on (seed base 2000000, which no setting was chosen on), beside the DQN's own evaluation (its
+# sidecar).
+#
+#   data/study/ship-pqn.sh          # both cores, about 5 min
+#
+# Run folders go to data/runs/pqn-ship/ (git-ignored); the table to
+# data/study/results/pqn-ship/table.md.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+# The budget fixed in advance: the tuned preset's step size decays to 0 over 30M env steps.
+STEPS=${STEPS:-30000000}
+SEED=${SEED:-1}        # fixed in advance: no seed is picked on held-out results
+EPISODES=${EPISODES:-1000}
+BASE=${BASE:-2000000}
+work=data/runs/pqn-ship
+out=data/study/results/pqn-ship
+scenarios=(slow-3 slow-4 fast-3 fast-4)
+
+version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
+cargo build --release --locked
+bin=target/release/evasion
+mkdir -p "$work" "$out"
+start=$(date +%s)
+printf '%s\n' "${scenarios[@]}" | xargs -P 2 -I{} sh -c '
+  dir='"$work"'/{}
+  if [ ! -f "$dir/policy.bin" ] || ! grep -q "^steps = '"$STEPS"'$" "$dir/config.toml"; then
+    rm -rf "$dir"
+    '"$bin"' train --scenario {} --agent pqn --preset tuned --seed '"$SEED"' --steps '"$STEPS"' --out "$dir" --quiet >/dev/null
+  fi'
+train_s=$(( $(date +%s) - start ))
+
+rate() { python3 -c 'import json,sys; d=json.load(sys.stdin); print("%.3f [%.3f, %.3f]" % (d["success_rate"], d["wilson_low"], d["wilson_high"]))'; }
+{
+  echo "| scenario | DQN, tuned preset (shipped) | PQN, tuned preset | PQN - DQN | PQN training s |"
+  echo "|---|---|---|---|---|"
+  for s in "${scenarios[@]}"; do
+    pqn=$("$bin" eval --policy "$work/$s/policy.bin" --scenario "$s" --episodes "$EPISODES" --seed-base "$BASE" --json)
+    dqn=$(python3 -c 'import json,sys; print(json.dumps(json.load(open(sys.argv[1]))["evaluation"]))' "policies/$s-dqn.json")
+    diff=$(python3 -c 'import json,sys; print("%+.3f" % (json.loads(sys.argv[1])["success_rate"] - json.loads(sys.argv[2])["success_rate"]))' "$pqn" "$dqn")
+    wall=$(sed -n 's/.*finished: .* episodes, \([0-9.]*\) s of training.*/\1/p' "$work/$s/log.txt")
+    echo "| $s | $(rate <<<"$dqn") | $(rate <<<"$pqn") | $diff | $wall |"
+    cp "$work/$s/policy.bin" "policies/$s-pqn.bin"
+    cat > "policies/$s-pqn.json" <<JSON
+{
+  "policy": "policies/$s-pqn.bin",
+  "trained_by": "evasion train --scenario $s --agent pqn --preset tuned --seed $SEED --steps $STEPS",
+  "scenario_trained_on": "$s",
+  "agent": "pqn",
+  "preset": "tuned",
+  "seed": $SEED,
+  "env_steps": $STEPS,
+  "code_version": "$version",
+  "selected_by": "seed fixed in advance; within the run, the best of the snapshots validated on validation episodes (its validation.csv)",
+  "evaluation": $pqn
+}
+JSON
+  done
+  echo
+  echo "Success rate [95% Wilson interval] over $EPISODES held-out episodes (seed base $BASE); one"
+  echo "training run per cell (seed $SEED, $STEPS env steps). This invocation trained the runs missing from"
+  echo "$work in ${train_s} s, two at a time on $(nproc) cores; total $(( $(date +%s) - start )) s. Code $version."
+} > "$out/table.md"
+cat "$out/table.md"
