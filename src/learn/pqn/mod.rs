@@ -255,9 +255,7 @@ impl Pqn {
                 let d = b.d_output.as_ref().subcols(0, size);
                 self.net.backward(&mut b.train_ws, d, &mut b.grads);
                 b.grads.clip_global_norm(self.settings.grad_clip_norm);
-                self.adam.step(&mut self.net.mlp, &b.grads.mlp);
-                self.adam_norm
-                    .step_tensors(&mut self.net.norm, &b.grads.norm);
+                self.net.step(&mut self.adam, &mut self.adam_norm, &b.grads);
                 self.updates += 1;
             }
         }

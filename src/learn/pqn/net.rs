@@ -75,6 +75,23 @@ impl NormMlp {
         self.mlp.n_outputs()
     }
 
+    /// The linear layers (what [`Adam::new`](crate::learn::dqn::adam::Adam::new) is built on).
+    pub fn linear(&self) -> &Mlp {
+        &self.mlp
+    }
+
+    /// One optimiser step of every parameter: `adam` on the linear layers, `adam_norm` on the
+    /// gains and shifts (both stepping together, so their step counts stay equal).
+    pub fn step(
+        &mut self,
+        adam: &mut crate::learn::dqn::adam::Adam,
+        adam_norm: &mut crate::learn::dqn::adam::Adam,
+        grads: &NormGradients,
+    ) {
+        adam.step(&mut self.mlp, &grads.mlp);
+        adam_norm.step_tensors(&mut self.norm, &grads.norm);
+    }
+
     /// Lengths of the normalisation's tensors (gain, shift per hidden layer).
     pub fn norm_lengths(&self) -> Vec<usize> {
         self.norm.iter().map(Vec::len).collect()
