@@ -15,10 +15,11 @@
 
 use super::block::{Block, Stepped, Workspace};
 use super::dynamics::PointMass;
-use super::env::{Action, GameState, Rules};
+use super::env::{Action, GameState};
 use super::lanes::WIDTH;
 use super::pursuit::Builtin;
 use super::robot::RobotWorld;
+use super::rules::Rules;
 use super::world::{Outcome, World};
 use crate::scenario::{PhaseWeights, Scenario};
 use crate::sim::seeds::stream_episode_seed;

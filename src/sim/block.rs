@@ -10,15 +10,17 @@
 
 use super::capture::nearest_swept_sq;
 use super::dynamics::PointMass;
-use super::env::{Action, GameState, Rules};
+use super::env::{Action, GameState};
 use super::lanes::{F64s, Mask, Vec2s, WIDTH};
 use super::num::Real;
 use super::observation::margin_entry;
 use super::pursuit::{Builtin, PursuitStrategy};
+use super::rules::Rules;
 use super::transition::{Clock, Ends, Potentials};
 use super::vec2::{Vec2, V2};
 use super::voronoi::{
-    area_centroid, bisector, centroid_terms, cut_edge, has_length, is_degenerate, side_of, WALL,
+    arena_corners, bisector, centroid_of, centroid_terms, crossing_tag, cut_edge, has_length,
+    side_of, CAPACITY, WALL,
 };
 use super::world::{AgentState, Kinematics, Outcome, World};
 use crate::scenario::{ObservationLayout, PhaseWeights, MAX_PURSUERS};
@@ -372,9 +374,6 @@ impl Block {
     }
 }
 
-/// Vertex capacity of a cell: the 4 corners plus one per cut, as in `sim::voronoi`.
-const CAPACITY: usize = 16;
-
 /// The evader's Voronoi cell in every game (`sim::voronoi::ConvexPolygon`, one per lane): edge `k`
 /// runs from vertex `k` to `k + 1` and carries the tag of the site whose bisector it lies on.
 #[derive(Clone, Copy)]
@@ -393,10 +392,9 @@ fn evader_cell<'w>(
     half_width: f64,
     workspace: &'w mut Workspace,
 ) -> &'w Cells {
-    let h = half_width;
     let [first, second] = &mut workspace.cells;
-    for (k, (x, y)) in [(-h, -h), (h, -h), (h, h), (-h, h)].into_iter().enumerate() {
-        first.vertices[k] = Vec2s::splat(Vec2::new(x, y));
+    for (k, corner) in arena_corners(half_width).into_iter().enumerate() {
+        first.vertices[k] = Vec2s::splat(corner);
         first.tags[k] = F64s::splat(WALL as f64);
     }
     first.len = [4; WIDTH];
@@ -431,8 +429,9 @@ impl Cells {
 
     /// ConvexPolygon::clip_into without its early return: when the half-plane holds the whole
     /// cell, every vertex is kept with its tag and no crossing is added, which is the same cell.
-    /// The cut of each edge is the scalar clipper's ([`cut_edge`]); only the output order is
-    /// kept here, as each game's own count of vertices written so far.
+    /// The cut of each edge and its crossing's tag are the scalar clipper's ([`cut_edge`],
+    /// [`crossing_tag`]); only the output order is kept here, as each game's own count of
+    /// vertices written so far.
     #[inline(always)]
     fn clip_into(&self, normal: Vec2s, offset: F64s, tag: f64, out: &mut Cells) {
         let m = self.longest();
@@ -453,9 +452,7 @@ impl Cells {
             let cut = cut_edge(a, b, sa, sb);
             let keeps = exists & cut.keeps;
             let crosses = exists & cut.crosses;
-            // Leaving the half-plane the cut edge starts (the new tag); entering, the crossing
-            // continues the original edge.
-            let crossing_tag = F64s::select(cut.keeps, F64s::splat(tag), self.tags[k]);
+            let new_tag = crossing_tag(cut.keeps, F64s::splat(tag), self.tags[k]);
             for (lane, w) in written.iter_mut().enumerate() {
                 // A convex cell cut by a line gains at most one vertex, so with at most eight
                 // pursuers a cell has at most 12 of the 16 slots; the mask relies on that bound
@@ -465,7 +462,7 @@ impl Cells {
                 out.tags[at].0[lane] = self.tags[k].0[lane];
                 let at = (at + keeps.count(lane)) % CAPACITY;
                 out.vertices[at].set_lane(lane, cut.crossing.lane(lane));
-                out.tags[at].0[lane] = crossing_tag.0[lane];
+                out.tags[at].0[lane] = new_tag.0[lane];
                 *w = at + crosses.count(lane);
             }
             sa = sb;
@@ -488,12 +485,8 @@ impl Cells {
             moment = Vec2s::select(exists, moment + m, moment);
             mean = Vec2s::select(exists, mean + p, mean);
         }
-        let count = F64s(std::array::from_fn(|lane| self.len[lane].max(1) as f64));
-        Vec2s::select(
-            is_degenerate(twice_area),
-            mean / count,
-            area_centroid(moment, twice_area),
-        )
+        let count = F64s(std::array::from_fn(|lane| self.len[lane] as f64));
+        centroid_of(twice_area, moment, mean, count)
     }
 
     /// ConvexPolygon::bisector_mask's bit `site`: an edge of positive length on its bisector.

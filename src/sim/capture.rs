@@ -10,17 +10,13 @@ use super::vec2::{Vec2, V2};
 /// The smallest distance between two agents over a step, from their offsets (pursuer minus evader)
 /// before (`r0`) and after (`r1`) the step, with linear motion in between.
 pub fn swept_min_distance(r0: Vec2, r1: Vec2) -> f64 {
-    swept_min_distance_sq(r0, r1).sqrt()
+    swept_sq(r0, r1).sqrt()
 }
 
-/// The square of [`swept_min_distance`]: the game takes the minimum over pursuers first, so it
-/// needs one square root per step instead of one per pursuer.
-pub fn swept_min_distance_sq(r0: Vec2, r1: Vec2) -> f64 {
-    swept_sq(r0, r1)
-}
-
-/// [`swept_min_distance_sq`] in every game of `N`: the offset `r0 + tau (r1 - r0)` nearest to
-/// zero, tau clamped to the step; `r0` itself when the offset did not move.
+/// The square of [`swept_min_distance`] in every game of `N`: the offset `r0 + tau (r1 - r0)`
+/// nearest to zero, tau clamped to the step; `r0` itself when the offset did not move. The game
+/// takes the minimum over pursuers first, so it needs one square root per step instead of one per
+/// pursuer.
 #[inline(always)]
 pub(crate) fn swept_sq<N: Real>(r0: V2<N>, r1: V2<N>) -> N {
     let d = r1 - r0;

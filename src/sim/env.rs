@@ -1,18 +1,21 @@
 //! The game loop: reset from a seed, step with one evader action, report the reward breakdown.
+//! A game is its scenario's [`Rules`] (`sim::rules`) and one [`GameState`]; how a state steps
+//! under the rules is written here.
 //!
 //! Pure and seeded: the environment owns its RNG, does no I/O, and the same seed gives the same
 //! episode bit for bit. A step allocates nothing.
 
 use super::capture::nearest_swept_sq;
 use super::dynamics::{Dynamics, PointMass};
-use super::observation::{ObservationScales, ObservationSpec};
-use super::pursuit::{Builtin, PursuitContext, PursuitStrategy};
+use super::observation::ObservationSpec;
+use super::pursuit::{Builtin, PursuitStrategy};
 use super::reward::RewardBreakdown;
 use super::robot::RobotWorld;
+use super::rules::Rules;
 use super::transition::Potentials;
 use super::vec2::Vec2;
 use super::world::{AgentState, Outcome, World};
-use crate::scenario::{ActionFrame, DynamicsKind, PhaseWeights, Scenario, MAX_PURSUERS};
+use crate::scenario::{ActionFrame, PhaseWeights, Scenario, MAX_PURSUERS};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -89,25 +92,6 @@ pub struct StepResult {
     pub min_distance: f64,
 }
 
-/// What every game of one scenario shares and never changes while playing: the scenario, the
-/// bodies, the strategy's context, the observation spec and the constants derived from them. A
-/// [`Env`] is one of these and one [`GameState`]; the batched core (`sim::batch`) keeps one of
-/// these for all its games.
-pub(crate) struct Rules<D: Dynamics = PointMass> {
-    pub(super) scenario: Scenario,
-    pub(super) evader_body: D,
-    pub(super) pursuer_body: D,
-    pub(super) ctx: PursuitContext,
-    pub(super) observation: ObservationSpec,
-    pub(super) scales: ObservationScales,
-    pub(super) horizon_steps: u32,
-    pub(super) min_play_steps: u32,
-    /// d of eq. 31 ([`Scenario::bias`]).
-    pub(super) bias: f64,
-    /// n v_e,max dt, the denominator of r_m.
-    pub(super) mobility_scale: f64,
-}
-
 /// What one game changes from step to step (a robot game also has its rigid-body world).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct GameState {
@@ -133,71 +117,7 @@ impl GameState {
     }
 }
 
-impl Rules<PointMass> {
-    /// The rules of the checked `scenario` with point-mass agents.
-    pub(crate) fn point_mass(scenario: &Scenario) -> Self {
-        let p = &scenario.physics;
-        let drag_per_mass = p.drag / p.mass;
-        let evader = PointMass {
-            drive_accel: p.evader_thrust_ratio * p.gravity,
-            drag_per_mass,
-            max_speed: p.evader_max_speed,
-        };
-        let pursuer = PointMass {
-            drive_accel: p.pursuer_thrust_ratio * p.gravity,
-            drag_per_mass,
-            max_speed: p.pursuer_max_speed,
-        };
-        Rules::new(scenario, evader, pursuer)
-    }
-}
-
 impl<D: Dynamics> Rules<D> {
-    pub(crate) fn new(scenario: &Scenario, evader_body: D, pursuer_body: D) -> Self {
-        let ctx = PursuitContext::new(
-            scenario.arena.half_width,
-            scenario.time.dt,
-            scenario.capture.radius,
-            &evader_body,
-            &pursuer_body,
-        );
-        let observation = ObservationSpec {
-            layout: scenario.observation.layout,
-            time_aware: scenario.observation.time_aware,
-            start_margin: scenario.observation.start_margin,
-            half_width: scenario.arena.half_width,
-            evader_max_speed: evader_body.max_speed(),
-            pursuer_max_speed: pursuer_body.max_speed(),
-            horizon: scenario.time.horizon,
-        };
-        Rules {
-            horizon_steps: scenario.horizon_steps(),
-            min_play_steps: (scenario.time.min_play / scenario.time.dt).ceil() as u32,
-            bias: scenario.bias(),
-            mobility_scale: scenario.pursuers as f64 * evader_body.max_speed() * scenario.time.dt,
-            scenario: scenario.clone(),
-            evader_body,
-            pursuer_body,
-            ctx,
-            scales: observation.scales(),
-            observation,
-        }
-    }
-
-    pub(crate) fn scenario(&self) -> &Scenario {
-        &self.scenario
-    }
-
-    pub(crate) fn observation_size(&self) -> usize {
-        self.observation.size(self.scenario.pursuers)
-    }
-
-    /// The robot world a game of these rules needs, if any.
-    pub(crate) fn robot_world(&self) -> Option<RobotWorld> {
-        (self.scenario.physics.dynamics == DynamicsKind::DiffDrive)
-            .then(|| RobotWorld::new(&self.scenario))
-    }
-
     /// A state at rest at the origin with the schedule's first-phase weights; reset it before use.
     pub(crate) fn placeholder_state(&self) -> GameState {
         GameState {

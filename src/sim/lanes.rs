@@ -82,7 +82,6 @@ impl F64s {
     compare!(lt, <);
     compare!(le, <=);
     compare!(gt, >);
-    compare!(ge, >=);
     compare!(eq, ==);
 }
 

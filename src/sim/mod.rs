@@ -11,6 +11,7 @@ pub mod observation;
 pub mod pursuit;
 pub mod reward;
 pub mod robot;
+mod rules;
 pub mod seeds;
 mod transition;
 pub mod vec2;

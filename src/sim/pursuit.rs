@@ -141,16 +141,6 @@ pub trait PursuitStrategy: Send {
     }
 }
 
-/// Builds the strategy a scenario names.
-pub fn build(kind: StrategyKind) -> Box<dyn PursuitStrategy> {
-    match kind {
-        StrategyKind::Pure => Box::new(Pure),
-        StrategyKind::Intercept => Box::new(Intercept),
-        StrategyKind::Encircle => Box::new(Encircle::default()),
-        StrategyKind::Voronoi => Box::new(VoronoiPursuit),
-    }
-}
-
 /// One of the built-in strategies by value, dispatched without a virtual call. None of them keeps
 /// anything between steps, so one value can serve any number of games of a scenario.
 #[derive(Debug, Clone, Copy)]

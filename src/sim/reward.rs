@@ -128,17 +128,12 @@ pub fn velocity_potential(
     if rho > influence_radius {
         return 0.0;
     }
-    velocity_potential_at(offset, rho, pursuer.vel - evader.vel, gain)
+    velocity_potential_inside(offset, rho, pursuer.vel - evader.vel, gain)
 }
 
-/// U_v inside rho_0 from the offset `g_e - g_p`, its length `rho` and `v_re = v_p - v_e`:
-/// `|v_re| cos(theta_re) = (g_e - g_p).(v_p - v_e) / |g_e - g_p|` (eqs. 24-25), which is 0 when
-/// |v_re| = 0 without a division by it.
-pub fn velocity_potential_at(offset: Vec2, rho: f64, v_re: Vec2, gain: f64) -> f64 {
-    velocity_potential_inside(offset, rho, v_re, gain)
-}
-
-/// [`velocity_potential_at`] in every game of `N`.
+/// U_v inside rho_0 from the offset `g_e - g_p`, its length `rho` and `v_re = v_p - v_e`, in
+/// every game of `N`: `|v_re| cos(theta_re) = (g_e - g_p).(v_p - v_e) / |g_e - g_p|` (eqs.
+/// 24-25), which is 0 when |v_re| = 0 without a division by it.
 #[inline(always)]
 pub(crate) fn velocity_potential_inside<N: Real>(
     offset: V2<N>,
@@ -187,12 +182,7 @@ pub(crate) fn surrounded<N: Real>(
     lo.x.le(evader.x) & evader.x.le(hi.x) & lo.y.le(evader.y) & evader.y.le(hi.y)
 }
 
-/// r_su (eq. 30): -w when surrounded, +w otherwise.
-pub fn surround_reward(surrounded: bool, weight: f64) -> f64 {
-    surround_term(surrounded, weight)
-}
-
-/// [`surround_reward`] in every game of `N`.
+/// r_su (eq. 30) in every game of `N`: -w when surrounded, +w otherwise.
 #[inline(always)]
 pub(crate) fn surround_term<N: Real>(surrounded: N::Mask, weight: f64) -> N {
     N::select(surrounded, N::splat(-weight), N::splat(weight))
@@ -219,4 +209,16 @@ pub(crate) fn sparse_term<N: Real>(
         N::splat(success_bonus),
         N::select(ended, N::splat(-fail_penalty), zero),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// eq. 30: -w when surrounded, +w otherwise.
+    #[test]
+    fn surround_term_is_minus_w_when_surrounded() {
+        assert_eq!(surround_term::<f64>(true, 0.1), -0.1);
+        assert_eq!(surround_term::<f64>(false, 0.1), 0.1);
+    }
 }

@@ -289,7 +289,7 @@ impl RobotWorld {
             let evader_before = before[0];
             for (i, b) in before[..n].iter_mut().enumerate().skip(1) {
                 let now = self.position(i);
-                let d = super::capture::swept_min_distance_sq(*b - evader_before, now - evader_now);
+                let d = super::capture::swept_sq(*b - evader_before, now - evader_now);
                 min_distance_sq = min_distance_sq.min(d);
                 *b = now;
             }

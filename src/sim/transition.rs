@@ -3,12 +3,12 @@
 //! episode ends (eq. 3 and the regime's rule) and the reward terms (eqs. 21-30).
 
 use super::dynamics::Dynamics;
-use super::env::Rules;
 use super::num::{Cond, Real};
 use super::reward::{
     centre_of, position_potential_inside, sparse_term, surround_term, surrounded,
     velocity_potential_inside, Terms,
 };
+use super::rules::Rules;
 use super::world::{Kinematics, Outcome};
 use crate::scenario::{Regime, Shaping, MAX_PURSUERS};
 

@@ -1,11 +1,15 @@
 //! Voronoi cells clipped to the arena, computed by cutting the arena square with one bisector
 //! half-plane per other site. Fixed capacity: no heap allocation.
+//!
+//! What a cell is made of (its capacity, the arena square, each cut's bisector, the cut of an
+//! edge and its crossing's tag, the centroid's sums and its fallback to the vertex mean) is
+//! written once here, over [`Real`], for this clipper and for the batched core's (`sim::block`).
 
 use super::num::{Cond, Real};
 use super::vec2::{Vec2, V2};
 
 /// Vertex capacity: 4 arena corners plus one new vertex per cut (at most 8 pursuers + 1 evader).
-const CAPACITY: usize = 16;
+pub(crate) const CAPACITY: usize = 16;
 
 /// Tag of an edge that lies on the arena wall rather than on a bisector.
 pub const WALL: u8 = u8::MAX;
@@ -29,11 +33,7 @@ impl ConvexPolygon {
 
     /// Turns `self` into [`ConvexPolygon::square`] in place.
     fn make_square(&mut self, half_width: f64) {
-        let h = half_width;
-        self.vertices[0] = Vec2::new(-h, -h);
-        self.vertices[1] = Vec2::new(h, -h);
-        self.vertices[2] = Vec2::new(h, h);
-        self.vertices[3] = Vec2::new(-h, h);
+        self.vertices[..4].copy_from_slice(&arena_corners(half_width));
         self.tags[..4].fill(WALL);
         self.len = 4;
     }
@@ -89,7 +89,8 @@ impl ConvexPolygon {
             }
             if cut.crosses {
                 out.vertices[m] = cut.crossing;
-                out.tags[m] = if cut.keeps { tag } else { edge_tag };
+                // Tags are small integers, exact as f64, the batched clipper's lane type.
+                out.tags[m] = crossing_tag(cut.keeps, f64::from(tag), f64::from(edge_tag)) as u8;
                 m += 1;
             }
         }
@@ -112,19 +113,14 @@ impl ConvexPolygon {
         let v = self.vertices();
         let mut moment = Vec2::ZERO;
         let mut twice_area = 0.0;
+        let mut sum = Vec2::ZERO;
         for (i, &p) in v.iter().enumerate() {
             let (w, m) = centroid_terms(p, next_vertex(v, i));
             twice_area += w;
             moment += m;
+            sum += p;
         }
-        if is_degenerate(twice_area) {
-            let mut mean = Vec2::ZERO;
-            for p in v {
-                mean += *p;
-            }
-            return mean / v.len().max(1) as f64;
-        }
-        area_centroid(moment, twice_area)
+        centroid_of(twice_area, moment, sum, v.len() as f64)
     }
 
     /// Whether an edge of positive length lies on site `tag`'s bisector.
@@ -199,6 +195,19 @@ pub fn with_voronoi_cell<R>(
     f(front)
 }
 
+/// The arena square `[-half_width, half_width]^2`, counter-clockwise from `(-h, -h)`: every cell
+/// before its first cut, each edge on a [`WALL`].
+#[inline(always)]
+pub(crate) fn arena_corners(half_width: f64) -> [Vec2; 4] {
+    let h = half_width;
+    [
+        Vec2::new(-h, -h),
+        Vec2::new(h, -h),
+        Vec2::new(h, h),
+        Vec2::new(-h, h),
+    ]
+}
+
 /// The half-plane of points no farther from `me` than from `other`, as `(normal, offset)` of
 /// `normal . x <= offset`: 2 x.(other - me) <= |other|^2 - |me|^2. A site on top of `me` gives
 /// the whole plane (`0 <= 0`).
@@ -248,6 +257,14 @@ pub(crate) fn cut_edge<N: Real>(a: V2<N>, b: V2<N>, sa: N, sb: N) -> EdgeCut<N> 
     }
 }
 
+/// The tag of the vertex a cut adds where it crosses an edge tagged `edge_tag`, the edge's start
+/// being kept where `keeps`: leaving the half-plane, the cut's own edge (tagged `cut_tag`) starts
+/// there; entering it, the crossing continues the original edge.
+#[inline(always)]
+pub(crate) fn crossing_tag<N: Real>(keeps: N::Mask, cut_tag: N, edge_tag: N) -> N {
+    N::select(keeps, cut_tag, edge_tag)
+}
+
 /// The edge `p -> q`'s share of the shoelace sums: `p x q` of twice the area, `(p + q)(p x q)`
 /// of six times the area times the centroid.
 #[inline(always)]
@@ -256,16 +273,14 @@ pub(crate) fn centroid_terms<N: Real>(p: V2<N>, q: V2<N>) -> (N, V2<N>) {
     (w, (p + q) * w)
 }
 
-/// Whether a polygon of `twice_area` is too thin for the area centroid (the vertex mean then).
+/// A polygon's centroid from its sums over its `count` vertices: [`centroid_terms`]' `twice_area`
+/// and `moment`, and the vertices' own `sum`. The area centroid, or the vertex mean for a
+/// polygon too thin for it (`twice_area` under 1e-12 in magnitude).
 #[inline(always)]
-pub(crate) fn is_degenerate<N: Real>(twice_area: N) -> N::Mask {
-    twice_area.abs().lt(N::splat(1e-12))
-}
-
-/// The area centroid from [`centroid_terms`]' sums.
-#[inline(always)]
-pub(crate) fn area_centroid<N: Real>(moment: V2<N>, twice_area: N) -> V2<N> {
-    moment / (N::splat(3.0) * twice_area)
+pub(crate) fn centroid_of<N: Real>(twice_area: N, moment: V2<N>, sum: V2<N>, count: N) -> V2<N> {
+    let degenerate = twice_area.abs().lt(N::splat(1e-12));
+    let mean = sum / count.max(N::splat(1.0));
+    V2::select(degenerate, mean, moment / (N::splat(3.0) * twice_area))
 }
 
 /// Whether the edge `p -> q` has positive length (a vertex pair from a cut through a corner is

@@ -3,8 +3,7 @@
 use evasion::scenario::{PhaseWeights, Scenario, Shaping};
 use evasion::sim::dynamics::{Dynamics, PointMass};
 use evasion::sim::reward::{
-    is_surrounded, position_potential, pursuit_centre, sparse_reward, surround_reward,
-    velocity_potential,
+    is_surrounded, position_potential, pursuit_centre, sparse_reward, velocity_potential,
 };
 use evasion::sim::{Action, AgentState, Env, Outcome, Vec2, World};
 
@@ -70,9 +69,6 @@ fn centre_surrounded_and_sparse_terms() {
     );
     assert!(!is_surrounded(Vec2::new(11.0, 0.0), &ps));
     assert!(!is_surrounded(Vec2::new(0.0, -10.5), &ps));
-    // eq. 30
-    close(surround_reward(true, 0.1), -0.1);
-    close(surround_reward(false, 0.1), 0.1);
     // eq. 21
     close(sparse_reward(Some(Outcome::Captured), 10.0, 7.0), -10.0);
     close(sparse_reward(Some(Outcome::Timeout), 10.0, 7.0), -10.0);
@@ -168,13 +164,10 @@ fn step_breakdown_matches_terms_recomputed_from_the_two_states() {
         close(b.r_v, -(gamma * sum(&after, &uv) - sum(&before, &uv)));
         let centre = |w: &World| w.evader.pos.distance(pursuit_centre(w.pursuers()));
         close(b.r_ce, centre(&after) - centre(&before));
-        close(
-            b.r_su,
-            surround_reward(
-                is_surrounded(after.evader.pos, after.pursuers()),
-                r.surround_weight,
-            ),
-        );
+        // eq. 30: -w when surrounded, +w otherwise.
+        let w = r.surround_weight;
+        let surrounded = is_surrounded(after.evader.pos, after.pursuers());
+        close(b.r_su, if surrounded { -w } else { w });
         close(b.r_c, 0.0);
         close(b.bias, 1.5 / 3.0);
         let expected = b.r_g + 2.0 * b.r_v + 3.0 * b.r_c + 4.0 * b.r_ce + 5.0 * b.r_su + 0.5;
