@@ -50,7 +50,8 @@ pub struct DqnConfig {
     /// Env steps over which epsilon falls linearly from start to end.
     pub epsilon_decay_steps: u64,
     /// n of n-step returns: each stored transition carries `sum_k omega^k r_(t+k)` over n steps
-    /// and bootstraps with `omega^n` (1: eq. 14 as written). Longer returns carry a capture's
+    /// (n held decisions, discounted per decision by `omega^k`, with `decision_interval` k > 1)
+    /// and bootstraps with `omega^(n k)` (1: eq. 14 as written). Longer returns carry a capture's
     /// penalty further back than a one-step target can in a 400-step episode.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub n_step: usize,

@@ -125,21 +125,7 @@ impl Learner for Dqn {
             "dqn",
             "averaged policy network that decodes (dqn.policy_average)",
         )?;
-        let averaged = match averaged {
-            None => None,
-            Some(params) => {
-                let avg = Mlp::from_params(&params)
-                    .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
-                if avg.sizes() != self.online.sizes() {
-                    return Err(RestoreError(format!(
-                        "dqn checkpoint averaged network is {:?}, this run's is {:?}",
-                        avg.sizes(),
-                        self.online.sizes()
-                    )));
-                }
-                Some(avg)
-            }
-        };
+        let averaged = self.restored_average(averaged)?;
         if !rest.is_empty() {
             // A prioritized run, one of several environments, of held decisions or of an
             // averaged policy, restored into settings without.
@@ -148,19 +134,7 @@ impl Learner for Dqn {
             ));
         }
         if self.config.decision_interval > 1 {
-            let obs_dim = self.replay.obs_dim();
-            let fits = held.len() == self.config.envs
-                && held.iter().all(|h| {
-                    h.state.len() == obs_dim
-                        && h.len < self.config.decision_interval
-                        && (h.action as usize) < Action::COUNT
-                        && h.reward.is_finite()
-                });
-            if !fits {
-                return Err(RestoreError(
-                    "dqn checkpoint held decisions are damaged or do not match the settings".into(),
-                ));
-            }
+            self.check_held(&held)?;
         }
         self.install(cp, others, priorities)?;
         if self.config.decision_interval > 1 {

@@ -1,7 +1,9 @@
 //! The DQN evader (paper eq. 14): an online and a target MLP, a replay buffer, epsilon-greedy
 //! exploration from the paper's 0.5, Adam on the TD loss with gradient-norm clipping, hard or
-//! Polyak target sync, and Double DQN as an option. Reads top to bottom: settings, construction,
-//! acting, learning (the one update function), saving.
+//! Polyak target sync, and Double DQN as an option. Reads top to bottom: construction, acting,
+//! learning (the one update function). Its settings are `config`, each environment's n-step
+//! window `window`, its policy file and checkpoint `learner` (what a checkpoint must satisfy,
+//! `restore`), and the player of a saved policy `greedy`.
 
 use super::adam::{Adam, AdamConfig};
 use super::head::QHead;
@@ -25,83 +27,13 @@ use serde::{Deserialize, Serialize};
 mod config;
 mod greedy;
 mod learner;
+mod restore;
+mod window;
 
 pub use config::*;
 pub use greedy::GreedyDqn;
 use greedy::{decode_policy, greedy_action};
-use learner::DqnCheckpoint;
-
-/// The last up-to-n steps not yet stored: their observations, actions and rewards, oldest
-/// first, in buffers sized once.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-struct NStepWindow {
-    obs_dim: usize,
-    capacity: usize,
-    /// Ring storage: `capacity` observations, actions and rewards.
-    obs: Vec<f32>,
-    actions: Vec<u32>,
-    rewards: Vec<f64>,
-    /// Slot of the oldest pending step, and how many are pending.
-    head: usize,
-    len: usize,
-}
-
-impl NStepWindow {
-    fn new(n: usize, obs_dim: usize) -> Self {
-        NStepWindow {
-            obs_dim,
-            capacity: n,
-            obs: vec![0.0; n * obs_dim],
-            actions: vec![0; n],
-            rewards: vec![0.0; n],
-            head: 0,
-            len: 0,
-        }
-    }
-
-    fn push(&mut self, obs: &[f32], action: u32, reward: f64) {
-        debug_assert!(self.len < self.capacity);
-        let slot = (self.head + self.len) % self.capacity;
-        self.obs[slot * self.obs_dim..(slot + 1) * self.obs_dim].copy_from_slice(obs);
-        self.actions[slot] = action;
-        self.rewards[slot] = reward;
-        self.len += 1;
-    }
-
-    /// sum_k omega^k r_k over the pending steps, oldest first.
-    fn discounted_return(&self, discount: f64) -> f64 {
-        let mut total = 0.0;
-        let mut weight = 1.0;
-        for k in 0..self.len {
-            total += weight * self.rewards[(self.head + k) % self.capacity];
-            weight *= discount;
-        }
-        total
-    }
-
-    /// Stores the oldest pending step as `(s_t, a_t, R, s', terminated)` and drops it; returns
-    /// the replay slot it went into.
-    fn emit_oldest(
-        &mut self,
-        replay: &mut ReplayBuffer,
-        discount: f64,
-        next_obs: &[f32],
-        terminated: bool,
-    ) -> usize {
-        let r = self.discounted_return(discount) as f32;
-        let slot = self.head;
-        let stored = replay.push(
-            &self.obs[slot * self.obs_dim..(slot + 1) * self.obs_dim],
-            self.actions[slot],
-            r,
-            next_obs,
-            terminated,
-        );
-        self.head = (self.head + 1) % self.capacity;
-        self.len -= 1;
-        stored
-    }
-}
+use window::NStepWindow;
 
 /// The decision an environment is holding (`decision_interval` > 1): the observation it was
 /// taken on and its action.
@@ -276,96 +208,6 @@ impl Dqn {
         self.head.q_single(&self.output_single, out);
     }
 
-    /// Whether a checkpoint's n-step window fits these settings.
-    fn check_window(&self, window: &NStepWindow) -> Result<(), RestoreError> {
-        if window.capacity != self.config.n_step || window.obs_dim != self.replay.obs_dim() {
-            return Err(RestoreError(
-                "dqn checkpoint n-step window does not match the settings".into(),
-            ));
-        }
-        // Between steps a window holds fewer than n steps (a full one is stored at once), its
-        // ring buffers are sized once, and every action is one of the game's drives.
-        let n = window.capacity;
-        let sized = window.obs.len() == n * window.obs_dim
-            && window.actions.len() == n
-            && window.rewards.len() == n;
-        if !sized || window.head >= n || window.len >= n {
-            return Err(RestoreError(
-                "dqn checkpoint n-step window is damaged (its sizes or position)".into(),
-            ));
-        }
-        if window.actions.iter().any(|&a| a as usize >= Action::COUNT) {
-            return Err(RestoreError(
-                "dqn checkpoint n-step window holds an action outside the game's five".into(),
-            ));
-        }
-        Ok(())
-    }
-
-    /// Takes a decoded checkpoint's state, with the n-step windows of environments 1.. and the
-    /// priorities the settings call for, after checking that all of it fits these settings.
-    fn install(
-        &mut self,
-        cp: DqnCheckpoint,
-        others: Vec<NStepWindow>,
-        priorities: Option<Priorities>,
-    ) -> Result<(), RestoreError> {
-        self.check_window(&cp.pending)?;
-        if others.len() + 1 != self.config.envs {
-            return Err(RestoreError(format!(
-                "dqn checkpoint holds the n-step windows of {} environments, the settings collect from {} (dqn.envs)",
-                others.len() + 1,
-                self.config.envs
-            )));
-        }
-        for window in &others {
-            self.check_window(window)?;
-        }
-        if let Some(p) = &priorities {
-            if p.capacity() != self.replay.capacity() {
-                return Err(RestoreError(format!(
-                    "dqn checkpoint priorities cover {} slots, the replay buffer has {}",
-                    p.capacity(),
-                    self.replay.capacity()
-                )));
-            }
-        }
-        let online = Mlp::from_params(&cp.online)
-            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
-        if online.sizes() != self.online.sizes() {
-            return Err(RestoreError(format!(
-                "dqn checkpoint network is {:?}, this run's is {:?}",
-                online.sizes(),
-                self.online.sizes()
-            )));
-        }
-        let target = Mlp::from_params(&cp.target)
-            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
-        cp.adam
-            .check_fits(&online)
-            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
-        if cp.replay.obs_dim() != self.replay.obs_dim()
-            || cp.replay.capacity() != self.replay.capacity()
-        {
-            return Err(RestoreError(
-                "dqn checkpoint replay buffer does not match the settings".into(),
-            ));
-        }
-        self.online = online;
-        self.target = target;
-        self.adam = cp.adam;
-        self.replay = cp.replay;
-        self.env_steps = cp.env_steps;
-        self.updates = cp.updates;
-        self.pending.clear();
-        self.pending.push(cp.pending);
-        self.pending.extend(others);
-        if let (Some(per), Some(p)) = (&mut self.prioritized, priorities) {
-            per.priorities = p;
-        }
-        Ok(())
-    }
-
     /// A transition was just written into replay `slot`.
     fn on_stored(&mut self, slot: usize) {
         if let Some(per) = &mut self.prioritized {
@@ -406,13 +248,13 @@ impl Dqn {
             omega = omega.powi(k as i32);
             if finished.is_none() {
                 if t.truncated {
-                    self.pending[env].len = 0;
+                    self.pending[env].clear();
                 }
                 return self.count_step_and_update(rng);
             }
         }
         if t.terminated {
-            while self.pending[env].len > 0 {
+            while self.pending[env].len() > 0 {
                 let slot = self.pending[env].emit_oldest(
                     &mut self.replay,
                     omega,
@@ -421,7 +263,7 @@ impl Dqn {
                 );
                 self.on_stored(slot);
             }
-        } else if self.pending[env].len == self.config.n_step {
+        } else if self.pending[env].len() == self.config.n_step {
             let slot =
                 self.pending[env].emit_oldest(&mut self.replay, omega, t.next_observation, false);
             self.on_stored(slot);
@@ -429,7 +271,7 @@ impl Dqn {
         if t.truncated {
             // Cut off from outside: the steps still pending have no n-step successor to
             // bootstrap from; they are dropped (with n = 1 nothing is pending).
-            self.pending[env].len = 0;
+            self.pending[env].clear();
         }
         self.count_step_and_update(rng)
     }
@@ -521,7 +363,8 @@ impl Dqn {
         }
 
         // Q_target = r + omega * max_a' Q(s', a'; lambda^-), no bootstrap past `terminated`; with
-        // n-step returns r is the n-step return and the bootstrap is discounted by omega^n.
+        // n-step returns of held decisions r is the n-step return and the bootstrap is discounted
+        // by omega^(n k) (`Dqn::bootstrap_discount`).
         self.target
             .forward(self.batch.next_obs(), &mut self.target_ws);
         let next_q_target = self
