@@ -1,9 +1,9 @@
 //! The library in a few lines: a scenario, the game stepped by hand, a learner trained, its
 //! policy evaluated on held-out episodes. `cargo run --release --example quickstart`.
 
-use evasion::agents::policy::{Provenance, ScenarioFacts};
 use evasion::{
-    build_learner, Action, Env, EvalSettings, LearnerConfig, LearnerKind, Preset, Scenario, Trainer,
+    build_learner, evaluate_policy, Action, Env, EvalSettings, LearnerConfig, LearnerKind, Preset,
+    Provenance, Scenario, ScenarioFacts, Trainer,
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -44,14 +44,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ScenarioFacts::of(&scenario),
         Provenance::new("examples/quickstart", 1, steps),
     );
-    let settings = EvalSettings {
-        episodes: 100,
-        seed_base: 1_000_000,
-        record: None,
-        record_mcap: None,
-    };
-    let summary =
-        evasion::experiment::eval::evaluate_policy(&policy, "quickstart", &scenario, &settings)?;
+    let settings = EvalSettings::new(100, 1_000_000);
+    let summary = evaluate_policy(&policy, "quickstart", &scenario, &settings)?;
     println!(
         "held-out success {:.2} [{:.2}, {:.2}]",
         summary.success_rate, summary.wilson_low, summary.wilson_high

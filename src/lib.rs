@@ -27,9 +27,9 @@ pub mod scenario;
 pub mod sim;
 
 // The surface a Rust user needs, at the root; the modules hold the rest.
-pub use agents::policy::{LearnerKind, PolicyError, PolicyFile};
+pub use agents::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
 pub use agents::{ActMode, Agent, BaselineKind, Learner, Percept, Transition};
-pub use experiment::eval::{evaluate, EvalAgent, EvalSettings, EvalSummary};
+pub use experiment::eval::{evaluate, evaluate_policy, EvalAgent, EvalSettings, EvalSummary};
 pub use experiment::run::train;
 pub use experiment::{compare, CompareSpec, ExperimentError, RunRequest};
 pub use learn::dqn::agent::{Dqn, DqnConfig};
@@ -40,5 +40,5 @@ pub use learn::train::Trainer;
 #[cfg(feature = "record")]
 pub use record::McapRecorder;
 pub use scenario::{Scenario, ScenarioError};
-pub use sim::batch::BatchEnv;
+pub use sim::batch::{BatchEnv, BatchOutput};
 pub use sim::{Action, Env, Outcome, StepResult, World};

@@ -38,12 +38,7 @@ pub fn calibrate_one(
     episodes: u64,
     seed_base: u64,
 ) -> Result<CalibrationRow, ExperimentError> {
-    let settings = EvalSettings {
-        episodes,
-        seed_base,
-        record: None,
-        record_mcap: None,
-    };
+    let settings = EvalSettings::new(episodes, seed_base);
     let summary = evaluate_baseline(evader, scenario, &settings)?;
     let (lo, hi) = wilson_interval(summary.captured, episodes, Z_95);
     Ok(CalibrationRow {

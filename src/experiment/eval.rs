@@ -38,6 +38,18 @@ pub struct EvalSettings {
     pub record_mcap: Option<PathBuf>,
 }
 
+impl EvalSettings {
+    /// `episodes` held-out episodes from the stream of `seed_base`, recorded nowhere.
+    pub fn new(episodes: u64, seed_base: u64) -> EvalSettings {
+        EvalSettings {
+            episodes,
+            seed_base,
+            record: None,
+            record_mcap: None,
+        }
+    }
+}
+
 /// The result of an evaluation (what `evasion eval --json` prints).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalSummary {
@@ -313,12 +325,7 @@ mod tests {
     #[test]
     fn results_do_not_depend_on_the_thread_count() {
         let s = Scenario::load("slow-3").unwrap();
-        let settings = EvalSettings {
-            episodes: 12,
-            seed_base: 5,
-            record: None,
-            record_mcap: None,
-        };
+        let settings = EvalSettings::new(12, 5);
         let run = |threads| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -332,12 +339,7 @@ mod tests {
     #[test]
     fn zero_episodes_is_refused() {
         let s = Scenario::load("slow-3").unwrap();
-        let settings = EvalSettings {
-            episodes: 0,
-            seed_base: 0,
-            record: None,
-            record_mcap: None,
-        };
+        let settings = EvalSettings::new(0, 0);
         assert!(evaluate_baseline(BaselineKind::Flee, &s, &settings).is_err());
     }
 }

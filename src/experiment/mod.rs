@@ -1,8 +1,8 @@
 //! Batch experiments: training runs in self-contained run folders, held-out evaluation, and the
 //! scenario x agent x seed comparison with its report (`docs/experiments.md`).
 //!
-//! Everything here is library code so that tests reach it; `src/cli.rs` only parses arguments,
-//! installs the Ctrl-C handler and picks how progress is shown.
+//! Everything here is library code so that tests reach it; the `cli` module only parses
+//! arguments, installs the Ctrl-C handler and picks how progress is shown.
 
 pub mod calibrate;
 pub mod compare;

@@ -3,9 +3,9 @@
 //!
 //! A controlled pursuer picks one of the evader's five drives (eq. 20) each step, in the
 //! scenario's action frame; scripted pursuers follow the scenario's strategy. A scripted evader is
-//! any baseline or saved policy (`learners::agent_by_name_or_path`), acting greedily with the RNG
-//! `seeds::agent_seed(episode seed)`, as `evasion rollout` seeds it. Rewards: the evader's is the
-//! game's (eqs. 21-31); the pursuers share its negative, a zero-sum team reward.
+//! any baseline or saved policy (`learn::registry::agent_by_name_or_path`), acting greedily with
+//! the RNG `seeds::agent_seed(episode seed)`, as `evasion rollout` seeds it. Rewards: the evader's
+//! is the game's (eqs. 21-31); the pursuers share its negative, a zero-sum team reward.
 
 use crate::agents::{ActMode, Agent, Percept};
 use crate::learn::presets::LearnerError;

@@ -112,12 +112,10 @@ fn shipped_policies_load_and_reproduce_their_recorded_evaluation() {
         let recorded = &sidecar["evaluation"];
         let file = PolicyFile::load(&path).unwrap();
         let scenario = Scenario::load(recorded["scenario"].as_str().unwrap()).unwrap();
-        let settings = EvalSettings {
-            episodes: recorded["episodes"].as_u64().unwrap(),
-            seed_base: recorded["seed_base"].as_u64().unwrap(),
-            record: None,
-            record_mcap: None,
-        };
+        let settings = EvalSettings::new(
+            recorded["episodes"].as_u64().unwrap(),
+            recorded["seed_base"].as_u64().unwrap(),
+        );
         let summary =
             evaluate_policy(&file, &path.display().to_string(), &scenario, &settings).unwrap();
         assert_eq!(

@@ -234,12 +234,7 @@ impl CompareSpec {
     }
 
     pub(super) fn eval_settings(&self) -> EvalSettings {
-        EvalSettings {
-            episodes: self.eval_episodes,
-            seed_base: self.eval_seed_base,
-            record: None,
-            record_mcap: None,
-        }
+        EvalSettings::new(self.eval_episodes, self.eval_seed_base)
     }
 }
 
