@@ -15,7 +15,7 @@
 //!    decisions, loss `0.5 (Q(s, a) - G)^2` averaged over the minibatch, global-norm clip, Adam
 //!    with a linearly decaying step size.
 //!
-//! The trainer steps the N games as one [`crate::sim::BatchEnv`] (`learn::train`), so the
+//! The trainer steps the N games as one [`crate::sim::batch::BatchEnv`] (`learn::train`), so the
 //! simulator's batched core is what a rollout costs besides the network.
 
 pub mod config;
