@@ -70,7 +70,7 @@ def test_python_episode_equals_the_rust_rollout(tmp_path, evasion_bin, scenario,
     assert info["outcome"] == meta["outcome"]
 
 
-@pytest.mark.parametrize("policy,scenario", [("slow-3-dqn", "slow-3"), ("fast-4-dqn", "fast-4"), ("slow-3-qtable", "slow-3")])
+@pytest.mark.parametrize("policy,scenario", [("slow-3-dqn", "slow-3"), ("fast-4-dqn", "fast-4"), ("slow-3-qtable", "slow-3"), ("slow-3-pqn", "slow-3"), ("fast-3-pqn", "fast-3")])
 def test_policy_act_equals_eval_on_the_observations_it_played(tmp_path, evasion_bin, policy, scenario):
     from conftest import ROOT
 

@@ -211,6 +211,11 @@ fn damaged_dqn_policies_are_refused() {
 }
 
 #[test]
+fn damaged_pqn_policies_are_refused() {
+    policy_case("policies/slow-3-pqn.bin", "slow-3", 9);
+}
+
+#[test]
 fn damaged_qtable_policies_are_refused() {
     // The k-means Q-table (the grid one is 0.8 MB of the same frame).
     policy_case("policies/fast-3-qtable.bin", "fast-3", 2);
