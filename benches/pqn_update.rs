@@ -1,7 +1,8 @@
 //! PQN's update: one minibatch step of the LayerNorm network (forward, the loss on the taken
 //! actions' Q against fixed targets, backward through LayerNorm, global-norm clip, Adam on the
 //! linear layers and on the gains and shifts), for the default minibatch (a rollout's
-//! 128 x 32 decisions in 32 minibatches) and larger ones. One rollout's update is `epochs x
+//! 128 x 32 decisions in 32 minibatches: 128 decisions, or 32 with decisions held 4 steps) and
+//! larger ones. One rollout's update is `epochs x
 //! minibatches` of these. The whole training loop is `train_loop/pqn`.
 //!
 //! Run: `cargo bench --bench pqn_update -- --warm-up-time 1 --measurement-time 3`
@@ -16,6 +17,7 @@ use rand_chacha::ChaCha8Rng;
 fn minibatch_update(c: &mut Criterion) {
     let mut group = c.benchmark_group("pqn_update");
     for (sizes, batch) in [
+        ([24, 64, 64, 5], 32),
         ([24, 64, 64, 5], 128),
         ([24, 64, 64, 5], 512),
         ([24, 64, 64, 5], 2048),
