@@ -5,13 +5,13 @@
 //! # Several environments
 //!
 //! A learner whose [`Learner::envs`] is K > 1 (the DQN's, the Q-table's or PQN's `envs`) is
-//! trained on K environments, one [`BatchEnv`] (the batched simulator core), handed out
+//! trained on K environments, one [`BatchEnv`](crate::sim::batch::BatchEnv) (the batched simulator core), handed out
 //! round-robin, one env step per [`Trainer::step`]: at a round's start every environment's
 //! action comes from one call ([`Learner::act_envs`], one batched forward pass) on the
 //! observations they have then, and one batched call steps all K games; the round then gives
 //! environment 0, 1, .., K - 1 its transition in turn ([`Learner::learn_env`], whose n-step window
 //! or held decision is that environment's). Each game only reads its own action, and the batched
-//! games are lone [`Env`]s bit for bit, so this is stepping them in turn. `env_steps` counts every
+//! games are lone [`Env`](crate::sim::Env)s bit for bit, so this is stepping them in turn. `env_steps` counts every
 //! environment's steps, so updates come at the rate per env step that one environment has. What
 //! is per episode stays well defined:
 //!
@@ -29,15 +29,20 @@
 //!
 //! With K = 1 all of this is what one environment has always done, step for step.
 
+mod games;
+mod round;
 pub mod schedule;
 pub mod selection;
+
+use games::{outcome_of_code, Games};
+pub use round::RoundAhead;
 
 use crate::agents::{ActMode, Learner, Percept, Transition};
 use crate::scenario::Phase;
 use crate::scenario::Scenario;
-use crate::sim::batch::{BatchEnv, BatchOutput};
+use crate::sim::batch::BatchOutput;
 use crate::sim::seeds::{agent_seed, train_episode_seed};
-use crate::sim::{Action, Env, Outcome, World};
+use crate::sim::{Action, Outcome, World};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use schedule::{PhaseSwitch, RewardSchedule};
@@ -297,103 +302,6 @@ impl TrainerState {
     }
 }
 
-/// What a round's batched step has played ahead of the trainer: environments `next_env..` are
-/// already stepped (their worlds after the step, their results), while the trainer's state still
-/// shows them before it. A checkpoint taken mid-round keeps it (checkpoint format
-/// `CHECKPOINT_V3_ROUND`, `docs/formats.md`), so a resume hands out the same results.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RoundAhead {
-    /// Each stepped environment's world after the step, environment `next_env` first.
-    pub worlds: Vec<World>,
-    /// Their observations after the step, end to end.
-    pub observations: Vec<f32>,
-    pub rewards: Vec<f64>,
-    /// [`crate::sim::batch::outcome_code`] of each.
-    pub outcomes: Vec<u8>,
-}
-
-/// The games a trainer steps: one [`Env`], or with several environments one [`BatchEnv`] that
-/// steps a whole round in one call (its games are bit for bit lone `Env`s, `sim::batch`).
-enum Games {
-    One(Box<Env>),
-    Batch {
-        batch: BatchEnv,
-        /// The round's results, one entry or row per environment, written by one batched step.
-        observations: Vec<f32>,
-        rewards: Vec<f64>,
-        terminated: Vec<bool>,
-        truncated: Vec<bool>,
-        outcomes: Vec<u8>,
-    },
-}
-
-impl Games {
-    fn new(scenario: &Scenario, envs: usize, threads: usize) -> Games {
-        if envs == 1 {
-            return Games::One(Box::new(Env::new(scenario)));
-        }
-        let batch = BatchEnv::new(scenario, envs, threads.max(1));
-        let size = batch.observation_size();
-        Games::Batch {
-            batch,
-            observations: vec![0.0; envs * size],
-            rewards: vec![0.0; envs],
-            terminated: vec![false; envs],
-            truncated: vec![false; envs],
-            outcomes: vec![0; envs],
-        }
-    }
-
-    fn scenario(&self) -> &Scenario {
-        match self {
-            Games::One(env) => env.scenario(),
-            Games::Batch { batch, .. } => batch.scenario(),
-        }
-    }
-
-    fn world(&self, i: usize) -> World {
-        match self {
-            Games::One(env) => *env.world(),
-            Games::Batch { batch, .. } => batch.world(i),
-        }
-    }
-
-    /// [`Games::world`] written over `world` (a world of the scenario's pursuers) in place.
-    fn world_into(&self, i: usize, world: &mut World) {
-        match self {
-            Games::One(env) => *world = *env.world(),
-            Games::Batch { batch, .. } => batch.world_into(i, world),
-        }
-    }
-
-    fn set_weights(&mut self, weights: crate::scenario::PhaseWeights) {
-        match self {
-            Games::One(env) => env.set_weights(weights),
-            Games::Batch { batch, .. } => batch.set_weights(weights),
-        }
-    }
-
-    /// Starts environment `i`'s episode from `seed` (resumed at `world` if given) and writes its
-    /// observation into `row`.
-    fn start(&mut self, i: usize, seed: u64, world: Option<World>, row: &mut [f32]) {
-        match self {
-            Games::One(env) => {
-                env.reset(seed);
-                // The fast-regime rule compares with the distances at the episode's start, which
-                // `reset` recomputed; the mid-episode state itself is then put back as saved.
-                if let Some(world) = world {
-                    env.restore_mid_episode(world);
-                }
-                env.observe(row);
-            }
-            Games::Batch { batch, .. } => match world {
-                Some(world) => batch.restore_env(i, seed, world, row),
-                None => batch.reset_env(i, seed, row),
-            },
-        }
-    }
-}
-
 /// A training run in progress.
 pub struct Trainer {
     /// The environments, one per episode in progress (`state.in_progress`).
@@ -543,123 +451,6 @@ impl Trainer {
         let mut trainer = Trainer::around(scenario, learner, state, true);
         trainer.resume_round(round);
         trainer
-    }
-
-    /// Puts back the part of a round that its batched step played ahead of a mid-round state.
-    fn resume_round(&mut self, round: Option<RoundAhead>) {
-        let j = self.state.next_env;
-        let Games::Batch {
-            batch,
-            observations,
-            rewards,
-            terminated,
-            truncated,
-            outcomes,
-        } = &mut self.games
-        else {
-            return;
-        };
-        if j == 0 {
-            return;
-        }
-        let n = batch.observation_size();
-        match round {
-            Some(round) => {
-                for (k, i) in (j..self.state.envs()).enumerate() {
-                    let row = &mut observations[i * n..(i + 1) * n];
-                    let seed = self.state.in_progress[i].episode_seed;
-                    batch.restore_env(i, seed, round.worlds[k], row);
-                    row.copy_from_slice(&round.observations[k * n..(k + 1) * n]);
-                    rewards[i] = round.rewards[k];
-                    outcomes[i] = round.outcomes[k];
-                    terminated[i] = round.outcomes[k] != 0;
-                }
-            }
-            None => {
-                batch.step(
-                    &self.state.round_actions,
-                    BatchOutput {
-                        observations,
-                        rewards,
-                        terminated,
-                        truncated,
-                        outcomes,
-                    },
-                );
-                // Environments before `j` had had their turn: put them back as they were.
-                let mut row = vec![0.0; n];
-                for i in 0..j {
-                    let episode = &self.state.in_progress[i];
-                    let world = (episode.world.step > 0).then_some(episode.world);
-                    match world {
-                        Some(w) => batch.restore_env(i, episode.episode_seed, w, &mut row),
-                        None => batch.reset_env(i, episode.episode_seed, &mut row),
-                    }
-                }
-            }
-        }
-    }
-
-    /// What the round in progress has played ahead of the state (`None` between rounds, and
-    /// with one environment): with [`Trainer::state`], everything a resume needs.
-    pub fn round_ahead(&self) -> Option<RoundAhead> {
-        let j = self.state.next_env;
-        let Games::Batch {
-            batch,
-            observations,
-            rewards,
-            outcomes,
-            ..
-        } = &self.games
-        else {
-            return None;
-        };
-        if j == 0 {
-            return None;
-        }
-        let (k, n) = (self.state.envs(), batch.observation_size());
-        Some(RoundAhead {
-            worlds: (j..k).map(|i| batch.world(i)).collect(),
-            observations: observations[j * n..].to_vec(),
-            rewards: rewards[j..].to_vec(),
-            outcomes: outcomes[j..].to_vec(),
-        })
-    }
-
-    /// Whether a round ahead fits this state: one entry per environment still to take its turn,
-    /// each world of the scenario's pursuers and finite, each outcome a known code.
-    pub fn check_round(
-        scenario: &Scenario,
-        state: &TrainerState,
-        round: &RoundAhead,
-    ) -> Result<(), String> {
-        let ahead = state.envs().saturating_sub(state.next_env);
-        let n = scenario.observation_size();
-        if state.next_env == 0
-            || round.worlds.len() != ahead
-            || round.rewards.len() != ahead
-            || round.outcomes.len() != ahead
-            || round.observations.len() != ahead * n
-        {
-            return Err("the round played ahead does not fit the environments in progress".into());
-        }
-        let finite = round.worlds.iter().all(|w| {
-            w.pursuer_count() == scenario.pursuers
-                && std::iter::once(&w.evader).chain(w.pursuers()).all(|a| {
-                    a.pos.x.is_finite()
-                        && a.pos.y.is_finite()
-                        && a.vel.x.is_finite()
-                        && a.vel.y.is_finite()
-                })
-        });
-        if !finite
-            || round.rewards.iter().any(|r| !r.is_finite())
-            || round.outcomes.iter().any(|&o| o > 3)
-            || round.observations.iter().any(|o| !o.is_finite())
-        {
-            return Err("the round played ahead holds a damaged world, reward or outcome".into());
-        }
-        Ok(())
     }
 
     /// Environment `i`'s world as it is now.
@@ -823,16 +614,6 @@ impl Trainer {
         let row = &mut self.obs[env * n..(env + 1) * n];
         self.games.start(env, episode_seed, None, row);
         s.in_progress[env] = EnvEpisode::start(self.games.world(env), episode_seed);
-    }
-}
-
-/// The outcome a [`crate::sim::batch::outcome_code`] stands for.
-fn outcome_of_code(code: u8) -> Option<Outcome> {
-    match code {
-        1 => Some(Outcome::Captured),
-        2 => Some(Outcome::Escaped),
-        3 => Some(Outcome::Timeout),
-        _ => None,
     }
 }
 

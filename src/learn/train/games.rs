@@ -1,0 +1,97 @@
+//! What a trainer steps: one lone game, or several as one batched simulator.
+
+use crate::scenario::Scenario;
+use crate::sim::batch::BatchEnv;
+use crate::sim::{Env, Outcome, World};
+
+/// The games a trainer steps: one [`Env`], or with several environments one [`BatchEnv`] that
+/// steps a whole round in one call (its games are bit for bit lone `Env`s, `sim::batch`).
+pub(super) enum Games {
+    One(Box<Env>),
+    Batch {
+        batch: BatchEnv,
+        /// The round's results, one entry or row per environment, written by one batched step.
+        observations: Vec<f32>,
+        rewards: Vec<f64>,
+        terminated: Vec<bool>,
+        truncated: Vec<bool>,
+        outcomes: Vec<u8>,
+    },
+}
+
+impl Games {
+    pub(super) fn new(scenario: &Scenario, envs: usize, threads: usize) -> Games {
+        if envs == 1 {
+            return Games::One(Box::new(Env::new(scenario)));
+        }
+        let batch = BatchEnv::new(scenario, envs, threads.max(1));
+        let size = batch.observation_size();
+        Games::Batch {
+            batch,
+            observations: vec![0.0; envs * size],
+            rewards: vec![0.0; envs],
+            terminated: vec![false; envs],
+            truncated: vec![false; envs],
+            outcomes: vec![0; envs],
+        }
+    }
+
+    pub(super) fn scenario(&self) -> &Scenario {
+        match self {
+            Games::One(env) => env.scenario(),
+            Games::Batch { batch, .. } => batch.scenario(),
+        }
+    }
+
+    pub(super) fn world(&self, i: usize) -> World {
+        match self {
+            Games::One(env) => *env.world(),
+            Games::Batch { batch, .. } => batch.world(i),
+        }
+    }
+
+    /// [`Games::world`] written over `world` (a world of the scenario's pursuers) in place.
+    pub(super) fn world_into(&self, i: usize, world: &mut World) {
+        match self {
+            Games::One(env) => *world = *env.world(),
+            Games::Batch { batch, .. } => batch.world_into(i, world),
+        }
+    }
+
+    pub(super) fn set_weights(&mut self, weights: crate::scenario::PhaseWeights) {
+        match self {
+            Games::One(env) => env.set_weights(weights),
+            Games::Batch { batch, .. } => batch.set_weights(weights),
+        }
+    }
+
+    /// Starts environment `i`'s episode from `seed` (resumed at `world` if given) and writes its
+    /// observation into `row`.
+    pub(super) fn start(&mut self, i: usize, seed: u64, world: Option<World>, row: &mut [f32]) {
+        match self {
+            Games::One(env) => {
+                env.reset(seed);
+                // The fast-regime rule compares with the distances at the episode's start, which
+                // `reset` recomputed; the mid-episode state itself is then put back as saved.
+                if let Some(world) = world {
+                    env.restore_mid_episode(world);
+                }
+                env.observe(row);
+            }
+            Games::Batch { batch, .. } => match world {
+                Some(world) => batch.restore_env(i, seed, world, row),
+                None => batch.reset_env(i, seed, row),
+            },
+        }
+    }
+}
+
+/// The outcome a [`crate::sim::batch::outcome_code`] stands for.
+pub(super) fn outcome_of_code(code: u8) -> Option<Outcome> {
+    match code {
+        1 => Some(Outcome::Captured),
+        2 => Some(Outcome::Escaped),
+        3 => Some(Outcome::Timeout),
+        _ => None,
+    }
+}
