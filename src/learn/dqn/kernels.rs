@@ -32,6 +32,7 @@ macro_rules! avx2_instance {
     ($avx2:ident = $generic:ident ( $($arg:ident : $ty:ty),* ) $(-> $ret:ty)?) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2")]
+        #[allow(clippy::too_many_arguments)]
         unsafe fn $avx2($($arg: $ty),*) $(-> $ret)? {
             $generic($($arg),*)
         }
@@ -382,7 +383,7 @@ fn layer_norm_forward_generic(
     inv_std: &mut [f32],
     batch: usize,
 ) {
-    for j in 0..batch {
+    for (j, inv_std) in inv_std.iter_mut().enumerate().take(batch) {
         let z = z.col_as_slice_mut(j);
         let n = z.len();
         let (bias, gain, shift) = (&bias[..n], &gain[..n], &shift[..n]);
@@ -392,7 +393,7 @@ fn layer_norm_forward_generic(
         let mean = sum_lanes(z, z, |z, _| z) / n as f32;
         let var = sum_lanes(z, z, |z, _| (z - mean) * (z - mean)) / n as f32;
         let inv = 1.0 / (var + NORM_EPSILON).sqrt();
-        inv_std[j] = inv;
+        *inv_std = inv;
         let x = &mut normed.col_as_slice_mut(j)[..n];
         for (((z, x), &g), &s) in z.iter_mut().zip(x.iter_mut()).zip(gain).zip(shift) {
             *x = (*z - mean) * inv;
@@ -435,7 +436,7 @@ fn layer_norm_backward_generic(
     d_shift: &mut [f32],
     batch: usize,
 ) {
-    for j in 0..batch {
+    for (j, &inv) in inv_std.iter().enumerate().take(batch) {
         let d = d.col_as_slice_mut(j);
         let n = d.len();
         let (act, x) = (&act.col_as_slice(j)[..n], &normed.col_as_slice(j)[..n]);
@@ -456,7 +457,6 @@ fn layer_norm_backward_generic(
         }
         let mean_dx = sum_lanes(d, d, |d, _| d) / n as f32;
         let mean_dx_x = sum_lanes(d, x, |d, x| d * x) / n as f32;
-        let inv = inv_std[j];
         for (d, &x) in d.iter_mut().zip(x) {
             *d = inv * (*d - mean_dx - x * mean_dx_x);
         }

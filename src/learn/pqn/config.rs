@@ -106,7 +106,7 @@ impl PqnConfig {
         use crate::learn::dqn::agent::{MAX_DECISION_INTERVAL, MAX_HIDDEN_LAYERS, MAX_WIDTH};
         if self.hidden.is_empty()
             || self.hidden.len() > MAX_HIDDEN_LAYERS
-            || self.hidden.iter().any(|&w| w < 2 || w > MAX_WIDTH)
+            || self.hidden.iter().any(|w| !(2..=MAX_WIDTH).contains(w))
         {
             return bad(
                 "hidden",
@@ -161,7 +161,7 @@ impl PqnConfig {
                 ),
             );
         }
-        if !(self.grad_clip_norm > 0.0) {
+        if self.grad_clip_norm.is_nan() || self.grad_clip_norm <= 0.0 {
             return bad(
                 "grad_clip_norm",
                 format!("must be > 0, got {}", self.grad_clip_norm),

@@ -101,11 +101,6 @@ impl Rollout {
         self.awaiting[env]
     }
 
-    /// Finished decisions in all.
-    pub fn len(&self) -> usize {
-        self.counts.iter().sum()
-    }
-
     /// The finished decisions' slots, game by game.
     pub fn slots(&self) -> impl Iterator<Item = usize> + '_ {
         (0..self.envs).flat_map(move |i| (0..self.counts[i]).map(move |j| self.slot(i, j)))

@@ -6,6 +6,8 @@ use crate::sim::{Env, Outcome, World};
 
 /// The games a trainer steps: one [`Env`], or with several environments one [`BatchEnv`] that
 /// steps a whole round in one call (its games are bit for bit lone `Env`s, `sim::batch`).
+// A trainer holds one, so the batched variant's size costs nothing.
+#[allow(clippy::large_enum_variant)]
 pub(super) enum Games {
     One(Box<Env>),
     Batch {
