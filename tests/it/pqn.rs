@@ -237,10 +237,12 @@ fn results_do_not_depend_on_the_thread_count() {
     let s = Scenario::load("fast-3").unwrap();
     for kind in [LearnerKind::Pqn, LearnerKind::Qtable] {
         let run = |threads: usize| {
-            let mut config = LearnerConfig::default();
-            config.pqn = PqnConfig {
-                threads,
-                ..small(2)
+            let mut config = LearnerConfig {
+                pqn: PqnConfig {
+                    threads,
+                    ..small(2)
+                },
+                ..LearnerConfig::default()
             };
             config.qtable.envs = 24;
             config.qtable.threads = threads;

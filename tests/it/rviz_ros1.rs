@@ -144,11 +144,11 @@ impl Image {
 fn panel_centre(img: &Image, bg: [u8; 3]) -> (f64, f64) {
     let mut cols = vec![0usize; img.w];
     let mut rows = vec![0usize; img.h];
-    for y in 0..img.h {
-        for x in 0..img.w {
+    for (y, row) in rows.iter_mut().enumerate() {
+        for (x, col) in cols.iter_mut().enumerate() {
             if img.at(x as i64, y as i64) == bg {
-                cols[x] += 1;
-                rows[y] += 1;
+                *col += 1;
+                *row += 1;
             }
         }
     }

@@ -193,37 +193,16 @@ impl NormMlp {
                 upper[0].as_ref().subcols(0, batch)
             };
             let a_in = ws.acts[l].as_ref().subcols(0, batch);
-            matmul(
-                grads.mlp.weights[l].as_mut(),
-                Accum::Replace,
-                delta,
-                a_in.transpose(),
-                1.0,
-                Par::Seq,
-            );
-            let db = &mut grads.mlp.biases[l];
-            db.fill(0.0);
-            for j in 0..batch {
-                let col = delta.col(j).try_as_col_major().expect("unit row stride");
-                for (g, &d) in db.iter_mut().zip(col.as_slice()) {
-                    *g += d;
-                }
-            }
+            let d_input = lower.last_mut().map(|p| p.as_mut().subcols_mut(0, batch));
+            self.mlp
+                .layer_backward(l, delta, a_in, &mut grads.mlp, d_input);
             if l == 0 {
                 break;
             }
-            // dL/da_l = W_l^T delta_l, then back through relu, the gain and the normalisation
-            // of hidden layer l - 1 into its dL/dz.
+            // dL/da_l = W_l^T delta_l, now in deltas[l - 1], back through relu, the gain and the
+            // normalisation of hidden layer l - 1 into its dL/dz.
             let h = l - 1;
             let prev = &mut lower[h];
-            matmul(
-                prev.as_mut().subcols_mut(0, batch),
-                Accum::Replace,
-                self.mlp.weight(l).transpose(),
-                delta,
-                1.0,
-                Par::Seq,
-            );
             let (d_gain, d_shift) = {
                 let (a, b) = grads.norm.split_at_mut(2 * h + 1);
                 (&mut a[2 * h], &mut b[0])

@@ -1,8 +1,8 @@
 //! What a trainer steps: one lone game, or several as one batched simulator.
 
 use crate::scenario::Scenario;
-use crate::sim::batch::BatchEnv;
-use crate::sim::{Env, Outcome, World};
+use crate::sim::batch::{BatchEnv, BatchOutput};
+use crate::sim::{Action, Env, Outcome, World};
 
 /// The games a trainer steps: one [`Env`], or with several environments one [`BatchEnv`] that
 /// steps a whole round in one call (its games are bit for bit lone `Env`s, `sim::batch`).
@@ -67,6 +67,41 @@ impl Games {
         }
     }
 
+    /// Steps every game of the batch with its action of `actions`, the round's results into the
+    /// batch's buffers (a lone game is stepped by the trainer itself).
+    pub(super) fn step_round(&mut self, actions: &[Action]) {
+        if let Games::Batch {
+            batch,
+            observations,
+            rewards,
+            terminated,
+            truncated,
+            outcomes,
+        } = self
+        {
+            batch.step(
+                actions,
+                BatchOutput {
+                    observations,
+                    rewards,
+                    terminated,
+                    truncated,
+                    outcomes,
+                },
+            );
+        }
+    }
+
+    /// Game `i`'s reward and outcome in the round [`Games::step_round`] stepped.
+    pub(super) fn round_result(&self, i: usize) -> (f64, Option<Outcome>) {
+        match self {
+            Games::Batch {
+                rewards, outcomes, ..
+            } => (rewards[i], outcome_of_code(outcomes[i])),
+            Games::One(_) => unreachable!("a lone game's step returns its result"),
+        }
+    }
+
     /// Starts environment `i`'s episode from `seed` (resumed at `world` if given) and writes its
     /// observation into `row`.
     pub(super) fn start(&mut self, i: usize, seed: u64, world: Option<World>, row: &mut [f32]) {
@@ -89,7 +124,7 @@ impl Games {
 }
 
 /// The outcome a [`crate::sim::batch::outcome_code`] stands for.
-pub(super) fn outcome_of_code(code: u8) -> Option<Outcome> {
+fn outcome_of_code(code: u8) -> Option<Outcome> {
     match code {
         1 => Some(Outcome::Captured),
         2 => Some(Outcome::Escaped),

@@ -34,13 +34,12 @@ mod round;
 pub mod schedule;
 pub mod selection;
 
-use games::{outcome_of_code, Games};
+use games::Games;
 pub use round::RoundAhead;
 
 use crate::agents::{ActMode, Learner, Percept, Transition};
 use crate::scenario::Phase;
 use crate::scenario::Scenario;
-use crate::sim::batch::BatchOutput;
 use crate::sim::seeds::{agent_seed, train_episode_seed};
 use crate::sim::{Action, Outcome, World};
 use rand::SeedableRng;
@@ -487,14 +486,7 @@ impl Trainer {
                 env.observe(&mut self.next_obs);
                 (action, result.reward.total, result.outcome)
             }
-            Games::Batch {
-                batch,
-                observations,
-                rewards,
-                terminated,
-                truncated,
-                outcomes,
-            } => {
+            Games::Batch { .. } => {
                 if i == 0 {
                     // The round's actions, all from the observations the environments have
                     // now, and the whole round stepped at once: each game only reads its own
@@ -504,19 +496,10 @@ impl Trainer {
                         &mut self.state.round_actions,
                         &mut self.state.rng,
                     );
-                    batch.step(
-                        &self.state.round_actions,
-                        BatchOutput {
-                            observations,
-                            rewards,
-                            terminated,
-                            truncated,
-                            outcomes,
-                        },
-                    );
+                    self.games.step_round(&self.state.round_actions);
                 }
-                let outcome = outcome_of_code(outcomes[i]);
-                (self.state.round_actions[i], rewards[i], outcome)
+                let (reward, outcome) = self.games.round_result(i);
+                (self.state.round_actions[i], reward, outcome)
             }
         };
         let obs = &mut self.obs[i * n..(i + 1) * n];

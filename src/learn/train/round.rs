@@ -5,7 +5,6 @@
 use super::games::Games;
 use super::{Trainer, TrainerState};
 use crate::scenario::Scenario;
-use crate::sim::batch::BatchOutput;
 use crate::sim::World;
 use serde::{Deserialize, Serialize};
 
@@ -28,23 +27,23 @@ impl Trainer {
     /// Puts back the part of a round that its batched step played ahead of a mid-round state.
     pub(super) fn resume_round(&mut self, round: Option<RoundAhead>) {
         let j = self.state.next_env;
-        let Games::Batch {
-            batch,
-            observations,
-            rewards,
-            terminated,
-            truncated,
-            outcomes,
-        } = &mut self.games
-        else {
-            return;
-        };
-        if j == 0 {
+        if j == 0 || matches!(self.games, Games::One(_)) {
             return;
         }
-        let n = batch.observation_size();
+        let n = self.scenario().observation_size();
         match round {
             Some(round) => {
+                let Games::Batch {
+                    batch,
+                    observations,
+                    rewards,
+                    terminated,
+                    outcomes,
+                    ..
+                } = &mut self.games
+                else {
+                    unreachable!("a batch, checked above")
+                };
                 for (k, i) in (j..self.state.envs()).enumerate() {
                     let row = &mut observations[i * n..(i + 1) * n];
                     let seed = self.state.in_progress[i].episode_seed;
@@ -56,25 +55,13 @@ impl Trainer {
                 }
             }
             None => {
-                batch.step(
-                    &self.state.round_actions,
-                    BatchOutput {
-                        observations,
-                        rewards,
-                        terminated,
-                        truncated,
-                        outcomes,
-                    },
-                );
+                self.games.step_round(&self.state.round_actions);
                 // Environments before `j` had had their turn: put them back as they were.
                 let mut row = vec![0.0; n];
                 for i in 0..j {
                     let episode = &self.state.in_progress[i];
                     let world = (episode.world.step > 0).then_some(episode.world);
-                    match world {
-                        Some(w) => batch.restore_env(i, episode.episode_seed, w, &mut row),
-                        None => batch.reset_env(i, episode.episode_seed, &mut row),
-                    }
+                    self.games.start(i, episode.episode_seed, world, &mut row);
                 }
             }
         }

@@ -316,44 +316,57 @@ impl Mlp {
                 upper[0].as_ref().subcols(0, batch)
             };
             let a_in = ws.acts[l].as_ref().subcols(0, batch);
+            let prev = lower.last_mut();
+            let d_input = prev.map(|p| p.as_mut().subcols_mut(0, batch));
+            self.layer_backward(l, delta, a_in, grads, d_input);
+            if l > 0 {
+                // Through the ReLU that made a_l: relu'(z) = [z > 0] = [relu(z) > 0], so the
+                // stored activation doubles as the mask and pre-activations need not be kept.
+                kernels::relu_mask(&mut lower[l - 1], &ws.acts[l], batch);
+            }
+        }
+    }
 
-            // dL/dW_l = delta_l a_l^T; the product also sums over the batch.
+    /// Layer `l`'s part of a backward pass, given `delta` = dL/dz_l and the layer's input `a_in`
+    /// (one sample per column): dL/dW_l = delta a_in^T and dL/db_l (both summed over the batch)
+    /// into `grads`, and dL/da_l = W_l^T delta into `d_input` if given (the layers below).
+    pub(crate) fn layer_backward(
+        &self,
+        l: usize,
+        delta: MatRef<'_, f32>,
+        a_in: MatRef<'_, f32>,
+        grads: &mut Gradients,
+        d_input: Option<MatMut<'_, f32>>,
+    ) {
+        matmul(
+            grads.weights[l].as_mut(),
+            Accum::Replace,
+            delta,
+            a_in.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        let db = &mut grads.biases[l];
+        db.fill(0.0);
+        for j in 0..delta.ncols() {
+            let col = delta
+                .col(j)
+                .try_as_col_major()
+                .expect("unit row stride")
+                .as_slice();
+            for (g, &d) in db.iter_mut().zip(col) {
+                *g += d;
+            }
+        }
+        if let Some(d_input) = d_input {
             matmul(
-                grads.weights[l].as_mut(),
+                d_input,
                 Accum::Replace,
+                self.weights[l].as_ref().transpose(),
                 delta,
-                a_in.transpose(),
                 1.0,
                 Par::Seq,
             );
-            let db = &mut grads.biases[l];
-            db.fill(0.0);
-            for j in 0..batch {
-                let col = delta
-                    .col(j)
-                    .try_as_col_major()
-                    .expect("unit row stride")
-                    .as_slice();
-                for (g, &d) in db.iter_mut().zip(col) {
-                    *g += d;
-                }
-            }
-
-            if l > 0 {
-                // dL/da_l = W_l^T delta_l, then through the ReLU that made a_l.
-                let prev = &mut lower[l - 1];
-                matmul(
-                    prev.as_mut().subcols_mut(0, batch),
-                    Accum::Replace,
-                    self.weights[l].as_ref().transpose(),
-                    delta,
-                    1.0,
-                    Par::Seq,
-                );
-                // relu'(z) = [z > 0] = [relu(z) > 0], so the stored activation
-                // doubles as the mask and pre-activations need not be kept.
-                kernels::relu_mask(prev, &ws.acts[l], batch);
-            }
         }
     }
 
