@@ -357,6 +357,9 @@ pub struct QTable {
     held: Vec<HeldDecision>,
     /// The greedy decision held between decision steps when playing.
     greedy_held: GreedyHold,
+    /// omega^len for a held decision of len steps, len in 0..=k, as eq. 13 over held decisions
+    /// bootstraps (computed once: the update runs every decision).
+    held_discounts: Vec<f32>,
 }
 
 /// A training decision in progress: its table state and action.
@@ -384,6 +387,9 @@ impl QTable {
         let caches = vec![StateCache::new(discretizer.observation_size()); config.envs];
         let decision_interval = config.decision_interval;
         let held = vec![HeldDecision::default(); config.envs];
+        let held_discounts = (0..=decision_interval)
+            .map(|len| config.discount.powi(len as i32) as f32)
+            .collect();
         QTable {
             rule: UpdateRule {
                 learning_rate: config.learning_rate as f32,
@@ -399,6 +405,7 @@ impl QTable {
             caches,
             held,
             greedy_held: GreedyHold::new(decision_interval),
+            held_discounts,
         }
     }
 
@@ -484,7 +491,7 @@ impl QTable {
                 return LearnReport::default();
             };
             let rule = UpdateRule {
-                discount: self.config.discount.powi(done.len as i32) as f32,
+                discount: self.held_discounts[done.len],
                 ..self.rule
             };
             (
