@@ -1,7 +1,7 @@
 //! How an agent moves under a drive command. Behind a trait so another body (a differential-drive
 //! ground robot with a turn-rate limit, say) can replace the point mass without touching the game loop.
 
-use super::num::Real;
+use super::num::{Cond, Real};
 use super::vec2::{Vec2, V2};
 use super::world::AgentState;
 
@@ -63,6 +63,11 @@ impl PointMass {
 fn wall<N: Real>(pos: &mut N, vel: &mut N, half_width: f64) {
     let (hi, lo) = (N::splat(half_width), N::splat(-half_width));
     let (past_hi, past_lo) = (pos.gt(hi), pos.lt(lo));
+    // Away from the walls, the common case, nothing changes: the lone game branches here as a
+    // plain `if` would, instead of computing both selects (docs/performance.md).
+    if !(past_hi | past_lo).any() {
+        return;
+    }
     let zero = N::splat(0.0);
     *vel = N::select(
         past_hi,
@@ -73,6 +78,9 @@ fn wall<N: Real>(pos: &mut N, vel: &mut N, half_width: f64) {
 }
 
 impl Dynamics for PointMass {
+    // Inlined into the game's step, as the separate scalar code was: the call and the spilling
+    // around it are a tenth of a lone step's instructions (docs/performance.md).
+    #[inline]
     fn advance(&self, agent: &mut AgentState, drive: Vec2, dt: f64, half_width: f64) {
         self.step(&mut agent.pos, &mut agent.vel, drive, dt, half_width);
     }

@@ -82,11 +82,6 @@ impl ObservationSpec {
         out: &mut [f32],
     ) {
         let e = &world.evader;
-        let mut k = 0;
-        let mut put = |v: f64| {
-            out[k] = v as f32;
-            k += 1;
-        };
         // The pursuers in the layout's order: by index (eq. 19), or nearest first (relative).
         let n = world.pursuer_count();
         let mut order = [0usize; MAX_PURSUERS];
@@ -105,25 +100,29 @@ impl ObservationSpec {
                 order[j] = i;
             }
         }
+        // Written a section at a time, so each section's length is checked once rather than
+        // every entry's index: the encoder runs on every step of a lone game.
         let (head, head_len) = self.evader_entries(scales, e.pos, e.vel);
-        for &v in &head[..head_len] {
-            put(v);
-        }
+        let (head_out, rest) = out.split_at_mut(head_len);
+        put_all(head_out, &head[..head_len]);
+        let (pursuers_out, rest) = rest.split_at_mut(4 * n);
         let pursuers = world.pursuers();
-        for &i in &order[..n] {
+        for (slots, &i) in pursuers_out.chunks_exact_mut(4).zip(&order[..n]) {
             let p = &pursuers[i];
-            for v in self.pursuer_entries(scales, p.pos, p.vel, e.pos, e.vel) {
-                put(v);
-            }
+            put_all(slots, &self.pursuer_entries(scales, p.pos, p.vel, e.pos, e.vel));
         }
-        if self.start_margin {
-            for &i in &order[..n] {
-                put(margin_entry(scales, distances[i], start_distances[i]));
+        let rest = if self.start_margin {
+            let (margins, rest) = rest.split_at_mut(n);
+            for (slot, &i) in margins.iter_mut().zip(&order[..n]) {
+                *slot = margin_entry(scales, distances[i], start_distances[i]) as f32;
             }
-        }
+            rest
+        } else {
+            rest
+        };
         // Time stays last, where the Q-table's grid reads it.
         if self.time_aware {
-            put(self.time_entry(world.time));
+            rest[0] = self.time_entry(world.time) as f32;
         }
     }
 
@@ -275,6 +274,14 @@ impl ObservationSpec {
         if self.time_aware {
             put((1.0 - world.time / self.horizon).clamp(0.0, 1.0));
         }
+    }
+}
+
+/// `values` into `slots`, as f32 (the two have one length).
+#[inline(always)]
+fn put_all(slots: &mut [f32], values: &[f64]) {
+    for (slot, &v) in slots.iter_mut().zip(values) {
+        *slot = v as f32;
     }
 }
 

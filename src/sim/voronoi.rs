@@ -77,20 +77,24 @@ impl ConvexPolygon {
             return false;
         }
         // The output order is this polygon's own: each kept vertex, then its edge's crossing.
+        // The same cut as [`cut_edge`], branching where the lanes select: this runs for every
+        // pursuer's cell on every step of a lone game.
         let mut m = 0;
         for i in 0..n {
             let j = if i + 1 == n { 0 } else { i + 1 };
+            let (a, b) = (self.vertices[i], self.vertices[j]);
+            let (sa, sb) = (side[i], side[j]);
             let edge_tag = self.tags[i];
-            let cut = cut_edge(self.vertices[i], self.vertices[j], side[i], side[j]);
-            if cut.keeps {
-                out.vertices[m] = self.vertices[i];
+            let keeps = inside(sa);
+            if keeps {
+                out.vertices[m] = a;
                 out.tags[m] = edge_tag;
                 m += 1;
             }
-            if cut.crosses {
-                out.vertices[m] = cut.crossing;
+            if keeps != inside(sb) {
+                out.vertices[m] = crossing_point(a, b, sa, sb);
                 // Tags are small integers, exact as f64, the batched clipper's lane type.
-                out.tags[m] = crossing_tag(cut.keeps, f64::from(tag), f64::from(edge_tag)) as u8;
+                out.tags[m] = crossing_tag(keeps, f64::from(tag), f64::from(edge_tag)) as u8;
                 m += 1;
             }
         }
@@ -113,14 +117,18 @@ impl ConvexPolygon {
         let v = self.vertices();
         let mut moment = Vec2::ZERO;
         let mut twice_area = 0.0;
-        let mut sum = Vec2::ZERO;
         for (i, &p) in v.iter().enumerate() {
             let (w, m) = centroid_terms(p, next_vertex(v, i));
             twice_area += w;
             moment += m;
-            sum += p;
         }
-        centroid_of(twice_area, moment, sum, v.len() as f64)
+        // centroid_of's choice, branching where the lanes select: the lone game sums the
+        // vertices and divides only for the side it takes.
+        if is_degenerate(twice_area) {
+            vertex_mean(v.iter().fold(Vec2::ZERO, |sum, &p| sum + p), v.len() as f64)
+        } else {
+            area_centroid(twice_area, moment)
+        }
     }
 
     /// Whether an edge of positive length lies on site `tag`'s bisector.
@@ -246,7 +254,7 @@ pub(crate) fn cut_edge<N: Real>(a: V2<N>, b: V2<N>, sa: N, sb: N) -> EdgeCut<N> 
     let (a_in, b_in) = (inside(sa), inside(sb));
     let crosses = (a_in & !b_in) | (!a_in & b_in);
     let crossing = if crosses.any() {
-        a + (b - a) * (sa / (sa - sb))
+        crossing_point(a, b, sa, sb)
     } else {
         a
     };
@@ -255,6 +263,13 @@ pub(crate) fn cut_edge<N: Real>(a: V2<N>, b: V2<N>, sa: N, sb: N) -> EdgeCut<N> 
         crosses,
         crossing,
     }
+}
+
+/// Where the edge from `a` to `b` crosses the cut line, its ends lying at `sa` and `sb`
+/// ([`side_of`]) on either side of it.
+#[inline(always)]
+pub(crate) fn crossing_point<N: Real>(a: V2<N>, b: V2<N>, sa: N, sb: N) -> V2<N> {
+    a + (b - a) * (sa / (sa - sb))
 }
 
 /// The tag of the vertex a cut adds where it crosses an edge tagged `edge_tag`, the edge's start
@@ -275,12 +290,33 @@ pub(crate) fn centroid_terms<N: Real>(p: V2<N>, q: V2<N>) -> (N, V2<N>) {
 
 /// A polygon's centroid from its sums over its `count` vertices: [`centroid_terms`]' `twice_area`
 /// and `moment`, and the vertices' own `sum`. The area centroid, or the vertex mean for a
-/// polygon too thin for it (`twice_area` under 1e-12 in magnitude).
+/// polygon too thin for it.
 #[inline(always)]
 pub(crate) fn centroid_of<N: Real>(twice_area: N, moment: V2<N>, sum: V2<N>, count: N) -> V2<N> {
-    let degenerate = twice_area.abs().lt(N::splat(1e-12));
-    let mean = sum / count.max(N::splat(1.0));
-    V2::select(degenerate, mean, moment / (N::splat(3.0) * twice_area))
+    V2::select(
+        is_degenerate(twice_area),
+        vertex_mean(sum, count),
+        area_centroid(twice_area, moment),
+    )
+}
+
+/// Whether a polygon with twice the area `twice_area` is too thin for its area centroid (under
+/// 1e-12 in magnitude).
+#[inline(always)]
+pub(crate) fn is_degenerate<N: Real>(twice_area: N) -> N::Mask {
+    twice_area.abs().lt(N::splat(1e-12))
+}
+
+/// The area centroid from [`centroid_terms`]' sums.
+#[inline(always)]
+fn area_centroid<N: Real>(twice_area: N, moment: V2<N>) -> V2<N> {
+    moment / (N::splat(3.0) * twice_area)
+}
+
+/// The mean of `count` vertices summing to `sum` (the origin for none).
+#[inline(always)]
+fn vertex_mean<N: Real>(sum: V2<N>, count: N) -> V2<N> {
+    sum / count.max(N::splat(1.0))
 }
 
 /// Whether the edge `p -> q` has positive length (a vertex pair from a cut through a corner is
