@@ -56,6 +56,7 @@ impl Action {
     }
 
     /// The unit drive this action commands, in the world frame, for an evader moving with `vel`.
+    #[inline]
     pub fn drive(self, frame: ActionFrame, vel: Vec2) -> Vec2 {
         let (forward, left) = match frame {
             ActionFrame::World => (Vec2::new(0.0, 1.0), Vec2::new(-1.0, 0.0)),

@@ -40,6 +40,8 @@ impl PursuitContext {
 
     /// The drive that steers `p` towards flying at full speed straight for `target`: a velocity
     /// tracker with drag feed-forward, saturated at |u| = 1.
+    // Inlined into each strategy's drives: it runs for every pursuer on every step.
+    #[inline]
     pub fn steer_towards(&self, p: &AgentState, target: Vec2) -> Vec2 {
         self.steer(p.pos, p.vel, target)
     }

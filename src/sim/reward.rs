@@ -35,6 +35,7 @@ pub struct RewardBreakdown {
 
 impl RewardBreakdown {
     /// One step's breakdown from its terms, with the bias d and the weights it is totalled with.
+    #[inline]
     pub(crate) fn new(terms: &Terms<f64>, bias: f64, weights: &PhaseWeights) -> RewardBreakdown {
         RewardBreakdown {
             r_g: terms.r_g,

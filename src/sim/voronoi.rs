@@ -85,16 +85,18 @@ impl ConvexPolygon {
             let (a, b) = (self.vertices[i], self.vertices[j]);
             let (sa, sb) = (side[i], side[j]);
             let edge_tag = self.tags[i];
-            let keeps = inside(sa);
-            if keeps {
+            if inside(sa) {
                 out.vertices[m] = a;
                 out.tags[m] = edge_tag;
                 m += 1;
-            }
-            if keeps != inside(sb) {
+                if !inside(sb) {
+                    out.vertices[m] = crossing_point(a, b, sa, sb);
+                    out.tags[m] = tag_of_crossing(true, tag, edge_tag);
+                    m += 1;
+                }
+            } else if inside(sb) {
                 out.vertices[m] = crossing_point(a, b, sa, sb);
-                // Tags are small integers, exact as f64, the batched clipper's lane type.
-                out.tags[m] = crossing_tag(keeps, f64::from(tag), f64::from(edge_tag)) as u8;
+                out.tags[m] = tag_of_crossing(false, tag, edge_tag);
                 m += 1;
             }
         }
@@ -263,6 +265,13 @@ pub(crate) fn cut_edge<N: Real>(a: V2<N>, b: V2<N>, sa: N, sb: N) -> EdgeCut<N> 
         crosses,
         crossing,
     }
+}
+
+/// [`crossing_tag`] for one polygon's small-integer tags (exact as f64, the batched clipper's
+/// lane type).
+#[inline(always)]
+fn tag_of_crossing(keeps: bool, cut_tag: u8, edge_tag: u8) -> u8 {
+    crossing_tag(keeps, f64::from(cut_tag), f64::from(edge_tag)) as u8
 }
 
 /// Where the edge from `a` to `b` crosses the cut line, its ends lying at `sa` and `sb`

@@ -122,14 +122,17 @@ impl World {
         }
     }
 
+    #[inline]
     pub fn pursuers(&self) -> &[AgentState] {
         &self.pursuers[..self.n]
     }
 
+    #[inline]
     pub fn pursuers_mut(&mut self) -> &mut [AgentState] {
         &mut self.pursuers[..self.n]
     }
 
+    #[inline]
     pub fn pursuer_count(&self) -> usize {
         self.n
     }
