@@ -42,6 +42,25 @@ pub struct ValidationRow {
     pub best: bool,
 }
 
+impl ValidationRow {
+    /// Whether a row read back holds what a check can give; the error names the column.
+    fn check(&self) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&self.success_rate) {
+            return Err(format!(
+                "success_rate must be in [0, 1], got {}",
+                self.success_rate
+            ));
+        }
+        if !(self.mean_survival_s.is_finite() && self.mean_survival_s >= 0.0) {
+            return Err(format!(
+                "mean_survival_s must be finite and >= 0, got {}",
+                self.mean_survival_s
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The selection state of a run.
 pub struct Selection {
     config: SelectionConfig,
@@ -68,8 +87,10 @@ impl Selection {
                 message,
             };
             let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
-            for row in reader.deserialize::<ValidationRow>() {
+            for (i, row) in reader.deserialize::<ValidationRow>().enumerate() {
                 let row = row.map_err(|e| bad(e.to_string()))?;
+                row.check()
+                    .map_err(|e| bad(format!("row {}: {e}", i + 1)))?;
                 if row.env_steps <= env_steps {
                     rows.push(row);
                 }
@@ -179,5 +200,44 @@ impl Selection {
             .into_inner()
             .map_err(|e| ExperimentError::io(&path, std::io::Error::other(e.to_string())))?;
         write_atomic(&path, &bytes).map_err(|e| ExperimentError::io(&path, e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `validation.csv` row no check can give is refused on resume, naming the row, the column
+    /// and the value.
+    #[test]
+    fn rows_with_impossible_values_are_refused_on_resume() {
+        let dir = tempfile::tempdir().unwrap();
+        let scenario = Scenario::load("slow-3").unwrap();
+        let config = SelectionConfig {
+            every: 500,
+            episodes: 2,
+        };
+        for (row, expected) in [
+            ("500,0.5,12.0,true", None),
+            (
+                "500,1.5,12.0,true",
+                Some("row 1: success_rate must be in [0, 1], got 1.5"),
+            ),
+            (
+                "500,0.5,NaN,true",
+                Some("row 1: mean_survival_s must be finite and >= 0, got NaN"),
+            ),
+        ] {
+            let text = format!("env_steps,success_rate,mean_survival_s,best\n{row}\n");
+            std::fs::write(dir.path().join(VALIDATION_FILE), text).unwrap();
+            let opened = Selection::open(dir.path(), config, &scenario, 0, 1000);
+            match expected {
+                None => assert_eq!(opened.unwrap().rows.len(), 1),
+                Some(expected) => {
+                    let err = opened.err().expect("refused").to_string();
+                    assert!(err.ends_with(expected), "{err}");
+                }
+            }
+        }
     }
 }

@@ -110,12 +110,38 @@ pub struct LearnerConfig {
     pub selection: SelectionConfig,
 }
 
+/// [`LearnerConfig`] checked: every table in range. Read through `Deref`; deserializing one (a run
+/// folder's `[learner]` table) checks it, as a [`crate::scenario::Scenario`] is checked.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "LearnerConfig", into = "LearnerConfig")]
+pub struct LearnerSettings(LearnerConfig);
+
+impl std::ops::Deref for LearnerSettings {
+    type Target = LearnerConfig;
+    fn deref(&self) -> &LearnerConfig {
+        &self.0
+    }
+}
+
+impl From<LearnerSettings> for LearnerConfig {
+    fn from(s: LearnerSettings) -> Self {
+        s.0
+    }
+}
+
+impl TryFrom<LearnerConfig> for LearnerSettings {
+    type Error = LearnerError;
+    fn try_from(config: LearnerConfig) -> Result<Self, LearnerError> {
+        config.check()
+    }
+}
+
 /// Why a learner could not be built or loaded. One line each.
 #[derive(Debug, thiserror::Error)]
 pub enum LearnerError {
     #[error("config {origin}: {message}")]
     Parse { origin: String, message: String },
-    #[error("config: {0}")]
+    #[error("{}", qtable_line(.0))]
     QTable(#[from] QTableError),
     #[error("config: {0}")]
     Dqn(#[from] DqnConfigError),
@@ -123,6 +149,15 @@ pub enum LearnerError {
     Pqn(#[from] PqnConfigError),
     #[error(transparent)]
     Policy(#[from] PolicyError),
+}
+
+/// A Q-table error's line: a setting out of range or a fit that failed is the config's; a policy
+/// file's own errors name the file already.
+fn qtable_line(e: &QTableError) -> String {
+    match e {
+        QTableError::Invalid { .. } | QTableError::Fit(_) => format!("config: {e}"),
+        QTableError::Policy(_) | QTableError::BadPayload { .. } => e.to_string(),
+    }
 }
 
 impl LearnerError {
@@ -230,9 +265,16 @@ impl LearnerConfig {
         toml::to_string_pretty(self).expect("learner settings serialize")
     }
 
+    /// Checks every learner's settings; the error names the key and the value.
     pub fn validate(&self) -> Result<(), LearnerError> {
-        self.qtable.validate()?;
-        self.dqn.validate()?;
+        self.check().map(drop)
+    }
+
+    /// Checks every learner's settings and the selection, and yields them as the one type a run
+    /// holds; the error names the key and the value.
+    pub fn check(&self) -> Result<LearnerSettings, LearnerError> {
+        self.qtable.check()?;
+        self.dqn.check()?;
         self.pqn.check()?;
         self.selection
             .validate()
@@ -240,7 +282,7 @@ impl LearnerConfig {
                 origin: "config".into(),
                 message,
             })?;
-        Ok(())
+        Ok(LearnerSettings(self.clone()))
     }
 
     /// The same settings with the Q-table's discretizer switched to `kind`, keeping its settings
@@ -276,6 +318,40 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A well-formed config file holding an impossible value in any table is refused in one line
+    /// naming the file, the key and the value, alone or over a preset.
+    #[test]
+    fn impossible_values_are_refused_naming_the_file_and_key() {
+        let base = LearnerConfig::preset(Preset::Tuned, Regime::Slow);
+        for (text, expected) in [
+            (
+                "[qtable]\ndecision_interval = 0\n",
+                "qtable.decision_interval must be in 1..=1000, got 0",
+            ),
+            (
+                "[dqn]\nlearning_rate = -0.001\n",
+                "dqn.learning_rate must be > 0, got -0.001",
+            ),
+            (
+                "[pqn]\nlambda = nan\n",
+                "pqn.lambda must be in [0, 1], got NaN",
+            ),
+            (
+                "[selection]\nevery = 1000\nepisodes = 0\n",
+                "selection.episodes must be >= 1 when selection.every > 0, got 0",
+            ),
+        ] {
+            for err in [
+                LearnerConfig::from_toml(text, "c.toml").unwrap_err(),
+                LearnerConfig::from_toml_over(&base, text, "c.toml").unwrap_err(),
+            ] {
+                let err = err.to_string();
+                assert_eq!(err, format!("config c.toml: {expected}"));
+            }
+        }
+        assert!(base.check().is_ok());
+    }
 
     #[test]
     fn a_config_file_overrides_only_the_keys_it_names() {

@@ -5,6 +5,7 @@
 mod support;
 
 mod alloc_free;
+mod checked_on_load;
 mod compare_shards;
 mod compat;
 mod concurrent_writers;

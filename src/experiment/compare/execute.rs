@@ -74,11 +74,27 @@ pub(super) fn execute(
 /// The evaluation file of a run folder.
 const EVAL_FILE: &str = "eval.json";
 
-/// The run's `eval.json`, if it was made with these settings.
-fn stored_eval(task: &Task, settings: &EvalSettings) -> Option<EvalSummary> {
-    let text = std::fs::read_to_string(task.dir.join(EVAL_FILE)).ok()?;
-    let r = serde_json::from_str::<EvalRecord>(&text).ok()?;
-    (r.episodes == settings.episodes && r.seed_base == settings.seed_base).then_some(r.summary)
+/// The run's `eval.json`, if it was made with these settings. A file that does not read is a
+/// cache miss (evaluated again); one that reads but holds what no evaluation gives is refused,
+/// naming the field, rather than reported.
+fn stored_eval(
+    task: &Task,
+    settings: &EvalSettings,
+) -> Result<Option<EvalSummary>, ExperimentError> {
+    let path = task.dir.join(EVAL_FILE);
+    let Some(r) = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|text| serde_json::from_str::<EvalRecord>(&text).ok())
+    else {
+        return Ok(None);
+    };
+    r.summary
+        .check()
+        .map_err(|message| ExperimentError::BadRunFile {
+            path: path.display().to_string(),
+            message,
+        })?;
+    Ok((r.episodes == settings.episodes && r.seed_base == settings.seed_base).then_some(r.summary))
 }
 
 /// Why a run of the grid cannot be merged yet.
@@ -120,7 +136,7 @@ pub(super) fn stored_result(
         }
         None => Vec::new(),
     };
-    Ok(match stored_eval(task, settings) {
+    Ok(match stored_eval(task, settings)? {
         Some(eval) => Ok(RunResult {
             task: task.clone(),
             eval,
@@ -136,7 +152,7 @@ pub(super) fn stored_result(
 /// The summary returned is the one read back from the file, so a report written right after the
 /// evaluation and one merged later from the file hold the same numbers to the last bit.
 fn cached_eval(task: &Task, settings: &EvalSettings) -> Result<EvalSummary, ExperimentError> {
-    if let Some(summary) = stored_eval(task, settings) {
+    if let Some(summary) = stored_eval(task, settings)? {
         return Ok(summary);
     }
     let path = task.dir.join(EVAL_FILE);

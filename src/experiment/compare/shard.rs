@@ -47,12 +47,19 @@ struct ShardsRecord {
 pub(super) fn recorded_count(out: &Path) -> Result<Option<usize>, ExperimentError> {
     let path = out.join(SHARDS_FILE);
     match std::fs::read_to_string(&path) {
-        Ok(text) => serde_json::from_str::<ShardsRecord>(&text)
-            .map(|r| Some(r.shards))
-            .map_err(|e| ExperimentError::BadRunFile {
+        Ok(text) => {
+            let bad = |message: String| ExperimentError::BadRunFile {
                 path: path.display().to_string(),
-                message: e.to_string(),
-            }),
+                message,
+            };
+            let record: ShardsRecord =
+                serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+            // A folder split into no parts would give its runs no owner.
+            if record.shards == 0 {
+                return Err(bad("shards must be >= 1, got 0".into()));
+            }
+            Ok(Some(record.shards))
+        }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
         Err(e) => Err(ExperimentError::io(&path, e)),
     }

@@ -121,13 +121,44 @@ impl AgentSpec {
 pub(super) use crate::persist::shell::shell_word;
 
 impl GridKey {
-    /// Reads `compare.json`.
+    /// Reads `compare.json` and checks its settings as `compare` checks its flags, so a merge of
+    /// a hand-edited grid is refused naming the setting.
     pub(super) fn load(path: &Path) -> Result<GridKey, ExperimentError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
-        serde_json::from_str(&text).map_err(|e| ExperimentError::BadRunFile {
+        let bad = |message: String| ExperimentError::BadRunFile {
             path: path.display().to_string(),
-            message: e.to_string(),
-        })
+            message,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
+        let key: GridKey = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        key.check().map_err(|e| bad(e.to_string()))?;
+        Ok(key)
+    }
+
+    /// Checks every setting of the grid; the error names the flag and the value.
+    fn check(&self) -> Result<(), ExperimentError> {
+        let invalid = |key, message: String| Err(ExperimentError::Invalid { key, message });
+        if self.scenarios.is_empty() {
+            return invalid("scenarios", "needs at least one scenario".into());
+        }
+        if self.agents.is_empty() {
+            return invalid("agents", "needs at least one agent".into());
+        }
+        if self.seeds == 0 {
+            return invalid("seeds", "must be >= 1, got 0".into());
+        }
+        if self.steps == 0 {
+            return invalid("steps", "must be >= 1, got 0".into());
+        }
+        if self.eval_episodes == 0 {
+            return invalid("eval_episodes", "must be >= 1, got 0".into());
+        }
+        if !(self.threshold > 0.0 && self.threshold <= 1.0) {
+            return invalid(
+                "--threshold",
+                format!("must be in (0, 1], got {}", self.threshold),
+            );
+        }
+        Ok(())
     }
 }
 
@@ -204,31 +235,15 @@ impl CompareSpec {
         }
     }
 
+    /// Checks the grid's settings (those of [`GridKey`], as `compare.json` is checked) and the
+    /// worker count.
     pub(super) fn validate(&self) -> Result<(), ExperimentError> {
-        let invalid = |key, message: String| Err(ExperimentError::Invalid { key, message });
-        if self.scenarios.is_empty() {
-            return invalid("scenarios", "needs at least one scenario".into());
-        }
-        if self.agents.is_empty() {
-            return invalid("agents", "needs at least one agent".into());
-        }
-        if self.seeds == 0 {
-            return invalid("seeds", "must be >= 1, got 0".into());
-        }
-        if self.steps == 0 {
-            return invalid("steps", "must be >= 1, got 0".into());
-        }
+        self.key().check()?;
         if self.jobs == 0 {
-            return invalid("jobs", "must be >= 1, got 0".into());
-        }
-        if self.eval_episodes == 0 {
-            return invalid("eval_episodes", "must be >= 1, got 0".into());
-        }
-        if !(self.threshold > 0.0 && self.threshold <= 1.0) {
-            return invalid(
-                "--threshold",
-                format!("must be in (0, 1], got {}", self.threshold),
-            );
+            return Err(ExperimentError::Invalid {
+                key: "jobs",
+                message: "must be >= 1, got 0".into(),
+            });
         }
         Ok(())
     }

@@ -93,6 +93,13 @@ impl Checkpoint {
             })?;
             checkpoint.round = Some(round);
         }
+        // The frame vouches for the bytes, not for what they say.
+        if !(checkpoint.wall_s.is_finite() && checkpoint.wall_s >= 0.0) {
+            return Err(bad(&format!(
+                "checkpoint wall_s must be finite and >= 0, got {}",
+                checkpoint.wall_s
+            )));
+        }
         Ok(checkpoint)
     }
 

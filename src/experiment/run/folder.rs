@@ -94,17 +94,47 @@ pub(super) fn stamped(record: EpisodeRecord, wall_s: f64) -> EpisodeRecord {
     }
 }
 
-/// Reads a run's `metrics.csv`.
+/// Reads a run's `metrics.csv`; every row's values are checked ([`row_problem`]).
 pub fn read_metrics(path: &Path) -> Result<Vec<EpisodeRecord>, ExperimentError> {
     let bad = |message: String| ExperimentError::BadRunFile {
         path: path.display().to_string(),
         message,
     };
     let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
-    reader
+    let records = reader
         .deserialize()
         .collect::<Result<Vec<EpisodeRecord>, _>>()
-        .map_err(|e| bad(e.to_string()))
+        .map_err(|e| bad(e.to_string()))?;
+    check_rows(&records).map_err(bad)?;
+    Ok(records)
+}
+
+/// What makes a metrics row one no episode can have, if anything: epsilon outside [0, 1], a
+/// return that is not finite, a wall time that is not finite or below 0. (TD loss and mean Q are
+/// what the learner reported and may be anything, a diverged run's included.)
+fn row_problem(r: &EpisodeRecord) -> Option<String> {
+    if !(0.0..=1.0).contains(&r.epsilon) {
+        return Some(format!("epsilon must be in [0, 1], got {}", r.epsilon));
+    }
+    if !r.episode_return.is_finite() {
+        return Some(format!("return must be finite, got {}", r.episode_return));
+    }
+    if !(r.wall_s.is_finite() && r.wall_s >= 0.0) {
+        return Some(format!("wall_s must be finite and >= 0, got {}", r.wall_s));
+    }
+    None
+}
+
+/// The first row with a [`row_problem`], named by its row number (1: the first after the header).
+fn check_rows(records: &[EpisodeRecord]) -> Result<(), String> {
+    match records
+        .iter()
+        .enumerate()
+        .find_map(|(i, r)| row_problem(r).map(|p| (i, p)))
+    {
+        Some((i, problem)) => Err(format!("row {}: {problem}", i + 1)),
+        None => Ok(()),
+    }
 }
 
 /// Whether run folder `dir` holds a finished run.
@@ -243,6 +273,7 @@ pub fn read_vouched_metrics(
             records.len()
         )));
     }
+    check_rows(&records).map_err(bad)?;
     let mut steps = 0u64;
     let mut previous = 0u64;
     for (i, r) in records.iter().enumerate() {

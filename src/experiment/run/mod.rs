@@ -29,7 +29,7 @@ use super::ExperimentError;
 use crate::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::analysis::stats::RollingRate;
 pub use crate::learn::presets::{agent_label, DiscretizerKind};
-use crate::learn::presets::{LearnerConfig, LearnerKind, Preset};
+use crate::learn::presets::{LearnerConfig, LearnerKind, LearnerSettings, Preset};
 use crate::learn::registry::build_learner;
 use crate::learn::train::{EpisodeRecord, Trainer, TrainerState};
 use crate::persist::atomic::write_atomic;
@@ -93,7 +93,7 @@ pub struct RunSettings {
 pub struct RunConfig {
     pub run: RunSettings,
     pub scenario: Scenario,
-    pub learner: LearnerConfig,
+    pub learner: LearnerSettings,
 }
 
 impl RunConfig {
@@ -110,14 +110,14 @@ impl RunConfig {
 
     /// Parses and validates `config.toml` text; `origin` names it in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<RunConfig, ExperimentError> {
-        // Deserializing the scenario checks it ([`Scenario`] only exists checked).
+        // Deserializing the scenario and the learner settings checks them ([`Scenario`] and
+        // [`LearnerSettings`] only exist checked).
         let bad = |message: String| ExperimentError::BadRunFile {
             path: origin.to_string(),
             message,
         };
         let config: RunConfig = toml::from_str(text)
             .map_err(|e| bad(crate::persist::toml_error::one_line(text, &e)))?;
-        config.learner.validate().map_err(|e| bad(e.to_string()))?;
         config.validate().map_err(|e| bad(e.to_string()))?;
         Ok(config)
     }
@@ -216,7 +216,7 @@ impl RunRequest {
             }
             learner = learner.with_discretizer(kind);
         }
-        learner.validate()?;
+        let learner = learner.check()?;
         let config = RunConfig {
             run: RunSettings {
                 agent: self.agent,
@@ -548,6 +548,43 @@ mod tests {
         let body = String::from_utf8(w.into_inner().unwrap()).unwrap();
         fs::write(&p, format!("{METRICS_HEADER}\n{body}")).unwrap();
         assert_eq!(read_metrics(&p).unwrap(), vec![row]);
+    }
+
+    /// A metrics row no episode can have is refused naming the row, the column and the value.
+    #[test]
+    fn metrics_rows_with_impossible_values_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(METRICS_FILE);
+        let row = |epsilon: f64, wall_s: f64| EpisodeRecord {
+            episode: 0,
+            env_steps: 10,
+            episode_return: -1.5,
+            length: 10,
+            outcome: crate::learn::train::EpisodeEnd::Captured,
+            epsilon,
+            td_loss: None,
+            q_mean: None,
+            phase: crate::scenario::Phase::Dense,
+            wall_s,
+        };
+        for (bad, expected) in [
+            (row(1.5, 0.0), "row 1: epsilon must be in [0, 1], got 1.5"),
+            (
+                row(0.5, -1.0),
+                "row 1: wall_s must be finite and >= 0, got -1",
+            ),
+        ] {
+            let mut w = csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(Vec::new());
+            w.serialize(&bad).unwrap();
+            let body = String::from_utf8(w.into_inner().unwrap()).unwrap();
+            fs::write(&p, format!("{METRICS_HEADER}\n{body}")).unwrap();
+            let err = read_metrics(&p).unwrap_err().to_string();
+            assert!(err.ends_with(expected), "{err}");
+            let err = read_vouched_metrics(&p, 1, 10, 1).unwrap_err().to_string();
+            assert!(err.ends_with(expected), "{err}");
+        }
     }
 
     #[test]

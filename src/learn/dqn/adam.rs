@@ -58,6 +58,26 @@ pub enum AdamError {
         /// Length in the state.
         got: usize,
     },
+    /// A hyperparameter other than the one the settings give.
+    #[error("optimiser {key} is {got}, the settings give {expected}")]
+    Setting {
+        /// `beta1`, `beta2`, `epsilon` or `learning_rate`.
+        key: &'static str,
+        /// What the settings give.
+        expected: String,
+        /// What the state holds.
+        got: String,
+    },
+    /// A moment no sequence of finite gradients gives.
+    #[error("optimiser {which} moment tensor {tensor} holds {value}, which no update gives")]
+    Moment {
+        /// `first` or `second`.
+        which: &'static str,
+        /// Index in parameter order.
+        tensor: usize,
+        /// The first such value.
+        value: String,
+    },
 }
 
 /// Adam optimiser state: hyperparameters, step count and both moments.
@@ -119,6 +139,49 @@ impl Adam {
                         tensor,
                         expected,
                         got: buf.len(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether a restored state is one a run of `settings` reaches: the same `beta1`, `beta2`
+    /// and `epsilon` (they never change; the step size follows the schedule and is set before
+    /// every step, so it need only be finite and > 0), finite moments, and a second moment
+    /// >= 0 (Algorithm 1's `v_t` is an average of squared gradients).
+    pub fn check_state(&self, settings: &AdamConfig) -> Result<(), AdamError> {
+        for (key, expected, got) in [
+            ("beta1", settings.beta1, self.config.beta1),
+            ("beta2", settings.beta2, self.config.beta2),
+            ("epsilon", settings.epsilon, self.config.epsilon),
+        ] {
+            if got != expected {
+                return Err(AdamError::Setting {
+                    key,
+                    expected: expected.to_string(),
+                    got: got.to_string(),
+                });
+            }
+        }
+        let lr = self.config.learning_rate;
+        if !(lr.is_finite() && lr > 0.0) {
+            return Err(AdamError::Setting {
+                key: "learning_rate",
+                expected: "a step size > 0".into(),
+                got: lr.to_string(),
+            });
+        }
+        for (which, moments, low) in [
+            ("first", &self.m, f32::NEG_INFINITY),
+            ("second", &self.v, 0.0),
+        ] {
+            for (tensor, buf) in moments.iter().enumerate() {
+                if let Some(&value) = buf.iter().find(|x| !(x.is_finite() && **x >= low)) {
+                    return Err(AdamError::Moment {
+                        which,
+                        tensor,
+                        value: value.to_string(),
                     });
                 }
             }
@@ -339,5 +402,24 @@ mod tests {
                 got: 12
             }
         );
+
+        // A state whose hyperparameters or moments no run of these settings reaches.
+        let settings = AdamConfig::default();
+        assert!(restored.check_state(&settings).is_ok());
+        let mut other = restored.clone();
+        other.config.beta2 = 1.5;
+        assert_eq!(
+            other.check_state(&settings).unwrap_err().to_string(),
+            "optimiser beta2 is 1.5, the settings give 0.999"
+        );
+        let mut other = restored.clone();
+        other.v[2][1] = -1.0;
+        assert_eq!(
+            other.check_state(&settings).unwrap_err().to_string(),
+            "optimiser second moment tensor 2 holds -1, which no update gives"
+        );
+        let mut other = restored;
+        other.m[0][0] = f32::NAN;
+        assert!(other.check_state(&settings).is_err());
     }
 }

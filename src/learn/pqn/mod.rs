@@ -386,12 +386,16 @@ impl Learner for Pqn {
         }
         cp.adam
             .check_fits(&net.mlp)
+            .and_then(|()| cp.adam.check_state(&self.adam.config))
             .map_err(|e| bad(e.to_string()))?;
         if !cp.adam_norm.fits_tensors(&net.norm_lengths()) {
             return Err(bad(
                 "the normalisation's optimiser state does not fit".into()
             ));
         }
+        cp.adam_norm
+            .check_state(&self.adam_norm.config)
+            .map_err(|e| bad(format!("normalisation: {e}")))?;
         let s = &self.settings;
         if !cp.rollout.fits(s.envs, s.rollout_steps, net.n_inputs())
             || cp.held.len() != s.envs

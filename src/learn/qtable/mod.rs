@@ -2,7 +2,8 @@
 //! hand-made feature grid or a k-means codebook), actions are chosen epsilon-greedily, and each
 //! transition updates one entry.
 //!
-//! Reading order: [`QTableConfig`] (settings, paper defaults, validation), [`build`] (the
+//! Reading order: [`QTableConfig`] (settings, paper defaults, and [`QTableSettings`], their
+//! checked form, in `config`), [`build`] (the
 //! constructor the experiment layer calls), [`QTable`] (the agent: act, learn, save, restore). The
 //! tabular core, free of the game, is [`table::QValues`]; the discretizers are in [`grid`] and
 //! [`kmeans`].
@@ -11,9 +12,12 @@
 //! episode (an episode in which the learner updated at least once, so evaluation episodes do not
 //! count) becomes `max(epsilon_end, epsilon * epsilon_decay)`.
 
+mod config;
 pub mod grid;
 pub mod kmeans;
 pub mod table;
+
+pub use config::*;
 
 use crate::agents::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::{
@@ -23,8 +27,8 @@ use crate::agents::{
 use crate::learn::held::{GreedyHold, HeldStep};
 use crate::scenario::Scenario;
 use crate::sim::Action;
-use grid::{GridConfig, GridDiscretizer};
-use kmeans::{KMeansCodebook, KMeansConfig};
+use grid::GridDiscretizer;
+use kmeans::KMeansCodebook;
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 use table::{QValues, UpdateRule};
@@ -40,88 +44,6 @@ pub trait Discretizer {
     fn state(&self, obs: &[f32]) -> usize;
 }
 
-/// Which discretizer turns observations into table states, with its settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-pub enum DiscretizerConfig {
-    /// The hand-made feature grid (see [`grid`]).
-    Grid(GridConfig),
-    /// A k-means codebook fitted on baseline evaders' observations (see [`kmeans`]).
-    #[serde(rename = "kmeans")]
-    KMeans(KMeansConfig),
-}
-
-impl Default for DiscretizerConfig {
-    fn default() -> Self {
-        DiscretizerConfig::Grid(GridConfig::default())
-    }
-}
-
-/// Settings of the tabular learner. Defaults are the paper's values where it gives them.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct QTableConfig {
-    /// Learning rate of eq. 13 (the paper's "update rate" epsilon): 0.1 in the paper.
-    pub learning_rate: f64,
-    /// omega: discount factor, 0.9 in the paper.
-    pub discount: f64,
-    /// Exploration rate of the first episode: the paper's exploration factor, 0.5.
-    pub epsilon_start: f64,
-    /// Floor the exploration rate decays to (not given in the paper).
-    pub epsilon_end: f64,
-    /// Multiplicative decay per training episode: `epsilon <- max(epsilon_end, epsilon * decay)`.
-    /// The default 0.999 reaches the floor after about 3,200 episodes (some 350k env steps on
-    /// slow-3); 1 keeps epsilon at `epsilon_start` (the paper's fixed exploration factor).
-    pub epsilon_decay: f64,
-    /// How observations become states: `{ kind = "grid", ... }` or `{ kind = "kmeans", k = 256, ... }`.
-    pub discretizer: DiscretizerConfig,
-    /// Env steps each decision holds its action for (as the DQN's `decision_interval`): the
-    /// table decides at steps 0, k, 2k, .. and updates once per decision, with the return
-    /// `sum_j omega^j r_j` over its steps and the bootstrap discounted by `omega^k` (eq. 13 over
-    /// a held decision).
-    #[serde(skip_serializing_if = "is_one")]
-    pub decision_interval: usize,
-    /// Games the trainer steps together as one batched simulator (`learn::train`): every game's
-    /// action at a round's start, then each game's steps update the one table in the order they
-    /// were taken, game 0 first. Each game holds its own decision.
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    pub envs: usize,
-    /// Threads the batched simulator steps those games on (the results do not depend on it).
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    pub threads: usize,
-}
-
-fn one() -> usize {
-    1
-}
-
-fn is_one(n: &usize) -> bool {
-    *n == 1
-}
-
-/// Longest a Q-table decision may hold its action, in env steps.
-pub const MAX_DECISION_INTERVAL: usize = 1000;
-/// Most games a table may learn from at once (`envs`).
-pub const MAX_ENVS: usize = 4096;
-/// Most threads a batched simulator may take (`threads`).
-pub const MAX_THREADS: usize = 256;
-
-impl Default for QTableConfig {
-    fn default() -> Self {
-        QTableConfig {
-            learning_rate: 0.1,
-            discount: 0.9,
-            epsilon_start: 0.5,
-            epsilon_end: 0.02,
-            epsilon_decay: 0.999,
-            discretizer: DiscretizerConfig::default(),
-            decision_interval: 1,
-            envs: 1,
-            threads: 1,
-        }
-    }
-}
-
 /// Why a Q-table learner could not be built or loaded. One line each, naming the problem.
 #[derive(Debug, thiserror::Error)]
 pub enum QTableError {
@@ -135,84 +57,6 @@ pub enum QTableError {
     BadPayload { origin: String, message: String },
     #[error(transparent)]
     Fit(#[from] kmeans::FitError),
-}
-
-impl QTableConfig {
-    /// Checks every value once, at the edge; the error names the key and the value.
-    pub fn validate(&self) -> Result<(), QTableError> {
-        let bad = |key: &str, message: String| QTableError::Invalid {
-            key: format!("qtable.{key}"),
-            message,
-        };
-        let in_unit = |key: &str, v: f64, low_open: bool| {
-            let ok = if low_open {
-                v > 0.0 && v <= 1.0
-            } else {
-                (0.0..=1.0).contains(&v)
-            };
-            if ok {
-                Ok(())
-            } else {
-                let low = if low_open { "(0" } else { "[0" };
-                Err(bad(key, format!("must be in {low}, 1], got {v}")))
-            }
-        };
-        in_unit("learning_rate", self.learning_rate, true)?;
-        in_unit("discount", self.discount, false)?;
-        in_unit("epsilon_start", self.epsilon_start, false)?;
-        in_unit("epsilon_end", self.epsilon_end, false)?;
-        in_unit("epsilon_decay", self.epsilon_decay, true)?;
-        if self.epsilon_end > self.epsilon_start {
-            return Err(bad(
-                "epsilon_end",
-                format!(
-                    "must not exceed epsilon_start = {}, got {}",
-                    self.epsilon_start, self.epsilon_end
-                ),
-            ));
-        }
-        if !(1..=MAX_DECISION_INTERVAL).contains(&self.decision_interval) {
-            return Err(bad(
-                "decision_interval",
-                format!(
-                    "must be in 1..={MAX_DECISION_INTERVAL}, got {}",
-                    self.decision_interval
-                ),
-            ));
-        }
-        if !(1..=MAX_ENVS).contains(&self.envs) {
-            return Err(bad(
-                "envs",
-                format!("must be in 1..={MAX_ENVS}, got {}", self.envs),
-            ));
-        }
-        if !(1..=MAX_THREADS).contains(&self.threads) {
-            return Err(bad(
-                "threads",
-                format!("must be in 1..={MAX_THREADS}, got {}", self.threads),
-            ));
-        }
-        let checked = match &self.discretizer {
-            DiscretizerConfig::Grid(g) => g.validate("qtable.discretizer"),
-            DiscretizerConfig::KMeans(k) => k.validate("qtable.discretizer"),
-        };
-        checked.map_err(|(key, message)| QTableError::Invalid { key, message })
-    }
-
-    /// The settings as TOML text (what a policy file and a run folder store).
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).expect("the config always serializes")
-    }
-
-    /// Parses and validates TOML text.
-    pub fn from_toml(text: &str) -> Result<QTableConfig, QTableError> {
-        let config: QTableConfig = toml::from_str(text).map_err(|e| QTableError::Invalid {
-            key: "qtable".into(),
-            message: format!("settings do not parse: {}", e.message().replace('\n', " ")),
-        })?;
-        config.validate()?;
-        Ok(config)
-    }
 }
 
 /// A discretizer as fitted for one scenario: what a policy stores to reproduce the table's states.
@@ -340,7 +184,7 @@ struct CheckpointData {
 /// The tabular Q-learner (eq. 13) as an evader.
 #[derive(Debug, Clone)]
 pub struct QTable {
-    config: QTableConfig,
+    config: QTableSettings,
     rule: UpdateRule,
     discretizer: FittedDiscretizer,
     table: QValues,
@@ -365,22 +209,35 @@ type HeldDecision = crate::learn::held::HeldDecision<usize, usize>;
 /// The learner for `config` on `scenario`: validates the settings, builds the grid or fits the
 /// k-means codebook (seeded from `seed`, deterministic), and starts from a table of zeros.
 pub fn build(config: &QTableConfig, scenario: &Scenario, seed: u64) -> Result<QTable, QTableError> {
-    config.validate()?;
-    let discretizer = match &config.discretizer {
+    let settings = config.check()?;
+    let discretizer = match &settings.discretizer {
         DiscretizerConfig::Grid(g) => FittedDiscretizer::Grid(GridDiscretizer::new(g, scenario)),
         DiscretizerConfig::KMeans(k) => FittedDiscretizer::KMeans(kmeans::fit(k, scenario, seed)?),
     };
-    Ok(QTable::new(config.clone(), discretizer))
+    Ok(QTable::with_settings(settings, discretizer))
 }
 
 impl QTable {
-    /// A fresh learner (all Q = 0) over an already fitted discretizer; `config` must be valid.
+    /// A fresh learner (all Q = 0) over an already fitted discretizer.
+    ///
+    /// # Panics
+    ///
+    /// If `config` does not pass [`QTableConfig::check`]: settings read from a file are checked
+    /// where they are read, so only code can hand this invalid ones.
     pub fn new(config: QTableConfig, discretizer: FittedDiscretizer) -> Self {
-        let table = QValues::new(discretizer.state_count());
-        Self::from_table(config, discretizer, table)
+        let settings = config
+            .check()
+            .unwrap_or_else(|e| panic!("QTable::new with invalid settings: {e}"));
+        Self::with_settings(settings, discretizer)
     }
 
-    fn from_table(config: QTableConfig, discretizer: FittedDiscretizer, table: QValues) -> Self {
+    /// A fresh learner (all Q = 0) of checked settings over an already fitted discretizer.
+    pub fn with_settings(settings: QTableSettings, discretizer: FittedDiscretizer) -> Self {
+        let table = QValues::new(discretizer.state_count());
+        Self::from_table(settings, discretizer, table)
+    }
+
+    fn from_table(config: QTableSettings, discretizer: FittedDiscretizer, table: QValues) -> Self {
         let caches = vec![StateCache::new(discretizer.observation_size()); config.envs];
         let decision_interval = config.decision_interval;
         let held = vec![HeldDecision::default(); config.envs];
@@ -416,7 +273,7 @@ impl QTable {
             origin: origin.to_string(),
             message,
         };
-        let config = QTableConfig::from_toml(&policy.settings)
+        let config = QTableSettings::from_toml(&policy.settings)
             .map_err(|e| bad(format!("bad settings: {e}")))?;
         let (discretizer, values, visits): (FittedDiscretizer, Vec<f32>, Vec<u32>) =
             bincode::deserialize(&policy.payload)
@@ -431,13 +288,14 @@ impl QTable {
                 states * table::ACTIONS
             ))
         })?;
+        table.check_finite().map_err(bad)?;
         let mut learner = QTable::from_table(config, discretizer, table);
         learner.epsilon = learner.config.epsilon_end;
         Ok(learner)
     }
 
     pub fn config(&self) -> &QTableConfig {
-        &self.config
+        self.config.config()
     }
 
     pub fn discretizer(&self) -> &FittedDiscretizer {
@@ -604,12 +462,20 @@ impl Learner for QTable {
         let mut rest = bytes;
         let data: CheckpointData = bincode::deserialize_from(&mut rest)
             .map_err(|e| RestoreError(format!("qtable checkpoint does not decode: {e}")))?;
-        let config = QTableConfig::from_toml(&data.settings)
+        let config = QTableSettings::from_toml(&data.settings)
             .map_err(|e| RestoreError(format!("qtable checkpoint has bad settings: {e}")))?;
         if config != self.config {
             return Err(RestoreError(
                 "qtable checkpoint was taken with different settings than this learner's".into(),
             ));
+        }
+        // Exploration only ever decays from epsilon_start to the floor, so any other value
+        // (NaN among them) is a damaged or hand-made checkpoint.
+        if !(config.epsilon_end..=config.epsilon_start).contains(&data.epsilon) {
+            return Err(RestoreError(format!(
+                "qtable checkpoint epsilon must be in [epsilon_end, epsilon_start] = [{}, {}], got {}",
+                config.epsilon_end, config.epsilon_start, data.epsilon
+            )));
         }
         if data.discretizer.observation_size() != self.discretizer.observation_size() {
             return Err(RestoreError(format!(
@@ -625,6 +491,9 @@ impl Learner for QTable {
                 "qtable checkpoint holds {n_values} values and {n_visits} visit counts for {states} states"
             ))
         })?;
+        table
+            .check_finite()
+            .map_err(|e| RestoreError(format!("qtable checkpoint {e}")))?;
         let holds = config.decision_interval > 1;
         let first: HeldDecision =
             optional_section(&mut rest, holds, "qtable", "held decision that decodes")?

@@ -66,6 +66,20 @@ impl QValues {
         })
     }
 
+    /// Whether every value is finite, as eq. 13 keeps them (a step of at most 1 towards a finite
+    /// target); the error names the first entry that is not.
+    pub fn check_finite(&self) -> Result<(), String> {
+        match self.values.iter().position(|v| !v.is_finite()) {
+            None => Ok(()),
+            Some(i) => Err(format!(
+                "table value of state {}, action {} must be finite, got {}",
+                i / ACTIONS,
+                i % ACTIONS,
+                self.values[i]
+            )),
+        }
+    }
+
     pub fn state_count(&self) -> usize {
         self.states
     }
@@ -259,5 +273,13 @@ mod tests {
         visits[7] = 4;
         let q = QValues::from_parts(3, vec![0.0; 15], visits).unwrap();
         assert!((q.coverage() - 1.0 / 3.0).abs() < 1e-12);
+        assert!(q.check_finite().is_ok());
+        let mut values = vec![0.0; 15];
+        values[7] = f32::NAN;
+        let q = QValues::from_parts(3, values, vec![0; 15]).unwrap();
+        assert_eq!(
+            q.check_finite().unwrap_err(),
+            "table value of state 1, action 2 must be finite, got NaN"
+        );
     }
 }

@@ -1,4 +1,6 @@
-//! The DQN's settings (the `[dqn]` table of a config file), their defaults and their checks.
+//! The DQN's settings (the `[dqn]` table of a config file, a policy file's settings), their
+//! defaults, and their checked form: a learner is only ever built from [`DqnSettings`], which
+//! [`DqnConfig::check`] alone makes.
 
 use super::super::head::QHead;
 use super::super::loss::TdLoss;
@@ -159,9 +161,39 @@ pub struct DqnConfigError {
     pub message: String,
 }
 
+/// [`DqnConfig`] checked: every value in range. Read through `Deref`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DqnSettings(DqnConfig);
+
+impl std::ops::Deref for DqnSettings {
+    type Target = DqnConfig;
+    fn deref(&self) -> &DqnConfig {
+        &self.0
+    }
+}
+
+impl DqnSettings {
+    /// Parses and checks a policy file's settings text.
+    pub fn from_toml(text: &str) -> Result<DqnSettings, String> {
+        let config: DqnConfig = toml::from_str(text).map_err(|e| e.message().replace('\n', " "))?;
+        config.check().map_err(|e| e.to_string())
+    }
+
+    /// The settings as given.
+    pub fn config(&self) -> &DqnConfig {
+        &self.0
+    }
+}
+
 impl DqnConfig {
     /// Checks every value; the error names the key and the value.
     pub fn validate(&self) -> Result<(), DqnConfigError> {
+        self.check().map(drop)
+    }
+
+    /// Checks every value and yields the settings a learner is built from; the error names the
+    /// key and the value.
+    pub fn check(&self) -> Result<DqnSettings, DqnConfigError> {
         let bad = |key, message: String| Err(DqnConfigError { key, message });
         if self.hidden.contains(&0) {
             return bad(
@@ -280,7 +312,7 @@ impl DqnConfig {
                 return bad(key, format!("must be in [0, 1], got {v}"));
             }
         }
-        Ok(())
+        Ok(DqnSettings(self.clone()))
     }
 
     /// Layer sizes for an observation of `inputs` numbers.

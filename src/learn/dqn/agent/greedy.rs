@@ -8,18 +8,16 @@ pub(super) fn decode_policy(
     file: &PolicyFile,
     scenario: &Scenario,
     origin: &str,
-) -> Result<(DqnConfig, Mlp), PolicyError> {
+) -> Result<(DqnSettings, Mlp), PolicyError> {
     file.expect_learner(LearnerKind::Dqn, origin)?;
     file.facts.check(scenario, origin)?;
     let decode = |message: String| PolicyError::Decode {
         path: origin.to_string(),
         message,
     };
-    let config: DqnConfig =
-        toml::from_str(&file.settings).map_err(|e| decode(e.message().replace('\n', " ")))?;
     // A well-formed file can still hold an impossible setting (a decision held 0 steps):
     // checked as a config file's are.
-    config.validate().map_err(|e| decode(e.to_string()))?;
+    let config = DqnSettings::from_toml(&file.settings).map_err(decode)?;
     let params: MlpParams =
         bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
     let online = Mlp::from_params(&params).map_err(|e| decode(e.to_string()))?;

@@ -33,7 +33,7 @@ impl Learner for Dqn {
     fn policy(&self, facts: ScenarioFacts, provenance: Provenance) -> PolicyFile {
         PolicyFile {
             learner: LearnerKind::Dqn,
-            settings: toml::to_string(&self.config).expect("settings serialize"),
+            settings: toml::to_string(self.config.config()).expect("settings serialize"),
             facts,
             provenance,
             payload: bincode::serialize(

@@ -75,7 +75,7 @@ impl Prioritized {
 
 /// The DQN learner.
 pub struct Dqn {
-    config: DqnConfig,
+    config: DqnSettings,
     head: QHead,
     online: Mlp,
     target: Mlp,
@@ -114,7 +114,7 @@ pub struct Dqn {
 impl Dqn {
     /// A fresh learner for observations of `inputs` numbers; weights drawn from `seed`.
     pub fn new(config: DqnConfig, inputs: usize, seed: u64) -> Result<Dqn, DqnConfigError> {
-        config.validate()?;
+        let config = config.check()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let online = Mlp::new(&config.sizes(inputs), &mut rng).map_err(|e| DqnConfigError {
             key: "hidden",
@@ -125,11 +125,10 @@ impl Dqn {
 
     /// A learner around a given network (its target starts as a copy), for tests and tools.
     pub fn with_network(config: DqnConfig, online: Mlp) -> Result<Dqn, DqnConfigError> {
-        config.validate()?;
-        Ok(Dqn::from_network(config, online))
+        Ok(Dqn::from_network(config.check()?, online))
     }
 
-    fn from_network(config: DqnConfig, online: Mlp) -> Dqn {
+    fn from_network(config: DqnSettings, online: Mlp) -> Dqn {
         let inputs = online.n_inputs();
         let b = config.batch_size;
         let mut target = online.clone();
@@ -181,14 +180,21 @@ impl Dqn {
         scenario: &Scenario,
         origin: &str,
     ) -> Result<Dqn, PolicyError> {
-        let (mut config, online) = decode_policy(file, scenario, origin)?;
+        let (settings, online) = decode_policy(file, scenario, origin)?;
         // Loading keeps the replay buffer small: it holds one batch until it is trained further.
-        config.buffer_capacity = config.batch_size;
-        Ok(Dqn::from_network(config, online))
+        let config = DqnConfig {
+            buffer_capacity: settings.batch_size,
+            ..settings.config().clone()
+        };
+        let settings = config.check().map_err(|e| PolicyError::Decode {
+            path: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        Ok(Dqn::from_network(settings, online))
     }
 
     pub fn config(&self) -> &DqnConfig {
-        &self.config
+        self.config.config()
     }
 
     /// The replay buffer (what has been stored, for inspection).

@@ -89,6 +89,7 @@ impl Dqn {
             .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
         cp.adam
             .check_fits(&online)
+            .and_then(|()| cp.adam.check_state(&self.adam.config))
             .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
         if cp.replay.obs_dim() != self.replay.obs_dim()
             || cp.replay.capacity() != self.replay.capacity()

@@ -91,6 +91,16 @@ pub enum MlpError {
         /// Length given.
         got: usize,
     },
+    /// A snapshot parameter that is NaN or infinite.
+    #[error("{what} tensor of layer {layer} holds {value}, parameters must be finite")]
+    NonFinite {
+        /// `"weight"` or `"bias"`.
+        what: &'static str,
+        /// Layer index.
+        layer: usize,
+        /// The first such value, as written.
+        value: String,
+    },
 }
 
 fn check_sizes(sizes: &[usize]) -> Result<(), MlpError> {
@@ -562,6 +572,19 @@ impl Mlp {
                 }
             }
         }
+        // Updates of finite gradients with a clipped norm keep every parameter finite; a NaN
+        // would make every greedy choice the first action (`argmax` lets no NaN win).
+        for (what, tensors) in [("weight", &params.weights), ("bias", &params.biases)] {
+            for (layer, tensor) in tensors.iter().enumerate() {
+                if let Some(&value) = tensor.iter().find(|x| !x.is_finite()) {
+                    return Err(MlpError::NonFinite {
+                        what,
+                        layer,
+                        value: value.to_string(),
+                    });
+                }
+            }
+        }
         let mut mlp = Self::zeros(&params.sizes)?;
         let n_layers = mlp.n_layers();
         for (what, got) in [
@@ -985,6 +1008,22 @@ mod tests {
                 expected: 1,
                 got: 2
             }
+        );
+        let mut params = Mlp::zeros(&[2, 3, 1]).unwrap().to_params();
+        params.weights[1][2] = f32::INFINITY;
+        assert_eq!(
+            Mlp::from_params(&params).unwrap_err(),
+            MlpError::NonFinite {
+                what: "weight",
+                layer: 1,
+                value: "inf".into()
+            }
+        );
+        params.weights[1][2] = 0.5;
+        params.biases[0][1] = f32::NAN;
+        assert_eq!(
+            Mlp::from_params(&params).unwrap_err().to_string(),
+            "bias tensor of layer 0 holds NaN, parameters must be finite"
         );
     }
 
