@@ -121,13 +121,18 @@ impl RunObserver for StopAt<'_> {
 /// decisions of one step), stopped after about 1200 of its 4000 env steps, so a resume reads
 /// its checkpoint, metrics and config.
 fn qtable_run(dir: &Path) {
+    qtable_run_with(dir, None)
+}
+
+/// [`qtable_run`] with the learner settings of file `config` over the paper's.
+fn qtable_run_with(dir: &Path, config: Option<PathBuf>) {
     let config = RunRequest {
         scenario: "slow-3".into(),
         pursuers: None,
         agent: LearnerKind::Qtable,
         discretizer: None,
         preset: Preset::Paper,
-        config: None,
+        config,
         seed: 3,
         steps: 4000,
         checkpoint_every: 500,
@@ -271,6 +276,30 @@ fn metrics_rows_are_checked() {
         )
     );
     assert_eq!(resume_refusal(&dir), err);
+}
+
+#[test]
+fn validation_rows_are_checked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let settings = tmp.path().join("selection.toml");
+    fs::write(&settings, "[selection]\nevery = 500\nepisodes = 2\n").unwrap();
+    let dir = tmp.path().join("run");
+    qtable_run_with(&dir, Some(settings));
+    let validation = dir.join(evasion::experiment::selection::VALIDATION_FILE);
+    let text = fs::read_to_string(&validation).unwrap();
+    let first = text.lines().nth(1).expect("a check before the stop");
+    let mut cells: Vec<&str> = first.split(',').collect();
+    cells[1] = "1.5";
+    fs::write(&validation, text.replacen(first, &cells.join(","), 1)).unwrap();
+    assert_eq!(
+        resume_refusal(&dir),
+        format!(
+            "{}: row 1: success_rate must be in [0, 1], got 1.5",
+            validation.display()
+        )
+    );
+    fs::write(&validation, &text).unwrap();
+    assert!(run::train(&dir, &mut Silent, &AtomicBool::new(true)).is_ok());
 }
 
 #[test]
