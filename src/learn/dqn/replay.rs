@@ -60,6 +60,14 @@ pub enum ReplayError {
         /// Length found.
         got: usize,
     },
+    /// A stored observation or reward that is NaN or infinite.
+    #[error("replay snapshot field `{field}` holds {value}, which no game gives")]
+    NonFinite {
+        /// Field name.
+        field: &'static str,
+        /// The first such value, as written.
+        value: String,
+    },
 }
 
 /// Fixed-capacity ring buffer of transitions `(s, a, r, s', terminated)`.
@@ -414,6 +422,20 @@ impl TryFrom<ReplaySnapshot> for ReplayBuffer {
                 });
             }
         }
+        // The game's observations and rewards are finite; a NaN stored here would reach every
+        // TD target it is sampled into.
+        for (field, values) in [
+            ("obs", &s.obs),
+            ("next_obs", &s.next_obs),
+            ("rewards", &s.rewards),
+        ] {
+            if let Some(v) = values.iter().find(|v| !v.is_finite()) {
+                return Err(ReplayError::NonFinite {
+                    field,
+                    value: v.to_string(),
+                });
+            }
+        }
         let mut buffer = ReplayBuffer::new(capacity, obs_dim);
         buffer.len = len;
         buffer.head = s.head;
@@ -533,5 +555,13 @@ mod tests {
         let broken = json.replace("\"head\":1", "\"head\":3");
         let err = serde_json::from_str::<ReplayBuffer>(&broken).unwrap_err();
         assert!(err.to_string().contains("write position 3"), "{err}");
+        // Well-formed, but with a reward no game gives (bincode, as a checkpoint holds it).
+        let mut snapshot: ReplaySnapshot =
+            bincode::deserialize(&bincode::serialize(&buffer).unwrap()).unwrap();
+        snapshot.rewards[0] = f32::NAN;
+        assert_eq!(
+            ReplayBuffer::try_from(snapshot).unwrap_err().to_string(),
+            "replay snapshot field `rewards` holds NaN, which no game gives"
+        );
     }
 }

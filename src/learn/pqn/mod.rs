@@ -400,10 +400,11 @@ impl Learner for Pqn {
         if !cp.rollout.fits(s.envs, s.rollout_steps, net.n_inputs())
             || cp.held.len() != s.envs
             || cp.rollout_steps > s.rollout_steps
-            || cp
-                .held
-                .iter()
-                .any(|h| h.len >= s.decision_interval || usize::from(h.action) >= Action::COUNT)
+            || cp.held.iter().any(|h| {
+                h.len >= s.decision_interval
+                    || usize::from(h.action) >= Action::COUNT
+                    || !h.reward.is_finite()
+            })
         {
             return Err(bad(
                 "the rollout in progress does not fit the settings".into()

@@ -49,7 +49,9 @@ impl Rollout {
         env * (self.steps + 1) + j
     }
 
-    /// Whether these buffers fit the settings (a checkpoint's, say).
+    /// Whether these buffers fit the settings (a checkpoint's, say) and hold what a game gives:
+    /// finite observations, returns and bootstrap values, each discount a power of omega (in
+    /// [0, 1]).
     pub fn fits(&self, envs: usize, steps: usize, obs_dim: usize) -> bool {
         let slots = envs * (steps + 1);
         (self.envs, self.steps, self.obs_dim) == (envs, steps, obs_dim)
@@ -63,6 +65,12 @@ impl Rollout {
                 .actions
                 .iter()
                 .all(|&a| usize::from(a) < crate::sim::Action::COUNT)
+            && self.observations.iter().all(|x| x.is_finite())
+            && self.decisions.iter().all(|d| {
+                d.reward.is_finite()
+                    && (0.0..=1.0).contains(&d.discount)
+                    && d.next_value.is_finite()
+            })
     }
 
     /// Game `env` opens a decision: `action` on `observation`, in the slot after its finished
