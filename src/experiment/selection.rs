@@ -42,6 +42,25 @@ pub struct ValidationRow {
     pub best: bool,
 }
 
+impl ValidationRow {
+    /// Whether a row read back holds what a check can give; the error names the column.
+    fn check(&self) -> Result<(), String> {
+        if !(0.0..=1.0).contains(&self.success_rate) {
+            return Err(format!(
+                "success_rate must be in [0, 1], got {}",
+                self.success_rate
+            ));
+        }
+        if !(self.mean_survival_s.is_finite() && self.mean_survival_s >= 0.0) {
+            return Err(format!(
+                "mean_survival_s must be finite and >= 0, got {}",
+                self.mean_survival_s
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The selection state of a run.
 pub struct Selection {
     config: SelectionConfig,
@@ -68,8 +87,10 @@ impl Selection {
                 message,
             };
             let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
-            for row in reader.deserialize::<ValidationRow>() {
+            for (i, row) in reader.deserialize::<ValidationRow>().enumerate() {
                 let row = row.map_err(|e| bad(e.to_string()))?;
+                row.check()
+                    .map_err(|e| bad(format!("row {}: {e}", i + 1)))?;
                 if row.env_steps <= env_steps {
                     rows.push(row);
                 }
