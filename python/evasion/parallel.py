@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
+from gymnasium import error, spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv as _PzParallelEnv
 
@@ -89,6 +89,9 @@ class ParallelEnv(_PzParallelEnv):
         return self._observations(), {a: {"episode_seed": episode_seed} for a in self.agents}
 
     def step(self, actions: dict[str, Any]):
+        # As the single env refuses it: there is no episode yet.
+        if self._game.episode_seed is None:
+            raise error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         for i, a in enumerate(self._pursuer_names):
             self._pursuer_actions[i] = action_index(actions[a])
         evader_action = action_index(actions.get(EVADER, 0))

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import numpy as np
-from gymnasium import spaces
+from gymnasium import error, spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector import VectorEnv as _GymVectorEnv
 from gymnasium.vector.utils import batch_space
@@ -56,6 +56,7 @@ class VectorEnv(_GymVectorEnv):
         self._terminated = self._batch.terminated
         self._truncated = self._batch.truncated
         self._info = {"outcome": self._batch.outcomes, "_outcome": self._terminated}
+        self._reset_done = False
 
     def reset(
         self,
@@ -74,11 +75,15 @@ class VectorEnv(_GymVectorEnv):
                 raise ValueError(f"seed must be in [0, 2**64 - num_envs], got {seed}")
             seeds = np.arange(self.num_envs, dtype=np.uint64) + np.uint64(seed)
         self._batch.reset(seeds)
+        self._reset_done = True
         self._info["outcome"][:] = 0
         obs = self._obs.copy() if self.copy else self._obs
         return obs, {}
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        # As the single env (and gymnasium.make's order enforcing) refuses it: no episodes yet.
+        if not self._reset_done:
+            raise error.ResetNeeded("Cannot call env.step() before calling env.reset()")
         self._batch.step(action_array(actions))
         if self.copy:
             info = {k: v.copy() for k, v in self._info.items()}

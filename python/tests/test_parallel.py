@@ -102,3 +102,15 @@ def test_a_float_action_is_refused():
     actions["pursuer_1"] = 1.5
     with pytest.raises(TypeError, match="action must be an integer in 0..5, got 1.5"):
         env.step(actions)
+
+
+def test_step_before_reset_is_refused_as_the_single_env_refuses_it():
+    import gymnasium
+
+    env = evasion.parallel_env("slow-3")
+    actions = {a: 0 for a in env.possible_agents}
+    with pytest.raises(gymnasium.error.ResetNeeded, match="before calling env.reset"):
+        env.step(actions)
+    env.reset(seed=0)
+    obs, *_ = env.step(actions)
+    assert set(obs) == set(env.possible_agents)

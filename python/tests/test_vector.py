@@ -121,3 +121,11 @@ def test_list_seeds_and_bad_input():
         venv.step([0, 1])
     with pytest.raises(ValueError, match="num_envs must be >= 1"):
         evasion.VectorEnv("slow-3", num_envs=0)
+
+
+def test_step_before_reset_is_refused_as_the_single_env_refuses_it():
+    venv = evasion.VectorEnv("slow-3", num_envs=4)
+    with pytest.raises(gymnasium.error.ResetNeeded, match="before calling env.reset"):
+        venv.step(np.zeros(4, np.int64))
+    venv.reset(seed=0)
+    assert venv.step(np.zeros(4, np.int64))[0].shape == (4, 18)
