@@ -2,6 +2,7 @@
 //! it returns. Every behaviour lives in the library, where tests (and bindings) reach it.
 
 mod names;
+mod planning;
 
 use crate::agents::BaselineKind;
 use crate::dashboard::WatchRequest;
@@ -54,6 +55,8 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         mcap: Option<PathBuf>,
     },
+    /// Play one planner setting on training episodes: success and cost per decision.
+    PlannerBudget(planning::PlannerBudgetArgs),
     /// Play every baseline evader on every shipped scenario and print capture rates.
     Calibrate {
         /// Episodes per scenario and evader.
@@ -550,6 +553,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Some(Command::Train(args)) => train(args),
         Some(Command::Eval(args)) => eval(args),
         Some(Command::Compare(args)) => compare(args),
+        Some(Command::PlannerBudget(args)) => planning::planner_budget(args),
         Some(Command::Scenarios) => {
             for name in builtin_names() {
                 let s = Scenario::load(name)?;

@@ -8,6 +8,7 @@ pub mod calibrate;
 pub mod compare;
 pub mod eval;
 pub mod lock;
+pub mod planner_budget;
 pub mod progress;
 pub mod rollout;
 pub mod run;

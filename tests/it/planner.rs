@@ -1,11 +1,12 @@
 //! The planner's decisions allocate nothing once it is built: whole episodes (new-episode
-//! detection, searches with one- and two-segment candidates, committed-plan play) run under a
-//! counting global allocator, in both regimes and with every pursuit strategy.
+//! detection, searches with one- and two-segment candidates or cross-entropy rounds, committed-plan
+//! play, decisions made afresh) run under a counting global allocator, in both regimes, with both
+//! search families and every pursuit strategy.
 
 use crate::support::counting_alloc;
 
 use counting_alloc::count_allocations;
-use evasion::agents::planner::{Planner, PlannerConfig};
+use evasion::agents::planner::{CandidateConfig, Planner, PlannerConfig, SearchFamily};
 use evasion::agents::{ActMode, Agent, Percept};
 use evasion::scenario::{Scenario, StrategyKind};
 use evasion::sim::seeds::train_episode_seed;
@@ -15,19 +16,25 @@ use rand_chacha::ChaCha8Rng;
 
 #[test]
 fn decisions_allocate_nothing() {
-    for (name, strategy) in [
-        ("slow-3", StrategyKind::Voronoi),
-        ("fast-4", StrategyKind::Voronoi),
-        ("slow-4", StrategyKind::Encircle),
-        ("fast-3", StrategyKind::Intercept),
+    for (name, strategy, family) in [
+        ("slow-3", StrategyKind::Voronoi, SearchFamily::Candidates),
+        ("fast-4", StrategyKind::Voronoi, SearchFamily::Shooting),
+        ("slow-4", StrategyKind::Encircle, SearchFamily::Shooting),
+        ("fast-3", StrategyKind::Intercept, SearchFamily::Candidates),
+        ("fast-3", StrategyKind::Pure, SearchFamily::Shooting),
     ] {
         let mut s = Scenario::load(name).unwrap().to_spec();
         s.strategy = strategy;
         let s = s.check("test").unwrap();
         let config = PlannerConfig {
-            horizon: 20,
-            second_hold_steps: vec![3],
-            idle: true,
+            family,
+            horizon: 40,
+            budget: 1500,
+            heavy_budget: 4000,
+            candidates: CandidateConfig {
+                idle: true,
+                ..CandidateConfig::default()
+            },
             ..PlannerConfig::default()
         };
         let mut planner = Planner::new(&s, config).unwrap();
@@ -46,6 +53,10 @@ fn decisions_allocate_nothing() {
                     };
                     let action = planner.act(&percept, ActMode::Greedy, &mut rng);
                     decisions += 1;
+                    if decisions % 17 == 0 {
+                        let start = *env.world();
+                        planner.decide_afresh(env.world(), &start);
+                    }
                     if env.step(action).outcome.is_some() {
                         break;
                     }
@@ -53,6 +64,6 @@ fn decisions_allocate_nothing() {
             }
         });
         assert!(decisions > 100, "{name}: {decisions} decisions");
-        assert_eq!(count, 0, "{name} {strategy:?}: {count} allocations");
+        assert_eq!(count, 0, "{name} {strategy:?} {family:?}: {count} allocations");
     }
 }

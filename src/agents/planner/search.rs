@@ -1,0 +1,78 @@
+//! One search: rolls candidate plans out within a budget of simulated steps and keeps the best.
+//! Both search families feed their candidates through it.
+
+use super::config::PlannerSettings;
+use super::rollout::{score, Plan, Scored, Simulator};
+use crate::sim::{Action, World};
+
+/// The state of one search from the world `now`.
+pub(crate) struct Search<'a> {
+    pub sim: &'a mut Simulator,
+    pub now: World,
+    config: &'a PlannerSettings,
+    budget: u32,
+    /// Simulated steps spent so far.
+    pub cost: u32,
+    /// The best plan so far (ties go to the earlier one).
+    pub best: Option<(Plan, Scored)>,
+    /// For each first action, the best score of a plan that starts with it (`-inf`: none tried).
+    pub by_first_action: [f64; Action::COUNT],
+}
+
+impl<'a> Search<'a> {
+    pub fn new(
+        sim: &'a mut Simulator,
+        config: &'a PlannerSettings,
+        now: World,
+        budget: u32,
+    ) -> Search<'a> {
+        Search {
+            sim,
+            now,
+            config,
+            budget,
+            cost: 0,
+            best: None,
+            by_first_action: [f64::NEG_INFINITY; Action::COUNT],
+        }
+    }
+
+    /// Decisions each rollout looks ahead.
+    pub fn horizon(&self) -> u32 {
+        self.config.horizon
+    }
+
+    /// Nothing more is worth rolling out: the budget is spent or the best plan needs no rival.
+    pub fn done(&self) -> bool {
+        self.cost >= self.budget
+            || self.best.is_some_and(|(_, s)| {
+                s.settles(self.sim.regime, self.config.safe_distance)
+            })
+    }
+
+    /// Rolls `plan` out unless the search is done; returns its score if it was rolled out.
+    pub fn consider(&mut self, plan: Plan) -> Option<Scored> {
+        if self.done() {
+            return None;
+        }
+        Some(self.force(plan))
+    }
+
+    /// Rolls `plan` out whatever the budget says.
+    pub fn force(&mut self, plan: Plan) -> Scored {
+        let now = self.now;
+        let m = self.sim.rollout(&plan, &now, self.config.horizon);
+        self.cost += m.steps;
+        let scored = Scored {
+            score: score(self.sim.regime, &m, self.config),
+            outcome: m.outcome,
+            closest: m.closest,
+        };
+        let first = self.sim.plan_action(&plan, &now).index();
+        self.by_first_action[first] = self.by_first_action[first].max(scored.score);
+        if self.best.is_none_or(|(_, b)| scored.score > b.score) {
+            self.best = Some((plan, scored));
+        }
+        scored
+    }
+}
