@@ -64,6 +64,9 @@ fn decisions_allocate_nothing() {
             }
         });
         assert!(decisions > 100, "{name}: {decisions} decisions");
-        assert_eq!(count, 0, "{name} {strategy:?} {family:?}: {count} allocations");
+        assert_eq!(
+            count, 0,
+            "{name} {strategy:?} {family:?}: {count} allocations"
+        );
     }
 }

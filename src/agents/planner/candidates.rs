@@ -52,9 +52,10 @@ pub(crate) fn search(s: &mut Search<'_>, c: &CandidateConfig, headings: &[Vec2])
                 }
                 for &first in &c.second_after {
                     for &second in &c.second_hold_steps {
-                        let plan = Plan::flee()
-                            .then(now, moves(i), first)
-                            .then(now, moves(j), second);
+                        let plan =
+                            Plan::flee()
+                                .then(now, moves(i), first)
+                                .then(now, moves(j), second);
                         if s.consider(plan).is_none() {
                             return;
                         }

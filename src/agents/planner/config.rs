@@ -222,7 +222,11 @@ impl PlannerConfig {
         ];
         for (key, list, may_be_empty) in lists {
             if list.contains(&0) || (list.is_empty() && !may_be_empty) {
-                let what = if may_be_empty { "values" } else { "a non-empty list of values" };
+                let what = if may_be_empty {
+                    "values"
+                } else {
+                    "a non-empty list of values"
+                };
                 return bad(key, format!("must be {what} >= 1, got {list:?}"));
             }
         }
@@ -248,7 +252,6 @@ impl PlannerConfig {
         }
         Ok(())
     }
-
 }
 
 #[cfg(test)]

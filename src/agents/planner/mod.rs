@@ -387,7 +387,10 @@ mod tests {
             let mut fresh = Planner::new(&s, config.clone()).unwrap();
             let first = fresh.decide_afresh(&state, &start);
             assert!(first.scores[first.action.index()].is_finite());
-            assert!(first.scores.iter().all(|&x| x <= first.scores[first.action.index()]));
+            assert!(first
+                .scores
+                .iter()
+                .all(|&x| x <= first.scores[first.action.index()]));
             // A planner that has played another episode first.
             let mut used = Planner::new(&s, config).unwrap();
             episode(&s, &mut used, 0);
@@ -409,7 +412,11 @@ mod tests {
         let mut a = Planner::new(&s, config.clone()).unwrap();
         let mut b = Planner::new(&s, config).unwrap();
         for i in 0..3 {
-            assert_eq!(episode(&s, &mut a, i), episode(&s, &mut b, i), "episode {i}");
+            assert_eq!(
+                episode(&s, &mut a, i),
+                episode(&s, &mut b, i),
+                "episode {i}"
+            );
         }
     }
 }

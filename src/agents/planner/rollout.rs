@@ -47,7 +47,10 @@ impl Plan {
     /// Appends `how` held for `steps` decisions after the last segment (or from `now`); a plan
     /// already holding `MAX_SEGMENTS` segments is left as it is.
     pub fn then(mut self, now: u32, how: Move, steps: u32) -> Plan {
-        let from = self.len.checked_sub(1).map_or(now, |l| self.segments[l].until);
+        let from = self
+            .len
+            .checked_sub(1)
+            .map_or(now, |l| self.segments[l].until);
         if self.len < MAX_SEGMENTS {
             self.segments[self.len] = Segment {
                 how,
@@ -264,7 +267,10 @@ mod tests {
         let (fast, slow) = (Regime::Fast, Regime::Slow);
         let s = |r, m: Measured| score(r, &m, &c);
         // A capture after 12 steps: -1e9 + 12.
-        assert_eq!(s(fast, measured(Some(Outcome::Captured), 12, 5.0, 0.0)), -1e9 + 12.0);
+        assert_eq!(
+            s(fast, measured(Some(Outcome::Captured), 12, 5.0, 0.0)),
+            -1e9 + 12.0
+        );
         // A timeout with progress -40 m and closest 90 m: -5e8 - 40 + 90.
         assert_eq!(
             s(fast, measured(Some(Outcome::Timeout), 370, 90.0, -40.0)),
@@ -278,7 +284,10 @@ mod tests {
         // Cut by the horizon: progress -10 m + closest 60 m.
         assert_eq!(s(fast, measured(None, 60, 60.0, -10.0)), 50.0);
         // Slow: a survival scores 1e9 + closest, a cut rollout its closest approach.
-        assert_eq!(s(slow, measured(Some(Outcome::Escaped), 400, 210.0, 0.0)), 1e9 + 210.0);
+        assert_eq!(
+            s(slow, measured(Some(Outcome::Escaped), 400, 210.0, 0.0)),
+            1e9 + 210.0
+        );
         assert_eq!(s(slow, measured(None, 60, 75.0, 0.0)), 75.0);
         // The order of the tiers: capture < timeout < cut < escape; later capture less bad;
         // an earlier escape wins whatever its margin.

@@ -45,9 +45,9 @@ impl<'a> Search<'a> {
     /// Nothing more is worth rolling out: the budget is spent or the best plan needs no rival.
     pub fn done(&self) -> bool {
         self.cost >= self.budget
-            || self.best.is_some_and(|(_, s)| {
-                s.settles(self.sim.regime, self.config.safe_distance)
-            })
+            || self
+                .best
+                .is_some_and(|(_, s)| s.settles(self.sim.regime, self.config.safe_distance))
     }
 
     /// Rolls `plan` out unless the search is done; returns its score if it was rolled out.

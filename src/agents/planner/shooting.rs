@@ -77,7 +77,11 @@ impl Shooting {
             let mut plan = Plan::flee();
             for (b, &a) in angles[..blocks].iter().enumerate() {
                 // The first block runs from now to its aligned end.
-                let steps = if b == 0 { (first_block + 1) * len - now } else { len };
+                let steps = if b == 0 {
+                    (first_block + 1) * len - now
+                } else {
+                    len
+                };
                 plan = plan.then(now, Move::Heading(Vec2::from_angle(a)), steps);
             }
             plan
@@ -145,6 +149,9 @@ mod tests {
         let draws: Vec<f64> = (0..n).map(|_| normal(&mut rng)).collect();
         let mean = draws.iter().sum::<f64>() / n as f64;
         let var = draws.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n as f64;
-        assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
+            "{mean} {var}"
+        );
     }
 }
