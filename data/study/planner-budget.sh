@@ -5,7 +5,7 @@
 # time, one thread, so the wall times are the planner's own (they still move with the machine's
 # load; the simulated steps do not).
 #
-#   data/study/planner-budget.sh                 # about an hour on a quiet core
+#   data/study/planner-budget.sh                 # 33 min on one of 2 shared cores
 #   EPISODES=50 data/study/planner-budget.sh     # quicker
 #
 # Writes data/study/results/planner-budget/{points.jsonl,table.md,budget.svg}.

@@ -29,12 +29,24 @@ def curves(points):
 
 
 def ceiling(rows):
-    """The first budget from which 10x (or the largest budget tried, if at least 10x) adds < 0.01."""
-    for p in rows:
-        later = [q for q in rows if q["budget"] >= 10 * p["budget"]]
-        if later and later[0]["success"] - p["success"] < 0.01:
+    """The first budget from which every 10x step of budget tried (this one and each larger one
+    with a point 10x above it) adds less than 0.01; a single flat step followed by a rise is not a
+    ceiling."""
+    steps = tenfold(rows)
+    for k, (p, _) in enumerate(steps):
+        if all(gain < 0.01 for _, gain in steps[k:]):
             return p
     return None
+
+
+def tenfold(rows):
+    """(point, success gained at the first budget at least 10x its own) for each point that has one."""
+    out = []
+    for p in rows:
+        later = [q for q in rows if q["budget"] >= 10 * p["budget"]]
+        if later:
+            out.append((p, later[0]["success"] - p["success"]))
+    return out
 
 
 def table(points):
@@ -49,7 +61,8 @@ def table(points):
     for (s, f), rows in sorted(cs.items()):
         c = ceiling(rows)
         if c is None:
-            print(f"- {s}, {f}: no 10x step of budget adds less than 0.01; the ceiling is not reached.")
+            gains = ", ".join(f"{p['budget']:,}: {'+' if g >= 0 else ''}{g:.3f}" for p, g in tenfold(rows))
+            print(f"- {s}, {f}: the ceiling is not reached (success added by 10x the budget, from {gains}).")
         else:
             print(f"- {s}, {f}: ceiling reached at budget {c['budget']:,} (success {c['success']:.3f}; "
                   f"10x more adds less than 0.01).")

@@ -178,11 +178,12 @@ fn check_key(
 /// Expected cost of a task in microseconds of one core, to balance shards. Rough figures from the
 /// `docs/study.md` ("Training cost"): a DQN env step with its updates about 25 us, a Q-table step about
 /// 1.5 us, a k-means codebook fit about 5 s; a held-out episode about 250 decisions, a decision
-/// about 1 us, the planner's search about 1 ms. Only the ratios matter.
+/// about 1 us, a planner decision about 4 ms (the default's searches averaged over its decisions,
+/// `docs/study.md`, "The planner's budget curves"). Only the ratios matter.
 pub(super) fn expected_cost(task: &Task, eval_episodes: u64) -> u64 {
     const DECISIONS_PER_EPISODE: u64 = 250;
     let per_decision = match task.baseline {
-        Some(BaselineKind::Planner) => 1_000,
+        Some(BaselineKind::Planner) => 4_000,
         _ => 1,
     };
     let eval = eval_episodes * DECISIONS_PER_EPISODE * per_decision;
@@ -349,7 +350,7 @@ mod tests {
         assert_eq!(cost("dqn"), 10_000 * 25 + 20 * 250);
         assert_eq!(cost("qtable-grid"), 15_000 + 20 * 250);
         assert_eq!(cost("flee"), 20 * 250);
-        assert_eq!(cost("planner"), 20 * 250 * 1000);
+        assert_eq!(cost("planner"), 20 * 250 * 4000);
     }
 
     proptest! {
