@@ -1,5 +1,6 @@
-//! What a planner decision costs: one full search (every candidate of the default settings rolled
-//! out) from a mid-episode world, and whole episodes with the default re-plan interval.
+//! What a planner decision costs: one search of the default settings (until its budget is spent or
+//! a plan settles the episode) from a mid-episode world, and whole episodes with the default
+//! re-plan interval.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use evasion::agents::episode::play_episode;
@@ -33,7 +34,8 @@ fn planner(c: &mut Criterion) {
             },
         )
         .unwrap();
-        // The same world every call reads as a new episode, so each call is one full search.
+        // The same world every call reads as a new episode, so each call is one search, with the
+        // heavy budget of an episode's first decisions.
         group.bench_function(format!("search/{name}"), |b| {
             b.iter(|| {
                 let percept = Percept {
