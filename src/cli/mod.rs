@@ -97,6 +97,12 @@ pub enum Command {
         /// Passes over the data after each iteration.
         #[arg(long, default_value_t = crate::learn::distill::DistillConfig::default().epochs)]
         epochs: usize,
+        /// Label each state with the planner's decision made afresh from that state alone.
+        #[arg(long)]
+        stateless: bool,
+        /// Soft targets at this temperature (m; needs --stateless); 0: the chosen action alone.
+        #[arg(long, default_value_t = 0.0)]
+        soft_temperature: f64,
         /// The policy file to write.
         #[arg(long)]
         out: PathBuf,
@@ -587,13 +593,22 @@ pub fn run(cli: Cli) -> Result<()> {
             iterations,
             episodes,
             epochs,
+            stateless,
+            soft_temperature,
             out,
         }) => {
             let s = Scenario::load_with_pursuers(&scenario, pursuers)?;
-            let config = crate::learn::distill::DistillConfig {
+            use crate::learn::distill::{DistillConfig, Expert};
+            let config = DistillConfig {
                 iterations,
                 episodes,
                 epochs,
+                expert: if stateless {
+                    Expert::Stateless
+                } else {
+                    Expert::Stateful
+                },
+                soft_temperature,
                 ..Default::default()
             };
             let policy = crate::learn::distill::distill(&s, &config, seed, &command_line(), |r| {

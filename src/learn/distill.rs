@@ -24,6 +24,18 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+/// Where the labels come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Expert {
+    /// The planner as it plays: it remembers its committed plan, so a label depends on the states
+    /// before this one too.
+    Stateful,
+    /// A decision made afresh from each state alone (`Planner::decide_afresh`): the label is a
+    /// function of the state, which is what a network of the observation can hold.
+    Stateless,
+}
+
 /// Settings of a distillation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -38,6 +50,13 @@ pub struct DistillConfig {
     pub epochs: usize,
     pub batch_size: usize,
     pub learning_rate: f32,
+    /// Who labels the states.
+    pub expert: Expert,
+    /// Soft targets (stateless expert only): each state's target is softmax(score / temperature)
+    /// over the planner's best score of a plan starting with each action (scores in metres within
+    /// a tier, tiers 1e9 apart, so a failing action gets no weight beside a surviving one); 0
+    /// trains on the chosen action alone.
+    pub soft_temperature: f64,
 }
 
 impl Default for DistillConfig {
@@ -49,6 +68,8 @@ impl Default for DistillConfig {
             epochs: 8,
             batch_size: 256,
             learning_rate: 1e-3,
+            expert: Expert::Stateful,
+            soft_temperature: 0.0,
         }
     }
 }
@@ -69,6 +90,21 @@ impl DistillConfig {
             return bad(
                 "learning_rate",
                 format!("must be > 0, got {}", self.learning_rate),
+            );
+        }
+        if !(self.soft_temperature.is_finite() && self.soft_temperature >= 0.0) {
+            return bad(
+                "soft_temperature",
+                format!("must be finite and >= 0, got {}", self.soft_temperature),
+            );
+        }
+        if self.soft_temperature > 0.0 && self.expert != Expert::Stateless {
+            return bad(
+                "soft_temperature",
+                format!(
+                    "needs expert = \"stateless\" (the scores of a decision made afresh), got {}",
+                    self.soft_temperature
+                ),
             );
         }
         if self.hidden.contains(&0) {
@@ -95,11 +131,25 @@ pub struct IterationReport {
     pub loss: f64,
 }
 
-/// The labelled data: observations one after another, and the planner's action for each.
+/// The labelled data: observations one after another, the planner's action for each, and with
+/// soft targets the distribution each is trained towards.
 struct Dataset {
     dim: usize,
     obs: Vec<f32>,
     labels: Vec<u8>,
+    targets: Vec<[f32; Action::COUNT]>,
+}
+
+/// softmax(score / temperature) over the actions; an action no plan started with (`-inf`) gets 0.
+fn soft_target(scores: &[f64; Action::COUNT], temperature: f64) -> [f32; Action::COUNT] {
+    let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut out = [0.0f32; Action::COUNT];
+    let weights = scores.map(|x| ((x - best) / temperature).exp());
+    let sum: f64 = weights.iter().sum();
+    for (o, w) in out.iter_mut().zip(weights) {
+        *o = (w / sum) as f32;
+    }
+    out
 }
 
 /// Distills the planner on `scenario`; `on_iteration` sees each iteration's report. Returns the
@@ -129,6 +179,7 @@ pub fn distill(
         dim,
         obs: Vec::new(),
         labels: Vec::new(),
+        targets: Vec::new(),
     };
     let mut env = Env::new(scenario);
     let mut planner = Planner::with_defaults(scenario);
@@ -141,6 +192,7 @@ pub fn distill(
             let episode_seed = seeds::train_episode_seed(seed, episode);
             episode += 1;
             env.reset(episode_seed);
+            let start = *env.world();
             loop {
                 env.observe(&mut obs);
                 let percept = Percept {
@@ -149,7 +201,17 @@ pub fn distill(
                 };
                 // The planner is asked in every state (it keeps its own start state and re-plans
                 // when the world is not the one it predicted).
-                let expert = planner.act(&percept, ActMode::Greedy, &mut rng);
+                let expert = match config.expert {
+                    Expert::Stateful => planner.act(&percept, ActMode::Greedy, &mut rng),
+                    Expert::Stateless => {
+                        let decision = planner.decide_afresh(env.world(), &start);
+                        if config.soft_temperature > 0.0 {
+                            data.targets
+                                .push(soft_target(&decision.scores, config.soft_temperature));
+                        }
+                        decision.action
+                    }
+                };
                 data.obs.extend_from_slice(&obs);
                 data.labels.push(expert.index() as u8);
                 let action = if iteration == 0 {
@@ -224,11 +286,18 @@ fn train(
                     d_logits[(a, j)] = e;
                     sum += e;
                 }
+                // The target: the soft distribution if there is one, else the chosen action.
                 let y = data.labels[i] as usize;
-                total += f64::from(sum.ln() - (logits[(y, j)] - max));
+                let mut target = [0.0f32; Action::COUNT];
+                match data.targets.get(i) {
+                    Some(t) => target = *t,
+                    None => target[y] = 1.0,
+                }
                 for a in 0..Action::COUNT {
+                    let log_p = logits[(a, j)] - max - sum.ln();
+                    total -= f64::from(target[a] * log_p);
                     let p = d_logits[(a, j)] / sum;
-                    d_logits[(a, j)] = (p - f32::from(u8::from(a == y))) / n as f32;
+                    d_logits[(a, j)] = (p - target[a]) / n as f32;
                 }
             }
             count += n;
@@ -280,5 +349,44 @@ mod tests {
         .validate()
         .unwrap_err()
         .contains("distill.episodes"));
+    }
+
+    /// Worked by hand: scores 0, -10 and -inf m at temperature 10 give weights 1, e^-1 and 0.
+    #[test]
+    fn soft_targets_weigh_actions_by_their_scores() {
+        let ninf = f64::NEG_INFINITY;
+        let t = soft_target(&[0.0, -10.0, ninf, ninf, -1e9], 10.0);
+        let e = (-1.0f64).exp();
+        assert!((f64::from(t[0]) - 1.0 / (1.0 + e)).abs() < 1e-6, "{t:?}");
+        assert!((f64::from(t[1]) - e / (1.0 + e)).abs() < 1e-6, "{t:?}");
+        assert_eq!(&t[2..], &[0.0, 0.0, 0.0]);
+    }
+
+    /// The stateless expert with soft targets: a short run agrees with its labels better than
+    /// chance, replays bit for bit, and soft targets without it are refused.
+    #[test]
+    fn a_stateless_soft_distillation_learns_and_is_deterministic() {
+        let s = Scenario::load("slow-3").unwrap();
+        let config = DistillConfig {
+            iterations: 2,
+            episodes: 1,
+            epochs: 4,
+            expert: Expert::Stateless,
+            soft_temperature: 20.0,
+            ..DistillConfig::default()
+        };
+        let mut reports = Vec::new();
+        let a = distill(&s, &config, 3, "test", |r| reports.push(*r)).unwrap();
+        assert!(reports[1].samples > reports[0].samples);
+        assert!(reports[1].agreement > 0.3, "{reports:?}");
+        let b = distill(&s, &config, 3, "test", |_| {}).unwrap();
+        assert_eq!(a.to_bytes(), b.to_bytes());
+        let err = DistillConfig {
+            soft_temperature: 5.0,
+            ..DistillConfig::default()
+        }
+        .validate()
+        .unwrap_err();
+        assert!(err.contains("distill.soft_temperature"), "{err}");
     }
 }
