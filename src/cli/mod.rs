@@ -2,6 +2,7 @@
 //! it returns. Every behaviour lives in the library, where tests (and bindings) reach it.
 
 mod names;
+mod planning;
 
 use crate::agents::BaselineKind;
 use crate::dashboard::WatchRequest;
@@ -54,6 +55,8 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         mcap: Option<PathBuf>,
     },
+    /// Play one planner setting on training episodes: success and cost per decision.
+    PlannerBudget(planning::PlannerBudgetArgs),
     /// Play every baseline evader on every shipped scenario and print capture rates.
     Calibrate {
         /// Episodes per scenario and evader.
@@ -94,6 +97,12 @@ pub enum Command {
         /// Passes over the data after each iteration.
         #[arg(long, default_value_t = crate::learn::distill::DistillConfig::default().epochs)]
         epochs: usize,
+        /// Label each state with the planner's decision made afresh from that state alone.
+        #[arg(long)]
+        stateless: bool,
+        /// Soft targets at this temperature (m; needs --stateless); 0: the chosen action alone.
+        #[arg(long, default_value_t = 0.0)]
+        soft_temperature: f64,
         /// The policy file to write.
         #[arg(long)]
         out: PathBuf,
@@ -550,6 +559,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Some(Command::Train(args)) => train(args),
         Some(Command::Eval(args)) => eval(args),
         Some(Command::Compare(args)) => compare(args),
+        Some(Command::PlannerBudget(args)) => planning::planner_budget(args),
         Some(Command::Scenarios) => {
             for name in builtin_names() {
                 let s = Scenario::load(name)?;
@@ -583,13 +593,22 @@ pub fn run(cli: Cli) -> Result<()> {
             iterations,
             episodes,
             epochs,
+            stateless,
+            soft_temperature,
             out,
         }) => {
             let s = Scenario::load_with_pursuers(&scenario, pursuers)?;
-            let config = crate::learn::distill::DistillConfig {
+            use crate::learn::distill::{DistillConfig, Expert};
+            let config = DistillConfig {
                 iterations,
                 episodes,
                 epochs,
+                expert: if stateless {
+                    Expert::Stateless
+                } else {
+                    Expert::Stateful
+                },
+                soft_temperature,
                 ..Default::default()
             };
             let policy = crate::learn::distill::distill(&s, &config, seed, &command_line(), |r| {
