@@ -109,7 +109,10 @@ impl ObservationSpec {
         let pursuers = world.pursuers();
         for (slots, &i) in pursuers_out.chunks_exact_mut(4).zip(&order[..n]) {
             let p = &pursuers[i];
-            put_all(slots, &self.pursuer_entries(scales, p.pos, p.vel, e.pos, e.vel));
+            put_all(
+                slots,
+                &self.pursuer_entries(scales, p.pos, p.vel, e.pos, e.vel),
+            );
         }
         let rest = if self.start_margin {
             let (margins, rest) = rest.split_at_mut(n);

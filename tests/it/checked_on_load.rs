@@ -3,9 +3,10 @@
 //! key and the value (`docs/formats.md`, "Checked on load"). `damaged_inputs` covers bytes that
 //! do not decode; these are bytes that do, re-signed after the edit where the file is framed.
 
+use crate::support::stop_at::StopAt;
 use evasion::agents::policy::PolicyFile;
 use evasion::experiment::compare::AgentSpec;
-use evasion::experiment::progress::{Progress, RunObserver, Silent};
+use evasion::experiment::progress::Silent;
 use evasion::experiment::run::{self, RunConfig, RunOutcome, RunRequest};
 use evasion::learn::presets::{LearnerConfig, LearnerKind, Preset};
 use evasion::learn::registry::agent_from_policy;
@@ -14,7 +15,7 @@ use evasion::scenario::Scenario;
 use evasion::{BaselineKind, CompareSpec};
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 fn shipped(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(name)
@@ -101,20 +102,6 @@ fn pqn_policy_settings_are_checked() {
         err,
         "p.bin could not be decoded: pqn.decision_interval must be in 1..=1000, got 0"
     );
-}
-
-/// Raises the stop flag once the run has taken `at` env steps, as Ctrl-C would.
-struct StopAt<'a> {
-    flag: &'a AtomicBool,
-    at: u64,
-}
-
-impl RunObserver for StopAt<'_> {
-    fn progress(&mut self, p: &Progress) {
-        if p.env_steps >= self.at {
-            self.flag.store(true, Ordering::Relaxed);
-        }
-    }
 }
 
 /// The Q-table run every run-folder case starts from: slow-3, the paper's settings (one game,

@@ -9,8 +9,9 @@
 //! the README's "Reliability" section quotes them.
 
 use crate::support::cli::BIN;
+use crate::support::stop_at::StopAt;
 use evasion::agents::policy::PolicyFile;
-use evasion::experiment::progress::{Progress, RunObserver, Silent};
+use evasion::experiment::progress::Silent;
 use evasion::experiment::run::{self, Checkpoint, RunConfig, RunOutcome, RunRequest};
 use evasion::learn::presets::{LearnerKind, Preset};
 use evasion::learn::registry::agent_from_policy;
@@ -22,7 +23,7 @@ use std::fs;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 /// Truncations tried at every length up to here; beyond it, a sample.
 const EVERY_LENGTH_UP_TO: usize = 4096;
@@ -219,20 +220,6 @@ fn damaged_pqn_policies_are_refused() {
 fn damaged_qtable_policies_are_refused() {
     // The k-means Q-table (the grid one is 0.8 MB of the same frame).
     policy_case("policies/fast-3-qtable.bin", "fast-3", 2);
-}
-
-/// Raises the stop flag once the run has passed `at` env steps, as Ctrl-C would.
-struct StopAt<'a> {
-    flag: &'a AtomicBool,
-    at: u64,
-}
-
-impl RunObserver for StopAt<'_> {
-    fn progress(&mut self, p: &Progress) {
-        if p.env_steps >= self.at {
-            self.flag.store(true, Ordering::Relaxed);
-        }
-    }
 }
 
 /// A DQN run on slow-3 stopped after about 1200 env steps (checkpoints every 500), as Ctrl-C

@@ -3,25 +3,12 @@
 //! continued ends with the same metrics and policy bytes as the same run uninterrupted.
 
 use crate::support::cli::metrics_without_wall;
-use evasion::experiment::progress::{Progress, RunObserver, Silent};
+use crate::support::stop_at::StopAt;
+use evasion::experiment::progress::Silent;
 use evasion::experiment::run::{self, DiscretizerKind, RunOutcome, RunRequest};
 use evasion::learn::presets::LearnerKind;
 use std::fs;
-use std::sync::atomic::{AtomicBool, Ordering};
-
-/// Raises the stop flag once the run has passed `at` env steps, as Ctrl-C would.
-struct StopAt<'a> {
-    flag: &'a AtomicBool,
-    at: u64,
-}
-
-impl RunObserver for StopAt<'_> {
-    fn progress(&mut self, p: &Progress) {
-        if p.env_steps >= self.at {
-            self.flag.store(true, Ordering::Relaxed);
-        }
-    }
-}
+use std::sync::atomic::AtomicBool;
 
 fn check_resume(request: RunRequest, stops: &[u64]) {
     let tmp = tempfile::tempdir().unwrap();

@@ -3,3 +3,4 @@
 pub mod cli;
 pub mod counting_alloc;
 pub mod held_play;
+pub mod stop_at;
