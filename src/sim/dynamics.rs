@@ -78,8 +78,8 @@ fn wall<N: Real>(pos: &mut N, vel: &mut N, half_width: f64) {
 }
 
 impl Dynamics for PointMass {
-    // Inlined into the game's step, as the separate scalar code was: the call and the spilling
-    // around it are a tenth of a lone step's instructions (docs/performance.md).
+    // Inlined into the game's step, as the separate scalar code was: it runs for every agent on
+    // every step of a lone game (docs/performance.md, "Instructions per step").
     #[inline]
     fn advance(&self, agent: &mut AgentState, drive: Vec2, dt: f64, half_width: f64) {
         self.step(&mut agent.pos, &mut agent.vel, drive, dt, half_width);

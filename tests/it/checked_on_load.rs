@@ -3,11 +3,11 @@
 //! key and the value (`docs/formats.md`, "Checked on load"). `damaged_inputs` covers bytes that
 //! do not decode; these are bytes that do, re-signed after the edit where the file is framed.
 
-use crate::support::stop_at::StopAt;
+use crate::support::stop_at::interrupted_at;
 use evasion::agents::policy::PolicyFile;
 use evasion::experiment::compare::AgentSpec;
 use evasion::experiment::progress::Silent;
-use evasion::experiment::run::{self, RunConfig, RunOutcome, RunRequest};
+use evasion::experiment::run::{self, RunConfig, RunRequest};
 use evasion::learn::presets::{LearnerConfig, LearnerKind, Preset};
 use evasion::learn::registry::agent_from_policy;
 use evasion::persist::codec;
@@ -127,18 +127,7 @@ fn qtable_run_with(dir: &Path, config: Option<PathBuf>) {
     .resolve()
     .unwrap();
     assert_eq!(config.learner.qtable.decision_interval, 1);
-    run::create_run(dir, &config).unwrap();
-    let flag = AtomicBool::new(false);
-    let outcome = run::train(
-        dir,
-        &mut StopAt {
-            flag: &flag,
-            at: 1200,
-        },
-        &flag,
-    )
-    .unwrap();
-    assert!(matches!(outcome, RunOutcome::Interrupted { .. }));
+    interrupted_at(dir, &config, 1200);
 }
 
 /// `checkpoint.bin` of `dir` with the f64 at `from_end` bytes before the body's end replaced by

@@ -9,10 +9,10 @@
 //! the README's "Reliability" section quotes them.
 
 use crate::support::cli::BIN;
-use crate::support::stop_at::StopAt;
+use crate::support::stop_at::interrupted_at;
 use evasion::agents::policy::PolicyFile;
 use evasion::experiment::progress::Silent;
-use evasion::experiment::run::{self, Checkpoint, RunConfig, RunOutcome, RunRequest};
+use evasion::experiment::run::{self, Checkpoint, RunConfig, RunRequest};
 use evasion::learn::presets::{LearnerKind, Preset};
 use evasion::learn::registry::agent_from_policy;
 use evasion::persist::codec::PREAMBLE;
@@ -250,18 +250,7 @@ fn interrupted_run_of(dir: &Path, agent: LearnerKind) {
     }
     .resolve()
     .unwrap();
-    run::create_run(dir, &config).unwrap();
-    let flag = AtomicBool::new(false);
-    let outcome = run::train(
-        dir,
-        &mut StopAt {
-            flag: &flag,
-            at: 1200,
-        },
-        &flag,
-    )
-    .unwrap();
-    assert!(matches!(outcome, RunOutcome::Interrupted { .. }));
+    interrupted_at(dir, &config, 1200);
 }
 
 /// Copies the files of run folder `from` into `to` (created), as a fresh copy for one case.
