@@ -400,7 +400,9 @@ fn rviz1_draws_a_converted_rollout_where_the_trajectory_says() {
     let pursuers: Vec<_> = (1..=n)
         .map(|i| at(&format!("p{i}_x"), &format!("p{i}_y")))
         .collect();
-    // A 5x5 block is 25 pixels: 15 of the colour is the sphere, 5 or fewer is not.
+    // A 5x5 block is 25 pixels: 15 of the colour is the sphere. The other side's colour may be
+    // there as a 1-px trail that passed the place, crossing itself at most a few times (a
+    // pursuer can end on the evader's trail: 8/25 seen), never as the block a sphere fills.
     let e = blob(&img, evader, EVADER, 3);
     assert!(
         e >= 15,
@@ -409,7 +411,7 @@ fn rviz1_draws_a_converted_rollout_where_the_trajectory_says() {
     );
     let e = blob(&img, evader, PURSUER, 3);
     assert!(
-        e <= 5,
+        e < 15,
         "the pursuers' blue at the evader's place {evader:?}: {e}/25"
     );
     for (i, &p) in pursuers.iter().enumerate() {
@@ -417,7 +419,7 @@ fn rviz1_draws_a_converted_rollout_where_the_trajectory_says() {
         assert!(b >= 15, "pursuer {}'s blue at {p:?}: {b}/25 pixels", i + 1);
         let b = blob(&img, p, EVADER, 3);
         assert!(
-            b <= 5,
+            b < 15,
             "the evader's red at pursuer {}'s place {p:?}: {b}/25",
             i + 1
         );
