@@ -1,7 +1,7 @@
 //! The whole training loop of each learner on slow-3 with the tuned preset: env steps, actions,
 //! learning and updates, env steps per second. `dqn`: one environment, a replay update every 4
 //! env steps; `pqn`: 128 games on the batched core, one batched forward pass a step and an update
-//! per rollout; `qtable` on one game and `qtable-envs128` on 128 batched games; `*-threads2`: the
+//! per rollout; `qtable` on one game and `qtable-envs128` on 128 batched games (`-envs1024` on 1024); `*-threads2`: the
 //! batched simulator on two threads. `*-paper`: the
 //! learners' first defaults (the DQN's `dqn-envs8` collects from eight environments).
 
@@ -22,6 +22,8 @@ fn train_loop(c: &mut Criterion) {
     batched_table.qtable.envs = 128;
     let mut batched_table_2 = batched_table.clone();
     batched_table_2.qtable.threads = 2;
+    let mut wide_table_2 = batched_table_2.clone();
+    wide_table_2.qtable.envs = 1024;
     let mut pqn_2 = tuned.clone();
     pqn_2.pqn.threads = 2;
     let mut paper = LearnerConfig::default();
@@ -37,6 +39,11 @@ fn train_loop(c: &mut Criterion) {
             "qtable-envs128-threads2",
             LearnerKind::Qtable,
             &batched_table_2,
+        ),
+        (
+            "qtable-envs1024-threads2",
+            LearnerKind::Qtable,
+            &wide_table_2,
         ),
         ("pqn-threads2", LearnerKind::Pqn, &pqn_2),
         ("dqn-paper", LearnerKind::Dqn, &paper),

@@ -10,8 +10,9 @@
 //! Env `i` reset with seed `s_i` plays the episodes `seeds::stream_episode_seed(s_i, 0, 1, ...)`,
 //! the same as one [`Env`] reset with those seeds in turn. With `threads > 1` the envs are split
 //! into up to that many contiguous chunks (of whole lane groups for point-mass games, see
-//! [`Games`]) stepped on a private rayon pool; the results do not depend on the thread count,
-//! since each env only touches its own state and rows.
+//! [`Games`]): the calling thread steps the first chunk and a private rayon pool of `threads - 1`
+//! the others; the results do not depend on the thread count, since each env only touches its own
+//! state and rows.
 
 use super::block::{Block, Stepped, Workspace};
 use super::dynamics::PointMass;
@@ -23,7 +24,6 @@ use super::rules::Rules;
 use super::world::{Outcome, World};
 use crate::scenario::{PhaseWeights, Scenario};
 use crate::sim::seeds::stream_episode_seed;
-use rayon::prelude::*;
 
 /// An outcome as one byte, for the batched `outcome` buffer: 0 while the episode runs.
 pub fn outcome_code(outcome: Option<Outcome>) -> u8 {
@@ -200,7 +200,7 @@ impl BatchEnv {
         let threads = threads.min(num_envs.div_ceil(games.unit()));
         let pool = (threads > 1).then(|| {
             rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
+                .num_threads(threads - 1)
                 .build()
                 .expect("a rayon pool for the batch")
         });
@@ -375,7 +375,8 @@ impl BatchEnv {
     }
 
     /// Steps every env with its action (ignored by an env that resets on this step) and writes the
-    /// results into `out`. Allocation-free.
+    /// results into `out`. Allocation-free on one thread; on several, the pool's job for each
+    /// chunk past the first is one small record (rayon's `spawn`), once per call.
     pub fn step(&mut self, actions: &[Action], out: BatchOutput<'_>) {
         let (n, size) = (self.num_envs, self.observation_size);
         assert_eq!(actions.len(), n, "one action per env");
@@ -394,18 +395,20 @@ impl BatchEnv {
             }
             return;
         };
-        // Contiguous chunks of whole units (lane groups, or robot games), one per thread.
+        // Contiguous chunks of whole units (lane groups, or robot games), one per thread: the
+        // calling thread steps the first while the pool's threads step the others, so a round
+        // waits for no wake-up of its own.
         let unit = self.games.unit();
         let units_per_thread = n.div_ceil(unit).div_ceil(self.threads);
         let envs = units_per_thread * unit;
         let chunks = out
             .observations
-            .par_chunks_mut(envs * size)
-            .zip(out.rewards.par_chunks_mut(envs))
-            .zip(out.terminated.par_chunks_mut(envs))
-            .zip(out.truncated.par_chunks_mut(envs))
-            .zip(out.outcomes.par_chunks_mut(envs))
-            .zip(actions.par_chunks(envs))
+            .chunks_mut(envs * size)
+            .zip(out.rewards.chunks_mut(envs))
+            .zip(out.terminated.chunks_mut(envs))
+            .zip(out.truncated.chunks_mut(envs))
+            .zip(out.outcomes.chunks_mut(envs))
+            .zip(actions.chunks(envs))
             .map(
                 |(((((observations, rewards), terminated), truncated), outcomes), actions)| {
                     let out = BatchOutput {
@@ -418,16 +421,33 @@ impl BatchEnv {
                     (actions, out)
                 },
             );
-        pool.install(|| match &mut self.games {
-            Games::Blocks(groups) => groups
-                .par_chunks_mut(units_per_thread)
-                .zip(chunks)
-                .for_each(|(groups, (actions, out))| job.step_lanes(groups, actions, out)),
-            Games::Robots(slots) => slots
-                .par_chunks_mut(envs)
-                .zip(chunks)
-                .for_each(|(slots, (actions, out))| job.step_robots(slots, actions, out)),
-        });
+        let job = &job;
+        match &mut self.games {
+            Games::Blocks(groups) => {
+                let mut work = groups.chunks_mut(units_per_thread).zip(chunks);
+                let first = work.next();
+                pool.in_place_scope(|s| {
+                    for (groups, (actions, out)) in work {
+                        s.spawn(move |_| job.step_lanes(groups, actions, out));
+                    }
+                    if let Some((groups, (actions, out))) = first {
+                        job.step_lanes(groups, actions, out);
+                    }
+                });
+            }
+            Games::Robots(slots) => {
+                let mut work = slots.chunks_mut(envs).zip(chunks);
+                let first = work.next();
+                pool.in_place_scope(|s| {
+                    for (slots, (actions, out)) in work {
+                        s.spawn(move |_| job.step_robots(slots, actions, out));
+                    }
+                    if let Some((slots, (actions, out))) = first {
+                        job.step_robots(slots, actions, out);
+                    }
+                });
+            }
+        }
     }
 }
 

@@ -92,6 +92,28 @@ impl Games {
         }
     }
 
+    /// Starts environment `i`'s next episode from `seed` mid-round, its first observation into
+    /// the batch's buffer, where the environments that have had their turn keep theirs.
+    pub(super) fn restart_in_round(&mut self, i: usize, seed: u64) {
+        if let Games::Batch {
+            batch,
+            observations,
+            ..
+        } = self
+        {
+            let n = batch.observation_size();
+            batch.reset_env(i, seed, &mut observations[i * n..(i + 1) * n]);
+        }
+    }
+
+    /// At a round's end, when the batch's buffer holds every environment's current observation:
+    /// makes it `obs`, and `obs`'s old rows the buffer the next round's step writes over.
+    pub(super) fn swap_observations(&mut self, obs: &mut Vec<f32>) {
+        if let Games::Batch { observations, .. } = self {
+            std::mem::swap(observations, obs);
+        }
+    }
+
     /// Game `i`'s reward and outcome in the round [`Games::step_round`] stepped.
     pub(super) fn round_result(&self, i: usize) -> (f64, Option<Outcome>) {
         match self {

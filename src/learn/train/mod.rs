@@ -308,7 +308,9 @@ pub struct Trainer {
     pub learner: Box<dyn Learner>,
     pub state: TrainerState,
     /// Every environment's current observation, end to end (environment i's at `i * n..`), as
-    /// [`Learner::act_envs`] reads them.
+    /// [`Learner::act_envs`] reads them. With a batch, mid-round, the environments that have had
+    /// their turn (before `state.next_env`) hold theirs in the batch's own buffer instead, which
+    /// the round's last step swaps in whole: no row is copied per step.
     obs: Vec<f32>,
     next_obs: Vec<f32>,
 }
@@ -521,7 +523,9 @@ impl Trainer {
             },
             &mut self.state.rng,
         );
-        obs.copy_from_slice(next_obs); // obs = next_obs
+        if let Games::One(_) = self.games {
+            obs.copy_from_slice(next_obs); // obs = next_obs
+        }
         let s = &mut self.state;
         s.env_steps += 1;
         let episode = &mut s.in_progress[i];
@@ -553,7 +557,13 @@ impl Trainer {
         self.games
             .world_into(i, &mut self.state.in_progress[i].world);
         // (i + 1) % k without a division per step.
-        self.state.next_env = if i + 1 == k { 0 } else { i + 1 };
+        self.state.next_env = if i + 1 == k {
+            // Every row of the batch's buffer is now its env's observation: the next round's.
+            self.games.swap_observations(&mut self.obs);
+            0
+        } else {
+            i + 1
+        };
         event
     }
 
@@ -594,8 +604,12 @@ impl Trainer {
         let episode_seed = train_episode_seed(s.run_seed, s.episodes_started);
         s.episodes_started += 1;
         let n = self.next_obs.len();
-        let row = &mut self.obs[env * n..(env + 1) * n];
-        self.games.start(env, episode_seed, None, row);
+        match self.games {
+            Games::One(_) => self
+                .games
+                .start(env, episode_seed, None, &mut self.obs[..n]),
+            Games::Batch { .. } => self.games.restart_in_round(env, episode_seed),
+        }
         s.in_progress[env] = EnvEpisode::start(self.games.world(env), episode_seed);
     }
 }

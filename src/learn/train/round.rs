@@ -44,6 +44,9 @@ impl Trainer {
                 else {
                     unreachable!("a batch, checked above")
                 };
+                // Environments before `j` have had their turn: their observation lives in the
+                // batch's buffer until the round's end (`Trainer::obs`).
+                observations[..j * n].copy_from_slice(&self.obs[..j * n]);
                 for (k, i) in (j..self.state.envs()).enumerate() {
                     let row = &mut observations[i * n..(i + 1) * n];
                     let seed = self.state.in_progress[i].episode_seed;
@@ -56,12 +59,16 @@ impl Trainer {
             }
             None => {
                 self.games.step_round(&self.state.round_actions);
-                // Environments before `j` had had their turn: put them back as they were.
+                // Environments before `j` had had their turn: put them back as they were, their
+                // observation where a mid-round one lives (`Trainer::obs`).
                 let mut row = vec![0.0; n];
                 for i in 0..j {
                     let episode = &self.state.in_progress[i];
                     let world = (episode.world.step > 0).then_some(episode.world);
                     self.games.start(i, episode.episode_seed, world, &mut row);
+                    if let Games::Batch { observations, .. } = &mut self.games {
+                        observations[i * n..(i + 1) * n].copy_from_slice(&row);
+                    }
                 }
             }
         }
