@@ -11,8 +11,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
-# The budget fixed in advance: the tuned preset's step size decays to 0 over 30M env steps.
-STEPS=${STEPS:-30000000}
+# The budgets fixed in advance: the slow scenarios 30M env steps (the tuned preset's step size
+# decays to 0 over 30M); the fast ones 100M with the decay stretched to match
+# (data/study/pqn-fast-100m.toml), chosen on training seeds (docs/study.md, "PQN").
+SLOW_STEPS=${SLOW_STEPS:-30000000}
+FAST_STEPS=${FAST_STEPS:-100000000}
+FAST_CONFIG=data/study/pqn-fast-100m.toml
 SEED=${SEED:-1}        # fixed in advance: no seed is picked on held-out results
 EPISODES=${EPISODES:-1000}
 BASE=${BASE:-2000000}
@@ -25,11 +29,15 @@ cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$work" "$out"
 start=$(date +%s)
-printf '%s\n' "${scenarios[@]}" | xargs -P 2 -I{} sh -c '
-  dir='"$work"'/{}
-  if [ ! -f "$dir/policy.bin" ] || ! grep -q "^steps = '"$STEPS"'$" "$dir/config.toml"; then
+# How each scenario is trained: its budget and, for the fast ones, the config stretching the decay.
+steps_of() { case $1 in fast-*) echo "$FAST_STEPS" ;; *) echo "$SLOW_STEPS" ;; esac; }
+config_of() { case $1 in fast-*) echo "--config $FAST_CONFIG" ;; *) echo "" ;; esac; }
+for s in "${scenarios[@]}"; do echo "$s $(steps_of "$s") $(config_of "$s")"; done | xargs -P 2 -L 1 sh -c '
+  scenario=$0 steps=$1; shift
+  dir='"$work"'/$scenario
+  if [ ! -f "$dir/policy.bin" ] || ! grep -q "^steps = $steps$" "$dir/config.toml"; then
     rm -rf "$dir"
-    '"$bin"' train --scenario {} --agent pqn --preset tuned --seed '"$SEED"' --steps '"$STEPS"' --out "$dir" --quiet >/dev/null
+    '"$bin"' train --scenario "$scenario" --agent pqn --preset tuned --seed '"$SEED"' --steps "$steps" "$@" --out "$dir" --quiet >/dev/null
   fi'
 train_s=$(( $(date +%s) - start ))
 
@@ -47,12 +55,12 @@ rate() { python3 -c 'import json,sys; d=json.load(sys.stdin); print("%.3f [%.3f,
     cat > "policies/$s-pqn.json" <<JSON
 {
   "policy": "policies/$s-pqn.bin",
-  "trained_by": "evasion train --scenario $s --agent pqn --preset tuned --seed $SEED --steps $STEPS",
+  "trained_by": "evasion train --scenario $s --agent pqn --preset tuned --seed $SEED --steps $(steps_of "$s")$(c=$(config_of "$s"); [ -n "$c" ] && echo " $c")",
   "scenario_trained_on": "$s",
   "agent": "pqn",
   "preset": "tuned",
   "seed": $SEED,
-  "env_steps": $STEPS,
+  "env_steps": $(steps_of "$s"),
   "code_version": "$version",
   "selected_by": "seed fixed in advance; within the run, the best of the snapshots validated on validation episodes (its validation.csv)",
   "evaluation": $pqn
@@ -61,7 +69,7 @@ JSON
   done
   echo
   echo "Success rate [95% Wilson interval] over $EPISODES held-out episodes (seed base $BASE); one"
-  echo "training run per cell (seed $SEED, $STEPS env steps). This invocation trained the runs missing from"
+  echo "training run per cell (seed $SEED; $SLOW_STEPS env steps on slow, $FAST_STEPS on fast with $FAST_CONFIG). This invocation trained the runs missing from"
   echo "$work in ${train_s} s, two at a time on $(nproc) cores; total $(( $(date +%s) - start )) s. Code $version."
 } > "$out/table.md"
 cat "$out/table.md"
