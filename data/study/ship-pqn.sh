@@ -31,8 +31,9 @@ mkdir -p "$work" "$out"
 start=$(date +%s)
 # How each scenario is trained: its budget and, for the fast ones, the config stretching the decay.
 steps_of() { case $1 in fast-*) echo "$FAST_STEPS" ;; *) echo "$SLOW_STEPS" ;; esac; }
-config_of() { case $1 in fast-*) echo "--config $FAST_CONFIG" ;; *) echo "" ;; esac; }
-for s in "${scenarios[@]}"; do echo "$s $(steps_of "$s") $(config_of "$s")"; done | xargs -P 2 -L 1 sh -c '
+config_of() { case $1 in fast-*) echo " --config $FAST_CONFIG" ;; *) echo "" ;; esac; }
+# One line per run with no trailing blank (xargs -L would join the next line to it).
+for s in "${scenarios[@]}"; do echo "$s $(steps_of "$s")$(config_of "$s")"; done | xargs -P 2 -L 1 sh -c '
   scenario=$0 steps=$1; shift
   dir='"$work"'/$scenario
   if [ ! -f "$dir/policy.bin" ] || ! grep -q "^steps = $steps$" "$dir/config.toml"; then
@@ -55,7 +56,7 @@ rate() { python3 -c 'import json,sys; d=json.load(sys.stdin); print("%.3f [%.3f,
     cat > "policies/$s-pqn.json" <<JSON
 {
   "policy": "policies/$s-pqn.bin",
-  "trained_by": "evasion train --scenario $s --agent pqn --preset tuned --seed $SEED --steps $(steps_of "$s")$(c=$(config_of "$s"); [ -n "$c" ] && echo " $c")",
+  "trained_by": "evasion train --scenario $s --agent pqn --preset tuned --seed $SEED --steps $(steps_of "$s")$(config_of "$s")",
   "scenario_trained_on": "$s",
   "agent": "pqn",
   "preset": "tuned",
