@@ -103,6 +103,10 @@ pub enum Command {
         /// Soft targets at this temperature (m; needs --stateless); 0: the chosen action alone.
         #[arg(long, default_value_t = 0.0)]
         soft_temperature: f64,
+        /// Threads that play and label the episodes (default: all cores); the result does not
+        /// depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
         /// The policy file to write.
         #[arg(long)]
         out: PathBuf,
@@ -595,6 +599,7 @@ pub fn run(cli: Cli) -> Result<()> {
             epochs,
             stateless,
             soft_temperature,
+            threads,
             out,
         }) => {
             let s = Scenario::load_with_pursuers(&scenario, pursuers)?;
@@ -609,6 +614,8 @@ pub fn run(cli: Cli) -> Result<()> {
                     Expert::Stateful
                 },
                 soft_temperature,
+                threads: threads
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
                 ..Default::default()
             };
             let policy = crate::learn::distill::distill(&s, &config, seed, &command_line(), |r| {

@@ -22,6 +22,7 @@ use faer::Mat;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Where the labels come from.
@@ -57,6 +58,9 @@ pub struct DistillConfig {
     /// a tier, tiers 1e9 apart, so a failing action gets no weight beside a surviving one); 0
     /// trains on the chosen action alone.
     pub soft_temperature: f64,
+    /// Threads that play and label an iteration's episodes (the planner's labels are the
+    /// expensive part); the data, and so the result, do not depend on it.
+    pub threads: usize,
 }
 
 impl Default for DistillConfig {
@@ -70,6 +74,7 @@ impl Default for DistillConfig {
             learning_rate: 1e-3,
             expert: Expert::Stateful,
             soft_temperature: 0.0,
+            threads: 1,
         }
     }
 }
@@ -85,6 +90,9 @@ impl DistillConfig {
         }
         if self.batch_size == 0 {
             return bad("batch_size", "must be >= 1, got 0".into());
+        }
+        if self.threads == 0 {
+            return bad("threads", "must be >= 1, got 0".into());
         }
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
             return bad(
@@ -181,49 +189,31 @@ pub fn distill(
         labels: Vec::new(),
         targets: Vec::new(),
     };
-    let mut env = Env::new(scenario);
-    let mut planner = Planner::with_defaults(scenario);
     let mut single = SingleWorkspace::new(&net);
-    let mut obs = vec![0.0f32; dim];
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(config.threads)
+        .build()
+        .map_err(|e| format!("distill: no thread pool of {}: {e}", config.threads))?;
     let mut episode = 0u64;
     for iteration in 0..config.iterations {
+        // Iteration 0 plays the planner; later ones the network as it is now.
+        let student = (iteration > 0).then_some(&net);
+        let episodes: Vec<EpisodeLabels> = pool.install(|| {
+            (episode..episode + config.episodes)
+                .into_par_iter()
+                .map(|e| {
+                    let episode_seed = seeds::train_episode_seed(seed, e);
+                    play_and_label(scenario, config, episode_seed, student)
+                })
+                .collect()
+        });
+        episode += config.episodes;
         let mut escaped = 0u64;
-        for _ in 0..config.episodes {
-            let episode_seed = seeds::train_episode_seed(seed, episode);
-            episode += 1;
-            env.reset(episode_seed);
-            let start = *env.world();
-            loop {
-                env.observe(&mut obs);
-                let percept = Percept {
-                    observation: &obs,
-                    world: env.world(),
-                };
-                // The planner is asked in every state (it keeps its own start state and re-plans
-                // when the world is not the one it predicted).
-                let expert = match config.expert {
-                    Expert::Stateful => planner.act(&percept, ActMode::Greedy, &mut rng),
-                    Expert::Stateless => {
-                        let decision = planner.decide_afresh(env.world(), &start);
-                        if config.soft_temperature > 0.0 {
-                            data.targets
-                                .push(soft_target(&decision.scores, config.soft_temperature));
-                        }
-                        decision.action
-                    }
-                };
-                data.obs.extend_from_slice(&obs);
-                data.labels.push(expert.index() as u8);
-                let action = if iteration == 0 {
-                    expert
-                } else {
-                    Action::from_index(net.argmax(&obs, &mut single))
-                };
-                if let Some(outcome) = env.step(action).outcome {
-                    escaped += u64::from(outcome.is_success());
-                    break;
-                }
-            }
+        for labelled in episodes {
+            escaped += u64::from(labelled.escaped);
+            data.obs.extend_from_slice(&labelled.obs);
+            data.labels.extend_from_slice(&labelled.labels);
+            data.targets.extend_from_slice(&labelled.targets);
         }
         let loss = train(&mut net, &mut adam, &data, config, &mut rng);
         on_iteration(&IterationReport {
@@ -243,6 +233,69 @@ pub fn distill(
         ScenarioFacts::of(scenario),
         Provenance::new(command, seed, episode),
     ))
+}
+
+/// One episode's labelled states, in the order they were visited.
+struct EpisodeLabels {
+    obs: Vec<f32>,
+    labels: Vec<u8>,
+    targets: Vec<[f32; Action::COUNT]>,
+    escaped: bool,
+}
+
+/// Plays the episode of `episode_seed` (the planner itself, or `student` greedily) and asks a
+/// planner of its own for its choice in every state. A fresh planner per episode, so an episode's
+/// labels do not depend on which episodes the same thread labelled before.
+fn play_and_label(
+    scenario: &Scenario,
+    config: &DistillConfig,
+    episode_seed: u64,
+    student: Option<&Mlp>,
+) -> EpisodeLabels {
+    let mut env = Env::new(scenario);
+    let mut planner = Planner::with_defaults(scenario);
+    let mut single = student.map(SingleWorkspace::new);
+    // The planner draws nothing; `act` asks for a generator all the same.
+    let mut unused = ChaCha8Rng::seed_from_u64(0);
+    let mut obs = vec![0.0f32; scenario.observation_size()];
+    let mut out = EpisodeLabels {
+        obs: Vec::new(),
+        labels: Vec::new(),
+        targets: Vec::new(),
+        escaped: false,
+    };
+    env.reset(episode_seed);
+    let start = *env.world();
+    loop {
+        env.observe(&mut obs);
+        let percept = Percept {
+            observation: &obs,
+            world: env.world(),
+        };
+        // The planner is asked in every state (it keeps its own start state and re-plans when
+        // the world is not the one it predicted).
+        let expert = match config.expert {
+            Expert::Stateful => planner.act(&percept, ActMode::Greedy, &mut unused),
+            Expert::Stateless => {
+                let decision = planner.decide_afresh(env.world(), &start);
+                if config.soft_temperature > 0.0 {
+                    out.targets
+                        .push(soft_target(&decision.scores, config.soft_temperature));
+                }
+                decision.action
+            }
+        };
+        out.obs.extend_from_slice(&obs);
+        out.labels.push(expert.index() as u8);
+        let action = match (student, single.as_mut()) {
+            (Some(net), Some(ws)) => Action::from_index(net.argmax(&obs, ws)),
+            _ => expert,
+        };
+        if let Some(outcome) = env.step(action).outcome {
+            out.escaped = outcome.is_success();
+            return out;
+        }
+    }
 }
 
 /// `config.epochs` passes of minibatch cross-entropy over the data; returns the last epoch's mean.
@@ -326,7 +379,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_short_distillation_learns_to_agree_with_the_planner_and_is_deterministic() {
+    fn a_short_distillation_learns_to_agree_with_the_planner_whatever_the_thread_count() {
         let s = Scenario::load("slow-3").unwrap();
         let config = DistillConfig {
             iterations: 2,
@@ -340,8 +393,20 @@ mod tests {
         assert!(reports[1].samples > reports[0].samples);
         // Five actions: chance agreement is about 0.2.
         assert!(reports[1].agreement > 0.4, "{reports:?}");
-        let b = distill(&s, &config, 3, "test", |_| {}).unwrap();
+        // Replayed on two threads: the same labels in the same order, so the same bytes.
+        let two = DistillConfig {
+            threads: 2,
+            ..config.clone()
+        };
+        let b = distill(&s, &two, 3, "test", |_| {}).unwrap();
         assert_eq!(a.to_bytes(), b.to_bytes());
+        assert!(DistillConfig {
+            threads: 0,
+            ..DistillConfig::default()
+        }
+        .validate()
+        .unwrap_err()
+        .contains("distill.threads"));
         assert!(DistillConfig {
             episodes: 0,
             ..DistillConfig::default()

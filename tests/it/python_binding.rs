@@ -1,6 +1,7 @@
-//! The Python package (python/) from Python: builds the extension with maturin into the light
-//! pinned virtualenv of `scripts/py-binding-env.sh` (python/requirements-test.txt, cached outside
-//! the checkout; created from PyPI on first use) and runs `python/tests` with pytest, which checks
+//! The Python package (python/) from Python: builds the extension with cargo beside the package's
+//! Python files, and in the light pinned virtualenv of `scripts/py-binding-env.sh`
+//! (python/requirements-test.txt, cached outside the checkout; created from PyPI on first use)
+//! runs `python/tests` with pytest, which checks
 //! the Gymnasium env (`check_env` on every scenario and render mode), the vector env, the
 //! PettingZoo env (`parallel_api_test`, `parallel_seed_test`), episodes against `evasion
 //! rollout`, and `Policy.act` against `evasion eval`.
@@ -75,29 +76,70 @@ fn path_with(venv: &Path) -> String {
     )
 }
 
-/// The light venv with the extension built into it, once per test binary: cargo builds it in
-/// this workspace's target directory (dev profile: the dependencies are already built by `cargo
-/// build`), and maturin puts it beside python/evasion/*.py, where the other venvs import it from
-/// too (PYTHONPATH), so it is built for one interpreter only.
+/// The light venv, with the extension built once per test binary into python/evasion/, where
+/// every venv imports it from (PYTHONPATH). The extension is built by cargo in this workspace's
+/// target directory in one invocation with the engine's own tests, so the dependencies are
+/// resolved with the features `cargo test` compiled them with (the root's dev-dependencies on
+/// pyo3 and numpy put the binding's into that build) and nothing is compiled twice; the file
+/// goes where pyproject.toml's `module-name` says, named as maturin names an abi3 module.
 fn light_venv_with_extension() -> &'static Path {
     static BUILT: OnceLock<PathBuf> = OnceLock::new();
     BUILT.get_or_init(|| {
         let venv = venv("test");
-        let built = Command::new(venv.join("bin/maturin"))
-            .args(["develop", "--quiet", "--manifest-path"])
-            .arg(root().join("python/Cargo.toml"))
-            .env("VIRTUAL_ENV", &venv)
-            .env("PATH", path_with(&venv))
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let built = Command::new(cargo)
+            .args([
+                "build",
+                "--quiet",
+                "--message-format=json-render-diagnostics",
+            ])
+            .args(["-p", "evasion", "--lib", "--tests", "-p", "evasion-python"])
+            .current_dir(root())
             .output()
-            .expect("run maturin");
+            .expect("run cargo build");
         assert!(
             built.status.success(),
-            "maturin develop failed:\n{}\n{}",
-            String::from_utf8_lossy(&built.stdout),
+            "cargo build of the Python extension failed:\n{}",
             String::from_utf8_lossy(&built.stderr)
         );
+        let library = extension_artifact(&String::from_utf8_lossy(&built.stdout));
+        let target = root().join("python").join(extension_file_name());
+        // Copied beside and renamed over: a reader never sees half a module.
+        let part = target.with_extension("so.part");
+        std::fs::copy(&library, &part).expect("copy the extension into python/evasion");
+        std::fs::rename(&part, &target).expect("put the extension in place");
         venv
     })
+}
+
+/// The cdylib of `evasion-python` among cargo's JSON messages.
+fn extension_artifact(messages: &str) -> PathBuf {
+    messages
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|m| {
+            m["reason"] == "compiler-artifact"
+                && m["target"]["kind"]
+                    .as_array()
+                    .is_some_and(|k| k.iter().any(|k| k == "cdylib"))
+        })
+        .find_map(|m| m["filenames"][0].as_str().map(PathBuf::from))
+        .expect("cargo reported the extension's cdylib")
+}
+
+/// `evasion/_core.abi3.so` from pyproject.toml's `module-name = "evasion._core"`: the file maturin
+/// writes for an abi3 module on Linux.
+fn extension_file_name() -> PathBuf {
+    let pyproject = std::fs::read_to_string(root().join("python/pyproject.toml")).unwrap();
+    let module = pyproject
+        .lines()
+        .find_map(|l| l.strip_prefix("module-name = "))
+        .expect("pyproject.toml names the module")
+        .trim()
+        .trim_matches('"');
+    let mut path: PathBuf = module.split('.').collect();
+    path.set_extension("abi3.so");
+    path
 }
 
 /// Runs pytest on python/tests with the tests `marker` selects, in `venv`; every selected test
@@ -167,4 +209,25 @@ fn benchmark_peer_runs() {
         "peers",
         "the benchmark's peer MPE2 needs a venv of its own",
     );
+}
+
+/// The root's dev-dependencies on pyo3 and numpy are the extension's own, line for line: with
+/// another version or feature the two builds would resolve differently and the extension's would
+/// compile the shared dependencies again (see [`light_venv_with_extension`]).
+#[test]
+fn the_test_build_asks_for_the_extensions_dependencies_as_the_extension_does() {
+    let line_of = |manifest: &str, name: &str| {
+        let text = std::fs::read_to_string(root().join(manifest)).unwrap();
+        text.lines()
+            .find(|l| l.starts_with(&format!("{name} = ")))
+            .unwrap_or_else(|| panic!("{manifest} has no `{name} = ` line"))
+            .to_string()
+    };
+    for name in ["pyo3", "numpy"] {
+        assert_eq!(
+            line_of("Cargo.toml", name),
+            line_of("python/Cargo.toml", name),
+            "{name} in Cargo.toml's dev-dependencies and python/Cargo.toml"
+        );
+    }
 }
