@@ -9,7 +9,7 @@
 //! Episodes come from the training half of the seed space; the result is an ordinary DQN policy
 //! file (`evasion eval --policy`, `watch --policy`).
 
-use crate::agents::planner::Planner;
+use crate::agents::planner::{Planner, PlannerConfig, PlannerSettings};
 use crate::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::{ActMode, Agent, Learner, Percept};
 use crate::learn::dqn::adam::{Adam, AdamConfig};
@@ -58,6 +58,8 @@ pub struct DistillConfig {
     /// a tier, tiers 1e9 apart, so a failing action gets no weight beside a surviving one); 0
     /// trains on the chosen action alone.
     pub soft_temperature: f64,
+    /// The expert: the planner's settings (the default planner unless set).
+    pub planner: PlannerConfig,
     /// Threads that play and label an iteration's episodes (the planner's labels are the
     /// expensive part); the data, and so the result, do not depend on it.
     pub threads: usize,
@@ -74,6 +76,7 @@ impl Default for DistillConfig {
             learning_rate: 1e-3,
             expert: Expert::Stateful,
             soft_temperature: 0.0,
+            planner: PlannerConfig::default(),
             threads: 1,
         }
     }
@@ -170,6 +173,7 @@ pub fn distill(
     mut on_iteration: impl FnMut(&IterationReport),
 ) -> Result<PolicyFile, String> {
     config.validate()?;
+    let expert = config.planner.check().map_err(|e| e.to_string())?;
     let dim = scenario.observation_size();
     let mut sizes = vec![dim];
     sizes.extend(&config.hidden);
@@ -203,7 +207,7 @@ pub fn distill(
                 .into_par_iter()
                 .map(|e| {
                     let episode_seed = seeds::train_episode_seed(seed, e);
-                    play_and_label(scenario, config, episode_seed, student)
+                    play_and_label(scenario, config, &expert, episode_seed, student)
                 })
                 .collect()
         });
@@ -249,11 +253,12 @@ struct EpisodeLabels {
 fn play_and_label(
     scenario: &Scenario,
     config: &DistillConfig,
+    expert: &PlannerSettings,
     episode_seed: u64,
     student: Option<&Mlp>,
 ) -> EpisodeLabels {
     let mut env = Env::new(scenario);
-    let mut planner = Planner::with_defaults(scenario);
+    let mut planner = Planner::with_settings(scenario, expert.clone());
     let mut single = student.map(SingleWorkspace::new);
     // The planner draws nothing; `act` asks for a generator all the same.
     let mut unused = ChaCha8Rng::seed_from_u64(0);
@@ -378,6 +383,16 @@ fn agreement(net: &Mlp, data: &Dataset, ws: &mut SingleWorkspace) -> f64 {
 mod tests {
     use super::*;
 
+    /// An expert of a hundredth of the default budget: these tests check the distillation, not
+    /// the planner, whose default search costs seconds per episode.
+    fn light_expert() -> PlannerConfig {
+        PlannerConfig {
+            budget: 200,
+            heavy_budget: 200,
+            ..PlannerConfig::default()
+        }
+    }
+
     #[test]
     fn a_short_distillation_learns_to_agree_with_the_planner_whatever_the_thread_count() {
         let s = Scenario::load("slow-3").unwrap();
@@ -385,6 +400,7 @@ mod tests {
             iterations: 2,
             episodes: 2,
             epochs: 4,
+            planner: light_expert(),
             ..DistillConfig::default()
         };
         let mut reports = Vec::new();
@@ -438,6 +454,7 @@ mod tests {
             epochs: 4,
             expert: Expert::Stateless,
             soft_temperature: 20.0,
+            planner: light_expert(),
             ..DistillConfig::default()
         };
         let mut reports = Vec::new();

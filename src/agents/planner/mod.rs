@@ -289,35 +289,48 @@ mod tests {
 
     #[test]
     fn same_episode_same_actions_and_no_state_leaks_between_episodes() {
+        // What the planner remembers does not depend on its budget: a small one keeps this quick.
+        let light = PlannerConfig {
+            budget: 500,
+            heavy_budget: 500,
+            ..PlannerConfig::default()
+        };
         for name in ["slow-3", "fast-3"] {
             let s = Scenario::load(name).unwrap();
-            let mut a = Planner::with_defaults(&s);
-            let mut b = Planner::with_defaults(&s);
+            let planner = || Planner::new(&s, light.clone()).unwrap();
+            let (mut a, mut b) = (planner(), planner());
             let first = episode(&s, &mut a, 0);
             assert_eq!(first, episode(&s, &mut b, 0), "{name}");
             // `a` has played episode 0 before episode 1; a fresh planner has not.
             let after = episode(&s, &mut a, 1);
-            let fresh = episode(&s, &mut Planner::with_defaults(&s), 1);
+            let fresh = episode(&s, &mut planner(), 1);
             assert_eq!(after, fresh, "{name}");
         }
     }
 
-    /// On training-stream episodes, fixed once measured: the planner survives every slow-3 one
-    /// and escapes more fast-3 ones than `flee`.
+    /// How many of the first `n` training-stream episodes of `s` the agent escapes.
+    fn escapes(s: &Scenario, agent: &mut dyn Agent, n: u64) -> usize {
+        (0..n)
+            .filter(|&i| episode(s, agent, i).0 == Outcome::Escaped)
+            .count()
+    }
+
+    /// On training-stream episodes, fixed once measured: the planner survives every slow-3 one,
+    /// where `flee` survives three of eight.
     #[test]
-    fn beats_flee_on_fixed_training_episodes() {
-        let count = |s: &Scenario, agent: &mut dyn Agent, n: u64| {
-            (0..n)
-                .filter(|&i| episode(s, agent, i).0 == Outcome::Escaped)
-                .count()
-        };
+    fn beats_flee_on_fixed_slow_training_episodes() {
         let slow = Scenario::load("slow-3").unwrap();
-        let planner = count(&slow, &mut Planner::with_defaults(&slow), 8);
-        let flee = count(&slow, &mut FleeEvader::new(&slow), 8);
+        let planner = escapes(&slow, &mut Planner::with_defaults(&slow), 8);
+        let flee = escapes(&slow, &mut FleeEvader::new(&slow), 8);
         assert_eq!((planner, flee), (8, FLEE_SLOW), "slow-3 planner vs flee");
+    }
+
+    /// The same on fast-3 (its own test, so the two run side by side): more escapes than `flee`.
+    #[test]
+    fn beats_flee_on_fixed_fast_training_episodes() {
         let fast = Scenario::load("fast-3").unwrap();
-        let planner = count(&fast, &mut Planner::with_defaults(&fast), 24);
-        let flee = count(&fast, &mut FleeEvader::new(&fast), 24);
+        let planner = escapes(&fast, &mut Planner::with_defaults(&fast), 24);
+        let flee = escapes(&fast, &mut FleeEvader::new(&fast), 24);
         assert_eq!(
             (planner, flee),
             (PLANNER_FAST, FLEE_FAST),
