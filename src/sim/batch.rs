@@ -424,31 +424,37 @@ impl BatchEnv {
         let job = &job;
         match &mut self.games {
             Games::Blocks(groups) => {
-                let mut work = groups.chunks_mut(units_per_thread).zip(chunks);
-                let first = work.next();
-                pool.in_place_scope(|s| {
-                    for (groups, (actions, out)) in work {
-                        s.spawn(move |_| job.step_lanes(groups, actions, out));
-                    }
-                    if let Some((groups, (actions, out))) = first {
-                        job.step_lanes(groups, actions, out);
-                    }
-                });
+                share_out(pool, groups, units_per_thread, chunks, |g, a, o| {
+                    job.step_lanes(g, a, o)
+                })
             }
-            Games::Robots(slots) => {
-                let mut work = slots.chunks_mut(envs).zip(chunks);
-                let first = work.next();
-                pool.in_place_scope(|s| {
-                    for (slots, (actions, out)) in work {
-                        s.spawn(move |_| job.step_robots(slots, actions, out));
-                    }
-                    if let Some((slots, (actions, out))) = first {
-                        job.step_robots(slots, actions, out);
-                    }
-                });
-            }
+            Games::Robots(slots) => share_out(pool, slots, envs, chunks, |g, a, o| {
+                job.step_robots(g, a, o)
+            }),
         }
     }
+}
+
+/// Steps `units` in chunks of `per_chunk`, each with its actions and output rows from `outputs`:
+/// the calling thread the first chunk, `pool` the others at the same time.
+fn share_out<'a, T: Send>(
+    pool: &rayon::ThreadPool,
+    units: &'a mut [T],
+    per_chunk: usize,
+    outputs: impl Iterator<Item = (&'a [Action], BatchOutput<'a>)>,
+    step: impl Fn(&mut [T], &[Action], BatchOutput<'_>) + Sync,
+) {
+    let mut work = units.chunks_mut(per_chunk).zip(outputs);
+    let first = work.next();
+    let step = &step;
+    pool.in_place_scope(|s| {
+        for (units, (actions, out)) in work {
+            s.spawn(move |_| step(units, actions, out));
+        }
+        if let Some((units, (actions, out))) = first {
+            step(units, actions, out);
+        }
+    });
 }
 
 /// The vector extension the batched core's lane arithmetic runs on. The block step is compiled
