@@ -1,6 +1,7 @@
 //! The command line: it parses arguments, calls one library function per command and prints what
 //! it returns. Every behaviour lives in the library, where tests (and bindings) reach it.
 
+mod distilling;
 mod names;
 mod planning;
 
@@ -78,39 +79,7 @@ pub enum Command {
     /// Train and evaluate the grid scenarios x agents x seeds and write a report.
     Compare(CompareArgs),
     /// Distill the planner into the DQN's network (DAgger) and write it as a DQN policy file.
-    Distill {
-        /// Built-in scenario name or path to a .toml file.
-        #[arg(long)]
-        scenario: String,
-        /// Override the number of pursuers.
-        #[arg(long)]
-        pursuers: Option<usize>,
-        /// Seed of the network's initialisation and of the training episodes.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// DAgger iterations (the first plays the planner).
-        #[arg(long, default_value_t = crate::learn::distill::DistillConfig::default().iterations)]
-        iterations: usize,
-        /// Episodes per iteration.
-        #[arg(long, default_value_t = crate::learn::distill::DistillConfig::default().episodes)]
-        episodes: u64,
-        /// Passes over the data after each iteration.
-        #[arg(long, default_value_t = crate::learn::distill::DistillConfig::default().epochs)]
-        epochs: usize,
-        /// Label each state with the planner's decision made afresh from that state alone.
-        #[arg(long)]
-        stateless: bool,
-        /// Soft targets at this temperature (m; needs --stateless); 0: the chosen action alone.
-        #[arg(long, default_value_t = 0.0)]
-        soft_temperature: f64,
-        /// Threads that play and label the episodes (default: all cores); the result does not
-        /// depend on it.
-        #[arg(long)]
-        threads: Option<usize>,
-        /// The policy file to write.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Distill(distilling::DistillArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -590,45 +559,7 @@ pub fn run(cli: Cli) -> Result<()> {
             println!("{line}");
             Ok(())
         }
-        Some(Command::Distill {
-            scenario,
-            pursuers,
-            seed,
-            iterations,
-            episodes,
-            epochs,
-            stateless,
-            soft_temperature,
-            threads,
-            out,
-        }) => {
-            let s = Scenario::load_with_pursuers(&scenario, pursuers)?;
-            use crate::learn::distill::{DistillConfig, Expert};
-            let config = DistillConfig {
-                iterations,
-                episodes,
-                epochs,
-                expert: if stateless {
-                    Expert::Stateless
-                } else {
-                    Expert::Stateful
-                },
-                soft_temperature,
-                threads: threads
-                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
-                ..Default::default()
-            };
-            let policy = crate::learn::distill::distill(&s, &config, seed, &command_line(), |r| {
-                eprintln!(
-                    "iteration {}: {} labelled states, episodes played {:.3} success, agreement {:.3}, loss {:.4}",
-                    r.iteration, r.samples, r.play_success, r.agreement, r.loss
-                )
-            })
-            .map_err(anyhow::Error::msg)?;
-            policy.save(&out)?;
-            println!("wrote {}", out.display());
-            Ok(())
-        }
+        Some(Command::Distill(args)) => distilling::run(args, &command_line()),
         Some(Command::Calibrate {
             episodes,
             scenarios,

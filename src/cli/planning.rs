@@ -4,7 +4,7 @@ use crate::agents::planner::PlannerConfig;
 use crate::experiment::planner_budget::measure;
 use crate::scenario::Scenario;
 use anyhow::{Context, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
 pub struct PlannerBudgetArgs {
@@ -31,9 +31,14 @@ pub struct PlannerBudgetArgs {
     pub json: bool,
 }
 
-pub fn planner_budget(args: PlannerBudgetArgs) -> Result<()> {
-    let scenario = Scenario::load(&args.scenario)?;
-    let mut config = match &args.config {
+/// The planner settings of a `--config FILE` (the shipped planner without one), with the budget
+/// flags over them.
+pub fn planner_config(
+    file: Option<&Path>,
+    budget: Option<u32>,
+    heavy_budget: Option<u32>,
+) -> Result<PlannerConfig> {
+    let mut config = match file {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
@@ -42,12 +47,18 @@ pub fn planner_budget(args: PlannerBudgetArgs) -> Result<()> {
         }
         None => PlannerConfig::default(),
     };
-    if let Some(b) = args.budget {
+    if let Some(b) = budget {
         config.budget = b;
     }
-    if let Some(b) = args.heavy_budget {
+    if let Some(b) = heavy_budget {
         config.heavy_budget = b;
     }
+    Ok(config)
+}
+
+pub fn planner_budget(args: PlannerBudgetArgs) -> Result<()> {
+    let scenario = Scenario::load(&args.scenario)?;
+    let config = planner_config(args.config.as_deref(), args.budget, args.heavy_budget)?;
     let p = measure(&scenario, &config, args.seed, args.episodes)?;
     if args.json {
         println!("{}", serde_json::to_string(&p)?);

@@ -41,6 +41,15 @@ pub const CHECKPOINT_V3_ROUND: FormatVersion = FormatVersion {
     version: 3,
 };
 
+/// A distillation's labels file (`evasion distill --labels`), version 1: what the labels depend
+/// on (the scenario's TOML, seed, expert and planner settings, episodes per iteration), the
+/// student whose play the DAgger rounds followed, each finished iteration's end and escapes, and
+/// every labelled state (observation, action, soft target).
+pub const LABELS_V1: FormatVersion = FormatVersion {
+    magic: b"EVASIONL",
+    version: 1,
+};
+
 /// The learner section of a PQN run's checkpoint (inside `CHECKPOINT_V2_ENVS`, or version 1 for
 /// one game), version 1: the network with its normalisation, both optimiser states, the rollout
 /// in progress, every game's held decision and the counters. The section starts with this

@@ -1,0 +1,118 @@
+//! `evasion distill`: the planner distilled into the DQN's network.
+
+use super::planning::planner_config;
+use crate::learn::distill::{distill, DistillConfig, Expert};
+use crate::scenario::Scenario;
+use anyhow::Result;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct DistillArgs {
+    /// Built-in scenario name or path to a .toml file.
+    #[arg(long)]
+    pub scenario: String,
+    /// Override the number of pursuers.
+    #[arg(long)]
+    pub pursuers: Option<usize>,
+    /// Seed of the network's initialisation and of the training episodes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// DAgger iterations (the first plays the planner).
+    #[arg(long, default_value_t = DistillConfig::default().iterations)]
+    pub iterations: usize,
+    /// Episodes per iteration.
+    #[arg(long, default_value_t = DistillConfig::default().episodes)]
+    pub episodes: u64,
+    /// Passes over the data after each iteration.
+    #[arg(long, default_value_t = DistillConfig::default().epochs)]
+    pub epochs: usize,
+    /// Hidden widths of the network, comma-separated (default: the DQN's, 64,64).
+    #[arg(long, value_delimiter = ',')]
+    pub hidden: Option<Vec<usize>>,
+    /// Label each state with the planner's decision made afresh from that state alone.
+    #[arg(long)]
+    pub stateless: bool,
+    /// Soft targets at this temperature (m; needs --stateless); 0: the chosen action alone.
+    #[arg(long, default_value_t = 0.0)]
+    pub soft_temperature: f64,
+    /// The expert's settings: a TOML file of planner keys (default: the shipped planner).
+    #[arg(long, value_name = "FILE")]
+    pub planner_config: Option<PathBuf>,
+    /// Override the expert's search budget (simulated steps per search).
+    #[arg(long)]
+    pub budget: Option<u32>,
+    /// Override the expert's budget of the heavy searches early in the episode.
+    #[arg(long)]
+    pub heavy_budget: Option<u32>,
+    /// Keep the labelled states in FILE, written after each iteration: the iterations it holds
+    /// are read instead of labelled again (a stopped run continues; another --hidden learns from
+    /// the same states).
+    #[arg(long, value_name = "FILE")]
+    pub labels: Option<PathBuf>,
+    /// Held-out episodes the expert plays after training, to measure the network's agreement
+    /// with it on states it did not learn from (0: none).
+    #[arg(long, default_value_t = 0)]
+    pub test_episodes: u64,
+    /// Seed base of the test episodes.
+    #[arg(long, default_value_t = 0)]
+    pub test_seed_base: u64,
+    /// Threads that play and label the episodes (default: all cores); the result does not
+    /// depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// The policy file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn run(args: DistillArgs, command: &str) -> Result<()> {
+    let s = Scenario::load_with_pursuers(&args.scenario, args.pursuers)?;
+    let config = DistillConfig {
+        hidden: args
+            .hidden
+            .unwrap_or_else(|| DistillConfig::default().hidden),
+        iterations: args.iterations,
+        episodes: args.episodes,
+        epochs: args.epochs,
+        expert: if args.stateless {
+            Expert::Stateless
+        } else {
+            Expert::Stateful
+        },
+        soft_temperature: args.soft_temperature,
+        planner: planner_config(
+            args.planner_config.as_deref(),
+            args.budget,
+            args.heavy_budget,
+        )?,
+        threads: args
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        test_episodes: args.test_episodes,
+        test_seed_base: args.test_seed_base,
+        ..Default::default()
+    };
+    let start = std::time::Instant::now();
+    let result = distill(&s, &config, args.seed, command, args.labels.as_deref(), |r| {
+        eprintln!(
+            "iteration {}: {} labelled states{}, episodes played {:.3} success, agreement {:.3}, loss {:.4} ({:.0} s)",
+            r.iteration,
+            r.samples,
+            if r.labelled_now { "" } else { " (read from the labels file)" },
+            r.play_success,
+            r.agreement,
+            r.loss,
+            start.elapsed().as_secs_f64()
+        )
+    })
+    .map_err(anyhow::Error::msg)?;
+    if let Some(t) = result.test {
+        println!(
+            "test: {} held-out episodes (seed base {}), {} expert states: agreement {:.3}, expert success {:.3}",
+            t.episodes, t.seed_base, t.states, t.agreement, t.expert_success
+        );
+    }
+    result.policy.save(&args.out)?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}

@@ -1,0 +1,121 @@
+//! Playing episodes and asking the expert: the expensive part of a distillation.
+
+use super::{DistillConfig, Expert};
+use crate::agents::planner::{Planner, PlannerSettings};
+use crate::agents::{ActMode, Agent, Percept};
+use crate::learn::dqn::mlp::{Mlp, SingleWorkspace};
+use crate::scenario::Scenario;
+use crate::sim::{Action, Env};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+/// One episode's labelled states, in the order they were visited.
+pub(super) struct EpisodeLabels {
+    pub obs: Vec<f32>,
+    pub labels: Vec<u8>,
+    pub targets: Vec<[f32; Action::COUNT]>,
+    pub escaped: bool,
+}
+
+/// softmax(score / temperature) over the actions; an action no plan started with (`-inf`) gets 0.
+pub(super) fn soft_target(scores: &[f64; Action::COUNT], temperature: f64) -> [f32; Action::COUNT] {
+    let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mut out = [0.0f32; Action::COUNT];
+    let weights = scores.map(|x| ((x - best) / temperature).exp());
+    let sum: f64 = weights.iter().sum();
+    for (o, w) in out.iter_mut().zip(weights) {
+        *o = (w / sum) as f32;
+    }
+    out
+}
+
+/// Plays the episodes of `seeds` on the threads of `pool`, each as [`play_and_label`] does; the
+/// result is in the order of `seeds`, whatever the thread count.
+pub(super) fn label_episodes(
+    pool: &rayon::ThreadPool,
+    scenario: &Scenario,
+    config: &DistillConfig,
+    expert: &PlannerSettings,
+    seeds: &[u64],
+    student: Option<&Mlp>,
+) -> Vec<EpisodeLabels> {
+    pool.install(|| {
+        seeds
+            .par_iter()
+            .map(|&s| play_and_label(scenario, config, expert, s, student))
+            .collect()
+    })
+}
+
+/// Plays the episode of `episode_seed` (the planner itself, or `student` greedily) and asks a
+/// planner of its own for its choice in every state. A fresh planner per episode, so an episode's
+/// labels do not depend on which episodes the same thread labelled before.
+fn play_and_label(
+    scenario: &Scenario,
+    config: &DistillConfig,
+    expert: &PlannerSettings,
+    episode_seed: u64,
+    student: Option<&Mlp>,
+) -> EpisodeLabels {
+    let mut env = Env::new(scenario);
+    let mut planner = Planner::with_settings(scenario, expert.clone());
+    let mut single = student.map(SingleWorkspace::new);
+    // The planner draws nothing; `act` asks for a generator all the same.
+    let mut unused = ChaCha8Rng::seed_from_u64(0);
+    let mut obs = vec![0.0f32; scenario.observation_size()];
+    let mut out = EpisodeLabels {
+        obs: Vec::new(),
+        labels: Vec::new(),
+        targets: Vec::new(),
+        escaped: false,
+    };
+    env.reset(episode_seed);
+    let start = *env.world();
+    loop {
+        env.observe(&mut obs);
+        let percept = Percept {
+            observation: &obs,
+            world: env.world(),
+        };
+        // The planner is asked in every state (it keeps its own start state and re-plans when
+        // the world is not the one it predicted).
+        let expert = match config.expert {
+            Expert::Stateful => planner.act(&percept, ActMode::Greedy, &mut unused),
+            Expert::Stateless => {
+                let decision = planner.decide_afresh(env.world(), &start);
+                if config.soft_temperature > 0.0 {
+                    out.targets
+                        .push(soft_target(&decision.scores, config.soft_temperature));
+                }
+                decision.action
+            }
+        };
+        out.obs.extend_from_slice(&obs);
+        out.labels.push(expert.index() as u8);
+        let action = match (student, single.as_mut()) {
+            (Some(net), Some(ws)) => Action::from_index(net.argmax(&obs, ws)),
+            _ => expert,
+        };
+        if let Some(outcome) = env.step(action).outcome {
+            out.escaped = outcome.is_success();
+            return out;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Worked by hand: scores 0, -10 and -inf m at temperature 10 give weights 1, e^-1 and 0.
+    #[test]
+    fn soft_targets_weigh_actions_by_their_scores() {
+        let ninf = f64::NEG_INFINITY;
+        let t = soft_target(&[0.0, -10.0, ninf, ninf, -1e9], 10.0);
+        let e = (-1.0f64).exp();
+        assert!((f64::from(t[0]) - 1.0 / (1.0 + e)).abs() < 1e-6, "{t:?}");
+        assert!((f64::from(t[1]) - e / (1.0 + e)).abs() < 1e-6, "{t:?}");
+        assert_eq!(&t[2..], &[0.0, 0.0, 0.0]);
+    }
+}
