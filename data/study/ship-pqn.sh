@@ -12,8 +12,9 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 # The budgets fixed in advance: the slow scenarios 30M env steps (the tuned preset's step size
-# decays to 0 over 30M); the fast ones 100M with the decay stretched to match
-# (data/study/pqn-fast-100m.toml), chosen on training seeds (docs/study.md, "PQN").
+# decays to 0 over 30M); the fast ones 100M with the decay stretched to match and the snapshot
+# chosen on 1000 validation episodes (data/study/pqn-fast-100m.toml), chosen on training seeds
+# (docs/study.md, "PQN").
 SLOW_STEPS=${SLOW_STEPS:-30000000}
 FAST_STEPS=${FAST_STEPS:-100000000}
 FAST_CONFIG=data/study/pqn-fast-100m.toml
@@ -36,9 +37,12 @@ config_of() { case $1 in fast-*) echo " --config $FAST_CONFIG" ;; *) echo "" ;; 
 for s in "${scenarios[@]}"; do echo "$s $(steps_of "$s")$(config_of "$s")"; done | xargs -P 2 -L 1 sh -c '
   scenario=$0 steps=$1; shift
   dir='"$work"'/$scenario
-  if [ ! -f "$dir/policy.bin" ] || ! grep -q "^steps = $steps$" "$dir/config.toml"; then
+  # A run is reused only if it was trained with these steps and config (the file'"'"'s content).
+  key="steps $steps $(cat "$2" 2>/dev/null | sha256sum)"
+  if [ ! -f "$dir/policy.bin" ] || [ "$(cat "$dir/ship-key" 2>/dev/null)" != "$key" ]; then
     rm -rf "$dir"
     '"$bin"' train --scenario "$scenario" --agent pqn --preset tuned --seed '"$SEED"' --steps "$steps" "$@" --out "$dir" --quiet >/dev/null
+    echo "$key" > "$dir/ship-key"
   fi'
 train_s=$(( $(date +%s) - start ))
 
