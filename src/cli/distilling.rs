@@ -56,6 +56,13 @@ pub struct DistillArgs {
     /// Seed base of the test episodes.
     #[arg(long, default_value_t = 0)]
     pub test_seed_base: u64,
+    /// Validation episodes (training half) the network plays after training, its success
+    /// reported: where a choice between distilled networks may be made (0: none).
+    #[arg(long, default_value_t = 0)]
+    pub validation_episodes: u64,
+    /// Print the result as one JSON object (labelled states, test and validation reports).
+    #[arg(long)]
+    pub json: bool,
     /// Threads that play and label the episodes (default: all cores); the result does not
     /// depend on it.
     #[arg(long)]
@@ -90,6 +97,7 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         test_episodes: args.test_episodes,
         test_seed_base: args.test_seed_base,
+        validation_episodes: args.validation_episodes,
         ..Default::default()
     };
     let start = std::time::Instant::now();
@@ -106,13 +114,26 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
         )
     })
     .map_err(anyhow::Error::msg)?;
+    result.policy.save(&args.out)?;
+    if args.json {
+        let report = serde_json::json!({
+            "policy": args.out,
+            "samples": result.samples,
+            "test": result.test,
+            "validation_success": result.validation_success,
+        });
+        println!("{report}");
+        return Ok(());
+    }
     if let Some(t) = result.test {
         println!(
             "test: {} held-out episodes (seed base {}), {} expert states: agreement {:.3}, expert success {:.3}",
             t.episodes, t.seed_base, t.states, t.agreement, t.expert_success
         );
     }
-    result.policy.save(&args.out)?;
+    if let Some(v) = result.validation_success {
+        println!("validation: success {v:.3} on {} episodes", args.validation_episodes);
+    }
     println!("wrote {}", args.out.display());
     Ok(())
 }

@@ -104,6 +104,34 @@ fn play_and_label(
     }
 }
 
+/// Whether `net`, playing greedily, escapes in each episode of `seeds` (no expert asked), in the
+/// order of `seeds`.
+pub(super) fn play_greedy(
+    pool: &rayon::ThreadPool,
+    scenario: &Scenario,
+    net: &Mlp,
+    seeds: &[u64],
+) -> Vec<bool> {
+    pool.install(|| {
+        seeds
+            .par_iter()
+            .map(|&seed| {
+                let mut env = Env::new(scenario);
+                let mut ws = SingleWorkspace::new(net);
+                let mut obs = vec![0.0f32; scenario.observation_size()];
+                env.reset(seed);
+                loop {
+                    env.observe(&mut obs);
+                    let action = Action::from_index(net.argmax(&obs, &mut ws));
+                    if let Some(outcome) = env.step(action).outcome {
+                        return outcome.is_success();
+                    }
+                }
+            })
+            .collect()
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -26,7 +26,7 @@ use crate::scenario::Scenario;
 use crate::sim::seeds;
 use crate::sim::Action;
 use fit::{agreement, train, Dataset};
-use label::label_episodes;
+use label::{label_episodes, play_greedy};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -76,6 +76,9 @@ pub struct DistillConfig {
     pub test_episodes: u64,
     /// Seed base of the test episodes (the held-out stream `evasion eval --seed-base` plays).
     pub test_seed_base: u64,
+    /// Validation episodes (the training half's validation stream of the seed) the network plays
+    /// greedily after training: a success measured where settings may be chosen (0: none).
+    pub validation_episodes: u64,
 }
 
 impl Default for DistillConfig {
@@ -93,6 +96,7 @@ impl Default for DistillConfig {
             threads: 1,
             test_episodes: 0,
             test_seed_base: 0,
+            validation_episodes: 0,
         }
     }
 }
@@ -179,6 +183,8 @@ pub struct Distilled {
     pub samples: usize,
     /// With `test_episodes > 0`.
     pub test: Option<TestReport>,
+    /// The network's success on the validation episodes, with `validation_episodes > 0`.
+    pub validation_success: Option<f64>,
 }
 
 /// Distills the planner on `scenario`; `on_iteration` sees each iteration's report. With
@@ -287,6 +293,13 @@ pub fn distill(
             agreement: agreement(&net, &states, states.len()),
         }
     });
+    let validation_success = (config.validation_episodes > 0).then(|| {
+        let seeds: Vec<u64> = (0..config.validation_episodes)
+            .map(|i| seeds::validation_episode_seed(seed, i))
+            .collect();
+        let escaped = play_greedy(&pool, scenario, &net, &seeds);
+        escaped.iter().filter(|&&e| e).count() as f64 / config.validation_episodes as f64
+    });
     let dqn_config = DqnConfig {
         hidden: config.hidden.clone(),
         ..DqnConfig::default()
@@ -299,6 +312,7 @@ pub fn distill(
         ),
         samples,
         test,
+        validation_success,
     })
 }
 
@@ -433,10 +447,10 @@ mod tests {
         assert!(err.contains("followed a student [64, 64]"), "{err}");
 
         let err = distill(&s, &config, 6, "test", Some(&path), |_| {}).unwrap_err();
-        assert!(err.contains("labelled with other seed"), "{err}");
+        assert!(err.contains("recorded with another seed"), "{err}");
         let slow = Scenario::load("slow-3").unwrap();
         let err = distill(&slow, &config, 5, "test", Some(&path), |_| {}).unwrap_err();
-        assert!(err.contains("other the scenario"), "{err}");
+        assert!(err.contains("recorded with another scenario"), "{err}");
 
         let bytes = std::fs::read(&path).unwrap();
         let damaged = dir.path().join("damaged.bin");
@@ -477,6 +491,7 @@ mod tests {
             episodes: 2,
             test_episodes: 2,
             test_seed_base: 2_000_000,
+            validation_episodes: 4,
             ..short(Expert::Stateless)
         };
         let d = distill(&s, &config, 3, "test", None, |_| {}).unwrap();
@@ -488,6 +503,8 @@ mod tests {
             "{t:?}"
         );
         assert!([0.0, 0.5, 1.0].contains(&t.expert_success), "{t:?}");
+        let v = d.validation_success.expect("asked for validation episodes");
+        assert!([0.0, 0.25, 0.5, 0.75, 1.0].contains(&v), "{v}");
         let none = distill(
             &s,
             &DistillConfig {

@@ -73,15 +73,15 @@ impl LabelSource {
     /// The first setting in which `self` (a file's) differs from `asked`, named.
     fn difference(&self, asked: &LabelSource) -> Option<&'static str> {
         [
-            ("the scenario", self.scenario != asked.scenario),
+            ("scenario", self.scenario != asked.scenario),
             ("seed", self.seed != asked.seed),
             ("expert", self.expert != asked.expert),
             (
-                "soft_temperature",
+                "soft temperature",
                 self.soft_temperature != asked.soft_temperature,
             ),
-            ("the planner's settings", self.planner != asked.planner),
-            ("episodes", self.episodes != asked.episodes),
+            ("planner setting", self.planner != asked.planner),
+            ("episode count per iteration", self.episodes != asked.episodes),
         ]
         .into_iter()
         .find_map(|(name, differs)| differs.then_some(name))
@@ -166,7 +166,7 @@ impl LabelsFile {
             .map_err(|e| format!("labels {}: {e}", path.display()))?;
         if let Some(name) = file.source.difference(source) {
             return Err(format!(
-                "labels {}: labelled with other {name} than asked; use another file",
+                "labels {}: recorded with another {name} than this run asks for; use another file",
                 path.display()
             ));
         }

@@ -1,0 +1,102 @@
+#!/usr/bin/env bash
+# What a network can hold of the planner (docs/study.md, "Distilling the planner"): per scenario,
+# the stateless expert labels at least 1M states, from its own episodes and from DAgger rounds on
+# a 64-64 student's states (`evasion distill --labels`); a 256-256 student then learns from the
+# same labelled states on the same schedule. Each student is measured by its agreement with the
+# expert on the expert's states in 100 held-out episodes, by its success on 1000 held-out episodes
+# (`evasion eval`, seed base 2000000, beside the shipped DQN and flee), and on 500 validation
+# episodes of the training half, which alone chooses the one shipped as
+# policies/<scenario>-distilled.bin.
+#
+#   data/study/distill.sh                         # about 2 h on 2 cores
+#   SCENARIOS="fast-3" data/study/distill.sh      # one scenario
+#
+# A stopped run continues where it stopped (labels are kept after every DAgger iteration in
+# data/runs/distill-study/<scenario>/labels.bin, git-ignored). Writes
+# data/study/results/distill-study/{<scenario>-<width>.json,table.md}.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+SCENARIOS=${SCENARIOS:-"fast-3 fast-4 slow-3 slow-4"}
+# The expert: the candidate search at budget 2,000 (heavy 20,000), 2-3 ms of one core per label
+# here; the default budget costs 12-18 ms, which would make 1M labels per scenario a day's work.
+# Its own success is in the table beside the default planner's.
+BUDGET=${BUDGET:-2000}
+HEAVY=$((BUDGET * 10))
+SEED=1          # fixed in advance
+ITERATIONS=8    # iteration 0 plays the expert, 7 DAgger rounds
+EPOCHS=4        # passes over the data after each iteration
+TEST=100        # held-out episodes whose expert states measure agreement
+VALIDATION=500  # training-half episodes that choose the shipped student
+EVAL=1000
+BASE=2000000
+# Episodes per iteration, for at least 1M labels over 8 iterations (a fast episode lasts about
+# 250 steps, a slow one up to 400).
+episodes_of() { case $1 in fast-*) echo 520 ;; *) echo 330 ;; esac; }
+work=data/runs/distill-study
+out=data/study/results/distill-study
+version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
+cargo build --release --locked
+bin=target/release/evasion
+mkdir -p "$work" "$out"
+start=$(date +%s)
+for s in $SCENARIOS; do
+  mkdir -p "$work/$s"
+  [ -f "$out/$s-flee.json" ] || "$bin" eval --policy flee --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json > "$out/$s-flee.json"
+  for width in 64 256; do
+    policy="$work/$s/$width-$width.bin"
+    report="$out/$s-$width.json"
+    if [ ! -f "$report" ]; then
+      t0=$(date +%s)
+      "$bin" distill --scenario "$s" --seed "$SEED" --stateless --budget "$BUDGET" --heavy-budget "$HEAVY" \
+        --hidden "$width,$width" --iterations "$ITERATIONS" --episodes "$(episodes_of "$s")" --epochs "$EPOCHS" \
+        --labels "$work/$s/labels.bin" --test-episodes "$TEST" --test-seed-base "$BASE" \
+        --validation-episodes "$VALIDATION" --json --out "$policy" \
+        > "$work/$s/$width.json" 2> "$work/$s/$width.log"
+      eval_json=$("$bin" eval --policy "$policy" --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json)
+      python3 - "$work/$s/$width.json" "$work/$s/$width.log" "$eval_json" "$(( $(date +%s) - t0 ))" > "$report" <<'PY'
+import json, re, sys
+d = json.load(open(sys.argv[1]))
+last = [l for l in open(sys.argv[2]) if l.startswith("iteration")][-1]
+d["train_agreement"] = float(re.search(r"agreement ([0-9.]+)", last).group(1))
+d["evaluation"] = json.loads(sys.argv[3])
+d["wall_s"] = int(sys.argv[4])
+print(json.dumps(d))
+PY
+    fi
+  done
+done
+python3 data/study/distill_table.py "$out" $SCENARIOS > "$out/table.md"
+{
+  echo
+  echo "Expert: the stateless candidate search at budget $BUDGET (heavy $HEAVY); seed $SEED; $ITERATIONS iterations of"
+  echo "DAgger on the 64-64 student, $EPOCHS epochs after each. Agreement on the expert's states in $TEST held-out"
+  echo "episodes; success on $EVAL held-out episodes (seed base $BASE); validation on $VALIDATION training-half episodes."
+  echo "Produced by data/study/distill.sh (this invocation $(( $(date +%s) - start )) s on $(nproc) cores), code $version."
+} >> "$out/table.md"
+# Ship the student that did better on the validation episodes (ties: the smaller).
+for s in $SCENARIOS; do
+  best=$(python3 -c 'import json,sys; a,b=(json.load(open(f)) for f in sys.argv[1:]); print(256 if b["validation_success"] > a["validation_success"] else 64)' "$out/$s-64.json" "$out/$s-256.json")
+  cp "$work/$s/$best-$best.bin" "policies/$s-distilled.bin"
+  python3 - "$out/$s-$best.json" "$s" "$best" "$BUDGET" "$HEAVY" "$SEED" "$ITERATIONS" "$(episodes_of "$s")" "$EPOCHS" "$version" > "policies/$s-distilled.json" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+s, w, budget, heavy, seed, iterations, episodes, epochs, version = sys.argv[2:]
+print(json.dumps({
+    "policy": f"policies/{s}-distilled.bin",
+    "what": "an imitation of the planner, which knows the pursuers' law, by DAgger: not a learner from reward",
+    "trained_by": f"evasion distill --scenario {s} --seed {seed} --stateless --budget {budget} --heavy-budget {heavy} "
+                  f"--hidden {w},{w} --iterations {iterations} --episodes {episodes} --epochs {epochs} --labels LABELS "
+                  f"(data/study/distill.sh)",
+    "scenario_trained_on": s,
+    "hidden": [int(w), int(w)],
+    "labelled_states": d["samples"],
+    "code_version": version,
+    "selected_by": "the 64-64 or 256-256 student with the higher success on 500 validation episodes of the training half",
+    "validation_success": d["validation_success"],
+    "test_agreement": d["test"]["agreement"],
+    "evaluation": d["evaluation"],
+}, indent=2))
+PY
+done
+cat "$out/table.md"
