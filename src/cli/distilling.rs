@@ -132,7 +132,10 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
         );
     }
     if let Some(v) = result.validation_success {
-        println!("validation: success {v:.3} on {} episodes", args.validation_episodes);
+        println!(
+            "validation: success {v:.3} on {} episodes",
+            args.validation_episodes
+        );
     }
     println!("wrote {}", args.out.display());
     Ok(())

@@ -81,7 +81,10 @@ impl LabelSource {
                 self.soft_temperature != asked.soft_temperature,
             ),
             ("planner setting", self.planner != asked.planner),
-            ("episode count per iteration", self.episodes != asked.episodes),
+            (
+                "episode count per iteration",
+                self.episodes != asked.episodes,
+            ),
         ]
         .into_iter()
         .find_map(|(name, differs)| differs.then_some(name))
