@@ -24,14 +24,14 @@ SCENARIOS=${SCENARIOS:-"fast-3 fast-4 slow-3 slow-4"}
 BUDGET=${BUDGET:-2000}
 HEAVY=$((BUDGET * 10))
 SEED=1          # fixed in advance
-ITERATIONS=8    # iteration 0 plays the expert, 7 DAgger rounds
+ITERATIONS=8    # at least: iteration 0 plays the expert, then DAgger rounds until MIN_LABELS
+MIN_LABELS=1000000
 EPOCHS=4        # passes over the data after each iteration
 TEST=100        # held-out episodes whose expert states measure agreement
 VALIDATION=500  # training-half episodes that choose the shipped student
 EVAL=1000
 BASE=2000000
-# Episodes per iteration, for at least 1M labels over 8 iterations (a fast episode lasts about
-# 250 steps, a slow one up to 400).
+# Episodes per iteration (a fast episode lasts about 200-250 steps, a slow one up to 400).
 episodes_of() { case $1 in fast-*) echo 520 ;; *) echo 330 ;; esac; }
 work=data/runs/distill-study
 out=data/study/results/distill-study
@@ -46,31 +46,49 @@ for s in $SCENARIOS; do
   for width in 64 256; do
     policy="$work/$s/$width-$width.bin"
     report="$out/$s-$width.json"
-    if [ ! -f "$report" ]; then
-      t0=$(date +%s)
+    [ -f "$report" ] && continue
+    t0=$(date +%s)
+    distill() {
       "$bin" distill --scenario "$s" --seed "$SEED" --stateless --budget "$BUDGET" --heavy-budget "$HEAVY" \
-        --hidden "$width,$width" --iterations "$ITERATIONS" --episodes "$(episodes_of "$s")" --epochs "$EPOCHS" \
+        --hidden "$width,$width" --iterations "$1" --episodes "$(episodes_of "$s")" --epochs "$EPOCHS" \
         --labels "$work/$s/labels.bin" --test-episodes "$TEST" --test-seed-base "$BASE" \
         --validation-episodes "$VALIDATION" --json --out "$policy" \
         > "$work/$s/$width.json" 2> "$work/$s/$width.log"
-      eval_json=$("$bin" eval --policy "$policy" --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json)
-      python3 - "$work/$s/$width.json" "$work/$s/$width.log" "$eval_json" "$(( $(date +%s) - t0 ))" > "$report" <<'PY'
+    }
+    samples() { python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["samples"])' "$work/$s/$width.json"; }
+    if [ "$width" = 64 ]; then
+      # The 64-64 student's DAgger rounds label; one more iteration until there are 1M labels
+      # (each run reads the iterations the labels file holds and labels only the next).
+      iterations=${ITERATIONS}
+      [ -f "$work/$s/iterations" ] && iterations=$(cat "$work/$s/iterations")
+      distill "$iterations"
+      while [ "$(samples)" -lt "$MIN_LABELS" ]; do
+        iterations=$((iterations + 1))
+        distill "$iterations"
+      done
+      echo "$iterations" > "$work/$s/iterations"
+    else
+      # The 256-256 student learns from the same iterations, labelling nothing.
+      distill "$(cat "$work/$s/iterations")"
+    fi
+    eval_json=$("$bin" eval --policy "$policy" --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json)
+    python3 - "$work/$s/$width.json" "$work/$s/$width.log" "$eval_json" "$(( $(date +%s) - t0 ))" > "$report" <<'PY'
 import json, re, sys
 d = json.load(open(sys.argv[1]))
 last = [l for l in open(sys.argv[2]) if l.startswith("iteration")][-1]
 d["train_agreement"] = float(re.search(r"agreement ([0-9.]+)", last).group(1))
+d["iterations"] = int(re.match(r"iteration (\d+)", last).group(1)) + 1
 d["evaluation"] = json.loads(sys.argv[3])
 d["wall_s"] = int(sys.argv[4])
 print(json.dumps(d))
 PY
-    fi
   done
 done
 python3 data/study/distill_table.py "$out" $SCENARIOS > "$out/table.md"
 {
   echo
-  echo "Expert: the stateless candidate search at budget $BUDGET (heavy $HEAVY); seed $SEED; $ITERATIONS iterations of"
-  echo "DAgger on the 64-64 student, $EPOCHS epochs after each. Agreement on the expert's states in $TEST held-out"
+  echo "Expert: the stateless candidate search at budget $BUDGET (heavy $HEAVY); seed $SEED; DAgger on the 64-64"
+  echo "student until $MIN_LABELS labels (iteration 0 the expert's own episodes), $EPOCHS epochs after each iteration. Agreement on the expert's states in $TEST held-out"
   echo "episodes; success on $EVAL held-out episodes (seed base $BASE); validation on $VALIDATION training-half episodes."
   echo "Produced by data/study/distill.sh (this invocation $(( $(date +%s) - start )) s on $(nproc) cores), code $version."
 } >> "$out/table.md"
@@ -78,7 +96,7 @@ python3 data/study/distill_table.py "$out" $SCENARIOS > "$out/table.md"
 for s in $SCENARIOS; do
   best=$(python3 -c 'import json,sys; a,b=(json.load(open(f)) for f in sys.argv[1:]); print(256 if b["validation_success"] > a["validation_success"] else 64)' "$out/$s-64.json" "$out/$s-256.json")
   cp "$work/$s/$best-$best.bin" "policies/$s-distilled.bin"
-  python3 - "$out/$s-$best.json" "$s" "$best" "$BUDGET" "$HEAVY" "$SEED" "$ITERATIONS" "$(episodes_of "$s")" "$EPOCHS" "$version" > "policies/$s-distilled.json" <<'PY'
+  python3 - "$out/$s-$best.json" "$s" "$best" "$BUDGET" "$HEAVY" "$SEED" "$(cat "$work/$s/iterations")" "$(episodes_of "$s")" "$EPOCHS" "$version" > "policies/$s-distilled.json" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))
 s, w, budget, heavy, seed, iterations, episodes, epochs, version = sys.argv[2:]
