@@ -11,6 +11,7 @@ mod compat;
 mod concurrent_writers;
 mod damaged_inputs;
 mod determinism;
+mod docs_tables;
 mod dqn;
 mod dqn_alloc;
 mod experiment_cli;
