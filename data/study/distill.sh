@@ -43,6 +43,8 @@ start=$(date +%s)
 for s in $SCENARIOS; do
   mkdir -p "$work/$s"
   [ -f "$out/$s-flee.json" ] || "$bin" eval --policy flee --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json > "$out/$s-flee.json"
+  # The ceiling: the default planner on the test episodes.
+  [ -f "$out/$s-planner.json" ] || "$bin" eval --policy planner --scenario "$s" --episodes "$TEST" --seed-base "$BASE" --json > "$out/$s-planner.json"
   for width in 64 256; do
     policy="$work/$s/$width-$width.bin"
     report="$out/$s-$width.json"

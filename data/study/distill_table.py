@@ -14,16 +14,17 @@ def rate(e):
 
 def main():
     results, scenarios = sys.argv[1], sys.argv[2:]
-    print("| scenario | expert: success on the test episodes | student | labelled states | agreement, training data | agreement, held-out states | validation success | held-out success | shipped DQN | flee |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| scenario | planner (default) on the test episodes | expert on the test episodes | student | labelled states | agreement, training data | agreement, held-out states | validation success | held-out success | shipped DQN | flee |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for s in scenarios:
         dqn = json.load(open(f"policies/{s}-dqn.json"))["evaluation"]
         flee = json.load(open(f"{results}/{s}-flee.json"))
+        planner = json.load(open(f"{results}/{s}-planner.json"))
         for width in (64, 256):
             d = json.load(open(f"{results}/{s}-{width}.json"))
             t = d["test"]
             print(
-                f"| {s} | {t['expert_success']:.2f} ({t['episodes']} episodes) | {width}-{width} | {d['samples']:,} "
+                f"| {s} | {planner['success_rate']:.2f} | {t['expert_success']:.2f} | {width}-{width} | {d['samples']:,} "
                 f"| {d['train_agreement']:.3f} | {t['agreement']:.3f} ({t['states']:,} states) "
                 f"| {d['validation_success']:.3f} | {rate(d['evaluation'])} | {rate(dqn)} | {rate(flee)} |"
             )
