@@ -212,6 +212,11 @@ pub struct RewardConfig {
     /// d: per-step bias (eq. 31); absent means the paper's 1.5/n.
     #[serde(default)]
     pub bias: Option<f64>,
+    /// An escape also pays d for every step it leaves before T, so no policy earns more bias by
+    /// lingering than by escaping (the fast regime's early escapes; in the slow one success comes
+    /// at T and nothing is left). Off: the paper's reward.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub escape_keeps_bias: bool,
     /// Difference (paper) or potential-based shaping of r_g and r_v.
     #[serde(default)]
     pub shaping: Shaping,

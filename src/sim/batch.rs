@@ -706,7 +706,7 @@ mod tests {
 
     /// Point-mass scenarios covering every branch of the lane step: both regimes and layouts,
     /// each strategy, one, three and eight pursuers, both shapings, the time and start-margin
-    /// observations and body-frame drives.
+    /// observations, body-frame drives and the bias an escape keeps.
     fn variants() -> Vec<(String, Scenario)> {
         let swap = |text: &str, from: &str, to: &str| {
             assert!(text.contains(from), "{from} is in the scenario");
@@ -746,6 +746,10 @@ mod tests {
                     "time_aware = true\nstart_margin = true",
                 ),
                 ("action_frame = \"world\"", "action_frame = \"body\""),
+                (
+                    "shaping = \"difference\"",
+                    "shaping = \"difference\"\nescape_keeps_bias = true",
+                ),
             ];
             for (from, to) in changes {
                 let s = Scenario::from_toml(&swap(text, from, to), name).unwrap();

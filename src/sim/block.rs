@@ -343,11 +343,13 @@ impl Block {
         let mut clock = Clock {
             reached_horizon: Mask::splat(false),
             played_enough: Mask::splat(false),
+            steps_left: F64s::splat(0.0),
         };
         for lane in 0..WIDTH {
             let c = rules.tick(&mut self.step[lane], &mut self.time.0[lane]);
             clock.reached_horizon.set(lane, c.reached_horizon);
             clock.played_enough.set(lane, c.played_enough);
+            clock.steps_left.0[lane] = c.steps_left;
         }
         let t = rules.transition(
             &self.evader,
@@ -368,7 +370,7 @@ impl Block {
         }
         self.potentials = t.after;
         Stepped {
-            rewards: t.terms.total(rules.bias, weights), // eq. 31
+            rewards: t.terms.total(weights), // eq. 31
             outcomes: self.outcome,
         }
     }

@@ -366,7 +366,7 @@ impl<D: Dynamics> Rules<D> {
         st.potentials = t.after;
         st.outcome = outcome;
         StepResult {
-            reward: RewardBreakdown::new(&t.terms, self.bias, &st.weights), // eq. 31
+            reward: RewardBreakdown::new(&t.terms, &st.weights), // eq. 31
             outcome,
             terminated: outcome.is_some(),
             min_distance: t.min_distance,

@@ -23,7 +23,8 @@ pub struct RewardBreakdown {
     pub r_su: f64,
     /// r_m: fast-regime mobility, mean opening speed from the pursuers over v_e,max (in [-2, 2]-ish).
     pub r_m: f64,
-    /// d, the bias (eq. 31).
+    /// d, the bias (eq. 31); on an escaping step with `reward.escape_keeps_bias`, d for this step
+    /// and each one left before T.
     pub bias: f64,
     /// theta_1..theta_5 used for this step.
     pub theta: [f64; 5],
@@ -34,9 +35,9 @@ pub struct RewardBreakdown {
 }
 
 impl RewardBreakdown {
-    /// One step's breakdown from its terms, with the bias d and the weights it is totalled with.
+    /// One step's breakdown from its terms and the weights it is totalled with.
     #[inline]
-    pub(crate) fn new(terms: &Terms<f64>, bias: f64, weights: &PhaseWeights) -> RewardBreakdown {
+    pub(crate) fn new(terms: &Terms<f64>, weights: &PhaseWeights) -> RewardBreakdown {
         RewardBreakdown {
             r_g: terms.r_g,
             r_v: terms.r_v,
@@ -44,10 +45,10 @@ impl RewardBreakdown {
             r_ce: terms.r_ce,
             r_su: terms.r_su,
             r_m: terms.r_m,
-            bias,
+            bias: terms.bias,
             theta: weights.theta,
             mobility_weight: weights.mobility,
-            total: terms.total(bias, weights),
+            total: terms.total(weights),
         }
     }
 
@@ -60,16 +61,18 @@ impl RewardBreakdown {
             r_ce: self.r_ce,
             r_su: self.r_su,
             r_m: self.r_m,
+            bias: self.bias,
         };
         let weights = PhaseWeights {
             theta: self.theta,
             mobility: self.mobility_weight,
         };
-        terms.total(self.bias, &weights)
+        terms.total(&weights)
     }
 }
 
-/// One step's reward terms before weighting (see [`RewardBreakdown`]), in every game of `N`.
+/// One step's reward terms before weighting and its bias (see [`RewardBreakdown`]), in every
+/// game of `N`.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Terms<N> {
     pub r_g: N,
@@ -78,14 +81,15 @@ pub(crate) struct Terms<N> {
     pub r_ce: N,
     pub r_su: N,
     pub r_m: N,
+    pub bias: N,
 }
 
 impl<N: Real> Terms<N> {
     /// eq. 31 plus the mobility term: d + w_m r_m + theta . (r_g, r_v, r_c, r_ce, r_su).
     #[inline(always)]
-    pub(crate) fn total(&self, bias: f64, weights: &PhaseWeights) -> N {
+    pub(crate) fn total(&self, weights: &PhaseWeights) -> N {
         let terms = [self.r_g, self.r_v, self.r_c, self.r_ce, self.r_su];
-        let mut total = N::splat(bias) + N::splat(weights.mobility) * self.r_m;
+        let mut total = self.bias + N::splat(weights.mobility) * self.r_m;
         for (t, w) in terms.iter().zip(weights.theta) {
             total = total + *t * N::splat(w);
         }

@@ -58,11 +58,13 @@ impl Ends<bool> {
 
 /// Where each game's clock stands after a step ([`Rules::tick`]).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Clock<M> {
+pub(crate) struct Clock<N: Real> {
     /// The horizon T is reached.
-    pub(crate) reached_horizon: M,
+    pub(crate) reached_horizon: N::Mask,
     /// The fast regime's minimum play t_min is reached.
-    pub(crate) played_enough: M,
+    pub(crate) played_enough: N::Mask,
+    /// Steps left before T after this one.
+    pub(crate) steps_left: N,
 }
 
 /// Everything a step computes after the move, in every game of `N`.
@@ -78,12 +80,13 @@ pub(crate) struct Transition<N: Real> {
 impl<D: Dynamics> Rules<D> {
     /// One game's clock: one more step of dt.
     #[inline(always)]
-    pub(crate) fn tick(&self, step: &mut u32, time: &mut f64) -> Clock<bool> {
+    pub(crate) fn tick(&self, step: &mut u32, time: &mut f64) -> Clock<f64> {
         *step += 1;
         *time = *step as f64 * self.scenario.time.dt;
         Clock {
             reached_horizon: *step >= self.horizon_steps,
             played_enough: *step >= self.min_play_steps,
+            steps_left: self.horizon_steps.saturating_sub(*step) as f64,
         }
     }
 
@@ -100,13 +103,19 @@ impl<D: Dynamics> Rules<D> {
         before: &Potentials<A::N>,
         min_distance_sq: A::N,
         closest: &mut A::N,
-        clock: Clock<<A::N as Real>::Mask>,
+        clock: Clock<A::N>,
     ) -> Transition<A::N> {
         let min_distance = min_distance_sq.sqrt();
         *closest = closest.min(min_distance);
         let after = self.potentials(evader, pursuers);
-        let ends = self.ends(min_distance, &after, start_distances, pursuers.len(), clock);
-        let terms = self.terms(before, &after, &ends, evader, pursuers);
+        let ends = self.ends(
+            min_distance,
+            &after,
+            start_distances,
+            pursuers.len(),
+            &clock,
+        );
+        let terms = self.terms(before, &after, &ends, clock.steps_left, evader, pursuers);
         Transition {
             min_distance,
             after,
@@ -159,7 +168,7 @@ impl<D: Dynamics> Rules<D> {
         after: &Potentials<N>,
         start_distances: &[N; MAX_PURSUERS],
         n: usize,
-        clock: Clock<N::Mask>,
+        clock: &Clock<N>,
     ) -> Ends<N::Mask> {
         let captured = min_distance.le(N::splat(self.scenario.capture.radius));
         let never = N::Mask::splat(false);
@@ -192,6 +201,7 @@ impl<D: Dynamics> Rules<D> {
         before: &Potentials<A::N>,
         after: &Potentials<A::N>,
         ends: &Ends<<A::N as Real>::Mask>,
+        steps_left: A::N,
         evader: &A,
         pursuers: &[A],
     ) -> Terms<A::N> {
@@ -227,6 +237,15 @@ impl<D: Dynamics> Rules<D> {
         } else {
             A::N::splat(0.0)
         };
+        // d of eq. 31; with `escape_keeps_bias` an escape also pays d for each step it leaves
+        // before T: lingering m more steps then escaping earns at most m d of bias, which the
+        // earlier escape is paid anyway, so escaping sooner is never worth less (docs/game.md).
+        let d = A::N::splat(self.bias);
+        let bias = if r.escape_keeps_bias {
+            A::N::select(ends.escaped, d + d * steps_left, d)
+        } else {
+            d
+        };
         Terms {
             r_g,
             r_v,
@@ -234,6 +253,7 @@ impl<D: Dynamics> Rules<D> {
             r_ce,
             r_su,
             r_m,
+            bias,
         }
     }
 }

@@ -251,3 +251,44 @@ fn slow_regime_escapes_at_the_horizon_and_fast_regime_times_out() {
     assert_eq!(first.outcome, Some(Outcome::Escaped));
     assert_eq!(first.reward.r_c, fast.reward.success_bonus);
 }
+
+/// With `reward.escape_keeps_bias` the step that escapes pays d for itself and for each of the
+/// T/dt - t steps it leaves before the horizon (fast-3: T/dt = 400, d = 1.5/3 = 0.5); every other
+/// step pays d, and without the option the escaping step pays d too. The same games otherwise.
+#[test]
+fn an_escape_keeps_the_bias_of_the_steps_it_leaves() {
+    let off = Scenario::load("fast-3").unwrap();
+    let text = off.to_toml().replace(
+        "shaping = \"difference\"",
+        "shaping = \"difference\"\nescape_keeps_bias = true",
+    );
+    let on = Scenario::from_toml(&text, "fast-3").unwrap();
+    assert!(on.reward.escape_keeps_bias && !off.reward.escape_keeps_bias);
+    let d = 0.5;
+    close(off.bias(), d);
+    let mut escapes = 0;
+    for seed in 0..40 {
+        let (mut a, mut b) = (Env::new(&on), Env::new(&off));
+        a.reset(seed);
+        b.reset(seed);
+        // Always the same heading: from some starts that is an escape.
+        for t in 1..=400u32 {
+            let (ra, rb) = (a.step(Action::from_index(1)), b.step(Action::from_index(1)));
+            assert_eq!(ra.outcome, rb.outcome);
+            close(rb.reward.bias, d);
+            if ra.outcome == Some(Outcome::Escaped) {
+                close(ra.reward.bias, d * f64::from(1 + 400 - t));
+                close(ra.reward.total - rb.reward.total, d * f64::from(400 - t));
+                escapes += 1;
+            } else {
+                close(ra.reward.bias, d);
+                close(ra.reward.total, rb.reward.total);
+            }
+            close(ra.reward.total, ra.reward.weighted_total());
+            if ra.terminated {
+                break;
+            }
+        }
+    }
+    assert!(escapes >= 1, "no start of 40 escaped on a fixed heading");
+}
