@@ -65,7 +65,13 @@ for s in $SCENARIOS; do
       [ -f "$work/$s/iterations" ] && iterations=$(cat "$work/$s/iterations")
       distill "$iterations"
       while [ "$(samples)" -lt "$MIN_LABELS" ]; do
-        iterations=$((iterations + 1))
+        # As many more iterations as the last one's labels say are missing.
+        more=$(python3 -c 'import json,re,sys
+log = [l for l in open(sys.argv[1]) if l.startswith("iteration")]
+n = [int(re.search(r"(\d+) labelled states", l).group(1)) for l in log]
+last = n[-1] - (n[-2] if len(n) > 1 else 0)
+print(max(1, -(-(int(sys.argv[2]) - n[-1]) // last)))' "$work/$s/$width.log" "$MIN_LABELS")
+        iterations=$((iterations + more))
         distill "$iterations"
       done
       echo "$iterations" > "$work/$s/iterations"
