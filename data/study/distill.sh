@@ -98,7 +98,9 @@ python3 data/study/distill_table.py "$out" $SCENARIOS > "$out/table.md"
   echo "Expert: the stateless candidate search at budget $BUDGET (heavy $HEAVY); seed $SEED; DAgger on the 64-64"
   echo "student until $MIN_LABELS labels (iteration 0 the expert's own episodes), $EPOCHS epochs after each iteration. Agreement on the expert's states in $TEST held-out"
   echo "episodes; success on $EVAL held-out episodes (seed base $BASE); validation on $VALIDATION training-half episodes."
-  echo "Produced by data/study/distill.sh (this invocation $(( $(date +%s) - start )) s on $(nproc) cores), code $version."
+  walls=$(for s in $SCENARIOS; do for w in 64 256; do python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["wall_s"])' "$out/$s-$w.json"; done; done | python3 -c 'import sys; print(sum(int(x) for x in sys.stdin))')
+  echo "Produced by data/study/distill.sh: the students' runs took $walls s in all (each one's wall_s in its JSON; up to three"
+  echo "processes shared $(nproc) cores), this invocation $(( $(date +%s) - start )) s; code $version."
 } >> "$out/table.md"
 # Ship the student that did better on the validation episodes (ties: the smaller).
 for s in $SCENARIOS; do
