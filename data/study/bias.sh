@@ -1,19 +1,22 @@
 #!/usr/bin/env bash
-# The fast bias (docs/study.md, "The fast bias"): PQN (tuned preset, omega 0.99, the snapshot
+# The fast bias (docs/study.md, "The fast bias"): PQN (tuned preset, omega OMEGA, the snapshot
 # chosen on 1000 validation episodes every 2.5M env steps) on fast-3 with the paper's bias, with
 # `reward.escape_keeps_bias`, and with no bias, on training seeds 1-3; measured on validation
 # episodes of the training half only.
 #
-#   data/study/bias.sh               # 9 runs of 30M env steps, JOBS at a time (default 2)
+#   data/study/bias.sh               # omega 0.99: 9 runs of 30M env steps, JOBS at a time (default 2)
+#   OMEGA=0.9 data/study/bias.sh     # the tuned fast preset's horizon
 #
-# Runs go to data/runs/bias/ (git-ignored); the table to data/study/results/bias/table.md.
+# Runs go to data/runs/bias/omega-OMEGA/ (git-ignored); the table to
+# data/study/results/bias/omega-OMEGA/table.md.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 STEPS=${STEPS:-30000000}
 JOBS=${JOBS:-2}
-CONFIG=data/study/bias/omega-0.99.toml
-work=data/runs/bias
-out=data/study/results/bias
+OMEGA=${OMEGA:-0.99}
+CONFIG=data/study/bias/omega-$OMEGA.toml
+work=data/runs/bias/omega-$OMEGA
+out=data/study/results/bias/omega-$OMEGA
 cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$work" "$out"
@@ -43,7 +46,7 @@ for name, what in [("fast-3", "paper: d = 1.5/n every step"),
 PY
 {
   echo
-  echo "PQN, tuned preset with omega 0.99 ($CONFIG), $STEPS env steps per run; success on 1000"
+  echo "PQN, tuned preset with omega $OMEGA ($CONFIG), $STEPS env steps per run; success on 1000"
   echo "validation episodes (training half) per check, every 2.5M env steps. Produced by data/study/bias.sh"
   echo "in $(( $(date +%s) - start )) s, $JOBS runs at a time on $(nproc) cores, code $(git rev-parse --short HEAD)."
 } >> "$out/table.md"
