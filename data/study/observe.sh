@@ -33,7 +33,7 @@ work, base = sys.argv[1], sys.argv[2]
 print("| scenario | observation | best validation, seeds 1 / 2 / 3 | mean best | mean of the last 4 validations |")
 print("|---|---|---|---|---|")
 for name, what in [(f"{base}-no-bias", "relative (no time, no start distances)"),
-                   (f"{base}-no-bias-observed", "relative + elapsed fraction of T + margin to each start distance")]:
+                   (f"{base}-no-bias-observed", "relative + remaining fraction of T + margin to each start distance")]:
     best, last = [], []
     for seed in (1, 2, 3):
         rates = [float(r["success_rate"]) for r in csv.DictReader(open(f"{work}/{name}-{seed}/validation.csv"))]
