@@ -80,7 +80,7 @@ print(max(1, -(-(int(sys.argv[2]) - n[-1]) // last)))' "$work/$s/$width.log" "$M
       distill "$(cat "$work/$s/iterations")"
     fi
     eval_json=$("$bin" eval --policy "$policy" --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json)
-    python3 - "$work/$s/$width.json" "$work/$s/$width.log" "$eval_json" "$(( $(date +%s) - t0 ))" > "$report" <<'PY'
+    python3 - "$work/$s/$width.json" "$work/$s/$width.log" "$eval_json" "$(( $(date +%s) - t0 ))" "$version" > "$report" <<'PY'
 import json, re, sys
 d = json.load(open(sys.argv[1]))
 last = [l for l in open(sys.argv[2]) if l.startswith("iteration")][-1]
@@ -88,6 +88,7 @@ d["train_agreement"] = float(re.search(r"agreement ([0-9.]+)", last).group(1))
 d["iterations"] = int(re.match(r"iteration (\d+)", last).group(1)) + 1
 d["evaluation"] = json.loads(sys.argv[3])
 d["wall_s"] = int(sys.argv[4])
+d["code_version"] = sys.argv[5]  # the code that trained it, for its sidecar
 print(json.dumps(d))
 PY
   done
@@ -106,10 +107,11 @@ python3 data/study/distill_table.py "$out" $SCENARIOS > "$out/table.md"
 for s in $SCENARIOS; do
   best=$(python3 -c 'import json,sys; a,b=(json.load(open(f)) for f in sys.argv[1:]); print(256 if b["validation_success"] > a["validation_success"] else 64)' "$out/$s-64.json" "$out/$s-256.json")
   cp "$work/$s/$best-$best.bin" "policies/$s-distilled.bin"
-  python3 - "$out/$s-$best.json" "$s" "$best" "$BUDGET" "$HEAVY" "$SEED" "$(cat "$work/$s/iterations")" "$(episodes_of "$s")" "$EPOCHS" "$version" > "policies/$s-distilled.json" <<'PY'
+  python3 - "$out/$s-$best.json" "$s" "$best" "$BUDGET" "$HEAVY" "$SEED" "$(cat "$work/$s/iterations")" "$(episodes_of "$s")" "$EPOCHS" > "policies/$s-distilled.json" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))
-s, w, budget, heavy, seed, iterations, episodes, epochs, version = sys.argv[2:]
+s, w, budget, heavy, seed, iterations, episodes, epochs = sys.argv[2:]
+version = d["code_version"]
 print(json.dumps({
     "policy": f"policies/{s}-distilled.bin",
     "what": "an imitation of the planner, which knows the pursuers' law, by DAgger: not a learner from reward",
