@@ -5,7 +5,7 @@
 # episodes of the training half only.
 #
 #   data/study/bias.sh               # omega 0.99: 9 runs of 30M env steps, JOBS at a time (default 2;
-#                                    # data/study/pqn_cells.sh trains and tabulates)
+#                                    # data/study/learner_cells.sh trains and tabulates)
 #   OMEGA=0.9 data/study/bias.sh     # the tuned fast preset's horizon
 #   SCENARIO=fast-4 OMEGA=0.9 data/study/bias.sh
 #
@@ -21,7 +21,7 @@ sub=omega-$OMEGA
 work=data/runs/bias/$sub
 out=data/study/results/bias/$sub
 s=$SCENARIO
-exec data/study/pqn_cells.sh "$CONFIG" "$work" "$out" reward \
+exec data/study/learner_cells.sh "$CONFIG" "$work" "$out" reward \
   "PQN on $s (data/study/bias.sh), tuned preset with omega $OMEGA ($CONFIG)" \
   "$s|$s|paper: d = 1.5/n every step" \
   "data/study/bias/$s-keeps-bias.toml|$s-keeps-bias|an escape keeps the bias of the steps it leaves" \

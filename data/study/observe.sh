@@ -15,7 +15,7 @@ sub=omega-0.9
 work=data/runs/bias/$sub
 out=data/study/results/observe/$SCENARIO
 s=$SCENARIO
-exec data/study/pqn_cells.sh "$CONFIG" "$work" "$out" observation \
+exec data/study/learner_cells.sh "$CONFIG" "$work" "$out" observation \
   "PQN on $s with d = 0 (data/study/observe.sh), tuned preset with omega 0.9 ($CONFIG)" \
   "data/study/bias/$s-no-bias.toml|$s, d = 0|relative (no time, no start distances)" \
   "data/study/bias/$s-no-bias-observed.toml|$s, d = 0|relative + remaining fraction of T + margin to each start distance"

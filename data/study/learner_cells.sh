@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Trains cells of one learner (AGENT, default pqn; tuned preset, one config, training seeds 1-3)
+# and tabulates their validation success: the shared body of data/study/bias.sh,
+# data/study/observe.sh and data/study/qtable-budget.sh, which name the cells.
+#
+#   data/study/learner_cells.sh CONFIG WORK OUT COLUMN WHAT CELL...
+#
+# CELL is `SCENARIO|ROW|LABEL[|CELL_CONFIG]` (a scenario name or file, the table row's first
+# cell, the COLUMN cell, and a config of the cell's own in place of CONFIG, whose selection it
+# keeps); a cell's run folders are WORK/<scenario file's stem>[--<cell config's stem>]-<seed>,
+# kept and reused. WHAT opens
+# the table's footer. STEPS (30M), JOBS (2) and AGENT from the environment.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+config=$1 work=$2 out=$3 column=$4 what=$5
+shift 5
+STEPS=${STEPS:-30000000}
+JOBS=${JOBS:-2}
+AGENT=${AGENT:-pqn}
+cargo build --release --locked
+bin=target/release/evasion
+mkdir -p "$work" "$out"
+start=$(date +%s)
+for cell in "$@"; do
+  IFS='|' read -r scenario _ _ cell_config <<<"$cell"
+  for seed in 1 2 3; do echo "$scenario $seed ${cell_config:-$config}"; done
+done | xargs -P "$JOBS" -L 1 sh -c '
+  name=$(basename "$0" .toml)
+  [ "$2" = '"$config"' ] || name="$name--$(basename "$2" .toml)"
+  dir='"$work"'/$name-$1
+  [ -f "$dir/policy.bin" ] && exit 0
+  rm -rf "$dir"
+  '"$bin"' train --scenario "$0" --agent '"$AGENT"' --preset tuned --seed "$1" --steps '"$STEPS"' --config "$2" --out "$dir" --quiet > /dev/null'
+python3 - "$work" "$column" "$@" > "$out/table.md" <<'PY'
+import csv, os, statistics, sys
+work, column, cells = sys.argv[1], sys.argv[2], sys.argv[3:]
+stem = lambda path: os.path.basename(path).removesuffix(".toml")
+print(f"| scenario | {column} | best validation, seeds 1 / 2 / 3 | mean best | mean of the last 4 validations |")
+print("|---|---|---|---|---|")
+for cell in cells:
+    scenario, row, label, *cell_config = cell.split("|")
+    name = stem(scenario) + "".join(f"--{stem(c)}" for c in cell_config)
+    best, last = [], []
+    for seed in (1, 2, 3):
+        rates = [float(r["success_rate"]) for r in csv.DictReader(open(f"{work}/{name}-{seed}/validation.csv"))]
+        best.append(max(rates))
+        last.append(statistics.mean(rates[-4:]))
+    print(f"| {row} | {label} | {' / '.join('%.3f' % b for b in best)} | {statistics.mean(best):.3f} | {statistics.mean(last):.3f} |")
+PY
+{
+  echo
+  # The selection the config sets, as the footer names it.
+  selection=$(python3 -c 'import sys, tomllib
+s = tomllib.load(open(sys.argv[1], "rb"))["selection"]
+print("%d validation episodes (training half) per check, every %gM env steps" % (s["episodes"], s["every"] / 1e6))' "$config")
+  echo "$what, $STEPS env steps per run; success on ${selection% per check*}"
+  echo "per check${selection#*per check}. Produced in $(( $(date +%s) - start )) s, $JOBS runs at a time on"
+  echo "$(nproc) cores, code $(git rev-parse --short HEAD)."
+} >> "$out/table.md"
+cat "$out/table.md"
