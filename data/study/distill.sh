@@ -8,7 +8,7 @@
 # episodes of the training half, which alone chooses the one shipped as
 # policies/<scenario>-distilled.bin.
 #
-#   data/study/distill.sh                         # about 3 h on 2 cores (fast-3, fast-4, slow-3: 1 h 45 min here)
+#   data/study/distill.sh                         # about 2 h 40 min on 2 cores here (slow-4 alone 45 min)
 #   SCENARIOS="fast-3" data/study/distill.sh      # one scenario
 #
 # A stopped run continues where it stopped (labels are kept after every DAgger iteration in
