@@ -185,9 +185,12 @@ impl LearnerConfig {
             return c;
         }
         // Measured in the sweep (`docs/study.md`, "The sweep"): the best of the snapshots
-        // validated every 250k env steps helps in both regimes. In the slow one a 100-step
-        // horizon (discount 0.99) with 5-step returns helps too; in the fast one, where success
-        // comes within the first minute or not at all, it hurts, and the paper's discount stays.
+        // validated every 250k env steps helps in both regimes. In the slow one a long horizon
+        // helps too: with the bootstrap over held decisions discounted by omega^(n k) (eq. 14),
+        // discount 0.999 with 3-step returns over 4-step decisions (`docs/study.md`, "The
+        // learners retuned": 0.712 against 0.615 at 0.99 with 5-step returns, 3 seeds); in the
+        // fast one, where success comes within the first minute or not at all, it hurts, and the
+        // paper's discount stays.
         // Polyak targets, larger batches, a decaying step size, Double DQN and slower exploration
         // were measured on top and did not help. Holding each decision for 4 steps (a drive
         // turns the evader over seconds) lifts the slow regime and lets longer budgets keep
@@ -208,8 +211,8 @@ impl LearnerConfig {
         c.pqn.epsilon_decay_steps = 2_000_000;
         c.pqn.learning_rate_decay_steps = 30_000_000;
         if regime == Regime::Slow {
-            c.dqn.discount = 0.99;
-            c.dqn.n_step = 5;
+            c.dqn.discount = 0.999;
+            c.dqn.n_step = 3;
             c.dqn.decision_interval = 4;
             c.qtable.decision_interval = 4;
             c.pqn.discount = 0.99;
@@ -356,7 +359,8 @@ mod tests {
     #[test]
     fn a_config_file_overrides_only_the_keys_it_names() {
         let tuned = LearnerConfig::preset(Preset::Tuned, Regime::Slow);
-        assert_eq!(tuned.dqn.n_step, 5);
+        assert_eq!(tuned.dqn.n_step, 3);
+        assert_eq!(tuned.dqn.discount, 0.999);
         assert_eq!(tuned.dqn.decision_interval, 4);
         assert_eq!(tuned.qtable.decision_interval, 4);
         let fast_table = LearnerConfig::preset(Preset::Tuned, Regime::Fast).qtable;

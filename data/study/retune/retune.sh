@@ -31,6 +31,8 @@ cells=(
   "s7 s7 slow-3"
   "s8 s8 slow-3"
   "s9 s9 slow-3"
+  "s10 s10 slow-3"
+  "s11 s11 slow-3"
   "f0 f0 fast-3 fast-4"
   "f1 f0 $nobias"
   "f2 f2 fast-3 fast-4"
