@@ -3,7 +3,7 @@
 # protocol (`evasion compare`, each config over the paper preset, 3M env steps, 200 episodes at
 # seed base 500000, the sweep's own) with 3 seeds per cell instead of 2.
 #
-#   data/study/retune/retune.sh             # every cell, about 35 min on 2 cores
+#   data/study/retune/retune.sh             # every cell, about 60 min on 2 cores
 #   data/study/retune/retune.sh s2 f1       # only these
 #
 # A cell's compare folder is data/runs/retune/<cell> (git-ignored), kept and reused; its per-run
@@ -60,7 +60,7 @@ for cell in cells:
     path = f"{out}/{name}.csv"
     if not os.path.exists(path):
         continue
-    setting = open(f"{here}/{cfg}.toml").readline().removeprefix("#").strip()
+    setting = open(f"{here}/{cfg}.toml").readline().removeprefix("#").strip().removesuffix(".")
     if name != cfg:
         setting = f"{cfg} with no per-step bias (reward.bias = 0)"
     rows = list(csv.DictReader(open(path)))
