@@ -2,7 +2,7 @@
 # Ships every policy once: retrains each shipped learner from nothing on this code, writes the
 # policies and their sidecars, and puts every results table the README and docs/ quote in place.
 #
-#   data/study/ship.sh            # from nothing: about 5 h on 2 cores, most of it the planner's labels
+#   data/study/ship.sh            # from nothing: about 3 h 10 min on 2 cores, most of it the planner's labels
 #   FRESH=0 data/study/ship.sh    # reuse the run folders and labels already in data/runs/
 #
 # In order, each script's header says what it trains and how its budget was chosen (on training
