@@ -8,8 +8,8 @@
 # CELL is `SCENARIO|ROW|LABEL[|CELL_CONFIG]` (a scenario name or file, the table row's first
 # cell, the COLUMN cell, and a config of the cell's own in place of CONFIG, whose selection it
 # keeps); a cell's run folders are WORK/<scenario file's stem>[--<cell config's stem>]-<seed>,
-# kept and reused. WHAT opens
-# the table's footer. STEPS (30M), JOBS (2) and AGENT from the environment.
+# kept and reused. WHAT opens the table's footer. STEPS (30M), JOBS (2) and AGENT from the
+# environment.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 config=$1 work=$2 out=$3 column=$4 what=$5

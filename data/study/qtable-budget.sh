@@ -8,8 +8,9 @@
 #
 #   data/study/qtable-budget.sh      # 12 runs, two at a time (data/study/learner_cells.sh)
 #
-# Runs go to data/runs/qtable-budget/<discretizer>/ (git-ignored); the tables to
-# data/study/results/qtable-budget/<discretizer>/table.md.
+# Runs go to data/runs/qtable-budget/<discretizer>/ (git-ignored); each discretizer's table to
+# data/study/results/qtable-budget/<discretizer>/table.md, the budget table of both to
+# data/study/results/qtable-budget/table.md.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export STEPS=${STEPS:-300000000} AGENT=qtable

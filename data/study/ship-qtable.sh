@@ -22,15 +22,14 @@ BASE=${BASE:-2000000}
 work=data/runs/qtable-ship
 out=data/study/results/qtable-ship
 scenarios=(slow-3 slow-4 fast-3 fast-4)
-# The discretizer each scenario ships with (data/study/qtable/<kind>.toml): the grid in both regimes.
-config_of() { echo data/study/qtable/grid.toml; }
+config=data/study/qtable/grid.toml
 
 version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
 cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$work" "$out"
 start=$(date +%s)
-for s in "${scenarios[@]}"; do echo "$s $(config_of "$s")"; done | xargs -P 2 -L 1 sh -c '
+for s in "${scenarios[@]}"; do echo "$s $config"; done | xargs -P 2 -L 1 sh -c '
   dir='"$work"'/$0
   # A run is reused only if it was trained with these steps and config (the file'"'"'s content).
   key="steps '"$STEPS"' $(sha256sum < "$1")"
@@ -46,7 +45,6 @@ rate() { python3 -c 'import json,sys; d=json.load(sys.stdin); print("%.3f [%.3f,
   echo "| scenario | discretizer | env steps | held-out success [95% Wilson] | mean survival (s) | training s |"
   echo "|---|---|---|---|---|---|"
   for s in "${scenarios[@]}"; do
-    config=$(config_of "$s")
     kind=$(basename "$config" .toml)
     ev=$("$bin" eval --policy "$work/$s/policy.bin" --scenario "$s" --episodes "$EPISODES" --seed-base "$BASE" --json)
     survival=$(python3 -c 'import json,sys; print("%.0f" % json.loads(sys.argv[1])["mean_survival_s"])' "$ev")

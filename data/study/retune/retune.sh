@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The DQN retuned on the corrected objective (docs/study.md, "The DQN retuned"): the sweep's
+# The DQN retuned on the corrected objective (docs/study.md, "The learners retuned"): the sweep's
 # protocol (`evasion compare`, each config over the paper preset, 3M env steps, 200 episodes at
 # seed base 500000, the sweep's own) with 3 seeds per cell instead of 2.
 #
