@@ -1,9 +1,10 @@
 //! The whole training loop of each learner on slow-3 with the tuned preset: env steps, actions,
 //! learning and updates, env steps per second. `dqn`: one environment, a replay update every 4
 //! env steps; `pqn`: 128 games on the batched core, one batched forward pass a step and an update
-//! per rollout; `qtable` on one game and `qtable-envs128` on 128 batched games (`-envs1024` on 1024); `*-threads2`: the
-//! batched simulator on two threads. `*-paper`: the
-//! learners' first defaults (the DQN's `dqn-envs8` collects from eight environments).
+//! per rollout, on a 64-64 network (`pqn-256`: the slow preset's 256-256); `qtable` on one game,
+//! `qtable-envs128` on 128 batched games (`-envs1024` on 1024); `*-threads2`: the batched
+//! simulator on two threads. `*-paper`: the learners' first defaults (the DQN's `dqn-envs8`
+//! collects from eight environments).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use evasion::learn::presets::{LearnerConfig, LearnerKind, Preset};
@@ -24,7 +25,11 @@ fn train_loop(c: &mut Criterion) {
     batched_table_2.qtable.threads = 2;
     let mut wide_table_2 = batched_table_2.clone();
     wide_table_2.qtable.envs = 1024;
-    let mut pqn_2 = tuned.clone();
+    // PQN at the reference's 64-64 (the fast regime's preset), the network docs/performance.md's
+    // figures were measured with; the slow preset's 256-256 one is `pqn-256`.
+    let mut pqn = tuned.clone();
+    pqn.pqn.hidden = vec![64, 64];
+    let mut pqn_2 = pqn.clone();
     pqn_2.pqn.threads = 2;
     let mut paper = LearnerConfig::default();
     paper.dqn.learning_starts = 1000;
@@ -32,7 +37,8 @@ fn train_loop(c: &mut Criterion) {
     paper_envs8.dqn.envs = 8;
     for (label, kind, config) in [
         ("dqn", LearnerKind::Dqn, &tuned),
-        ("pqn", LearnerKind::Pqn, &tuned),
+        ("pqn", LearnerKind::Pqn, &pqn),
+        ("pqn-256", LearnerKind::Pqn, &tuned),
         ("qtable", LearnerKind::Qtable, &tuned),
         ("qtable-envs128", LearnerKind::Qtable, &batched_table),
         (

@@ -4,7 +4,7 @@
 # on (seed base 2000000, which no setting was chosen on), beside the DQN's own evaluation (its
 # sidecar).
 #
-#   data/study/ship-pqn.sh          # both cores, about 5 min
+#   data/study/ship-pqn.sh          # both cores, about 15 min
 #
 # Run folders go to data/runs/pqn-ship/ (git-ignored); the table to
 # data/study/results/pqn-ship/table.md.
@@ -12,11 +12,14 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 # The budgets fixed in advance: the slow scenarios 30M env steps (the tuned preset's step size
-# decays to 0 over 30M); the fast ones 100M with the decay stretched to match and the snapshot
-# chosen on 1000 validation episodes (data/study/pqn-fast-100m.toml), chosen on training seeds
+# decays to 0 over 30M) on the preset's 256-256 network, the snapshot chosen on 1000 validation
+# episodes every 2.5M (data/study/select-1000.toml), the protocol of the retune cells that chose
+# the width (docs/study.md, "The learners retuned"); the fast ones 100M with the decay stretched
+# to match and the same selection (data/study/pqn-fast-100m.toml), chosen on training seeds
 # (docs/study.md, "PQN").
 SLOW_STEPS=${SLOW_STEPS:-30000000}
 FAST_STEPS=${FAST_STEPS:-100000000}
+SLOW_CONFIG=data/study/select-1000.toml
 FAST_CONFIG=data/study/pqn-fast-100m.toml
 SEED=${SEED:-1}        # fixed in advance: no seed is picked on held-out results
 EPISODES=${EPISODES:-1000}
@@ -32,7 +35,7 @@ mkdir -p "$work" "$out"
 start=$(date +%s)
 # How each scenario is trained: its budget and, for the fast ones, the config stretching the decay.
 steps_of() { case $1 in fast-*) echo "$FAST_STEPS" ;; *) echo "$SLOW_STEPS" ;; esac; }
-config_of() { case $1 in fast-*) echo " --config $FAST_CONFIG" ;; *) echo "" ;; esac; }
+config_of() { case $1 in fast-*) echo " --config $FAST_CONFIG" ;; *) echo " --config $SLOW_CONFIG" ;; esac; }
 # One line per run with no trailing blank (xargs -L would join the next line to it).
 for s in "${scenarios[@]}"; do echo "$s $(steps_of "$s")$(config_of "$s")"; done | xargs -P 2 -L 1 sh -c '
   scenario=$0 steps=$1; shift
@@ -74,7 +77,7 @@ JSON
   done
   echo
   echo "Success rate [95% Wilson interval] over $EPISODES held-out episodes (seed base $BASE); one"
-  echo "training run per cell (seed $SEED; $SLOW_STEPS env steps on slow, $FAST_STEPS on fast with $FAST_CONFIG). This invocation trained the runs missing from"
+  echo "training run per cell (seed $SEED; $SLOW_STEPS env steps on slow with $SLOW_CONFIG, $FAST_STEPS on fast with $FAST_CONFIG). This invocation trained the runs missing from"
   echo "$work in ${train_s} s, two at a time on $(nproc) cores; total $(( $(date +%s) - start )) s. Code $version."
 } > "$out/table.md"
 cat "$out/table.md"

@@ -2,7 +2,9 @@
 # Ships every policy once: retrains each shipped learner from nothing on this code, writes the
 # policies and their sidecars, and puts every results table the README and docs/ quote in place.
 #
-#   data/study/ship.sh            # from nothing: about 3 h 10 min on 2 cores, most of it the planner's labels
+#   data/study/ship.sh            # from nothing: about 3 h 30 min on 2 cores, most of it the planner's labels
+#   FRESH=learners data/study/ship.sh   # the learners from nothing (about 1 h), the distilled
+#                                       # students and their reports kept from an earlier run
 #   FRESH=0 data/study/ship.sh    # reuse the run folders and labels already in data/runs/
 #
 # In order, each script's header says what it trains and how its budget was chosen (on training
@@ -19,11 +21,20 @@ cd "$(dirname "$0")/../.."
 FRESH=${FRESH:-1}
 out=data/study/results/ship
 mkdir -p "$out"
-if [ "$FRESH" = 1 ]; then
-  # From nothing: no run folder or label file of an earlier code is reused.
-  rm -rf data/runs/qtable-ship data/runs/tuned data/runs/pqn-ship data/runs/distill-study
-  rm -f data/study/results/distill-study/*.json
-fi
+case "$FRESH" in
+  1 | learners)
+    # From nothing: no run folder of an earlier code is reused.
+    rm -rf data/runs/qtable-ship data/runs/tuned data/runs/pqn-ship
+    if [ "$FRESH" = 1 ]; then
+      # The distillation too: its labels and students depend on the planner, the simulator and
+      # the supervised fit alone, none of which a learner's preset touches.
+      rm -rf data/runs/distill-study
+      rm -f data/study/results/distill-study/*.json
+    fi
+    ;;
+  0) ;;
+  *) echo "ship.sh: FRESH must be 1, learners or 0, got '$FRESH'" >&2; exit 2 ;;
+esac
 cargo build --release --locked
 version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
 start=$(date +%s)

@@ -207,7 +207,10 @@ impl LearnerConfig {
         // decaying to 0 over 30M, the budget it trains in under a minute; in the slow regime the
         // reference's discount 0.99 with decisions held 4 steps (validation success at 5M env
         // steps 0.65 against 0.52 unheld), in the fast one the paper's 0.9 (0.38 at 20M against
-        // 0.17 at 0.99).
+        // 0.17 at 0.99). In the slow regime a 256-256 network (`docs/study.md`, "The learners
+        // retuned": best validation 0.901 against 0.818 on slow-3, 0.866 against 0.787 on slow-4,
+        // 3 seeds each, for 5.5x the training time); in the fast one width did not pay (0.384
+        // against 0.370) and the reference's 64-64 stays.
         c.pqn.epsilon_decay_steps = 2_000_000;
         c.pqn.learning_rate_decay_steps = 30_000_000;
         if regime == Regime::Slow {
@@ -217,6 +220,7 @@ impl LearnerConfig {
             c.qtable.decision_interval = 4;
             c.pqn.discount = 0.99;
             c.pqn.decision_interval = 4;
+            c.pqn.hidden = vec![256, 256];
         }
         c
     }
@@ -363,6 +367,9 @@ mod tests {
         assert_eq!(tuned.dqn.discount, 0.999);
         assert_eq!(tuned.dqn.decision_interval, 4);
         assert_eq!(tuned.qtable.decision_interval, 4);
+        assert_eq!(tuned.pqn.hidden, [256, 256]);
+        let fast_pqn = LearnerConfig::preset(Preset::Tuned, Regime::Fast).pqn;
+        assert_eq!(fast_pqn.hidden, LearnerConfig::default().pqn.hidden);
         let fast_table = LearnerConfig::preset(Preset::Tuned, Regime::Fast).qtable;
         assert_eq!(fast_table, LearnerConfig::default().qtable);
         let fast = LearnerConfig::preset(Preset::Tuned, Regime::Fast).dqn;
