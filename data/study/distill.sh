@@ -35,7 +35,7 @@ BASE=2000000
 episodes_of() { case $1 in fast-*) echo 520 ;; *) echo 330 ;; esac; }
 work=data/runs/distill-study
 out=data/study/results/distill-study
-version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
+version=$(data/study/code_version.sh)
 cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$work" "$out"

@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
 # Regenerates the study: the learner comparison (slow and fast regimes, n = 3..8 with the tuned
 # preset and the planner's ceiling, n = 3..6 with the paper preset), the ablations of the paper's
-# claims and of the tuned preset's choices, the distilled planner, and the shipped Q-table
-# policies with their held-out evaluations. A rerun skips the compare runs already finished.
+# claims and of the tuned preset's choices, and the distilled planner. (The shipped policies come
+# from data/study/ship.sh, which chooses on training seeds.) A rerun skips the compare runs
+# already finished.
 #
 #   data/study/reproduce.sh            # full study (5 seeds, 1M env steps per learner run)
 #   STEPS=200000 SEEDS=3 data/study/reproduce.sh   # a quicker, smaller version
 #
 # Run folders go to data/runs/study/ (git-ignored, large: DQN checkpoints hold the replay buffer);
-# the reports, tables and plots are copied to data/study/results/, and the best policy per
-# calibrated scenario and learner to policies/ with a JSON sidecar.
+# the reports, tables and plots are copied to data/study/results/.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -20,8 +20,6 @@ EVAL=${EVAL:-200}
 work=data/runs/study
 out=data/study/results
 
-# The commit the binary is built from, recorded in every shipped policy's sidecar.
-version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
 cargo build --release --locked
 bin=target/release/evasion
 common=(--seeds "$SEEDS" --steps "$STEPS" --jobs "$JOBS" --eval-episodes "$EVAL" --threshold 0.2 --quiet)
@@ -88,44 +86,6 @@ for dir in "$work"/tuned-ablations/*/; do
   mkdir -p "$out/tuned-ablations/$name"
   cp "$dir/report.md" "$dir/results.csv" "$out/tuned-ablations/$name/"
 done
-
-# 4. Ship the best policy of each learner family per calibrated scenario, chosen by the study's
-#    held-out success (seed base 0), then evaluated afresh on 1000 other held-out episodes (seed
-#    base 1000000) so the shipped figure is not the one it was picked on.
-python3 - "$work/main/results.csv" <<'PY' > "$work/ship.txt"
-import csv, sys
-rows = list(csv.DictReader(open(sys.argv[1])))
-targets = {"slow-3": "slow-3", "slow-3@n4": "slow-4", "fast-3": "fast-3", "fast-3@n4": "fast-4"}
-for scen, ship in targets.items():
-    # The shipped DQN policies come from data/study/ship-tuned.sh (the tuned preset).
-    for family in ("qtable",):
-        runs = [r for r in rows if r["scenario"] == scen and r["agent"].startswith(family) and r["seed"]]
-        best = max(runs, key=lambda r: (float(r["success_rate"]), float(r["mean_survival_s"]), -int(r["seed"])))
-        base = scen.split("@")[0]
-        print(ship, family, best["agent"], best["seed"], best["steps"], best["run"], base, best["pursuers"])
-PY
-while read -r ship family agent seed steps run base pursuers; do
-  dest="policies/$ship-$family.bin"
-  cp "$work/main/$run/policy.bin" "$dest"
-  eval_json=$("$bin" eval --policy "$dest" --scenario "$ship" --episodes 1000 --seed-base 1000000 --json)
-  discretizer=""
-  case "$agent" in qtable-grid) discretizer=" --discretizer grid" ;; qtable-kmeans) discretizer=" --discretizer kmeans" ;; esac
-  learner=${agent%%-*}
-  cat > "policies/$ship-$family.json" <<JSON
-{
-  "policy": "$dest",
-  "trained_by": "evasion train --scenario $base --pursuers $pursuers --agent $learner$discretizer --preset tuned --seed $seed --steps $steps",
-  "scenario_trained_on": "$base with $pursuers pursuers",
-  "agent": "$agent",
-  "preset": "tuned",
-  "seed": $seed,
-  "env_steps": $steps,
-  "code_version": "$version",
-  "selected_by": "best held-out success among $SEEDS seeds in data/study/results/main (seed base 0)",
-  "evaluation": $eval_json
-}
-JSON
-done < "$work/ship.txt"
 
 python3 data/study/summarize.py "$out" > "$out/summary.md"
 echo "study regenerated in $(( $(date +%s) - start )) s"

@@ -24,7 +24,7 @@ out=data/study/results/qtable-ship
 scenarios=(slow-3 slow-4 fast-3 fast-4)
 config=data/study/qtable/grid.toml
 
-version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
+version=$(data/study/code_version.sh)
 cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$work" "$out"

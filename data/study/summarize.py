@@ -88,11 +88,11 @@ for suffix, label in labels.items():
     print(f"| {label} | " + " | ".join(cells) + " |")
 
 # The tuned preset's choices one at a time (data/study/results/tuned-ablations/<variant>/).
-choices = [("as tuned (slow: discount 0.99, 5-step returns, decisions held 4 steps; both: moving-average "
+choices = [("as tuned (slow: discount 0.999, 3-step returns, decisions held 4 steps; both: moving-average "
             "policy, snapshot selection)", None, None),
            ("without the moving-average policy", "slow-3-no-average", "fast-3-no-average"),
            ("held decisions switched (slow: off; fast: on, 4 steps)", "slow-3-no-hold", "fast-3-hold-4"),
-           ("horizon switched (slow: discount 0.9, 1-step; fast: 0.99, 5-step)", "slow-3-short-horizon",
+           ("horizon switched (slow: discount 0.9, 1-step; fast: 0.999, 3-step)", "slow-3-short-horizon",
             "fast-3-long-horizon"),
            ("without snapshot selection (the last snapshot)", "slow-3-no-selection", "fast-3-no-selection"),
            ("+ dueling head", "slow-3-dueling", "fast-3-dueling"),
@@ -115,13 +115,3 @@ if glob.glob(f"{root}/tuned-ablations/*/report.md"):
                      None)
             cells.append(f"{r['iqm']:.2f} {r['ci']}; {r['survival']:.0f} s" if r else "-")
         print(f"| {label} | " + " | ".join(cells) + " |")
-
-print("\n**Shipped policies, evaluated afresh on 1000 held-out episodes they were not picked on**\n")
-print("| policy | learner | preset | seed | env steps | seed base | held-out success [95% Wilson] | mean survival (s) |")
-print("|---|---|---|---|---|---|---|---|")
-for f in sorted(glob.glob("policies/*.json")):
-    d = json.load(open(f))
-    e = d["evaluation"]
-    print(f"| `{d['policy']}` | {d['agent']} | {d.get('preset', '-')} | {d['seed']} | {d['env_steps']} | "
-          f"{e['seed_base']} | {e['success_rate']:.3f} [{e['wilson_low']:.3f}, {e['wilson_high']:.3f}] | "
-          f"{e['mean_survival_s']:.0f} |")

@@ -218,8 +218,18 @@ fn damaged_pqn_policies_are_refused() {
 
 #[test]
 fn damaged_qtable_policies_are_refused() {
-    // The k-means Q-table (the grid one is 0.8 MB of the same frame).
-    policy_case("policies/fast-3-qtable.bin", "fast-3", 2);
+    // A k-means Q-table, its codebook beside the table (the shipped grid tables are 0.8 MB of the
+    // same frame, with the grid's few settings in place of the codebook).
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("kmeans");
+    let out = Command::new(BIN)
+        .args(["train", "--scenario", "fast-3", "--agent", "qtable", "--discretizer", "kmeans"])
+        .args(["--preset", "paper", "--seed", "2", "--steps", "3000", "--quiet", "--out"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    policy_case(run.join("policy.bin").to_str().unwrap(), "fast-3", 2);
 }
 
 /// A DQN run on slow-3 stopped after about 1200 env steps (checkpoints every 500), as Ctrl-C
