@@ -28,7 +28,7 @@ work=data/runs/tuned
 out=data/study/results/tuned
 scenarios=(slow-3 slow-4 fast-3 fast-4)
 
-version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
+version=$(data/study/code_version.sh)
 cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$work" "$out"

@@ -36,7 +36,7 @@ case "$FRESH" in
   *) echo "ship.sh: FRESH must be 1, learners or 0, got '$FRESH'" >&2; exit 2 ;;
 esac
 cargo build --release --locked
-version="$(git rev-parse --short HEAD)$(git diff --quiet || echo -dirty)"
+version=$(data/study/code_version.sh)
 start=$(date +%s)
 {
   echo "| step | wall s |"
