@@ -222,13 +222,19 @@ fn damaged_qtable_policies_are_refused() {
     // same frame, with the grid's few settings in place of the codebook).
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("kmeans");
+    let train =
+        "train --scenario fast-3 --agent qtable --discretizer kmeans --preset paper --seed 2";
     let out = Command::new(BIN)
-        .args(["train", "--scenario", "fast-3", "--agent", "qtable", "--discretizer", "kmeans"])
-        .args(["--preset", "paper", "--seed", "2", "--steps", "3000", "--quiet", "--out"])
+        .args(train.split(' '))
+        .args(["--steps", "3000", "--quiet", "--out"])
         .arg(&run)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     policy_case(run.join("policy.bin").to_str().unwrap(), "fast-3", 2);
 }
 
