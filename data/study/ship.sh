@@ -2,8 +2,8 @@
 # Ships every policy once: retrains each shipped learner from nothing on this code, writes the
 # policies and their sidecars, and puts every results table the README and docs/ quote in place.
 #
-#   data/study/ship.sh            # from nothing: about 3 h 30 min on 2 cores, most of it the planner's labels
-#   FRESH=learners data/study/ship.sh   # the learners from nothing (about 1 h), the distilled
+#   data/study/ship.sh            # from nothing: about 4 h on 2 cores, most of it the planner's labels
+#   FRESH=learners data/study/ship.sh   # the learners from nothing (about 2 h), the distilled
 #                                       # students and their reports kept from an earlier run
 #   FRESH=0 data/study/ship.sh    # reuse the run folders and labels already in data/runs/
 #
@@ -13,6 +13,7 @@
 #   data/study/ship-tuned.sh      the DQN, tuned and paper   policies/<scenario>-dqn.bin
 #   data/study/ship-pqn.sh        PQN                        policies/<scenario>-pqn.bin
 #   data/study/distill.sh         the planner distilled      policies/<scenario>-distilled.bin
+#   data/study/transfer.sh        the learners' policies on robots (docs/robots.md)
 # then data/study/sync_tables.py. Each learner is deterministic given its seed, so a rerun on the
 # same code writes the same policy bytes. The wall time of each step is appended to
 # data/study/results/ship/wall.md.
@@ -42,7 +43,7 @@ start=$(date +%s)
   echo "| step | wall s |"
   echo "|---|---|"
 } > "$out/wall.md"
-for step in ship-qtable.sh ship-tuned.sh ship-pqn.sh distill.sh; do
+for step in ship-qtable.sh ship-tuned.sh ship-pqn.sh distill.sh transfer.sh; do
   t0=$(date +%s)
   "data/study/$step"
   echo "| data/study/$step | $(( $(date +%s) - t0 )) |" >> "$out/wall.md"

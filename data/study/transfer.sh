@@ -27,7 +27,7 @@ row() { # evader scenario world json
 }
 
 for scenario in slow-3 slow-4 fast-3 fast-4; do
-  for evader in "policies/$scenario-dqn.bin" "policies/$scenario-qtable.bin" flee planner; do
+  for evader in "policies/$scenario-dqn.bin" "policies/$scenario-pqn.bin" "policies/$scenario-qtable.bin" flee planner; do
     name=$(basename "$evader" .bin)
     row "$name" "$scenario" point-mass "$(eval_json "$evader" "$scenario")"
     row "$name" "$scenario" robot "$(eval_json "$evader" "robot-$scenario")"
