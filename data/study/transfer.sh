@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The transfer study (docs/robots.md): every shipped point-mass policy, `flee` and the planner
+# The transfer study (docs/robots.md): every shipped learner's point-mass policy (DQN, PQN, Q-table), `flee` and the planner
 # evaluated greedily on the same held-out episodes in its point-mass scenario and in its robot
 # counterpart, with 95% Wilson intervals; plus the substep check (flee on every robot scenario at
 # the default 1/50 s and at half of it). Writes data/study/transfer/table.md and results.csv.
