@@ -8,7 +8,7 @@
 //! Each test prints its counts (`damage <format>: tried N, refused R, still valid V, panics 0`);
 //! the README's "Reliability" section quotes them.
 
-use crate::support::cli::BIN;
+use crate::support::cli::{evasion, ok, BIN};
 use crate::support::stop_at::interrupted_at;
 use evasion::agents::policy::PolicyFile;
 use evasion::experiment::progress::Silent;
@@ -222,20 +222,26 @@ fn damaged_qtable_policies_are_refused() {
     // same frame, with the grid's few settings in place of the codebook).
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("kmeans");
-    let train =
-        "train --scenario fast-3 --agent qtable --discretizer kmeans --preset paper --seed 2";
-    let out = Command::new(BIN)
-        .args(train.split(' '))
-        .args(["--steps", "3000", "--quiet", "--out"])
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    policy_case(run.join("policy.bin").to_str().unwrap(), "fast-3", 2);
+    let run = run.to_str().unwrap();
+    ok(&evasion(&[
+        "train",
+        "--scenario",
+        "fast-3",
+        "--agent",
+        "qtable",
+        "--discretizer",
+        "kmeans",
+        "--preset",
+        "paper",
+        "--seed",
+        "2",
+        "--steps",
+        "3000",
+        "--quiet",
+        "--out",
+        run,
+    ]));
+    policy_case(&format!("{run}/policy.bin"), "fast-3", 2);
 }
 
 /// A DQN run on slow-3 stopped after about 1200 env steps (checkpoints every 500), as Ctrl-C
