@@ -14,8 +14,8 @@
 #   data/study/ship-pqn.sh        PQN                        policies/<scenario>-pqn.bin
 #   data/study/distill.sh         the planner distilled      policies/<scenario>-distilled.bin
 #   data/study/transfer.sh        the learners' policies on robots (docs/robots.md)
-# then data/study/sync_tables.py. Each learner is deterministic given its seed, so a rerun on the
-# same code writes the same policy bytes. The wall time of each step is appended to
+# then data/study/standing.py (the learners against the bar) and data/study/sync_tables.py. Each
+# learner is deterministic given its seed, so a rerun on the same code writes the same policy bytes. The wall time of each step is appended to
 # data/study/results/ship/wall.md.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -48,6 +48,7 @@ for step in ship-qtable.sh ship-tuned.sh ship-pqn.sh distill.sh transfer.sh; do
   "data/study/$step"
   echo "| data/study/$step | $(( $(date +%s) - t0 )) |" >> "$out/wall.md"
 done
+python3 data/study/standing.py
 python3 data/study/sync_tables.py
 {
   echo "| all | $(( $(date +%s) - start )) |"
