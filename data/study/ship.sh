@@ -15,8 +15,8 @@
 #   data/study/distill.sh         the planner distilled      policies/<scenario>-distilled.bin
 #   data/study/transfer.sh        the learners' policies on robots (docs/robots.md)
 # then data/study/standing.py (the learners against the bar) and data/study/sync_tables.py. Each
-# learner is deterministic given its seed, so a rerun on the same code writes the same policy bytes. The wall time of each step is appended to
-# data/study/results/ship/wall.md.
+# learner is deterministic given its seed, so a rerun on the same code writes the same policy bytes.
+# The wall time of each step is appended to data/study/results/ship/wall.md.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 FRESH=${FRESH:-1}
