@@ -5,9 +5,11 @@
 #
 #   data/study/learner_cells.sh CONFIG WORK OUT COLUMN WHAT CELL...
 #
-# CELL is `SCENARIO|ROW|LABEL[|CELL_CONFIG]` (a scenario name or file, the table row's first
-# cell, the COLUMN cell, and a config of the cell's own in place of CONFIG, whose selection it
-# keeps); a cell's run folders are WORK/<scenario file's stem>[--<cell config's stem>]-<seed>,
+# CELL is `SCENARIO|ROW|LABEL[|CELL_CONFIG[|FROM]]` (a scenario name or file, the table row's
+# first cell, the COLUMN cell, a config of the cell's own in place of CONFIG, whose selection it
+# keeps, or `-` for CONFIG; and FROM, a run-folder prefix whose FROM-<seed>/policy.bin each seed's
+# network starts from: `evasion train --init`, a warm start or a curriculum step); a cell's run
+# folders are WORK/<scenario file's stem>[--<cell config's stem>][--from-<FROM's stem>]-<seed>,
 # kept and reused. WHAT opens the table's footer. STEPS (30M), JOBS (2) and AGENT from the
 # environment.
 set -euo pipefail
@@ -22,15 +24,21 @@ bin=target/release/evasion
 mkdir -p "$work" "$out"
 start=$(date +%s)
 for cell in "$@"; do
-  IFS='|' read -r scenario _ _ cell_config <<<"$cell"
-  for seed in 1 2 3; do echo "$scenario $seed ${cell_config:-$config}"; done
+  IFS='|' read -r scenario _ _ cell_config from <<<"$cell"
+  [ "${cell_config:--}" = - ] && cell_config=$config
+  for seed in 1 2 3; do echo "$scenario $seed $cell_config ${from:--}"; done
 done | xargs -P "$JOBS" -L 1 sh -c '
   name=$(basename "$0" .toml)
   [ "$2" = '"$config"' ] || name="$name--$(basename "$2" .toml)"
+  init=
+  if [ "$3" != - ]; then
+    name="$name--from-$(basename "$3")"
+    init="--init $3-$1/policy.bin"
+  fi
   dir='"$work"'/$name-$1
   [ -f "$dir/policy.bin" ] && exit 0
   rm -rf "$dir"
-  '"$bin"' train --scenario "$0" --agent '"$AGENT"' --preset tuned --seed "$1" --steps '"$STEPS"' --config "$2" --out "$dir" --quiet > /dev/null'
+  '"$bin"' train --scenario "$0" --agent '"$AGENT"' --preset tuned --seed "$1" --steps '"$STEPS"' --config "$2" $init --out "$dir" --quiet > /dev/null'
 python3 - "$work" "$column" "$@" > "$out/table.md" <<'PY'
 import csv, os, statistics, sys
 work, column, cells = sys.argv[1], sys.argv[2], sys.argv[3:]
@@ -38,8 +46,10 @@ stem = lambda path: os.path.basename(path).removesuffix(".toml")
 print(f"| scenario | {column} | best validation, seeds 1 / 2 / 3 | mean best | mean of the last 4 validations |")
 print("|---|---|---|---|---|")
 for cell in cells:
-    scenario, row, label, *cell_config = cell.split("|")
-    name = stem(scenario) + "".join(f"--{stem(c)}" for c in cell_config)
+    scenario, row, label, *rest = cell.split("|")
+    cell_config = rest[0] if rest and rest[0] != "-" else None
+    name = stem(scenario) + (f"--{stem(cell_config)}" if cell_config else "")
+    name += "".join(f"--from-{os.path.basename(f)}" for f in rest[1:2] if f != "-")
     best, last = [], []
     for seed in (1, 2, 3):
         rates = [float(r["success_rate"]) for r in csv.DictReader(open(f"{work}/{name}-{seed}/validation.csv"))]

@@ -4,12 +4,24 @@ Reads data/study/results/{main,paper,ablations,tuned-ablations/*}/report.md (wri
 `evasion compare`) and
 data/study/results/distill/*.json (written by `evasion eval --json`), and prints
 markdown: success (IQM across seeds, stratified-bootstrap 95% CI) and mean survival per evader for
-slow and fast regimes and n = 3..8, and each ablation next to its base scenario.
+slow and fast regimes and n = 3..8, and each ablation next to its base scenario. Each table is
+also written alone to data/study/results/summary/{success,survival,claims,choices}.md, the files
+docs/study.md quotes (data/study/sync_tables.py).
 """
+import os
 import re
 import sys
 
 root = sys.argv[1] if len(sys.argv) > 1 else "data/study/results"
+tables = {}
+
+
+def table(name, title, header, lines):
+    """Prints a titled table and keeps it for data/study/results/summary/<name>.md."""
+    text = "\n".join([header, "|---|" + "---|" * (header.count("|") - 2)] + lines) + "\n"
+    print(f"**{title}**\n")
+    print(text)
+    tables[name] = text
 
 
 def short_ci(text):
@@ -51,11 +63,9 @@ for f in sorted(glob.glob(f"{root}/distill/*.json")):
 if any(r["agent"] == "distilled planner" for r in main):
     agents.append("distilled planner")
 ns = sorted({r["n"] for r in main})
-for title, key, fmt in (("Held-out success rate: IQM across 5 seeds [95% CI]", "iqm", "{iqm:.2f} {ci}"),
-                        ("Mean survival time (s) over the same held-out episodes", "survival", "{survival:.0f}")):
-    print(f"**{title}**\n")
-    print("| evader | " + " | ".join(f"slow n={n}" for n in ns) + " | " + " | ".join(f"fast n={n}" for n in ns) + " |")
-    print("|---|" + "---|" * (2 * len(ns)))
+for file, title, fmt in (("success", "Held-out success rate: IQM across 5 seeds [95% CI]", "{iqm:.2f} {ci}"),
+                         ("survival", "Mean survival time (s) over the same held-out episodes", "{survival:.0f}")):
+    lines = []
     for a in agents:
         cells = []
         for regime in ("slow-3", "fast-3"):
@@ -63,8 +73,9 @@ for title, key, fmt in (("Held-out success rate: IQM across 5 seeds [95% CI]", "
                 name = regime if n == 3 else f"{regime}@n{n}"
                 r = next((r for r in main if r["scenario"] == name and r["agent"] == a), None)
                 cells.append(fmt.format(**r) if r else "-")
-        print(f"| {a} | " + " | ".join(cells) + " |")
-    print()
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
+    table(file, title, "| evader | " + " | ".join(f"slow n={n}" for n in ns) + " | "
+          + " | ".join(f"fast n={n}" for n in ns) + " |", lines)
 
 try:
     abl = rows(f"{root}/ablations/report.md")
@@ -77,15 +88,15 @@ labels = {"": "as shipped (adaptive schedule, difference shaping, world-frame ac
           "-sparse": "(iii) sparse weights only",
           "-pbrs": "potential-based shaping of r_g, r_v",
           "-paperobs": "eq. 19's observation instead of the relative one"}
-print("**DQN, one setting changed at a time (IQM held-out success across 5 seeds [95% CI]; mean survival s)**\n")
-print("| variant | slow-3 | fast-3 |")
-print("|---|---|---|")
+lines = []
 for suffix, label in labels.items():
     cells = []
     for base in ("slow-3", "fast-3"):
         r = next((r for r in abl if r["scenario"] == base + suffix), None)
         cells.append(f"{r['iqm']:.2f} {r['ci']}; {r['survival']:.0f} s" if r else "-")
-    print(f"| {label} | " + " | ".join(cells) + " |")
+    lines.append(f"| {label} | " + " | ".join(cells) + " |")
+table("claims", "DQN, one setting changed at a time (IQM held-out success across 5 seeds [95% CI]; mean survival s)",
+      "| variant | slow-3 | fast-3 |", lines)
 
 # The tuned preset's choices one at a time (data/study/results/tuned-ablations/<variant>/).
 choices = [("as tuned (slow: discount 0.999, 3-step returns, decisions held 4 steps; both: moving-average "
@@ -100,10 +111,7 @@ choices = [("as tuned (slow: discount 0.999, 3-step returns, decisions held 4 st
            ("+ hidden layers 128-128", "slow-3-wide", "fast-3-wide"),
            ("+ time and start-margin observations", "slow-3-time-margin", "fast-3-time-margin")]
 if glob.glob(f"{root}/tuned-ablations/*/report.md"):
-    print("\n**The tuned preset's choices one at a time (DQN, IQM held-out success across 5 seeds [95% CI]; "
-          "mean survival s)**\n")
-    print("| variant | slow-3 | fast-3 |")
-    print("|---|---|---|")
+    lines = []
     for label, slow, fast in choices:
         cells = []
         for base, variant in (("slow-3", slow), ("fast-3", fast)):
@@ -114,4 +122,11 @@ if glob.glob(f"{root}/tuned-ablations/*/report.md"):
             r = next((r for r in found if r["scenario"].startswith(base) and r["n"] == 3 and r["agent"] == "dqn"),
                      None)
             cells.append(f"{r['iqm']:.2f} {r['ci']}; {r['survival']:.0f} s" if r else "-")
-        print(f"| {label} | " + " | ".join(cells) + " |")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    table("choices", "The tuned preset's choices one at a time (DQN, IQM held-out success across 5 seeds [95% CI]; "
+          "mean survival s)", "| variant | slow-3 | fast-3 |", lines)
+
+os.makedirs(f"{root}/summary", exist_ok=True)
+for name, text in tables.items():
+    with open(f"{root}/summary/{name}.md", "w") as f:
+        f.write(text)

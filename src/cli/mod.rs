@@ -86,7 +86,8 @@ pub enum Command {
 pub struct TrainArgs {
     /// Continue the run in this folder from its last checkpoint to its original --steps.
     #[arg(long, value_name = "DIR", conflicts_with_all = [
-        "scenario", "agent", "discretizer", "pursuers", "seed", "steps", "preset", "config", "out",
+        "scenario", "agent", "discretizer", "pursuers", "seed", "steps", "preset", "config", "init",
+        "out",
     ])]
     pub resume: Option<PathBuf>,
     /// Built-in scenario name or path to a .toml file.
@@ -114,6 +115,10 @@ pub struct TrainArgs {
     /// override the preset's.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
+    /// Start the network from this policy's (dqn, pqn), trained on the same game with as many
+    /// or fewer pursuers: a warm start, or a curriculum step to more pursuers (docs/learners.md).
+    #[arg(long, value_name = "FILE")]
+    pub init: Option<PathBuf>,
     /// Run folder (default data/runs/<scenario>__<agent>__<seed>__<UTC time>/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -277,6 +282,7 @@ fn train(args: TrainArgs) -> Result<()> {
                 config: args.config.clone(),
                 seed: args.seed.expect("required by clap"),
                 steps: args.steps.expect("required by clap"),
+                init: args.init.clone(),
                 checkpoint_every: args.checkpoint_every,
             };
             let config = request.resolve().map_err(flag_named)?;

@@ -1,6 +1,6 @@
 //! Learners: the Q-table (eq. 13) and its discretizers, the DQN (eq. 14), PQN, the step-wise trainer
-//! with the reward schedule, the presets, distillation of the planner, and the registry that
-//! turns a name or a policy file into a player.
+//! with the reward schedule, the presets, distillation of the planner, the registry that turns a
+//! name or a policy file into a player, and the warm start of a learner from a policy.
 
 pub mod distill;
 pub mod dqn;
@@ -10,3 +10,4 @@ pub mod presets;
 pub mod qtable;
 pub mod registry;
 pub mod train;
+pub mod warm_start;

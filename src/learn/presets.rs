@@ -149,6 +149,8 @@ pub enum LearnerError {
     Pqn(#[from] PqnConfigError),
     #[error(transparent)]
     Policy(#[from] PolicyError),
+    #[error("cannot start from policy {path}: {message}")]
+    WarmStart { path: String, message: String },
 }
 
 /// A Q-table error's line: a setting out of range or a fit that failed is the config's; a policy

@@ -290,3 +290,40 @@ pub fn observation_length(
     };
     base + usize::from(time_aware) + if start_margin { pursuers } else { 0 }
 }
+
+/// Where each entry of the observation for `to` pursuers sits in the one for `from <= to`
+/// pursuers of the same layout: `Some(index)` for the evader's entries, the first `from`
+/// pursuers' (nearest first in the relative layout, by index in eq. 19's), their start margins
+/// and the time; `None` for the added pursuers' entries. A network whose first layer reads
+/// these columns, and zero for the added ones, plays in the larger game as the smaller game's
+/// network plays against its `from` nearest pursuers (the warm start of `docs/learners.md`).
+pub fn observation_columns(
+    layout: ObservationLayout,
+    time_aware: bool,
+    start_margin: bool,
+    from: usize,
+    to: usize,
+) -> Vec<Option<usize>> {
+    assert!(
+        from <= to,
+        "an observation grows from {from} to {to} pursuers"
+    );
+    // The encoder's sections, in order (`sim::observation`): the evader, 4 entries per pursuer,
+    // a margin per pursuer, the time.
+    let head = observation_length(layout, false, false, 0);
+    let mut columns: Vec<Option<usize>> = (0..head).map(Some).collect();
+    columns.extend((0..4 * to).map(|i| (i < 4 * from).then_some(head + i)));
+    let mut next = head + 4 * from;
+    if start_margin {
+        columns.extend((0..to).map(|i| (i < from).then_some(next + i)));
+        next += from;
+    }
+    if time_aware {
+        columns.push(Some(next));
+    }
+    debug_assert_eq!(
+        columns.len(),
+        observation_length(layout, time_aware, start_margin, to)
+    );
+    columns
+}

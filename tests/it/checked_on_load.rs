@@ -122,6 +122,7 @@ fn qtable_run_with(dir: &Path, config: Option<PathBuf>) {
         config,
         seed: 3,
         steps: 4000,
+        init: None,
         checkpoint_every: 500,
     }
     .resolve()
@@ -359,6 +360,7 @@ fn learner_config_values_are_checked() {
         config: Some(path.clone()),
         seed: 0,
         steps: 10,
+        init: None,
         checkpoint_every: 500,
     };
     let err = one_line(request.resolve().unwrap_err().to_string());

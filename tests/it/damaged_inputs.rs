@@ -268,6 +268,7 @@ fn interrupted_run_of(dir: &Path, agent: LearnerKind) {
         config: (agent == LearnerKind::Pqn).then(|| settings.clone()),
         seed: 4,
         steps: 4000,
+        init: None,
         checkpoint_every: 500,
     }
     .resolve()
@@ -478,6 +479,7 @@ fn damaged_learner_configs_are_refused() {
         config: Some(path.clone()),
         seed: 0,
         steps,
+        init: None,
         checkpoint_every: 500,
     };
     let tally = Tally::run(&cases, &path, |bytes| {

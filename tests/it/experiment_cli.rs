@@ -593,3 +593,90 @@ fn compare_dqn_runs_match_standalone_dqn_runs() {
     ));
     same_run_results(&cwd.join("cmp/runs/fast-3__dqn__1"), &cwd.join("alone"));
 }
+
+/// `train --init`: a curriculum step from a 3-pursuer PQN policy to 4 pursuers trains, records
+/// the start in its config and provenance, reruns to the same bytes, and a file that cannot be
+/// a start is refused in one line before any run folder exists.
+#[test]
+fn a_run_starts_from_a_smaller_games_policy() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cwd = tmp.path();
+    fs::write(
+        cwd.join("small.toml"),
+        "[pqn]\nenvs = 4\nrollout_steps = 8\nminibatches = 2\nhidden = [16, 16]\n",
+    )
+    .unwrap();
+    let pqn = |pursuers: &str, seed: &str, extra: &[&str]| {
+        let args = [
+            &[
+                "train",
+                "--scenario",
+                "slow-3",
+                "--pursuers",
+                pursuers,
+                "--agent",
+                "pqn",
+                "--seed",
+                seed,
+                "--steps",
+                "2000",
+                "--config",
+                "small.toml",
+                "--quiet",
+            ][..],
+            extra,
+        ]
+        .concat();
+        evasion_in(cwd, &args)
+    };
+    ok(&pqn("3", "1", &["--out", "three"]));
+    let init = ["--init", "three/policy.bin"];
+    ok(&pqn("4", "2", &[&init[..], &["--out", "four"]].concat()));
+    ok(&pqn("4", "2", &[&init[..], &["--out", "again"]].concat()));
+    same_run_results(&cwd.join("four"), &cwd.join("again"));
+    let config = fs::read_to_string(cwd.join("four/config.toml")).unwrap();
+    assert!(config.contains("init = \"three/policy.bin\""), "{config}");
+    let policy = evasion::agents::policy::PolicyFile::load(&cwd.join("four/policy.bin")).unwrap();
+    assert!(
+        policy
+            .provenance
+            .command
+            .ends_with("--init three/policy.bin"),
+        "{}",
+        policy.provenance.command
+    );
+    assert_eq!(policy.facts.pursuers, 4);
+    // The start changes the run: the same seed from random weights learns something else.
+    ok(&pqn("4", "2", &["--out", "cold"]));
+    assert_ne!(
+        fs::read(cwd.join("four/policy.bin")).unwrap(),
+        fs::read(cwd.join("cold/policy.bin")).unwrap()
+    );
+
+    // Fewer pursuers, another learner, a missing file: refused, nothing written.
+    let err = one_line_error(&pqn(
+        "3",
+        "1",
+        &["--init", "four/policy.bin", "--out", "no"],
+    ));
+    assert!(
+        err.contains("four/policy.bin") && err.contains("4 pursuers"),
+        "{err}"
+    );
+    let err = one_line_error(&evasion_in(
+        cwd,
+        &[
+            &["train"],
+            SHORT,
+            &["--init", "three/policy.bin", "--out", "no"],
+        ]
+        .concat(),
+    ));
+    assert!(
+        err.contains("three/policy.bin") && err.contains("`pqn`"),
+        "{err}"
+    );
+    let err = one_line_error(&pqn("4", "1", &["--init", "absent.bin", "--out", "no"]));
+    assert!(err.contains("absent.bin"), "{err}");
+    assert!(!cwd.join("no").exists());
+}

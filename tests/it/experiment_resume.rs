@@ -53,6 +53,7 @@ fn request(agent: LearnerKind, steps: u64) -> RunRequest {
         config: None,
         seed: 5,
         steps,
+        init: None,
         checkpoint_every: 1000,
     }
 }

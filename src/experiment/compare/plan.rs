@@ -81,6 +81,7 @@ pub(super) fn plan(spec: &CompareSpec) -> Result<Vec<Task>, ExperimentError> {
                                 config: spec.config.clone(),
                                 seed,
                                 steps: spec.steps,
+                                init: None,
                                 checkpoint_every: spec.checkpoint_every,
                             }
                             .resolve()?;

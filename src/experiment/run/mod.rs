@@ -29,9 +29,10 @@ use super::ExperimentError;
 use crate::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::analysis::stats::RollingRate;
 pub use crate::learn::presets::{agent_label, DiscretizerKind};
-use crate::learn::presets::{LearnerConfig, LearnerKind, LearnerSettings, Preset};
+use crate::learn::presets::{LearnerConfig, LearnerError, LearnerKind, LearnerSettings, Preset};
 use crate::learn::registry::build_learner;
 use crate::learn::train::{EpisodeRecord, Trainer, TrainerState};
+use crate::learn::warm_start::{build_warm_learner, warm_network};
 use crate::persist::atomic::write_atomic;
 use crate::persist::shell::shell_word;
 use crate::scenario::Scenario;
@@ -75,6 +76,10 @@ pub struct RunSettings {
     pub seed: u64,
     /// Budget in env steps.
     pub steps: u64,
+    /// The policy file whose network the learner starts from (`learn::warm_start`), read when
+    /// the run starts; without it, from the seed's random weights.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init: Option<String>,
     /// Env steps of each environment between checkpoints (does not change the results): a
     /// learner of K environments checkpoints every `K * checkpoint_every` env steps in all, so a
     /// batched learner does not spend its time writing checkpoints.
@@ -163,6 +168,12 @@ impl RunConfig {
             Some(format!("seed {} vs {}", a.seed, b.seed))
         } else if a.steps != b.steps {
             Some(format!("steps {} vs {}", a.steps, b.steps))
+        } else if a.init != b.init {
+            Some(format!(
+                "warm start {} vs {}",
+                a.init.as_deref().unwrap_or("none"),
+                b.init.as_deref().unwrap_or("none")
+            ))
         } else if self.scenario != other.scenario {
             Some(format!(
                 "scenario `{}` vs `{}` (or its settings)",
@@ -192,6 +203,8 @@ pub struct RunRequest {
     pub config: Option<PathBuf>,
     pub seed: u64,
     pub steps: u64,
+    /// A policy file to start the learner's network from (a warm start).
+    pub init: Option<PathBuf>,
     pub checkpoint_every: u64,
 }
 
@@ -217,11 +230,18 @@ impl RunRequest {
             learner = learner.with_discretizer(kind);
         }
         let learner = learner.check()?;
+        if let Some(path) = &self.init {
+            // Refused now, before a run folder exists, rather than when the run starts.
+            let origin = path.display().to_string();
+            let file = PolicyFile::load(path).map_err(LearnerError::from)?;
+            warm_network(self.agent, &learner, &scenario, &file, &origin)?;
+        }
         let config = RunConfig {
             run: RunSettings {
                 agent: self.agent,
                 seed: self.seed,
                 steps: self.steps,
+                init: self.init.as_ref().map(|p| p.display().to_string()),
                 checkpoint_every: self.checkpoint_every,
                 command: self.command(),
                 code_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -245,11 +265,13 @@ impl RunRequest {
         }
         c.push_str(&format!(" --seed {} --steps {}", self.seed, self.steps));
         c.push_str(&format!(" --preset {}", self.preset.as_str()));
-        if let Some(p) = &self.config {
-            c.push_str(&format!(
-                " --config {}",
-                shell_word(&p.display().to_string())
-            ));
+        for (flag, path) in [("config", &self.config), ("init", &self.init)] {
+            if let Some(p) = path {
+                c.push_str(&format!(
+                    " --{flag} {}",
+                    shell_word(&p.display().to_string())
+                ));
+            }
         }
         c
     }
@@ -302,7 +324,14 @@ pub fn train(
     let scenario = &config.scenario;
     // Building counts as training time: fitting a k-means codebook is part of that learner's cost.
     let session = Instant::now();
-    let mut learner = build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?;
+    // A warm start matters only to a run that starts now: a checkpoint holds the network.
+    let mut learner = match (&config.run.init, &checkpoint) {
+        (Some(init), None) => {
+            let file = PolicyFile::load(Path::new(init)).map_err(LearnerError::from)?;
+            build_warm_learner(config.run.agent, &config.learner, scenario, &file, init)?
+        }
+        _ => build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?,
+    };
     let checkpoint_every = config
         .run
         .checkpoint_every
@@ -512,6 +541,7 @@ mod tests {
             config: None,
             seed: 3,
             steps: 1500,
+            init: None,
             checkpoint_every: 500,
         }
     }

@@ -155,6 +155,23 @@ impl Pqn {
         })
     }
 
+    /// Starts from `net` instead of the seed's random weights (a warm start, `learn::warm_start`);
+    /// only before the first step, and only with the network's sizes.
+    pub fn start_from(&mut self, net: NormMlp) -> Result<(), String> {
+        if self.env_steps > 0 {
+            return Err("a learner that has trained cannot start again".into());
+        }
+        if net.sizes() != self.net.sizes() {
+            return Err(format!(
+                "network is {:?}, the settings and scenario need {:?}",
+                net.sizes(),
+                self.net.sizes()
+            ));
+        }
+        self.net = net;
+        Ok(())
+    }
+
     pub fn settings(&self) -> &PqnSettings {
         &self.settings
     }

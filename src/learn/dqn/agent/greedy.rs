@@ -4,7 +4,7 @@
 use super::*;
 
 /// The settings and network of a DQN policy file, checked against `scenario`.
-pub(super) fn decode_policy(
+pub(crate) fn decode_policy(
     file: &PolicyFile,
     scenario: &Scenario,
     origin: &str,

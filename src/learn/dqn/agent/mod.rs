@@ -31,8 +31,9 @@ mod restore;
 mod window;
 
 pub use config::*;
+pub(crate) use greedy::decode_policy;
+use greedy::greedy_action;
 pub use greedy::GreedyDqn;
-use greedy::{decode_policy, greedy_action};
 use window::NStepWindow;
 
 /// The decision an environment is holding (`decision_interval` > 1): the observation it was
