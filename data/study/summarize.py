@@ -1,13 +1,12 @@
 """Condenses the study's compare reports into the tables docs/study.md shows.
 
 Reads data/study/results/{main,paper,ablations,tuned-ablations/*}/report.md (written by
-`evasion compare`) and
-data/study/results/distill/*.json (written by `evasion eval --json`), and prints
-markdown: success (IQM across seeds, stratified-bootstrap 95% CI) and mean survival per evader for
+`evasion compare`) and prints markdown: success (IQM across seeds, stratified-bootstrap 95% CI) and mean survival per evader for
 slow and fast regimes and n = 3..8, and each ablation next to its base scenario. Each table is
 also written alone to data/study/results/summary/{success,survival,claims,choices}.md, the files
 docs/study.md quotes (data/study/sync_tables.py).
 """
+import glob
 import os
 import re
 import sys
@@ -50,18 +49,6 @@ try:
     agents += ["qtable-grid (paper preset)", "dqn (paper preset)"]
 except FileNotFoundError:
     pass
-# The distilled planner (one run per calibrated scenario; Wilson interval over its episodes).
-import glob
-import json
-for f in sorted(glob.glob(f"{root}/distill/*.json")):
-    e = json.load(open(f))
-    scen = f.split("/")[-1][:-5]
-    regime, n = scen.split("-")
-    main.append({"scenario": f"{regime}-3" if n == "3" else f"{regime}-3@n{n}", "n": int(n),
-                 "agent": "distilled planner", "iqm": e["success_rate"],
-                 "ci": f"[{e['wilson_low']:.2f}, {e['wilson_high']:.2f}]†", "survival": e["mean_survival_s"]})
-if any(r["agent"] == "distilled planner" for r in main):
-    agents.append("distilled planner")
 ns = sorted({r["n"] for r in main})
 for file, title, fmt in (("success", "Held-out success rate: IQM across 5 seeds [95% CI]", "{iqm:.2f} {ci}"),
                          ("survival", "Mean survival time (s) over the same held-out episodes", "{survival:.0f}")):
