@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Regenerates the study: the learner comparison (slow and fast regimes, n = 3..8 with the tuned
-# preset and the planner's ceiling, n = 3..6 with the paper preset), the ablations of the paper's
-# claims and of the tuned preset's choices, and the distilled planner. (The shipped policies come
-# from data/study/ship.sh, which chooses on training seeds.) A rerun skips the compare runs
-# already finished.
+# preset and the planner's ceiling, n = 3..6 with the paper preset), and the ablations of the
+# paper's claims and of the tuned preset's choices. (The shipped policies come from
+# data/study/ship.sh, which chooses on training seeds; the distilled planner is measured by
+# data/study/distill.sh on 1000 held-out episodes.) A rerun skips the compare runs already
+# finished.
 #
 #   data/study/reproduce.sh            # full study (5 seeds, 1M env steps per learner run)
 #   STEPS=200000 SEEDS=3 data/study/reproduce.sh   # a quicker, smaller version
@@ -66,15 +67,6 @@ fast-3-prioritized fast-3 tuned prioritized
 fast-3-wide fast-3 tuned wide
 fast-3-time-margin data/study/sweep/fast-3-tasm.toml tuned -
 VARIANTS
-
-# 3. The planner distilled into the DQN's network (a separate agent: it learns from the planner),
-#    on the four calibrated scenarios, evaluated on the main grid's held-out episodes.
-mkdir -p "$work/distill" "$out/distill"
-for s in slow-3 slow-4 fast-3 fast-4; do
-  "$bin" distill --scenario "$s" --seed 1 --out "$work/distill/$s.bin" > "$work/distill/$s.log"
-  "$bin" eval --policy "$work/distill/$s.bin" --scenario "$s" --episodes "$EVAL" --json \
-    > "$out/distill/$s.json"
-done
 
 for part in main paper ablations; do
   mkdir -p "$out/$part"
