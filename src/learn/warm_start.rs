@@ -146,22 +146,7 @@ mod tests {
     use crate::scenario::ObservationLayout;
     use crate::sim::{Env, World};
 
-    fn scenario(
-        layout: ObservationLayout,
-        time_aware: bool,
-        start_margin: bool,
-        n: usize,
-    ) -> Scenario {
-        let mut s = Scenario::load("slow-3")
-            .unwrap()
-            .with_pursuers(n)
-            .unwrap()
-            .to_spec();
-        s.observation.layout = layout;
-        s.observation.time_aware = time_aware;
-        s.observation.start_margin = start_margin;
-        s.check("test").unwrap()
-    }
+    use crate::scenario::with_observation as scenario;
 
     fn small_pqn() -> LearnerConfig {
         let mut c = LearnerConfig::preset(Preset::Tuned, Scenario::load("slow-3").unwrap().regime);
@@ -264,52 +249,31 @@ mod tests {
         let large = scenario(ObservationLayout::Relative, false, false, 4);
         let learner = Pqn::new(&config.pqn, large.observation_size(), 7).unwrap();
         let file = learner.policy(ScenarioFacts::of(&large), Provenance::default());
-        let err = |r: Result<WarmNetwork, LearnerError>| r.err().expect("refused").to_string();
-        let fewer = err(warm_network(
-            LearnerKind::Pqn,
-            &config,
-            &small,
-            &file,
-            "p.bin",
-        ));
+        let refusal = |kind, config: &LearnerConfig, s: &Scenario| {
+            warm_network(kind, config, s, &file, "p.bin")
+                .err()
+                .expect("refused")
+                .to_string()
+        };
+        let fewer = refusal(LearnerKind::Pqn, &config, &small);
         assert!(
             fewer.contains("p.bin") && fewer.contains("plays against 4 pursuers"),
             "{fewer}"
         );
-        let other = err(warm_network(
-            LearnerKind::Dqn,
-            &config,
-            &large,
-            &file,
-            "p.bin",
-        ));
+        let other = refusal(LearnerKind::Dqn, &config, &large);
         assert!(
             other.contains("`pqn`") && other.contains("`dqn`"),
             "{other}"
         );
         let mut wider = config.clone();
         wider.pqn.hidden = vec![32, 32];
-        let width = err(warm_network(
-            LearnerKind::Pqn,
-            &wider,
-            &large,
-            &file,
-            "p.bin",
-        ));
+        let width = refusal(LearnerKind::Pqn, &wider, &large);
         assert!(
             width.contains("[22, 16, 16, 5]") && width.contains("[22, 32, 32, 5]"),
             "{width}"
         );
-        let mut time = large.to_spec();
-        time.observation.time_aware = true;
-        let time = time.check("t").unwrap();
-        let facts = err(warm_network(
-            LearnerKind::Pqn,
-            &config,
-            &time,
-            &file,
-            "p.bin",
-        ));
+        let time = scenario(ObservationLayout::Relative, true, false, 4);
+        let facts = refusal(LearnerKind::Pqn, &config, &time);
         assert!(facts.contains("time-aware"), "{facts}");
     }
 }

@@ -210,3 +210,23 @@ impl Scenario {
         )
     }
 }
+
+/// slow-3 with `n` pursuers and the given observation options, for tests of what reads the
+/// observation.
+#[cfg(test)]
+pub(crate) fn with_observation(
+    layout: ObservationLayout,
+    time_aware: bool,
+    start_margin: bool,
+    n: usize,
+) -> Scenario {
+    let mut s = Scenario::load("slow-3")
+        .unwrap()
+        .with_pursuers(n)
+        .unwrap()
+        .to_spec();
+    s.observation.layout = layout;
+    s.observation.time_aware = time_aware;
+    s.observation.start_margin = start_margin;
+    s.check("test").unwrap()
+}

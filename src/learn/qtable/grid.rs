@@ -361,14 +361,7 @@ mod tests {
     use proptest::prelude::*;
 
     fn scenario(layout: ObservationLayout, time_aware: bool, n: usize) -> Scenario {
-        let mut s = Scenario::load("slow-3")
-            .unwrap()
-            .with_pursuers(n)
-            .unwrap()
-            .to_spec();
-        s.observation.layout = layout;
-        s.observation.time_aware = time_aware;
-        s.check("test").unwrap()
+        crate::scenario::with_observation(layout, time_aware, false, n)
     }
 
     /// The observation of a hand-placed world, through the simulator's own encoder.
