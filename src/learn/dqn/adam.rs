@@ -148,7 +148,7 @@ impl Adam {
 
     /// Whether a restored state is one a run of `settings` reaches: the same `beta1`, `beta2`
     /// and `epsilon` (they never change; the step size follows the schedule and is set before
-    /// every step, so it need only be finite and > 0), finite moments, and a second moment
+    /// every step, so it need only be finite and >= 0), finite moments, and a second moment
     /// >= 0 (Algorithm 1's `v_t` is an average of squared gradients).
     pub fn check_state(&self, settings: &AdamConfig) -> Result<(), AdamError> {
         for (key, expected, got) in [
@@ -164,11 +164,13 @@ impl Adam {
                 });
             }
         }
+        // A schedule may end at a step size of 0 (`learning_rate_end = 0`, PQN's default), and a
+        // run stopped after its end holds that 0: any finite value >= 0 is one it could hold.
         let lr = self.config.learning_rate;
-        if !(lr.is_finite() && lr > 0.0) {
+        if !(lr.is_finite() && lr >= 0.0) {
             return Err(AdamError::Setting {
                 key: "learning_rate",
-                expected: "a step size > 0".into(),
+                expected: "a finite step size >= 0".into(),
                 got: lr.to_string(),
             });
         }
@@ -412,6 +414,19 @@ mod tests {
             other.check_state(&settings).unwrap_err().to_string(),
             "optimiser beta2 is 1.5, the settings give 0.999"
         );
+        // A schedule that has ended at 0 leaves a step size of 0; a negative or NaN one no
+        // schedule gives.
+        let mut other = restored.clone();
+        other.config.learning_rate = 0.0;
+        assert!(other.check_state(&settings).is_ok());
+        for bad in [-1e-4, f32::NAN] {
+            other.config.learning_rate = bad;
+            assert!(other
+                .check_state(&settings)
+                .unwrap_err()
+                .to_string()
+                .starts_with("optimiser learning_rate is "));
+        }
         let mut other = restored.clone();
         other.v[2][1] = -1.0;
         assert_eq!(
