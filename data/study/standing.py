@@ -1,59 +1,43 @@
-"""Writes where the shipped learners stand against the bar, from the ship's own tables.
+"""Writes where the shipped learners stand against the bar, from the ship's records.
 
     python3 data/study/standing.py        # -> data/study/results/ship/standing.md
 
-Reads the first table of data/study/results/{qtable-ship,tuned,pqn-ship}/table.md (1000 held-out
-episodes each, seed base 2000000) and writes one row per scenario: the bar, each learner's
-held-out success, the planner's, and which learners meet the bar. The bar is the one the study
-sets for a learned evader: 0.90 on slow-3 and 0.80 on slow-4, 0.8 of the planner's success in the
-fast regime; PQN must also be at least the DQN's success less 0.03. ship.sh runs this before
-sync_tables.py, which puts the table in docs/study.md.
+Reads data/study/results/{qtable,dqn,pqn}-ship/runs.json (written by data/study/ship.py: 1000
+held-out episodes each, seed base 2000000) and writes one row per scenario: the bar, each
+learner's held-out success, the planner's (a baseline of the DQN's record), and which learners
+meet the bar. The bar is the one the study sets for a learned evader: 0.90 on slow-3 and 0.80 on
+slow-4, 0.8 of the planner's success in the fast regime; PQN must also be at least the DQN's
+success less 0.03. ship.py writes this before sync_tables.py, which puts the table in docs/study.md.
 """
+import json
 import sys
 
 RESULTS = "data/study/results"
+LEARNERS = [("qtable", "Q-table"), ("dqn", "DQN"), ("pqn", "PQN")]
 SLOW_BAR = {"slow-3": 0.90, "slow-4": 0.80}
 FAST_SHARE = 0.8
 PQN_SLACK = 0.03
 
 
-def rows(path):
-    """The first table of `path` as dicts keyed by its header."""
-    lines = []
-    for line in open(path):
-        if line.startswith("|"):
-            lines.append([cell.strip() for cell in line.strip().strip("|").split("|")])
-        elif lines:
-            break
-    if len(lines) < 3:
-        sys.exit(f"{path}: no table")
-    header, body = lines[0], lines[2:]
-    return {row[0]: dict(zip(header, row)) for row in body}
+def record_path(learner):
+    return f"{RESULTS}/{learner}-ship/runs.json"
 
 
-def success(cell):
-    """The point estimate of a `0.714 [0.685, 0.741]` cell."""
-    return float(cell.split()[0])
+def shipped(record):
+    """Held-out success of each scenario's shipped policy in a learner's record."""
+    return {r["scenario"]: r["evaluation"]["success_rate"] for r in record["runs"] if r["shipped"]}
 
 
-def column(table, path, name):
-    for row in table.values():
-        if name not in row:
-            sys.exit(f"{path}: no column '{name}'")
-    return {s: success(row[name]) for s, row in table.items()}
-
-
-def main():
-    paths = {k: f"{RESULTS}/{k}/table.md" for k in ["qtable-ship", "tuned", "pqn-ship"]}
-    tables = {k: rows(p) for k, p in paths.items()}
-    qtable = column(tables["qtable-ship"], paths["qtable-ship"], "held-out success [95% Wilson]")
-    dqn = column(tables["tuned"], paths["tuned"], "DQN, tuned preset")
-    planner = column(tables["tuned"], paths["tuned"], "planner")
-    pqn = column(tables["pqn-ship"], paths["pqn-ship"], "PQN, tuned preset")
-    scenarios = list(tables["tuned"])
-    for name, col in [("qtable-ship", qtable), ("pqn-ship", pqn)]:
-        if set(col) != set(scenarios):
-            sys.exit(f"{paths[name]}: scenarios {sorted(col)} differ from {sorted(scenarios)}")
+def table(records):
+    """The standing table's lines from the records of data/study/ship.py, keyed by learner."""
+    success = {name: shipped(records[name]) for name, _ in LEARNERS}
+    # Rounded as the learners' own tables show them, and compared as shown.
+    planner = {b["scenario"]: round(b["evaluation"]["success_rate"], 3)
+               for b in records["dqn"]["baselines"] if b["evader"] == "planner"}
+    scenarios = list(success["dqn"])
+    for name, _ in LEARNERS:
+        if set(success[name]) != set(scenarios):
+            sys.exit(f"{record_path(name)}: scenarios {sorted(success[name])} differ from {sorted(scenarios)}")
 
     out = [
         "| scenario | bar | Q-table | DQN | PQN | planner | meets the bar |",
@@ -65,25 +49,34 @@ def main():
         else:
             bar = FAST_SHARE * planner[s]
             bar_text = f"{bar:.3f} ({FAST_SHARE} x {planner[s]:.3f})"
-        meets = [n for n, v in [("Q-table", qtable[s]), ("DQN", dqn[s])] if v >= bar]
-        if pqn[s] >= bar and pqn[s] >= dqn[s] - PQN_SLACK:
+        shown = {label: round(success[name][s], 3) for name, label in LEARNERS}
+        meets = [n for n in ["Q-table", "DQN"] if shown[n] >= bar]
+        if shown["PQN"] >= bar and shown["PQN"] >= shown["DQN"] - PQN_SLACK:
             meets.append("PQN")
 
-        def mark(v, learner):
-            return f"**{v:.3f}**" if learner in meets else f"{v:.3f}"
+        def mark(learner):
+            v = f"{shown[learner]:.3f}"
+            return f"**{v}**" if learner in meets else v
 
         out.append(
-            f"| {s} | {bar_text} | {mark(qtable[s], 'Q-table')} | {mark(dqn[s], 'DQN')} "
-            f"| {mark(pqn[s], 'PQN')} | {planner[s]:.3f} | {', '.join(meets) or 'none'} |"
+            f"| {s} | {bar_text} | {mark('Q-table')} | {mark('DQN')} "
+            f"| {mark('PQN')} | {planner[s]:.3f} | {', '.join(meets) or 'none'} |"
         )
-    out += [
+    return out + [
         "",
         "Held-out success over 1000 episodes (seed base 2000000) of the shipped policies, from the",
-        f"first tables of {', '.join(paths.values())}; in bold where the learner meets",
-        f"the bar (PQN also within {PQN_SLACK} of the DQN).",
+        f"records {', '.join(record_path(n) for n, _ in LEARNERS)} (the planner's",
+        f"in the DQN's); in bold where the learner meets the bar (PQN also within {PQN_SLACK} of the DQN).",
     ]
-    with open(f"{RESULTS}/ship/standing.md", "w") as f:
-        f.write("\n".join(out) + "\n")
+
+
+def write(records, path=f"{RESULTS}/ship/standing.md"):
+    with open(path, "w") as f:
+        f.write("\n".join(table(records)) + "\n")
+
+
+def main():
+    write({name: json.load(open(record_path(name))) for name, _ in LEARNERS})
 
 
 if __name__ == "__main__":

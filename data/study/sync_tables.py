@@ -8,8 +8,8 @@ A quoted table sits between two comments naming its file:
 
 `python3 data/study/sync_tables.py` rewrites every such block in README.md and docs/*.md with the
 first table (its `|` lines) of the named file; `--check` changes nothing and exits 1 naming each
-block that differs (`tests/it/docs_tables.rs` checks the same). The ship scripts run it after
-writing their tables.
+block that differs (`tests/it/docs_tables.rs` checks the same). data/study/ship.py runs it after
+writing its tables.
 """
 import glob
 import re
