@@ -1,0 +1,95 @@
+"""Tests of data/study/ship.py: the tables and sidecars come back byte for byte from the committed
+records, and a run is reused only when everything it depends on is unchanged.
+
+    python3 data/study/test_ship.py                              # the record tests alone
+    EVASION_BIN=target/release/evasion python3 data/study/test_ship.py   # and the reuse smoke runs
+
+The smoke runs train the Q-table for 20k env steps (well under a second each) in a temporary
+folder; nothing under the repository is written.
+"""
+import os
+import shutil
+import sys
+import tempfile
+import unittest
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import ship  # noqa: E402
+import standing  # noqa: E402
+
+BINARY = os.environ.get("EVASION_BIN")
+
+
+def read(path, mode="r"):
+    with open(os.path.join(ship.REPO, path), mode) as f:
+        return f.read()
+
+
+class Records(unittest.TestCase):
+    def setUp(self):
+        self.records = {learner.name: ship.load_record(ship.REPO, learner) for learner in ship.LEARNERS}
+
+    def test_every_table_is_its_record(self):
+        for name, render in ship.TABLES.items():
+            path = f"{ship.BY_NAME[name].results}/table.md"
+            self.assertEqual("\n".join(render(self.records)) + "\n", read(path), path)
+
+    def test_standing_is_the_records(self):
+        self.assertEqual("\n".join(standing.table(self.records)) + "\n", read("data/study/results/ship/standing.md"))
+
+    def test_every_sidecar_is_its_record(self):
+        self.assertEqual(ship.check_sidecars(ship.REPO, self.records), [])
+
+    def test_a_drifted_record_is_refused(self):
+        run = self.records["pqn"]["runs"][0]
+        run["evaluation"] = dict(run["evaluation"], escaped=run["evaluation"]["escaped"] - 1)
+        self.assertEqual(ship.check_sidecars(ship.REPO, self.records), [os.path.join(ship.REPO, "policies/slow-3-pqn.json")])
+
+
+@unittest.skipUnless(BINARY, "EVASION_BIN names no binary")
+class Reuse(unittest.TestCase):
+    def setUp(self):
+        self.root = tempfile.mkdtemp()
+        config = os.path.join(self.root, "grid.toml")
+        shutil.copyfile(os.path.join(ship.REPO, "data/study/qtable/grid.toml"), config)
+        self.config = config
+        self.learner = ship.Learner("qtable", "qtable", [ship.Run("slow-3", "tuned", 20000, config, True)])
+        self.code = ship.code_version("--digest")
+
+    def tearDown(self):
+        shutil.rmtree(self.root)
+
+    def ship(self, code=None):
+        record = ship.ship_learner(self.learner, BINARY, self.root, "test", code or self.code, episodes=5)
+        return record["runs"][0]["trained_now"]
+
+    def folder(self):
+        return os.path.join(self.root, "data/runs/ship/qtable/slow-3-tuned")
+
+    def test_an_unchanged_run_is_reused(self):
+        self.assertTrue(self.ship())
+        policy = read(os.path.join(self.folder(), "policy.bin"), "rb")
+        self.assertFalse(self.ship())
+        self.assertEqual(read(os.path.join(self.folder(), "policy.bin"), "rb"), policy)
+
+    def test_an_edited_config_is_trained_again(self):
+        self.assertTrue(self.ship())
+        with open(self.config, "a") as f:
+            f.write("# edited\n")
+        self.assertTrue(self.ship())
+        self.assertFalse(self.ship())
+
+    def test_other_steps_or_code_are_trained_again(self):
+        self.assertTrue(self.ship())
+        self.learner.runs[0].steps = 30000
+        self.assertTrue(self.ship())
+        self.assertTrue(self.ship(code="other code"))
+
+    def test_a_run_without_its_key_is_trained_again(self):
+        self.assertTrue(self.ship())
+        os.remove(os.path.join(self.folder(), "ship-key"))
+        self.assertTrue(self.ship())
+
+
+if __name__ == "__main__":
+    unittest.main()
