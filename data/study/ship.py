@@ -78,13 +78,12 @@ class Run:
 
 @dataclass
 class Learner:
-    """One row of the ship: what it trains, which baselines its table measures, how it renders."""
+    """One row of the ship: what it trains and which baselines its table measures beside it."""
     name: str  # the policies' suffix and the results folder's prefix
     agent: str  # `evasion train --agent`
     runs: list = field(default_factory=list)
     baselines: list = field(default_factory=list)  # evaders evaluated beside the runs
     selected_by: str = SELECTED_BY
-    sidecar_agent: str | None = None  # the sidecar's "agent" when it is not `agent`
 
     @property
     def results(self):
@@ -246,7 +245,7 @@ def ship_learner(learner, binary, root, version, code_digest, steps=None, episod
         "episodes": episodes,
         "seed_base": SEED_BASE,
         "jobs": JOBS,
-        "cores": os.cpu_count(),
+        "cores": len(os.sched_getaffinity(0)),
         "code_version": version,
         "train_s": train_s,
         "total_s": int(time.time() - start),
@@ -260,13 +259,12 @@ def sidecar(learner, record, run):
     s = run["scenario"]
     agent = learner.agent
     if learner.name == "qtable":
+        # The Q-table's sidecar names its discretizer, its config file's name (qtable/grid.toml).
         agent = f"qtable-{os.path.basename(run['config'])[:-len('.toml')]}"
-    config = f" --config {run['config']}" if run["config"] else ""
     return (
         "{\n"
         f'  "policy": "policies/{s}-{learner.name}.bin",\n'
-        f'  "trained_by": "evasion train --scenario {s} --agent {learner.agent} --preset {run["preset"]} '
-        f'--seed {run["seed"]} --steps {run["steps"]}{config}",\n'
+        f'  "trained_by": "{run["command"]}",\n'
         f'  "scenario_trained_on": "{s}",\n'
         f'  "agent": "{agent}",\n'
         f'  "preset": "{run["preset"]}",\n'
@@ -486,7 +484,7 @@ def main():
     with open("data/study/results/ship/wall.md", "w") as f:
         f.write("\n".join(wall) + "\n")
         f.write(f"| all | {int(time.time() - start)} |\n\n")
-        f.write(f"data/study/ship.py (--fresh {args.fresh}) on {os.cpu_count()} cores, code {version}.\n")
+        f.write(f"data/study/ship.py (--fresh {args.fresh}) on {len(os.sched_getaffinity(0))} cores, code {version}.\n")
     print(open("data/study/results/ship/wall.md").read())
 
 
