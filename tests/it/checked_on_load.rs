@@ -446,3 +446,34 @@ fn optimiser_state_in_checkpoints_is_checked() {
         "pqn checkpoint: optimiser beta2 is 1.5, the settings give 0.999"
     );
 }
+
+/// A DQN checkpoint whose target network (the second network in its bytes, `docs/formats.md`,
+/// "Checkpoints") is whole but one unit narrower in its first hidden layer than the online one.
+#[test]
+fn dqn_checkpoint_target_network_sizes_are_checked() {
+    use evasion::learn::dqn::mlp::MlpParams;
+    let s = Scenario::load("slow-3").unwrap();
+    let config = LearnerConfig::preset(Preset::Tuned, s.regime);
+    let mut learner = evasion::build_learner(LearnerKind::Dqn, &config, &s, 1).unwrap();
+    let bytes = learner.checkpoint();
+    let mut rest = bytes.as_slice();
+    let online: MlpParams = bincode::deserialize_from(&mut rest).unwrap();
+    let _target: MlpParams = bincode::deserialize_from(&mut rest).unwrap();
+    let mut sizes = online.sizes.clone();
+    sizes[1] -= 1;
+    let narrower = MlpParams {
+        weights: sizes.windows(2).map(|w| vec![0.0; w[0] * w[1]]).collect(),
+        biases: sizes[1..].iter().map(|&n| vec![0.0; n]).collect(),
+        sizes: sizes.clone(),
+    };
+    let mut edited = bincode::serialize(&online).unwrap();
+    bincode::serialize_into(&mut edited, &narrower).unwrap();
+    edited.extend_from_slice(rest);
+    assert_eq!(
+        one_line(learner.restore(&edited).unwrap_err().0),
+        format!(
+            "dqn checkpoint target network is {sizes:?}, this run's is {:?}",
+            online.sizes
+        )
+    );
+}

@@ -87,6 +87,15 @@ impl Dqn {
         }
         let target = Mlp::from_params(&cp.target)
             .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        // The target network is read wherever the online one is (eq. 14's bootstrap): a
+        // target of other sizes would panic at the first update instead of being refused here.
+        if target.sizes() != self.online.sizes() {
+            return Err(RestoreError(format!(
+                "dqn checkpoint target network is {:?}, this run's is {:?}",
+                target.sizes(),
+                self.online.sizes()
+            )));
+        }
         cp.adam
             .check_fits(&online)
             .and_then(|()| cp.adam.check_state(&self.adam.config))
