@@ -40,36 +40,94 @@ impl Dataset {
         self.targets.extend_from_slice(&episode.targets);
     }
 
-    /// Whether the parts agree in length (a file read back); the error says which does not.
-    pub fn check(&self) -> Result<(), String> {
+    /// Whether the parts agree in length and every record holds values the loss can take (a
+    /// file read back): finite observations, labels among the actions, soft targets that are
+    /// distributions. The error names the first record that does not.
+    pub fn check(&self) -> Result<(), DatasetError> {
         let n = self.labels.len();
         if self.dim == 0 || self.obs.len() != n * self.dim {
-            return Err(format!(
-                "{} observation values for {} labels of dimension {}",
-                self.obs.len(),
-                n,
-                self.dim
-            ));
+            return Err(DatasetError::ObservationCount {
+                found: self.obs.len(),
+                labels: n,
+                dim: self.dim,
+            });
         }
         if !(self.targets.is_empty() || self.targets.len() == n) {
-            return Err(format!(
-                "{} soft targets for {} labels",
-                self.targets.len(),
-                n
-            ));
+            return Err(DatasetError::TargetCount {
+                found: self.targets.len(),
+                labels: n,
+            });
         }
-        if let Some(bad) = self
-            .labels
-            .iter()
-            .find(|&&y| usize::from(y) >= Action::COUNT)
-        {
-            return Err(format!(
-                "label {bad} is not one of the {} actions",
-                Action::COUNT
-            ));
+        for (record, &label) in self.labels.iter().enumerate() {
+            if usize::from(label) >= Action::COUNT {
+                return Err(DatasetError::Label { record, label });
+            }
+            let obs = &self.obs[record * self.dim..(record + 1) * self.dim];
+            if let Some((index, &value)) = obs.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(DatasetError::Observation {
+                    record,
+                    index,
+                    value,
+                });
+            }
+            let Some(target) = self.targets.get(record) else {
+                continue;
+            };
+            if let Some((action, &value)) = target
+                .iter()
+                .enumerate()
+                .find(|(_, p)| !(0.0..=1.0).contains(*p))
+            {
+                return Err(DatasetError::TargetValue {
+                    record,
+                    action,
+                    value,
+                });
+            }
+            let sum: f32 = target.iter().sum();
+            if (sum - 1.0).abs() > TARGET_SUM_TOLERANCE {
+                return Err(DatasetError::TargetSum { record, sum });
+            }
         }
         Ok(())
     }
+}
+
+/// How far from 1 a soft target's probabilities may sum: softmax in f64 rounded to five f32
+/// values is off by a few ulps, a damaged or foreign distribution by far more.
+const TARGET_SUM_TOLERANCE: f32 = 1e-4;
+
+/// What makes labelled data unusable: parts of different lengths, or a record (a labelled
+/// state, counted from 0) holding a value the cross-entropy cannot take.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DatasetError {
+    #[error("{found} observation values for {labels} labels of dimension {dim}")]
+    ObservationCount {
+        found: usize,
+        labels: usize,
+        dim: usize,
+    },
+    #[error("{found} soft targets for {labels} labels")]
+    TargetCount { found: usize, labels: usize },
+    #[error(
+        "record {record}: label {label} is not one of the {} actions",
+        Action::COUNT
+    )]
+    Label { record: usize, label: u8 },
+    #[error("record {record}: observation value {index} is {value}, observations must be finite")]
+    Observation {
+        record: usize,
+        index: usize,
+        value: f32,
+    },
+    #[error("record {record}: soft target of action {action} is {value}, probabilities must be in [0, 1]")]
+    TargetValue {
+        record: usize,
+        action: usize,
+        value: f32,
+    },
+    #[error("record {record}: soft targets sum to {sum}, a distribution sums to 1")]
+    TargetSum { record: usize, sum: f32 },
 }
 
 /// `epochs` passes of minibatch cross-entropy over the first `states` of the data (the
@@ -166,23 +224,67 @@ mod tests {
         }
     }
 
+    fn soft(targets: Vec<[f32; Action::COUNT]>) -> Dataset {
+        Dataset {
+            targets,
+            ..two_states()
+        }
+    }
+
     #[test]
     fn a_dataset_checks_its_parts() {
         assert_eq!(two_states().check(), Ok(()));
         let mut bad = two_states();
         bad.obs.pop();
-        assert!(bad
-            .check()
-            .unwrap_err()
-            .contains("3 observation values for 2 labels"));
-        let mut bad = two_states();
-        bad.labels[0] = 5;
-        assert!(bad.check().unwrap_err().contains("label 5"));
+        assert_eq!(
+            bad.check().unwrap_err().to_string(),
+            "3 observation values for 2 labels of dimension 2"
+        );
         let mut bad = two_states();
         bad.targets = vec![[0.2; 5]];
-        assert!(bad
-            .check()
-            .unwrap_err()
-            .contains("1 soft targets for 2 labels"));
+        assert_eq!(
+            bad.check().unwrap_err().to_string(),
+            "1 soft targets for 2 labels"
+        );
+    }
+
+    /// Each impossible value of a well-formed dataset is refused in one line naming its record.
+    #[test]
+    fn a_dataset_refuses_impossible_values_by_record() {
+        let fine = [0.1, 0.2, 0.3, 0.4, 0.0];
+        assert_eq!(soft(vec![fine, [0.2; 5]]).check(), Ok(()));
+        let mut bad_label = two_states();
+        bad_label.labels[1] = 5;
+        let mut nan_obs = two_states();
+        nan_obs.obs[2] = f32::NAN;
+        let mut inf_obs = two_states();
+        inf_obs.obs[1] = f32::INFINITY;
+        for (bad, expected) in [
+            (bad_label, "record 1: label 5 is not one of the 5 actions"),
+            (
+                nan_obs,
+                "record 1: observation value 0 is NaN, observations must be finite",
+            ),
+            (
+                inf_obs,
+                "record 0: observation value 1 is inf, observations must be finite",
+            ),
+            (
+                soft(vec![fine, [0.5, -0.25, 0.25, 0.25, 0.25]]),
+                "record 1: soft target of action 1 is -0.25, probabilities must be in [0, 1]",
+            ),
+            (
+                soft(vec![[f32::NAN, 0.25, 0.25, 0.25, 0.25], fine]),
+                "record 0: soft target of action 0 is NaN, probabilities must be in [0, 1]",
+            ),
+            (
+                soft(vec![fine, [0.25; 5]]),
+                "record 1: soft targets sum to 1.25, a distribution sums to 1",
+            ),
+        ] {
+            let err = bad.check().unwrap_err().to_string();
+            assert!(!err.contains('\n'));
+            assert_eq!(err, expected);
+        }
     }
 }

@@ -479,6 +479,32 @@ mod tests {
                 "{what}: {err}"
             );
         }
+
+        // Well-formed files (re-framed after the edit) holding a value no labelling writes.
+        let recorded = LabelsFile::from_bytes(&bytes).unwrap();
+        let n = recorded.data.len();
+        let mut nan = recorded.clone();
+        nan.data.obs[recorded.data.dim + 3] = f32::NAN;
+        let mut soft = recorded.clone();
+        soft.data.targets = vec![[0.2; Action::COUNT]; n];
+        soft.data.targets[n - 1] = [0.5, 0.5, 0.5, 0.0, 0.0];
+        for (file, expected) in [
+            (
+                nan,
+                "record 1: observation value 3 is NaN, observations must be finite".to_string(),
+            ),
+            (
+                soft,
+                format!(
+                    "record {}: soft targets sum to 1.5, a distribution sums to 1",
+                    n - 1
+                ),
+            ),
+        ] {
+            std::fs::write(&damaged, file.to_bytes()).unwrap();
+            let err = distill(&s, &config, 5, "test", Some(&damaged), |_| {}).unwrap_err();
+            assert_eq!(err, format!("labels {}: {expected}", damaged.display()));
+        }
     }
 
     /// The test episodes: the expert's own held-out states, each labelled, and the network's

@@ -130,7 +130,7 @@ impl LabelsFile {
         })?;
         let file: LabelsFile =
             bincode::deserialize(body).map_err(|e| format!("unreadable body: {e}"))?;
-        file.data.check()?;
+        file.data.check().map_err(|e| e.to_string())?;
         let mut last = 0;
         for it in &file.iterations {
             if it.states < last || it.states > file.data.len() as u64 {
