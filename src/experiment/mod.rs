@@ -52,6 +52,15 @@ pub enum ExperimentError {
     /// A file of a run folder exists but cannot be used.
     #[error("{path}: {message}")]
     BadRunFile { path: String, message: String },
+    /// The run's warm-start file is not the one it was created with ([`run::RunSettings::init_digest`]).
+    #[error("warm start {path} changed since the run was created (its digest is {found}, the run recorded {recorded}); put the original back or start a new run")]
+    InitChanged {
+        path: String,
+        recorded: String,
+        found: String,
+    },
+    #[error("warm start {0} is missing since the run was created; put it back or start a new run")]
+    InitMissing(String),
     #[error("{0} is not a run folder (it has no config.toml)")]
     NotARun(String),
     #[error("{dir} is being trained by another process ({holder}); wait for it to end or stop it")]

@@ -233,7 +233,7 @@ impl LearnerConfig {
         base: &LearnerConfig,
         text: &str,
         origin: &str,
-    ) -> Result<Self, LearnerError> {
+    ) -> Result<LearnerSettings, LearnerError> {
         // Checked alone first, so an unknown key or a bad value is reported at its line.
         LearnerConfig::from_toml(text, origin)?;
         let user: toml::Table = toml::from_str(text).expect("parsed above");
@@ -246,23 +246,21 @@ impl LearnerConfig {
                     origin: origin.to_string(),
                     message: e.message().replace('\n', " "),
                 })?;
-        config.validate().map_err(|e| e.in_file(origin))?;
-        Ok(config)
+        config.check().map_err(|e| e.in_file(origin))
     }
 
-    /// Parses and validates a TOML config over the paper preset; `origin` names the source in
+    /// Parses and checks a TOML config over the paper preset; `origin` names the source in
     /// errors.
-    pub fn from_toml(text: &str, origin: &str) -> Result<Self, LearnerError> {
+    pub fn from_toml(text: &str, origin: &str) -> Result<LearnerSettings, LearnerError> {
         let config: LearnerConfig = toml::from_str(text).map_err(|e| LearnerError::Parse {
             origin: origin.to_string(),
             message: crate::persist::toml_error::one_line(text, &e),
         })?;
-        config.validate().map_err(|e| e.in_file(origin))?;
-        Ok(config)
+        config.check().map_err(|e| e.in_file(origin))
     }
 
-    /// Reads a config file.
-    pub fn load(path: &Path) -> Result<Self, LearnerError> {
+    /// Reads and checks a config file.
+    pub fn load(path: &Path) -> Result<LearnerSettings, LearnerError> {
         let text = std::fs::read_to_string(path).map_err(|e| LearnerError::Parse {
             origin: path.display().to_string(),
             message: e.to_string(),
@@ -272,11 +270,6 @@ impl LearnerConfig {
 
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("learner settings serialize")
-    }
-
-    /// Checks every learner's settings; the error names the key and the value.
-    pub fn validate(&self) -> Result<(), LearnerError> {
-        self.check().map(drop)
     }
 
     /// Checks every learner's settings and the selection, and yields them as the one type a run

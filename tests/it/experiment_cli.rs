@@ -679,4 +679,52 @@ fn a_run_starts_from_a_smaller_games_policy() {
     let err = one_line_error(&pqn("4", "1", &["--init", "absent.bin", "--out", "no"]));
     assert!(err.contains("absent.bin"), "{err}");
     assert!(!cwd.join("no").exists());
+
+    // A run created but not yet started starts from the bytes it was created with: a start
+    // replaced or moved since is refused in one line naming it, nothing written.
+    use evasion::experiment::run::init_digest;
+    let original = fs::read(cwd.join("three/policy.bin")).unwrap();
+    let recorded = init_digest(&original);
+    assert!(
+        config.contains(&format!("init_digest = \"{recorded}\"")),
+        "{config}"
+    );
+    let created = |name: &str, text: &str| {
+        fs::create_dir(cwd.join(name)).unwrap();
+        fs::write(cwd.join(name).join("config.toml"), text).unwrap();
+    };
+    created("later", &config);
+    let replaced = fs::read(cwd.join("cold/policy.bin")).unwrap();
+    fs::write(cwd.join("three/policy.bin"), &replaced).unwrap();
+    let resume_later = || evasion_in(cwd, &["train", "--resume", "later", "--quiet"]);
+    assert_eq!(
+        one_line_error(&resume_later()),
+        format!(
+            "error: warm start three/policy.bin changed since the run was created (its digest is {}, the run recorded {recorded}); put the original back or start a new run",
+            init_digest(&replaced)
+        )
+    );
+    fs::remove_file(cwd.join("three/policy.bin")).unwrap();
+    assert_eq!(
+        one_line_error(&resume_later()),
+        "error: warm start three/policy.bin is missing since the run was created; put it back or start a new run"
+    );
+    assert!(!cwd.join("later/metrics.csv").exists());
+    fs::write(cwd.join("three/policy.bin"), &original).unwrap();
+    ok(&resume_later());
+    same_run_results(&cwd.join("four"), &cwd.join("later"));
+    // A folder of a build that recorded no digest still starts, from the file as it is.
+    let undigested: String = config
+        .lines()
+        .filter(|l| !l.starts_with("init_digest"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(undigested, config);
+    created("older", &undigested);
+    ok(&evasion_in(cwd, &["train", "--resume", "older", "--quiet"]));
+    same_run_results(&cwd.join("four"), &cwd.join("older"));
+    assert_eq!(
+        fs::read_to_string(cwd.join("older/config.toml")).unwrap(),
+        undigested
+    );
 }

@@ -187,11 +187,6 @@ impl PlannerConfig {
         })
     }
 
-    /// [`PlannerConfig::check`] without keeping the result.
-    pub fn validate(&self) -> Result<(), PlannerConfigError> {
-        self.check().map(drop)
-    }
-
     fn check_values(&self) -> Result<(), PlannerConfigError> {
         let bad = |key, message: String| Err(PlannerConfigError { key, message });
         let positive = [
@@ -282,6 +277,5 @@ mod tests {
             ..PlannerConfig::default()
         };
         assert_eq!(bad.check().unwrap_err().key, "horizon");
-        assert_eq!(bad.validate(), Err(bad.check().unwrap_err()));
     }
 }

@@ -251,7 +251,7 @@ mod tests {
 
     #[test]
     fn defaults_are_valid_and_unknown_keys_are_refused() {
-        PlannerConfig::default().validate().unwrap();
+        PlannerConfig::default().check().unwrap();
         let parsed: PlannerConfig = toml::from_str("horizon = 30").unwrap();
         assert_eq!(parsed.horizon, 30);
         assert_eq!(parsed.budget, PlannerConfig::default().budget);
@@ -278,7 +278,7 @@ mod tests {
         for (key, spoil) in cases {
             let mut c = PlannerConfig::default();
             spoil(&mut c);
-            let err = c.validate().unwrap_err();
+            let err = c.check().unwrap_err();
             assert_eq!(err.key, key);
             let text = err.to_string();
             assert!(text.starts_with(&format!("planner.{key} ")), "{text}");

@@ -26,7 +26,7 @@ use super::lock::RunLock;
 use super::progress::{Progress, RunObserver};
 use super::selection::Selection;
 use super::ExperimentError;
-use crate::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
+use crate::agents::policy::{PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::analysis::stats::RollingRate;
 pub use crate::learn::presets::{agent_label, DiscretizerKind};
 use crate::learn::presets::{LearnerConfig, LearnerError, LearnerKind, LearnerSettings, Preset};
@@ -80,6 +80,11 @@ pub struct RunSettings {
     /// the run starts; without it, from the seed's random weights.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init: Option<String>,
+    /// The digest of the `init` file's bytes when the run was created ([`init_digest`]): the
+    /// run starts only from those bytes. Absent without `init`, and in the folders of builds
+    /// that did not record it, whose start is then taken as it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_digest: Option<String>,
     /// Env steps of each environment between checkpoints (does not change the results): a
     /// learner of K environments checkpoints every `K * checkpoint_every` env steps in all, so a
     /// batched learner does not spend its time writing checkpoints.
@@ -123,8 +128,7 @@ impl RunConfig {
         };
         let config: RunConfig = toml::from_str(text)
             .map_err(|e| bad(crate::persist::toml_error::one_line(text, &e)))?;
-        config.validate().map_err(|e| bad(e.to_string()))?;
-        Ok(config)
+        config.check().map_err(|e| bad(e.to_string()))
     }
 
     /// Reads the `config.toml` of run folder `dir`.
@@ -137,8 +141,9 @@ impl RunConfig {
         RunConfig::from_toml(&text, &path.display().to_string())
     }
 
-    /// Checks the run settings.
-    pub fn validate(&self) -> Result<(), ExperimentError> {
+    /// The config if its run settings are in range (its scenario and learner settings exist
+    /// only checked), as reading and resolving yield it.
+    fn check(self) -> Result<RunConfig, ExperimentError> {
         if self.run.steps == 0 {
             return Err(ExperimentError::Invalid {
                 key: "steps",
@@ -151,7 +156,7 @@ impl RunConfig {
                 message: "must be >= 1, got 0".into(),
             });
         }
-        Ok(())
+        Ok(self)
     }
 
     /// The first setting that makes `other` a different run from this one (the command line and
@@ -174,6 +179,14 @@ impl RunConfig {
                 a.init.as_deref().unwrap_or("none"),
                 b.init.as_deref().unwrap_or("none")
             ))
+        } else if let Some((x, y)) = a
+            .init_digest
+            .as_ref()
+            .zip(b.init_digest.as_ref())
+            .filter(|(x, y)| x != y)
+        {
+            // A folder of a build that recorded no digest is compared without it.
+            Some(format!("warm start file digest {x} vs {y}"))
         } else if self.scenario != other.scenario {
             Some(format!(
                 "scenario `{}` vs `{}` (or its settings)",
@@ -218,7 +231,7 @@ impl RunRequest {
                 let text = fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
                 LearnerConfig::from_toml_over(&base, &text, &path.display().to_string())?
             }
-            None => base,
+            None => base.check()?,
         };
         if let Some(kind) = self.discretizer {
             if self.agent != LearnerKind::Qtable {
@@ -227,14 +240,23 @@ impl RunRequest {
                     message: "applies to the qtable agent only".into(),
                 });
             }
-            learner = learner.with_discretizer(kind);
+            learner = LearnerConfig::from(learner)
+                .with_discretizer(kind)
+                .check()?;
         }
-        let learner = learner.check()?;
+        let mut init_digest = None;
         if let Some(path) = &self.init {
             // Refused now, before a run folder exists, rather than when the run starts.
             let origin = path.display().to_string();
-            let file = PolicyFile::load(path).map_err(LearnerError::from)?;
+            let bytes = fs::read(path).map_err(|source| {
+                LearnerError::from(PolicyError::Read {
+                    path: origin.clone(),
+                    source,
+                })
+            })?;
+            let file = PolicyFile::from_bytes(&bytes, &origin).map_err(LearnerError::from)?;
             warm_network(self.agent, &learner, &scenario, &file, &origin)?;
+            init_digest = Some(self::init_digest(&bytes));
         }
         let config = RunConfig {
             run: RunSettings {
@@ -242,6 +264,7 @@ impl RunRequest {
                 seed: self.seed,
                 steps: self.steps,
                 init: self.init.as_ref().map(|p| p.display().to_string()),
+                init_digest,
                 checkpoint_every: self.checkpoint_every,
                 command: self.command(),
                 code_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -249,8 +272,7 @@ impl RunRequest {
             scenario,
             learner,
         };
-        config.validate()?;
-        Ok(config)
+        config.check()
     }
 
     /// The canonical `evasion train` command of this request (see [`RunSettings::command`]).
@@ -327,7 +349,7 @@ pub fn train(
     // A warm start matters only to a run that starts now: a checkpoint holds the network.
     let mut learner = match (&config.run.init, &checkpoint) {
         (Some(init), None) => {
-            let file = PolicyFile::load(Path::new(init)).map_err(LearnerError::from)?;
+            let file = read_init(init, config.run.init_digest.as_deref())?;
             build_warm_learner(config.run.agent, &config.learner, scenario, &file, init)?
         }
         _ => build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?,
@@ -506,6 +528,41 @@ pub fn train(
         wall_s,
         already_finished: false,
     }))
+}
+
+/// The digest [`RunSettings::init_digest`] records: FNV-1a 64 of the file's bytes, the checksum
+/// the framed files carry (`persist::codec`), enough to tell a replaced or edited file.
+pub fn init_digest(bytes: &[u8]) -> String {
+    format!("fnv1a64:{:016x}", crate::persist::codec::fnv1a64(bytes))
+}
+
+/// The warm-start file `path` of a run starting now, refused if it is gone or its bytes are not
+/// the ones `recorded` when the run was created.
+fn read_init(path: &str, recorded: Option<&str>) -> Result<PolicyFile, ExperimentError> {
+    let bytes = match fs::read(path) {
+        Ok(bytes) => bytes,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound && recorded.is_some() => {
+            return Err(ExperimentError::InitMissing(path.to_string()))
+        }
+        Err(source) => {
+            return Err(LearnerError::from(PolicyError::Read {
+                path: path.to_string(),
+                source,
+            })
+            .into())
+        }
+    };
+    if let Some(recorded) = recorded {
+        let found = init_digest(&bytes);
+        if found != recorded {
+            return Err(ExperimentError::InitChanged {
+                path: path.to_string(),
+                recorded: recorded.to_string(),
+                found,
+            });
+        }
+    }
+    Ok(PolicyFile::from_bytes(&bytes, path).map_err(LearnerError::from)?)
 }
 
 /// One validation check of the learner as it is now, logged.

@@ -90,11 +90,6 @@ impl Default for QTableConfig {
 }
 
 impl QTableConfig {
-    /// Checks every value; the error names the key and the value.
-    pub fn validate(&self) -> Result<(), QTableError> {
-        self.check().map(drop)
-    }
-
     /// Checks every value once, at the edge, and yields the settings a learner is built from;
     /// the error names the key and the value.
     pub fn check(&self) -> Result<QTableSettings, QTableError> {
