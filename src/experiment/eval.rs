@@ -5,7 +5,7 @@
 //! come from its index alone, and results are reduced in index order, so the numbers do not depend
 //! on the thread count.
 
-use super::ExperimentError;
+use super::{ExperimentError, ImpossibleValue};
 use crate::agents::episode::{play_episode, EpisodeSummary};
 use crate::agents::policy::PolicyFile;
 use crate::agents::BaselineKind;
@@ -105,14 +105,18 @@ impl EvalSummary {
     /// Whether a summary read back (a run's `eval.json`) holds what an evaluation can give:
     /// every episode ends in one of the three outcomes, rates in [0, 1] around the success rate,
     /// finite means. The error names the field and the value.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), ImpossibleValue> {
+        let bad = |key, message| ImpossibleValue { key, message };
         let outcomes = [self.escaped, self.captured, self.timeout]
             .iter()
             .try_fold(0u64, |sum, &n| sum.checked_add(n));
         if self.episodes == 0 || outcomes != Some(self.episodes) {
-            return Err(format!(
-                "episodes must be >= 1 and equal escaped + captured + timeout, got {} ({} + {} + {})",
-                self.episodes, self.escaped, self.captured, self.timeout
+            return Err(bad(
+                "episodes",
+                format!(
+                    "must be >= 1 and equal escaped + captured + timeout, got {} ({} + {} + {})",
+                    self.episodes, self.escaped, self.captured, self.timeout
+                ),
             ));
         }
         for (key, v) in [
@@ -121,13 +125,16 @@ impl EvalSummary {
             ("wilson_high", self.wilson_high),
         ] {
             if !(0.0..=1.0).contains(&v) {
-                return Err(format!("{key} must be in [0, 1], got {v}"));
+                return Err(bad(key, format!("must be in [0, 1], got {v}")));
             }
         }
         if !(self.wilson_low <= self.success_rate && self.success_rate <= self.wilson_high) {
-            return Err(format!(
-                "success_rate must lie in [wilson_low, wilson_high] = [{}, {}], got {}",
-                self.wilson_low, self.wilson_high, self.success_rate
+            return Err(bad(
+                "success_rate",
+                format!(
+                    "must lie in [wilson_low, wilson_high] = [{}, {}], got {}",
+                    self.wilson_low, self.wilson_high, self.success_rate
+                ),
             ));
         }
         for (key, v) in [
@@ -135,13 +142,13 @@ impl EvalSummary {
             ("mean_closest_m", self.mean_closest_m),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{key} must be finite and >= 0, got {v}"));
+                return Err(bad(key, format!("must be finite and >= 0, got {v}")));
             }
         }
         if !self.mean_return.is_finite() {
-            return Err(format!(
-                "mean_return must be finite, got {}",
-                self.mean_return
+            return Err(bad(
+                "mean_return",
+                format!("must be finite, got {}", self.mean_return),
             ));
         }
         Ok(())

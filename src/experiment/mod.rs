@@ -92,6 +92,15 @@ pub enum ExperimentError {
     },
 }
 
+/// A value read back from a run's file (`eval.json`, `validation.csv`) that no run writes: the
+/// field or column, and what it must be and was.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key} {message}")]
+pub struct ImpossibleValue {
+    pub key: &'static str,
+    pub message: String,
+}
+
 impl ExperimentError {
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
         ExperimentError::Io {

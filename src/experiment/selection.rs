@@ -10,7 +10,7 @@
 //! so they are never held-out episodes. The checks fall on fixed env steps and draw from no
 //! training RNG, so a resumed run selects what an uninterrupted one would.
 
-use super::ExperimentError;
+use super::{ExperimentError, ImpossibleValue};
 use crate::agents::episode::play_episode;
 use crate::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::{ActMode, Agent, Learner};
@@ -44,17 +44,18 @@ pub struct ValidationRow {
 
 impl ValidationRow {
     /// Whether a row read back holds what a check can give; the error names the column.
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), ImpossibleValue> {
+        let bad = |key, message| ImpossibleValue { key, message };
         if !(0.0..=1.0).contains(&self.success_rate) {
-            return Err(format!(
-                "success_rate must be in [0, 1], got {}",
-                self.success_rate
+            return Err(bad(
+                "success_rate",
+                format!("must be in [0, 1], got {}", self.success_rate),
             ));
         }
         if !(self.mean_survival_s.is_finite() && self.mean_survival_s >= 0.0) {
-            return Err(format!(
-                "mean_survival_s must be finite and >= 0, got {}",
-                self.mean_survival_s
+            return Err(bad(
+                "mean_survival_s",
+                format!("must be finite and >= 0, got {}", self.mean_survival_s),
             ));
         }
         Ok(())

@@ -88,12 +88,10 @@ fn stored_eval(
     else {
         return Ok(None);
     };
-    r.summary
-        .check()
-        .map_err(|message| ExperimentError::BadRunFile {
-            path: path.display().to_string(),
-            message,
-        })?;
+    r.summary.check().map_err(|e| ExperimentError::BadRunFile {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
     Ok((r.episodes == settings.episodes && r.seed_base == settings.seed_base).then_some(r.summary))
 }
 
