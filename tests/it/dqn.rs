@@ -605,7 +605,7 @@ fn the_envs_setting_is_checked_and_left_out_at_one() {
             ..DqnConfig::default()
         };
         assert_eq!(
-            c.validate().unwrap_err().to_string(),
+            c.check().unwrap_err().to_string(),
             format!("dqn.envs must be in 1..=256, got {bad}")
         );
     }
@@ -628,7 +628,7 @@ fn bad_settings_name_the_key() {
         ..DqnConfig::default()
     };
     assert_eq!(
-        c.validate().unwrap_err().to_string(),
+        c.check().unwrap_err().to_string(),
         "dqn.batch_size must be >= 1, got 0"
     );
     let c = DqnConfig {
@@ -636,7 +636,7 @@ fn bad_settings_name_the_key() {
         ..DqnConfig::default()
     };
     assert!(c
-        .validate()
+        .check()
         .unwrap_err()
         .to_string()
         .contains("dqn.polyak_tau must be in (0, 1], got 1.5"));
@@ -645,7 +645,7 @@ fn bad_settings_name_the_key() {
         ..DqnConfig::default()
     };
     assert_eq!(
-        c.validate().unwrap_err().to_string(),
+        c.check().unwrap_err().to_string(),
         "dqn.decision_interval must be in 1..=1000, got 0"
     );
     let c = DqnConfig {
@@ -653,7 +653,7 @@ fn bad_settings_name_the_key() {
         ..DqnConfig::default()
     };
     assert_eq!(
-        c.validate().unwrap_err().to_string(),
+        c.check().unwrap_err().to_string(),
         "dqn.policy_average must be in (0, 1], got 0"
     );
     // Both are left out of a policy's settings at their defaults, so older files read the same.

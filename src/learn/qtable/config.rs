@@ -145,11 +145,10 @@ impl QTableConfig {
                 format!("must be in 1..={MAX_THREADS}, got {}", self.threads),
             ));
         }
-        let checked = match &self.discretizer {
-            DiscretizerConfig::Grid(g) => g.validate("qtable.discretizer"),
-            DiscretizerConfig::KMeans(k) => k.validate("qtable.discretizer"),
-        };
-        checked.map_err(|(key, message)| QTableError::Invalid { key, message })?;
+        match &self.discretizer {
+            DiscretizerConfig::Grid(g) => g.check("qtable.discretizer")?,
+            DiscretizerConfig::KMeans(k) => k.check("qtable.discretizer")?,
+        }
         Ok(QTableSettings(self.clone()))
     }
 

@@ -20,7 +20,7 @@
 //! The index is mixed-radix, the nearest pursuer's bearing varying fastest:
 //! `((((((time * 3 + x_wall) * 3 + y_wall) * 9 + velocity) * S2 + second) * D + distance) * 8 + bearing)`.
 
-use super::Discretizer;
+use super::{Discretizer, QTableError};
 use crate::scenario::{ObservationLayout, Scenario};
 use serde::{Deserialize, Serialize};
 
@@ -56,12 +56,14 @@ pub const MAX_DISTANCE_EDGES: usize = 15;
 pub const MAX_TIME_BINS: usize = 64;
 
 impl GridConfig {
-    /// Checks every value; errors name the key (under `prefix`) and the value.
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
+    /// Checks every value (part of [`super::QTableConfig::check`]); errors name the key (under
+    /// `prefix`) and the value.
+    pub fn check(&self, prefix: &str) -> Result<(), QTableError> {
         let key = |k: &str| format!("{prefix}.{k}");
+        let invalid = |key, message| QTableError::Invalid { key, message };
         let edges = &self.distance_edges_m;
         if edges.len() > MAX_DISTANCE_EDGES {
-            return Err((
+            return Err(invalid(
                 key("distance_edges_m"),
                 format!(
                     "must have at most {MAX_DISTANCE_EDGES} edges, got {}",
@@ -72,25 +74,25 @@ impl GridConfig {
         if edges.iter().any(|e| !(e.is_finite() && *e > 0.0))
             || edges.windows(2).any(|w| w[0] >= w[1])
         {
-            return Err((
+            return Err(invalid(
                 key("distance_edges_m"),
                 format!("must be positive and strictly increasing, got {edges:?}"),
             ));
         }
         if !(self.wall_margin_m.is_finite() && self.wall_margin_m >= 0.0) {
-            return Err((
+            return Err(invalid(
                 key("wall_margin_m"),
                 format!("must be >= 0, got {}", self.wall_margin_m),
             ));
         }
         if !(0.0..1.0).contains(&self.slow_speed_fraction) {
-            return Err((
+            return Err(invalid(
                 key("slow_speed_fraction"),
                 format!("must be in [0, 1), got {}", self.slow_speed_fraction),
             ));
         }
         if !(1..=MAX_TIME_BINS).contains(&self.time_bins) {
-            return Err((
+            return Err(invalid(
                 key("time_bins"),
                 format!("must be in 1..={MAX_TIME_BINS}, got {}", self.time_bins),
             ));
@@ -144,7 +146,7 @@ pub struct GridDiscretizer {
 }
 
 impl GridDiscretizer {
-    /// The grid for `scenario`'s observation; `config` must have passed [`GridConfig::validate`].
+    /// The grid for `scenario`'s observation; `config` must have passed [`GridConfig::check`].
     pub fn new(config: &GridConfig, scenario: &Scenario) -> Self {
         let l = scenario.arena.half_width;
         GridDiscretizer {
@@ -501,26 +503,34 @@ mod tests {
         );
     }
 
+    /// The key and the message of a refusal.
+    fn parts(e: QTableError) -> (String, String) {
+        match e {
+            QTableError::Invalid { key, message } => (key, message),
+            other => panic!("not a refused value: {other}"),
+        }
+    }
+
     #[test]
     fn validation_names_the_key_and_value() {
         let bad = GridConfig {
             distance_edges_m: vec![300.0, 100.0],
             ..GridConfig::default()
         };
-        let (key, msg) = bad.validate("qtable.discretizer").unwrap_err();
+        let (key, msg) = parts(bad.check("qtable.discretizer").unwrap_err());
         assert_eq!(key, "qtable.discretizer.distance_edges_m");
         assert!(msg.contains("[300.0, 100.0]"), "{msg}");
         let bad = GridConfig {
             time_bins: 0,
             ..GridConfig::default()
         };
-        assert_eq!(bad.validate("g").unwrap_err().0, "g.time_bins");
+        assert_eq!(parts(bad.check("g").unwrap_err()).0, "g.time_bins");
         let bad = GridConfig {
             slow_speed_fraction: 1.5,
             ..GridConfig::default()
         };
-        assert!(bad.validate("g").unwrap_err().1.contains("got 1.5"));
-        assert!(GridConfig::default().validate("g").is_ok());
+        assert!(parts(bad.check("g").unwrap_err()).1.contains("got 1.5"));
+        assert!(GridConfig::default().check("g").is_ok());
     }
 
     fn layouts() -> impl Strategy<Value = (ObservationLayout, bool, usize)> {

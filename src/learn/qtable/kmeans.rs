@@ -4,7 +4,7 @@
 //! The fit runs once, at build time, seeded from the run seed, so a run stays a pure function of its
 //! seed. Lookups never touch linfa: they scan a flat centroid array, allocation-free.
 
-use super::Discretizer;
+use super::{Discretizer, QTableError};
 use crate::agents::episode::play_episode;
 use crate::agents::ActMode;
 use crate::agents::{baseline, BaselineKind};
@@ -80,23 +80,28 @@ impl Default for KMeansConfig {
 pub const MAX_K: usize = 1 << 16;
 
 impl KMeansConfig {
-    /// Checks every value; errors name the key (under `prefix`) and the value.
-    pub fn validate(&self, prefix: &str) -> Result<(), (String, String)> {
+    /// Checks every value (part of [`super::QTableConfig::check`]); errors name the key (under
+    /// `prefix`) and the value.
+    pub fn check(&self, prefix: &str) -> Result<(), QTableError> {
         let key = |k: &str| format!("{prefix}.{k}");
+        let invalid = |key, message| QTableError::Invalid { key, message };
         if !(1..=MAX_K).contains(&self.k) {
-            return Err((key("k"), format!("must be in 1..={MAX_K}, got {}", self.k)));
+            return Err(invalid(
+                key("k"),
+                format!("must be in 1..={MAX_K}, got {}", self.k),
+            ));
         }
         if self.samples < self.k {
-            return Err((
+            return Err(invalid(
                 key("samples"),
                 format!("must be at least k = {}, got {}", self.k, self.samples),
             ));
         }
         if self.sample_stride == 0 {
-            return Err((key("sample_stride"), "must be >= 1, got 0".into()));
+            return Err(invalid(key("sample_stride"), "must be >= 1, got 0".into()));
         }
         if self.sample_evaders.is_empty() {
-            return Err((
+            return Err(invalid(
                 key("sample_evaders"),
                 "must name at least one evader".into(),
             ));
@@ -106,7 +111,7 @@ impl KMeansConfig {
             .iter()
             .find(|e| BaselineKind::from_name(e).is_none())
         {
-            return Err((
+            return Err(invalid(
                 key("sample_evaders"),
                 format!(
                     "has unknown evader `{bad}` (known: {})",
@@ -115,16 +120,16 @@ impl KMeansConfig {
             ));
         }
         if self.max_iterations == 0 {
-            return Err((key("max_iterations"), "must be >= 1, got 0".into()));
+            return Err(invalid(key("max_iterations"), "must be >= 1, got 0".into()));
         }
         if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
-            return Err((
+            return Err(invalid(
                 key("tolerance"),
                 format!("must be > 0, got {}", self.tolerance),
             ));
         }
         if self.runs == 0 {
-            return Err((key("runs"), "must be >= 1, got 0".into()));
+            return Err(invalid(key("runs"), "must be >= 1, got 0".into()));
         }
         Ok(())
     }
@@ -460,6 +465,14 @@ mod tests {
         assert!(KMeansCodebook::from_centroids(0, vec![]).is_none());
     }
 
+    /// The key and the message of a refusal.
+    fn parts(e: QTableError) -> (String, String) {
+        match e {
+            QTableError::Invalid { key, message } => (key, message),
+            other => panic!("not a refused value: {other}"),
+        }
+    }
+
     #[test]
     fn validation_names_the_key_and_value() {
         let bad = KMeansConfig {
@@ -467,19 +480,19 @@ mod tests {
             samples: 100,
             ..KMeansConfig::default()
         };
-        let (key, msg) = bad.validate("qtable.discretizer").unwrap_err();
+        let (key, msg) = parts(bad.check("qtable.discretizer").unwrap_err());
         assert_eq!(key, "qtable.discretizer.samples");
         assert!(msg.contains("got 100"), "{msg}");
         let bad = KMeansConfig {
             sample_evaders: vec!["dqn".into()],
             ..KMeansConfig::default()
         };
-        assert!(bad.validate("q").unwrap_err().1.contains("`dqn`"));
+        assert!(parts(bad.check("q").unwrap_err()).1.contains("`dqn`"));
         let bad = KMeansConfig {
             k: 0,
             ..KMeansConfig::default()
         };
-        assert_eq!(bad.validate("q").unwrap_err().0, "q.k");
-        assert!(KMeansConfig::default().validate("q").is_ok());
+        assert_eq!(parts(bad.check("q").unwrap_err()).0, "q.k");
+        assert!(KMeansConfig::default().check("q").is_ok());
     }
 }

@@ -186,11 +186,6 @@ impl DqnSettings {
 }
 
 impl DqnConfig {
-    /// Checks every value; the error names the key and the value.
-    pub fn validate(&self) -> Result<(), DqnConfigError> {
-        self.check().map(drop)
-    }
-
     /// Checks every value and yields the settings a learner is built from; the error names the
     /// key and the value.
     pub fn check(&self) -> Result<DqnSettings, DqnConfigError> {
