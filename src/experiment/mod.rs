@@ -52,6 +52,15 @@ pub enum ExperimentError {
     /// A file of a run folder exists but cannot be used.
     #[error("{path}: {message}")]
     BadRunFile { path: String, message: String },
+    /// The run's warm-start file is not the one it was created with ([`run::RunSettings::init_digest`]).
+    #[error("warm start {path} changed since the run was created (its digest is {found}, the run recorded {recorded}); put the original back or start a new run")]
+    InitChanged {
+        path: String,
+        recorded: String,
+        found: String,
+    },
+    #[error("warm start {0} is missing since the run was created; put it back or start a new run")]
+    InitMissing(String),
     #[error("{0} is not a run folder (it has no config.toml)")]
     NotARun(String),
     #[error("{dir} is being trained by another process ({holder}); wait for it to end or stop it")]
@@ -81,6 +90,15 @@ pub enum ExperimentError {
         list: String,
         rerun: String,
     },
+}
+
+/// A value read back from a run's file (`eval.json`, `validation.csv`) that no run writes: the
+/// field or column, and what it must be and was.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key} {message}")]
+pub struct ImpossibleValue {
+    pub key: &'static str,
+    pub message: String,
 }
 
 impl ExperimentError {

@@ -90,11 +90,6 @@ impl Default for QTableConfig {
 }
 
 impl QTableConfig {
-    /// Checks every value; the error names the key and the value.
-    pub fn validate(&self) -> Result<(), QTableError> {
-        self.check().map(drop)
-    }
-
     /// Checks every value once, at the edge, and yields the settings a learner is built from;
     /// the error names the key and the value.
     pub fn check(&self) -> Result<QTableSettings, QTableError> {
@@ -150,11 +145,10 @@ impl QTableConfig {
                 format!("must be in 1..={MAX_THREADS}, got {}", self.threads),
             ));
         }
-        let checked = match &self.discretizer {
-            DiscretizerConfig::Grid(g) => g.validate("qtable.discretizer"),
-            DiscretizerConfig::KMeans(k) => k.validate("qtable.discretizer"),
-        };
-        checked.map_err(|(key, message)| QTableError::Invalid { key, message })?;
+        match &self.discretizer {
+            DiscretizerConfig::Grid(g) => g.check("qtable.discretizer")?,
+            DiscretizerConfig::KMeans(k) => k.check("qtable.discretizer")?,
+        }
         Ok(QTableSettings(self.clone()))
     }
 
