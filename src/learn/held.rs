@@ -60,10 +60,34 @@ impl<S, A> HeldDecision<S, A> {
         self.len > 0
     }
 
+    /// The action to replay while exploring: the held one, while a decision is open.
+    pub(crate) fn replay(&self) -> Option<A>
+    where
+        A: Copy,
+    {
+        self.is_open().then_some(self.action)
+    }
+
+    /// Whether a checkpoint's decision can be taken up under decisions of `interval` steps:
+    /// fewer than k steps in, with a finite return so far (what it was taken on and its action
+    /// the learner checks).
+    pub(crate) fn resumable(&self, interval: usize) -> bool {
+        self.len < interval && self.reward.is_finite()
+    }
+
     /// Plays one step under the decision (which the caller has opened): the finished decision
     /// once its k steps are played or the task ends, `None` while it holds or when a
     /// truncation drops it (see the type's docs).
     pub(crate) fn play(&mut self, step: HeldStep) -> Option<Finished> {
+        if step.interval == 1 {
+            // Every step is a whole decision, whose return is the step's reward itself (the sum
+            // below, 0 + 1 * r, would turn a reward of -0 into +0).
+            return Some(Finished {
+                reward: step.reward,
+                len: 1,
+                terminal: step.terminated,
+            });
+        }
         self.reward += step.discount.powi(self.len as i32) * step.reward;
         self.len += 1;
         let whole = self.len >= step.interval;
@@ -79,6 +103,12 @@ impl<S, A> HeldDecision<S, A> {
         self.reward = 0.0;
         (whole || step.terminated).then_some(finished)
     }
+}
+
+/// omega^len, the discount of what follows a decision held `len` env steps (eqs. 13 and 14 over
+/// decisions).
+pub(crate) fn discount_after(omega: f64, len: usize) -> f64 {
+    omega.powi(len as i32)
 }
 
 /// A greedy player's held decision: the action taken at the last decision step.
@@ -149,5 +179,56 @@ mod tests {
         held.play(step(1.0, false, false));
         let done = held.play(step(1.0, false, true)).unwrap();
         assert_eq!((done.reward, done.len, done.terminal), (1.75, 3, false));
+    }
+
+    /// With k = 1 every step is a whole decision returning the step's reward bit for bit (a -0
+    /// stays -0), a truncated one included; nothing stays open.
+    #[test]
+    fn with_k_1_every_step_is_a_decision_of_its_own_reward() {
+        let mut held = HeldDecision::<usize, usize>::default();
+        for (reward, terminated, truncated) in
+            [(-0.0, false, false), (0.3, false, true), (2.0, true, false)]
+        {
+            let done = held
+                .play(HeldStep {
+                    interval: 1,
+                    ..step(reward, terminated, truncated)
+                })
+                .unwrap();
+            assert_eq!(done.reward.to_bits(), f64::to_bits(reward));
+            assert_eq!((done.len, done.terminal), (1, terminated));
+            assert!(!held.is_open());
+        }
+    }
+
+    /// The held action is replayed only while a decision is open; a checkpoint's decision is
+    /// taken up only fewer than k steps in with a finite return.
+    #[test]
+    fn replay_and_resume_follow_the_open_decision() {
+        let mut held = HeldDecision::<usize, u8> {
+            action: 4,
+            ..Default::default()
+        };
+        assert_eq!(held.replay(), None);
+        assert!(held.resumable(3));
+        held.play(step(1.0, false, false));
+        assert_eq!(held.replay(), Some(4));
+        held.play(step(1.0, false, false));
+        assert!(held.resumable(3));
+        assert!(
+            !held.resumable(2),
+            "k steps in is not a decision in progress"
+        );
+        held.reward = f64::NAN;
+        assert!(!held.resumable(3));
+    }
+
+    /// omega^len as `powi` computes it: 0.5^3 = 0.125, and omega^1 is omega itself.
+    #[test]
+    fn the_discount_after_a_decision_is_omega_to_its_length() {
+        assert_eq!(discount_after(0.5, 3), 0.125);
+        assert_eq!(discount_after(0.9, 1), 0.9);
+        assert_eq!(discount_after(0.9, 0), 1.0);
+        assert_eq!(discount_after(0.9, 4), 0.9f64.powi(4));
     }
 }

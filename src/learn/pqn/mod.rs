@@ -1,19 +1,23 @@
 //! PQN (Gallici et al., "Simplifying Deep Temporal Difference Learning", 2025): Q-learning on N
 //! games stepped together, without a target network or a replay buffer.
 //!
-//! Read top to bottom, one rollout is:
-//! 1. **Act** ([`Pqn::act_envs`]): every game that takes a decision now is one column of a single
-//!    batched forward pass of the LayerNorm network ([`net`]); its epsilon-greedy action is held
-//!    `decision_interval` steps (`learn::held`). The same pass gives max_a Q of the state each of
-//!    those games is in, the bootstrap of its previous decision.
-//! 2. **Collect** ([`Pqn::learn_env`]): each game's steps go into its held decision; a finished
-//!    decision joins the game's segment of the [`rollout::Rollout`].
-//! 3. **Targets**, after T env steps of every game: a last forward pass seeds the games whose last
-//!    decision waits for its bootstrap, and the Q(lambda) returns ([`returns`]) are computed
-//!    backwards with the network as it played the rollout.
-//! 4. **Update** ([`Pqn::update`]): E epochs of M shuffled minibatches over the rollout's
-//!    decisions, loss `0.5 (Q(s, a) - G)^2` averaged over the minibatch, global-norm clip, Adam
-//!    with a linearly decaying step size.
+//! Read top to bottom, one rollout is (each step is a method of [`Pqn`], in this order):
+//! 1. **Act** (`act_round`, through [`Learner::act_envs`]): every game that takes a decision now
+//!    is one column of a single batched forward pass of the LayerNorm network ([`net`]); its
+//!    epsilon-greedy action is held `decision_interval` steps (`learn::held`). The same pass gives
+//!    max_a Q of the state each of those games is in, the bootstrap of its previous decision.
+//! 2. **Collect** (`collect`, through [`Learner::learn_env`]): each game's steps go into its held
+//!    decision; a finished decision joins the game's segment of the [`rollout::Rollout`].
+//! 3. **Targets** (`end_rollout`), after T env steps of every game: a last forward pass seeds the
+//!    games whose last decision waits for its bootstrap, and the Q(lambda) returns ([`returns`])
+//!    are computed backwards with the network as it played the rollout.
+//! 4. **Update** (`update`): E epochs of M shuffled minibatches over the rollout's decisions,
+//!    loss `0.5 (Q(s, a) - G)^2` averaged over the minibatch, global-norm clip, Adam with a
+//!    linearly decaying step size.
+//!
+//! Steps 3 and 4 run at the start of the act after the rollout's last collect, where every
+//! game's state is seen; the traps of the order are flagged where they happen (`TRAP:`). The
+//! checkpoint and its restore are in `checkpoint`.
 //!
 //! The trainer steps the N games as one [`crate::sim::batch::BatchEnv`] (`learn::train`), so the
 //! simulator's batched core is what a rollout costs besides the network.
@@ -24,6 +28,10 @@ pub mod net;
 pub mod returns;
 pub mod rollout;
 
+mod checkpoint;
+#[cfg(test)]
+mod tests;
+
 pub use config::{PqnConfig, PqnConfigError, PqnSettings};
 pub use greedy::GreedyPqn;
 
@@ -32,15 +40,13 @@ use crate::agents::{
     ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
 };
 use crate::learn::dqn::adam::{Adam, AdamConfig};
-use crate::learn::held::{GreedyHold, HeldDecision, HeldStep};
-use crate::persist::formats::PQN_CHECKPOINT_SECTION_V1;
+use crate::learn::held::{discount_after, GreedyHold, HeldDecision, HeldStep};
 use crate::sim::Action;
 use faer::Mat;
 use net::{NormGradients, NormMlp, NormMlpParams, NormWorkspace};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rollout::Rollout;
-use serde::{Deserialize, Serialize};
 
 /// The learner's name in reports and policy files.
 pub const LEARNER_NAME: &str = "pqn";
@@ -107,23 +113,6 @@ impl Buffers {
     }
 }
 
-/// Everything a run's future depends on: the learner section of a run's checkpoint
-/// ([`PQN_CHECKPOINT_SECTION_V1`], `docs/formats.md`).
-#[derive(Serialize, Deserialize)]
-struct PqnCheckpoint {
-    /// [`PQN_CHECKPOINT_SECTION_V1`].
-    version: u32,
-    net: NormMlpParams,
-    adam: Adam,
-    adam_norm: Adam,
-    rollout: Rollout,
-    held: Vec<Held>,
-    env_steps: u64,
-    updates: u64,
-    rollout_steps: usize,
-    report: Option<(Option<f64>, Option<f64>)>,
-}
-
 impl Pqn {
     /// A fresh learner for observations of `obs_dim` numbers, its weights drawn from `seed`.
     pub fn new(config: &PqnConfig, obs_dim: usize, seed: u64) -> Result<Pqn, PqnConfigError> {
@@ -184,22 +173,86 @@ impl Pqn {
         self.settings.epsilon(self.env_steps)
     }
 
-    /// Forward pass over the games in `buffers.deciders` (their observations gathered from
-    /// `observations`); the Q-values are `buffers.act_ws.output()`, one column per decider.
-    fn forward_deciders(&mut self, observations: &[f32]) {
-        let n = self.net.n_inputs();
-        let b = &mut self.buffers;
-        for (col, &i) in b.deciders.iter().enumerate() {
-            b.act_input
-                .col_as_slice_mut(col)
-                .copy_from_slice(&observations[i * n..(i + 1) * n]);
+    /// Step 1 for the games of a round: every game that decides now is a column of one forward
+    /// pass, the others replay their held action.
+    fn act_round(&mut self, observations: &[f32], actions: &mut [Action], rng: &mut dyn RngCore) {
+        // TRAP: a full rollout's targets and update (steps 3 and 4) run here, at the act after
+        // its last collect: each game's last decision bootstraps from the state the game is in
+        // now, which only this call sees for every game. So a run whose budget ends on a
+        // rollout's boundary never updates on that rollout, and a checkpoint taken there holds
+        // it full.
+        if self.rollout_steps == self.settings.rollout_steps {
+            self.end_rollout(observations, rng);
         }
-        let input = b.act_input.as_ref().subcols(0, b.deciders.len());
-        self.net.forward(input, &mut b.act_ws);
+        let held = &self.held;
+        self.buffers.deciders.clear();
+        self.buffers
+            .deciders
+            .extend((0..self.settings.envs).filter(|&i| !held[i].is_open()));
+        for (held, action) in self.held.iter().zip(actions.iter_mut()) {
+            if let Some(a) = held.replay() {
+                *action = Action::from_index(usize::from(a));
+            }
+        }
+        if self.buffers.deciders.is_empty() {
+            return;
+        }
+        self.forward_deciders(observations);
+        let epsilon = self.epsilon_now();
+        let n = self.net.n_inputs();
+        for col in 0..self.buffers.deciders.len() {
+            let i = self.buffers.deciders[col];
+            let q = self.buffers.act_ws.output();
+            let q = q.col(col).try_as_col_major().expect("unit stride");
+            // TRAP: the pass that decides also bootstraps the game's previous decision, whose
+            // next state is the one decided on now (a terminal one waits for nothing, and one
+            // ended by a truncation took its own next observation's value in `collect`).
+            self.rollout.bootstrap(i, max(q.as_slice()));
+            let a = if rng.random::<f64>() < epsilon {
+                rng.random_range(0..Action::COUNT)
+            } else {
+                crate::learn::dqn::mlp::argmax(q.as_slice())
+            };
+            self.held[i].action = a as u8;
+            self.rollout.open(i, &observations[i * n..(i + 1) * n], a);
+            actions[i] = Action::from_index(a);
+        }
     }
 
-    /// Step 3: the seed of every game whose last decision waits for the state after it (a fresh
-    /// pass over their observations now), then the rollout's targets, the update, and the next
+    /// Step 2 for game `env`: the step joins its held decision; a finished one joins the rollout.
+    fn collect(&mut self, env: usize, t: &Transition<'_>) -> LearnReport {
+        let s = &self.settings;
+        let finished = self.held[env].play(HeldStep {
+            interval: s.decision_interval,
+            discount: f64::from(s.discount),
+            reward: t.reward * f64::from(s.reward_scale),
+            terminated: t.terminated,
+            truncated: t.truncated,
+        });
+        if let Some(done) = finished {
+            let discount = discount_after(f64::from(s.discount), done.len) as f32;
+            self.rollout
+                .finish(env, done.reward as f32, discount, done.terminal);
+            // TRAP: a decision whose k-th step is a truncation bootstraps from that step's own
+            // next observation: the state the game decides on next is the next episode's first
+            // after the auto-reset.
+            if t.truncated && !done.terminal {
+                let value = self.value_of(t.next_observation);
+                self.rollout.bootstrap(env, value);
+            }
+        }
+        self.env_steps += 1;
+        // TRAP: a round gives every game one step, so a round is over when the env steps are a
+        // whole number of rounds (`env_steps` counts from 0, a round at a time).
+        if self.env_steps.is_multiple_of(self.settings.envs as u64) {
+            self.rollout_steps += 1;
+        }
+        self.report.take().unwrap_or_default()
+    }
+
+    /// Step 3, after T env steps of every game: the seed of every game whose last decision
+    /// waits for the state after it (a fresh pass over their observations now), then the
+    /// rollout's targets with the network as it played the rollout, the update, and the next
     /// rollout begun.
     fn end_rollout(&mut self, observations: &[f32], rng: &mut dyn RngCore) {
         self.buffers.deciders.clear();
@@ -223,6 +276,7 @@ impl Pqn {
             .targets(self.settings.lambda, &mut self.buffers.targets);
         self.report = self.update(rng);
         let held = &self.held;
+        // A decision still held moves to the next rollout, where it finishes.
         self.rollout.clear(|i| held[i].is_open());
         self.rollout_steps = 0;
     }
@@ -282,26 +336,29 @@ impl Pqn {
         })
     }
 
-    /// Step 2 for game `env`: the step joins its held decision; a finished one joins the rollout.
-    fn collect(&mut self, env: usize, t: &Transition<'_>) -> LearnReport {
-        let s = &self.settings;
-        let finished = self.held[env].play(HeldStep {
-            interval: s.decision_interval,
-            discount: f64::from(s.discount),
-            reward: t.reward * f64::from(s.reward_scale),
-            terminated: t.terminated,
-            truncated: t.truncated,
-        });
-        if let Some(done) = finished {
-            let discount = f64::from(s.discount).powi(done.len as i32) as f32;
-            self.rollout
-                .finish(env, done.reward as f32, discount, done.terminal);
+    /// Forward pass over the games in `buffers.deciders` (their observations gathered from
+    /// `observations`); the Q-values are `buffers.act_ws.output()`, one column per decider.
+    fn forward_deciders(&mut self, observations: &[f32]) {
+        let n = self.net.n_inputs();
+        let b = &mut self.buffers;
+        for (col, &i) in b.deciders.iter().enumerate() {
+            b.act_input
+                .col_as_slice_mut(col)
+                .copy_from_slice(&observations[i * n..(i + 1) * n]);
         }
-        self.env_steps += 1;
-        if env + 1 == s.envs {
-            self.rollout_steps += 1;
-        }
-        self.report.take().unwrap_or_default()
+        let input = b.act_input.as_ref().subcols(0, b.deciders.len());
+        self.net.forward(input, &mut b.act_ws);
+    }
+
+    /// max_a Q of one observation, by the batched pass's arithmetic (one column of it).
+    fn value_of(&mut self, observation: &[f32]) -> f32 {
+        let b = &mut self.buffers;
+        b.act_input.col_as_slice_mut(0).copy_from_slice(observation);
+        self.net
+            .forward(b.act_input.as_ref().subcols(0, 1), &mut b.act_ws);
+        let q = b.act_ws.output();
+        let q = q.col(0).try_as_col_major().expect("unit stride");
+        max(q.as_slice())
     }
 }
 
@@ -365,80 +422,11 @@ impl Learner for Pqn {
     }
 
     fn checkpoint(&self) -> Vec<u8> {
-        bincode::serialize(&PqnCheckpoint {
-            version: PQN_CHECKPOINT_SECTION_V1,
-            net: self.net.to_params(),
-            adam: self.adam.clone(),
-            adam_norm: self.adam_norm.clone(),
-            rollout: self.rollout.clone(),
-            held: self.held.clone(),
-            env_steps: self.env_steps,
-            updates: self.updates,
-            rollout_steps: self.rollout_steps,
-            report: self.report.map(|r| (r.td_loss, r.q_mean)),
-        })
-        .expect("checkpoint serializes")
+        self.checkpoint_section()
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
-        let bad = |m: String| RestoreError(format!("pqn checkpoint: {m}"));
-        let version = bytes
-            .get(..4)
-            .map(|v| u32::from_le_bytes(v.try_into().expect("4 bytes")));
-        if version != Some(PQN_CHECKPOINT_SECTION_V1) {
-            return Err(bad(format!(
-                "section version {}, this build reads {PQN_CHECKPOINT_SECTION_V1}",
-                version.map_or("missing".into(), |v| v.to_string())
-            )));
-        }
-        let cp: PqnCheckpoint =
-            bincode::deserialize(bytes).map_err(|e| bad(format!("does not decode: {e}")))?;
-        let net = NormMlp::from_params(&cp.net).map_err(bad)?;
-        if net.sizes() != self.net.sizes() {
-            return Err(bad(format!(
-                "network is {:?}, this run's is {:?}",
-                net.sizes(),
-                self.net.sizes()
-            )));
-        }
-        cp.adam
-            .check_fits(&net.mlp)
-            .and_then(|()| cp.adam.check_state(&self.adam.config))
-            .map_err(|e| bad(e.to_string()))?;
-        if !cp.adam_norm.fits_tensors(&net.norm_lengths()) {
-            return Err(bad(
-                "the normalisation's optimiser state does not fit".into()
-            ));
-        }
-        cp.adam_norm
-            .check_state(&self.adam_norm.config)
-            .map_err(|e| bad(format!("normalisation: {e}")))?;
-        let s = &self.settings;
-        if !cp.rollout.fits(s.envs, s.rollout_steps, net.n_inputs())
-            || cp.held.len() != s.envs
-            || cp.rollout_steps > s.rollout_steps
-            || cp.held.iter().any(|h| {
-                h.len >= s.decision_interval
-                    || usize::from(h.action) >= Action::COUNT
-                    || !h.reward.is_finite()
-            })
-        {
-            return Err(bad(
-                "the rollout in progress does not fit the settings".into()
-            ));
-        }
-        self.net = net;
-        self.adam = cp.adam;
-        self.adam_norm = cp.adam_norm;
-        self.rollout = cp.rollout;
-        self.held = cp.held;
-        self.env_steps = cp.env_steps;
-        self.updates = cp.updates;
-        self.rollout_steps = cp.rollout_steps;
-        self.report = cp
-            .report
-            .map(|(td_loss, q_mean)| LearnReport { td_loss, q_mean });
-        Ok(())
+        self.restore_section(bytes)
     }
 
     fn stats(&self) -> LearnerStats {
@@ -457,41 +445,8 @@ impl Learner for Pqn {
         self.settings.threads
     }
 
-    /// Step 1 (and, once a rollout is full, steps 3 and 4 before it).
     fn act_envs(&mut self, observations: &[f32], actions: &mut [Action], rng: &mut dyn RngCore) {
-        if self.rollout_steps == self.settings.rollout_steps {
-            self.end_rollout(observations, rng);
-        }
-        let held = &self.held;
-        self.buffers.deciders.clear();
-        self.buffers
-            .deciders
-            .extend((0..self.settings.envs).filter(|&i| !held[i].is_open()));
-        for (i, action) in actions.iter_mut().enumerate() {
-            if self.held[i].is_open() {
-                *action = Action::from_index(usize::from(self.held[i].action));
-            }
-        }
-        if self.buffers.deciders.is_empty() {
-            return;
-        }
-        self.forward_deciders(observations);
-        let epsilon = self.epsilon_now();
-        let n = self.net.n_inputs();
-        for col in 0..self.buffers.deciders.len() {
-            let i = self.buffers.deciders[col];
-            let q = self.buffers.act_ws.output();
-            let q = q.col(col).try_as_col_major().expect("unit stride");
-            self.rollout.bootstrap(i, max(q.as_slice()));
-            let a = if rng.random::<f64>() < epsilon {
-                rng.random_range(0..Action::COUNT)
-            } else {
-                crate::learn::dqn::mlp::argmax(q.as_slice())
-            };
-            self.held[i].action = a as u8;
-            self.rollout.open(i, &observations[i * n..(i + 1) * n], a);
-            actions[i] = Action::from_index(a);
-        }
+        self.act_round(observations, actions, rng)
     }
 
     fn learn_env(

@@ -118,6 +118,12 @@ impl Rollout {
         &self.observations[slot * self.obs_dim..(slot + 1) * self.obs_dim]
     }
 
+    /// A finished decision, as the targets read it.
+    #[cfg(test)]
+    pub fn decision(&self, slot: usize) -> Decision {
+        self.decisions[slot]
+    }
+
     pub fn action(&self, slot: usize) -> usize {
         usize::from(self.actions[slot])
     }

@@ -24,7 +24,7 @@ use crate::agents::{
     optional_section, ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError,
     Transition,
 };
-use crate::learn::held::{GreedyHold, HeldStep};
+use crate::learn::held::{discount_after, GreedyHold, HeldStep};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use grid::GridDiscretizer;
@@ -245,7 +245,7 @@ impl QTable {
         let decision_interval = config.decision_interval;
         let held = vec![HeldDecision::default(); config.envs];
         let held_discounts = (0..=decision_interval)
-            .map(|len| config.discount.powi(len as i32) as f32)
+            .map(|len| discount_after(config.discount, len) as f32)
             .collect();
         QTable {
             rule: UpdateRule {
@@ -329,36 +329,27 @@ impl QTable {
     /// Learns from a step of game `env` (eq. 13; over held decisions when k > 1).
     fn learn_in(&mut self, env: usize, t: &Transition<'_>) -> LearnReport {
         let k = self.config.decision_interval;
-        let (state, action, reward, rule) = if k == 1 {
-            let state = self.caches[env].state_of(&self.discretizer, t.observation);
-            (state, t.action.index(), t.reward, self.rule)
-        } else {
-            // The decision's steps add up until k are played or the episode ends; then one
-            // update, discounting the bootstrap by omega^k.
-            if !self.held[env].is_open() {
-                self.held[env].state = self.caches[env].state_of(&self.discretizer, t.observation);
-                self.held[env].action = t.action.index();
-            }
-            let Some(done) = self.held[env].play(HeldStep {
-                interval: k,
-                discount: self.config.discount,
-                reward: t.reward,
-                terminated: t.terminated,
-                truncated: t.truncated,
-            }) else {
-                return LearnReport::default();
-            };
-            let rule = UpdateRule {
-                discount: self.held_discounts[done.len],
-                ..self.rule
-            };
-            (
-                self.held[env].state,
-                self.held[env].action,
-                done.reward,
-                rule,
-            )
+        // The decision's steps add up until k are played or the episode ends (with k = 1 every
+        // step is one); then one update, discounting the bootstrap by omega^len.
+        let held = &mut self.held[env];
+        if !held.is_open() {
+            held.state = self.caches[env].state_of(&self.discretizer, t.observation);
+            held.action = t.action.index();
+        }
+        let Some(done) = held.play(HeldStep {
+            interval: k,
+            discount: self.config.discount,
+            reward: t.reward,
+            terminated: t.terminated,
+            truncated: t.truncated,
+        }) else {
+            return LearnReport::default();
         };
+        let rule = UpdateRule {
+            discount: self.held_discounts[done.len],
+            ..self.rule
+        };
+        let (state, action, reward) = (held.state, held.action, done.reward);
         // eq. 13 bootstraps from s' unless the task ended; a truncated step (cut off from outside
         // the task) still bootstraps, because the game would have gone on.
         let next = (!t.terminated)
@@ -386,15 +377,16 @@ impl Agent for QTable {
         let k = self.config.decision_interval;
         if k > 1 {
             match mode {
-                ActMode::Explore if self.held[0].is_open() => {
-                    return Action::from_index(self.held[0].action)
+                ActMode::Explore => {
+                    if let Some(a) = self.held[0].replay() {
+                        return Action::from_index(a);
+                    }
                 }
                 ActMode::Greedy => {
                     if let Some(a) = self.greedy_held.at(percept.world.step) {
                         return a;
                     }
                 }
-                ActMode::Explore => {}
             }
         }
         let state = self.caches[0].state_of(&self.discretizer, percept.observation);
@@ -514,10 +506,9 @@ impl Learner for QTable {
         .unwrap_or_else(|| vec![HeldDecision::default(); config.envs - 1]);
         let held: Vec<HeldDecision> = std::iter::once(first).chain(others).collect();
         let damaged = |h: &HeldDecision| {
-            h.len >= config.decision_interval
+            !h.resumable(config.decision_interval)
                 || h.action >= table::ACTIONS
                 || h.state >= states
-                || !h.reward.is_finite()
         };
         if held.len() != config.envs || (holds && held.iter().any(damaged)) {
             return Err(RestoreError(
@@ -555,8 +546,8 @@ impl Learner for QTable {
         // Each game's epsilon-greedy draw in turn, the draws `act` makes for one.
         let n = self.discretizer.observation_size();
         for (i, action) in actions.iter_mut().enumerate() {
-            if self.config.decision_interval > 1 && self.held[i].is_open() {
-                *action = Action::from_index(self.held[i].action);
+            if let Some(a) = self.held[i].replay() {
+                *action = Action::from_index(a);
                 continue;
             }
             let state =

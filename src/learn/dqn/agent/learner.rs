@@ -169,8 +169,8 @@ impl Learner for Dqn {
         let epsilon = self.current_epsilon();
         let raw = self.envs_ws.output();
         for (j, action) in actions.iter_mut().enumerate() {
-            if self.held[j].is_open() {
-                *action = Action::from_index(self.held[j].action as usize);
+            if let Some(a) = self.held[j].replay() {
+                *action = Action::from_index(a as usize);
                 continue;
             }
             *action = if rng.random::<f64>() < epsilon {

@@ -16,7 +16,7 @@ use crate::agents::{
     optional_section, ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError,
     Transition,
 };
-use crate::learn::held::{GreedyHold, HeldStep};
+use crate::learn::held::{discount_after, GreedyHold, HeldStep};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use faer::Mat;
@@ -232,33 +232,30 @@ impl Dqn {
         let mut omega = f64::from(self.config.discount);
         let reward = t.reward * f64::from(self.config.reward_scale);
         let k = self.config.decision_interval;
-        if k == 1 {
-            self.pending[env].push(t.observation, t.action.index() as u32, reward);
-        } else {
-            // A held decision becomes one entry of the window when its k steps are played (or
-            // the episode ends first); the window then discounts per decision, by omega^k.
-            let held = &mut self.held[env];
-            if !held.is_open() {
-                held.state.copy_from_slice(t.observation);
-                held.action = t.action.index() as u32;
+        // A held decision becomes one entry of the window when its k steps are played (or the
+        // episode ends first; with k = 1 every step is one); the window then discounts per
+        // decision, by omega^k.
+        let held = &mut self.held[env];
+        if !held.is_open() {
+            held.state.copy_from_slice(t.observation);
+            held.action = t.action.index() as u32;
+        }
+        let finished = held.play(HeldStep {
+            interval: k,
+            discount: omega,
+            reward,
+            terminated: t.terminated,
+            truncated: t.truncated,
+        });
+        if let Some(done) = finished {
+            self.pending[env].push(&held.state, held.action, done.reward);
+        }
+        omega = discount_after(omega, k);
+        if finished.is_none() {
+            if t.truncated {
+                self.pending[env].clear();
             }
-            let finished = held.play(HeldStep {
-                interval: k,
-                discount: omega,
-                reward,
-                terminated: t.terminated,
-                truncated: t.truncated,
-            });
-            if let Some(done) = finished {
-                self.pending[env].push(&held.state, held.action, done.reward);
-            }
-            omega = omega.powi(k as i32);
-            if finished.is_none() {
-                if t.truncated {
-                    self.pending[env].clear();
-                }
-                return self.count_step_and_update(rng);
-            }
+            return self.count_step_and_update(rng);
         }
         if t.terminated {
             while self.pending[env].len() > 0 {
@@ -466,10 +463,11 @@ impl Agent for Dqn {
         if self.config.decision_interval > 1 {
             match mode {
                 // Training holds the decision its transitions are being gathered for.
-                ActMode::Explore if self.held[0].is_open() => {
-                    return Action::from_index(self.held[0].action as usize)
+                ActMode::Explore => {
+                    if let Some(a) = self.held[0].replay() {
+                        return Action::from_index(a as usize);
+                    }
                 }
-                ActMode::Explore => {}
                 ActMode::Greedy => {
                     if let Some(a) = self.greedy_held.at(percept.world.step) {
                         return a;

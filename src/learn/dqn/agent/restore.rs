@@ -35,9 +35,8 @@ impl Dqn {
         let fits = held.len() == self.config.envs
             && held.iter().all(|h| {
                 h.state.len() == obs_dim
-                    && h.len < self.config.decision_interval
+                    && h.resumable(self.config.decision_interval)
                     && (h.action as usize) < Action::COUNT
-                    && h.reward.is_finite()
             });
         if !fits {
             return Err(RestoreError(
