@@ -5,6 +5,7 @@
 pub mod distill;
 pub mod dqn;
 pub(crate) mod held;
+pub mod linear;
 pub mod pqn;
 pub mod presets;
 pub mod qtable;

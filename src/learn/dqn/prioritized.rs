@@ -12,6 +12,7 @@
 //! The priorities live in a sum tree: setting one and drawing one are `O(log capacity)`, and
 //! neither allocates.
 
+use crate::learn::linear::LinearSchedule;
 use rand::Rng;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
@@ -70,8 +71,8 @@ impl PrioritizedConfig {
 
     /// beta after `env_steps` steps.
     pub fn beta(&self, env_steps: u64) -> f64 {
-        let frac = (env_steps as f64 / self.beta_steps as f64).min(1.0);
-        f64::from(self.beta_start) + frac * (1.0 - f64::from(self.beta_start))
+        LinearSchedule::new(f64::from(self.beta_start), 1.0, self.beta_steps)
+            .interpolated(env_steps)
     }
 
     /// The priority of a transition whose TD error is `delta`.

@@ -1,6 +1,7 @@
 //! PQN's settings (the `[pqn]` table of a config file), a doc line per field, and their checked
 //! form: a learner is only ever built from [`PqnSettings`], which [`PqnConfig::check`] alone makes.
 
+use crate::learn::linear::LinearSchedule;
 use serde::{Deserialize, Serialize};
 
 /// Most environments PQN may collect from at once (`envs`).
@@ -204,24 +205,23 @@ impl PqnSettings {
 
     /// epsilon after `env_steps` env steps (linear decay, then the floor).
     pub fn epsilon(&self, env_steps: u64) -> f64 {
-        if env_steps >= self.epsilon_decay_steps {
-            return self.epsilon_end;
-        }
-        let progress = env_steps as f64 / self.epsilon_decay_steps as f64;
-        self.epsilon_start + (self.epsilon_end - self.epsilon_start) * progress
+        LinearSchedule::new(
+            self.epsilon_start,
+            self.epsilon_end,
+            self.epsilon_decay_steps,
+        )
+        .at(env_steps)
     }
 
     /// The Adam step size after `env_steps` env steps (linear decay, then the end value).
     pub fn learning_rate(&self, env_steps: u64) -> f32 {
-        if env_steps >= self.learning_rate_decay_steps {
-            return self.learning_rate_end;
-        }
-        let progress = env_steps as f64 / self.learning_rate_decay_steps as f64;
-        let (start, end) = (
+        // In f64, the end given back exactly (an f32 widened and narrowed).
+        LinearSchedule::new(
             f64::from(self.learning_rate),
             f64::from(self.learning_rate_end),
-        );
-        (start + (end - start) * progress) as f32
+            self.learning_rate_decay_steps,
+        )
+        .at(env_steps) as f32
     }
 
     /// The settings as given.

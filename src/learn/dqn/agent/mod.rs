@@ -17,6 +17,7 @@ use crate::agents::{
     Transition,
 };
 use crate::learn::held::{discount_after, GreedyHold, HeldStep};
+use crate::learn::linear::LinearSchedule;
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use faer::Mat;
@@ -331,8 +332,8 @@ impl Dqn {
     /// Linear decay over env steps, from the paper's 0.5 to the floor.
     fn current_epsilon(&self) -> f64 {
         let c = &self.config;
-        let frac = (self.env_steps as f64 / c.epsilon_decay_steps.max(1) as f64).min(1.0);
-        c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
+        LinearSchedule::new(c.epsilon_start, c.epsilon_end, c.epsilon_decay_steps)
+            .interpolated(self.env_steps)
     }
 
     /// The Adam step size now: constant, or falling linearly to `learning_rate_end`.
@@ -340,11 +341,8 @@ impl Dqn {
         let c = &self.config;
         match c.learning_rate_end {
             None => c.learning_rate,
-            Some(end) => {
-                let frac =
-                    (self.env_steps as f64 / c.learning_rate_decay_steps as f64).min(1.0) as f32;
-                c.learning_rate + frac * (end - c.learning_rate)
-            }
+            Some(end) => LinearSchedule::new(c.learning_rate, end, c.learning_rate_decay_steps)
+                .interpolated(self.env_steps),
         }
     }
 
