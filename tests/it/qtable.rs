@@ -27,7 +27,7 @@ fn dummy_world() -> World {
 /// exact state mapping, so the tabular core runs on toy tasks through the real agent API.
 fn toy_learner(config: QTableConfig, dim: usize, centroids: Vec<f32>) -> QTable {
     let book = KMeansCodebook::from_centroids(dim, centroids).unwrap();
-    QTable::new(config, FittedDiscretizer::KMeans(book))
+    QTable::new(config.check().unwrap(), FittedDiscretizer::KMeans(book))
 }
 
 fn learn(

@@ -217,25 +217,13 @@ pub fn build(config: &QTableConfig, scenario: &Scenario, seed: u64) -> Result<QT
         DiscretizerConfig::Grid(g) => FittedDiscretizer::Grid(GridDiscretizer::new(g, scenario)),
         DiscretizerConfig::KMeans(k) => FittedDiscretizer::KMeans(kmeans::fit(k, scenario, seed)?),
     };
-    Ok(QTable::with_settings(settings, discretizer))
+    Ok(QTable::new(settings, discretizer))
 }
 
 impl QTable {
-    /// A fresh learner (all Q = 0) over an already fitted discretizer.
-    ///
-    /// # Panics
-    ///
-    /// If `config` does not pass [`QTableConfig::check`]: settings read from a file are checked
-    /// where they are read, so only code can hand this invalid ones.
-    pub fn new(config: QTableConfig, discretizer: FittedDiscretizer) -> Self {
-        let settings = config
-            .check()
-            .unwrap_or_else(|e| panic!("QTable::new with invalid settings: {e}"));
-        Self::with_settings(settings, discretizer)
-    }
-
-    /// A fresh learner (all Q = 0) of checked settings over an already fitted discretizer.
-    pub fn with_settings(settings: QTableSettings, discretizer: FittedDiscretizer) -> Self {
+    /// A fresh learner (all Q = 0) of checked settings ([`QTableConfig::check`]) over an
+    /// already fitted discretizer.
+    pub fn new(settings: QTableSettings, discretizer: FittedDiscretizer) -> Self {
         let table = QValues::new(discretizer.state_count());
         Self::from_table(settings, discretizer, table)
     }
