@@ -16,7 +16,8 @@ use crate::agents::{
     optional_section, ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError,
     Transition,
 };
-use crate::learn::held::{GreedyHold, HeldStep};
+use crate::learn::held::{discount_after, GreedyHold, HeldStep};
+use crate::learn::linear::LinearSchedule;
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use faer::Mat;
@@ -232,33 +233,30 @@ impl Dqn {
         let mut omega = f64::from(self.config.discount);
         let reward = t.reward * f64::from(self.config.reward_scale);
         let k = self.config.decision_interval;
-        if k == 1 {
-            self.pending[env].push(t.observation, t.action.index() as u32, reward);
-        } else {
-            // A held decision becomes one entry of the window when its k steps are played (or
-            // the episode ends first); the window then discounts per decision, by omega^k.
-            let held = &mut self.held[env];
-            if !held.is_open() {
-                held.state.copy_from_slice(t.observation);
-                held.action = t.action.index() as u32;
+        // A held decision becomes one entry of the window when its k steps are played (or the
+        // episode ends first; with k = 1 every step is one); the window then discounts per
+        // decision, by omega^k.
+        let held = &mut self.held[env];
+        if !held.is_open() {
+            held.state.copy_from_slice(t.observation);
+            held.action = t.action.index() as u32;
+        }
+        let finished = held.play(HeldStep {
+            interval: k,
+            discount: omega,
+            reward,
+            terminated: t.terminated,
+            truncated: t.truncated,
+        });
+        if let Some(done) = finished {
+            self.pending[env].push(&held.state, held.action, done.reward);
+        }
+        omega = discount_after(omega, k);
+        if finished.is_none() {
+            if t.truncated {
+                self.pending[env].clear();
             }
-            let finished = held.play(HeldStep {
-                interval: k,
-                discount: omega,
-                reward,
-                terminated: t.terminated,
-                truncated: t.truncated,
-            });
-            if let Some(done) = finished {
-                self.pending[env].push(&held.state, held.action, done.reward);
-            }
-            omega = omega.powi(k as i32);
-            if finished.is_none() {
-                if t.truncated {
-                    self.pending[env].clear();
-                }
-                return self.count_step_and_update(rng);
-            }
+            return self.count_step_and_update(rng);
         }
         if t.terminated {
             while self.pending[env].len() > 0 {
@@ -334,8 +332,8 @@ impl Dqn {
     /// Linear decay over env steps, from the paper's 0.5 to the floor.
     fn current_epsilon(&self) -> f64 {
         let c = &self.config;
-        let frac = (self.env_steps as f64 / c.epsilon_decay_steps.max(1) as f64).min(1.0);
-        c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
+        LinearSchedule::new(c.epsilon_start, c.epsilon_end, c.epsilon_decay_steps)
+            .interpolated(self.env_steps)
     }
 
     /// The Adam step size now: constant, or falling linearly to `learning_rate_end`.
@@ -343,11 +341,8 @@ impl Dqn {
         let c = &self.config;
         match c.learning_rate_end {
             None => c.learning_rate,
-            Some(end) => {
-                let frac =
-                    (self.env_steps as f64 / c.learning_rate_decay_steps as f64).min(1.0) as f32;
-                c.learning_rate + frac * (end - c.learning_rate)
-            }
+            Some(end) => LinearSchedule::new(c.learning_rate, end, c.learning_rate_decay_steps)
+                .interpolated(self.env_steps),
         }
     }
 
@@ -466,10 +461,11 @@ impl Agent for Dqn {
         if self.config.decision_interval > 1 {
             match mode {
                 // Training holds the decision its transitions are being gathered for.
-                ActMode::Explore if self.held[0].is_open() => {
-                    return Action::from_index(self.held[0].action as usize)
+                ActMode::Explore => {
+                    if let Some(a) = self.held[0].replay() {
+                        return Action::from_index(a as usize);
+                    }
                 }
-                ActMode::Explore => {}
                 ActMode::Greedy => {
                     if let Some(a) = self.greedy_held.at(percept.world.step) {
                         return a;
