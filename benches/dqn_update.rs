@@ -6,10 +6,10 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use evasion::learn::dqn::adam::{Adam, AdamConfig};
 use evasion::learn::dqn::loss::{td_loss, td_targets, TdLoss};
-use evasion::learn::dqn::mlp::{argmax, Gradients, Mlp, SingleWorkspace, Workspace};
 use evasion::learn::dqn::replay::{Batch, ReplayBuffer};
+use evasion::learn::nn::adam::{Adam, AdamConfig};
+use evasion::learn::nn::mlp::{argmax, Gradients, Mlp, SingleWorkspace, Workspace};
 use faer::Mat;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -8,8 +8,8 @@
 //! Run: `cargo bench --bench pqn_update -- --warm-up-time 1 --measurement-time 3`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use evasion::learn::dqn::adam::{Adam, AdamConfig};
-use evasion::learn::pqn::net::{NormGradients, NormMlp, NormWorkspace};
+use evasion::learn::nn::adam::{Adam, AdamConfig};
+use evasion::learn::nn::norm_mlp::{NormGradients, NormMlp, NormWorkspace};
 use faer::Mat;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -6,6 +6,9 @@
 use crate::sim::Action;
 use serde::{Deserialize, Serialize};
 
+/// Longest a decision may hold its action (`decision_interval`), in env steps.
+pub const MAX_DECISION_INTERVAL: usize = 1000;
+
 /// A training decision in progress: what it was taken on (`state`), its action, and the
 /// discounted return of the steps played under it so far. The one held-decision protocol of
 /// every learner: the learner writes `state` and `action` when a decision opens

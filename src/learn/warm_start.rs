@@ -12,8 +12,8 @@
 use crate::agents::policy::{LearnerKind, PolicyFile};
 use crate::agents::Learner;
 use crate::learn::dqn::agent::{decode_policy as decode_dqn, Dqn};
-use crate::learn::dqn::mlp::{Mlp, MlpParams};
-use crate::learn::pqn::net::NormMlp;
+use crate::learn::nn::mlp::{Mlp, MlpParams};
+use crate::learn::nn::norm_mlp::NormMlp;
 use crate::learn::pqn::{decode_policy as decode_pqn, Pqn};
 use crate::learn::presets::{LearnerConfig, LearnerError};
 use crate::scenario::{observation_columns, Scenario};
@@ -140,8 +140,8 @@ fn grow_inputs(params: &MlpParams, columns: &[Option<usize>]) -> MlpParams {
 mod tests {
     use super::*;
     use crate::agents::policy::{Provenance, ScenarioFacts};
-    use crate::learn::dqn::mlp::padded_zeros;
-    use crate::learn::pqn::net::NormWorkspace;
+    use crate::learn::nn::mlp::padded_zeros;
+    use crate::learn::nn::norm_mlp::NormWorkspace;
     use crate::learn::presets::Preset;
     use crate::scenario::ObservationLayout;
     use crate::sim::{Env, World};

@@ -6,10 +6,10 @@
 use crate::support::counting_alloc;
 
 use counting_alloc::count_allocations;
-use evasion::learn::dqn::adam::{Adam, AdamConfig};
 use evasion::learn::dqn::loss::{td_loss, td_targets, TdLoss};
-use evasion::learn::dqn::mlp::{Gradients, Mlp, SingleWorkspace, Workspace};
 use evasion::learn::dqn::replay::{Batch, ReplayBuffer};
+use evasion::learn::nn::adam::{Adam, AdamConfig};
+use evasion::learn::nn::mlp::{Gradients, Mlp, SingleWorkspace, Workspace};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, Par};
 use rand::{Rng, SeedableRng};

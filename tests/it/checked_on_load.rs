@@ -380,8 +380,8 @@ fn learner_config_values_are_checked() {
 
 #[test]
 fn policy_parameters_are_checked() {
-    use evasion::learn::dqn::mlp::MlpParams;
-    use evasion::learn::pqn::net::NormMlpParams;
+    use evasion::learn::nn::mlp::MlpParams;
+    use evasion::learn::nn::norm_mlp::NormMlpParams;
     use evasion::learn::qtable::FittedDiscretizer;
     let err = policy_refusal("policies/slow-3-dqn.bin", |f| {
         let mut params: MlpParams = bincode::deserialize(&f.payload).unwrap();

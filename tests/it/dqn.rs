@@ -7,8 +7,8 @@ use evasion::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
 use evasion::agents::{ActMode, Agent, Learner, Percept, Transition};
 use evasion::learn::dqn::agent::{Dqn, DqnConfig};
 use evasion::learn::dqn::loss::TdLoss;
-use evasion::learn::dqn::mlp::Mlp;
 use evasion::learn::dqn::prioritized::PrioritizedConfig;
+use evasion::learn::nn::mlp::Mlp;
 use evasion::scenario::Scenario;
 use evasion::sim::seeds::eval_episode_seed;
 use evasion::sim::{Action, Env, World};
@@ -375,7 +375,7 @@ fn a_dueling_policy_round_trips_and_old_settings_read_as_before() {
             learner.q_values(&obs, &mut q_learner);
             assert_eq!(q_player, q_learner);
             // The greedy action is the largest Q-value (V + A - mean A), not the largest output.
-            assert_eq!(a.index(), evasion::learn::dqn::mlp::argmax(&q_player));
+            assert_eq!(a.index(), evasion::learn::nn::mlp::argmax(&q_player));
             distinct.insert(a.index());
             if env.step(a).terminated {
                 break;
@@ -921,7 +921,7 @@ fn the_averaged_policy_follows_the_online_network_by_hand() {
     }
     assert!(updates >= 150, "updates {updates}");
     let file = dqn.policy(ScenarioFacts::of(&s), Provenance::default());
-    let saved: evasion::learn::dqn::mlp::MlpParams = bincode::deserialize(&file.payload).unwrap();
+    let saved: evasion::learn::nn::mlp::MlpParams = bincode::deserialize(&file.payload).unwrap();
     assert_eq!(saved.weights, avg.weights);
     assert_eq!(saved.biases, avg.biases);
     assert_ne!(saved.weights, dqn.network().to_params().weights);

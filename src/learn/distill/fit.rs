@@ -2,8 +2,8 @@
 //! logits, with Adam.
 
 use super::label::EpisodeLabels;
-use crate::learn::dqn::adam::Adam;
-use crate::learn::dqn::mlp::{Gradients, Mlp, SingleWorkspace, Workspace};
+use crate::learn::nn::adam::Adam;
+use crate::learn::nn::mlp::{Gradients, Mlp, SingleWorkspace, Workspace};
 use crate::sim::Action;
 use faer::Mat;
 use rand::seq::SliceRandom;

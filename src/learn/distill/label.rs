@@ -3,7 +3,7 @@
 use super::{DistillConfig, Expert};
 use crate::agents::planner::{Planner, PlannerSettings};
 use crate::agents::{ActMode, Agent, Percept};
-use crate::learn::dqn::mlp::{Mlp, SingleWorkspace};
+use crate::learn::nn::mlp::{Mlp, SingleWorkspace};
 use crate::scenario::Scenario;
 use crate::sim::{Action, Env};
 use rand::SeedableRng;

@@ -10,7 +10,7 @@
 
 use faer::{Mat, MatMut, MatRef};
 
-use super::mlp::argmax;
+use crate::learn::nn::mlp::argmax;
 
 /// The Q-value head on top of the MLP's linear output layer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -103,7 +103,8 @@ impl PqnConfig {
     /// Checks every value; the error names the key and the value.
     pub fn check(&self) -> Result<PqnSettings, PqnConfigError> {
         let bad = |key, message: String| Err(PqnConfigError { key, message });
-        use crate::learn::dqn::agent::{MAX_DECISION_INTERVAL, MAX_HIDDEN_LAYERS, MAX_WIDTH};
+        use crate::learn::held::MAX_DECISION_INTERVAL;
+        use crate::learn::nn::{MAX_HIDDEN_LAYERS, MAX_WIDTH};
         if self.hidden.is_empty()
             || self.hidden.len() > MAX_HIDDEN_LAYERS
             || self.hidden.iter().any(|w| !(2..=MAX_WIDTH).contains(w))

@@ -1,10 +1,10 @@
 //! The greedy player of a saved PQN policy: the LayerNorm network alone, its decisions held for
 //! `decision_interval` steps as in training.
 
-use super::net::{NormMlp, NormWorkspace};
 use crate::agents::policy::{PolicyError, PolicyFile};
 use crate::agents::{ActMode, Agent, Percept};
 use crate::learn::held::GreedyHold;
+use crate::learn::nn::norm_mlp::{NormMlp, NormWorkspace};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use rand::RngCore;

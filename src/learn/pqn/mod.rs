@@ -3,9 +3,9 @@
 //!
 //! Read top to bottom, one rollout is:
 //! 1. **Act** ([`Pqn::act_envs`]): every game that takes a decision now is one column of a single
-//!    batched forward pass of the LayerNorm network ([`net`]); its epsilon-greedy action is held
-//!    `decision_interval` steps (`learn::held`). The same pass gives max_a Q of the state each of
-//!    those games is in, the bootstrap of its previous decision.
+//!    batched forward pass of the LayerNorm network ([`crate::learn::nn::norm_mlp`]); its
+//!    epsilon-greedy action is held `decision_interval` steps (`learn::held`). The same pass gives
+//!    max_a Q of the state each of those games is in, the bootstrap of its previous decision.
 //! 2. **Collect** ([`Pqn::learn_env`]): each game's steps go into its held decision; a finished
 //!    decision joins the game's segment of the [`rollout::Rollout`].
 //! 3. **Targets**, after T env steps of every game: a last forward pass seeds the games whose last
@@ -20,7 +20,6 @@
 
 pub mod config;
 pub mod greedy;
-pub mod net;
 pub mod returns;
 pub mod rollout;
 
@@ -31,12 +30,12 @@ use crate::agents::policy::{LearnerKind, PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::{
     ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
 };
-use crate::learn::dqn::adam::{Adam, AdamConfig};
 use crate::learn::held::{GreedyHold, HeldDecision, HeldStep};
+use crate::learn::nn::adam::{Adam, AdamConfig};
+use crate::learn::nn::norm_mlp::{NormGradients, NormMlp, NormMlpParams, NormWorkspace};
 use crate::persist::formats::PQN_CHECKPOINT_SECTION_V1;
 use crate::sim::Action;
 use faer::Mat;
-use net::{NormGradients, NormMlp, NormMlpParams, NormWorkspace};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rollout::Rollout;
@@ -93,11 +92,11 @@ impl Buffers {
         let n = net.n_inputs();
         let max_minibatch = (settings.envs * settings.rollout_steps).div_ceil(settings.minibatches);
         Buffers {
-            act_input: crate::learn::dqn::mlp::padded_zeros(n, settings.envs),
+            act_input: crate::learn::nn::mlp::padded_zeros(n, settings.envs),
             deciders: Vec::with_capacity(settings.envs),
             act_ws: NormWorkspace::new(net, settings.envs),
             greedy_ws: NormWorkspace::new(net, 1),
-            batch_input: crate::learn::dqn::mlp::padded_zeros(n, max_minibatch),
+            batch_input: crate::learn::nn::mlp::padded_zeros(n, max_minibatch),
             d_output: Mat::zeros(Action::COUNT, max_minibatch),
             train_ws: NormWorkspace::new(net, max_minibatch),
             grads: NormGradients::new(net),
@@ -486,7 +485,7 @@ impl Learner for Pqn {
             let a = if rng.random::<f64>() < epsilon {
                 rng.random_range(0..Action::COUNT)
             } else {
-                crate::learn::dqn::mlp::argmax(q.as_slice())
+                crate::learn::nn::mlp::argmax(q.as_slice())
             };
             self.held[i].action = a as u8;
             self.rollout.open(i, &observations[i * n..(i + 1) * n], a);

@@ -5,17 +5,13 @@
 use super::super::head::QHead;
 use super::super::loss::TdLoss;
 use super::super::prioritized::PrioritizedConfig;
+use crate::learn::held::MAX_DECISION_INTERVAL;
+use crate::learn::nn::{MAX_HIDDEN_LAYERS, MAX_WIDTH};
 use crate::sim::Action;
 use serde::{Deserialize, Serialize};
 
-/// Most hidden layers a DQN may have.
-pub const MAX_HIDDEN_LAYERS: usize = 16;
-/// Widest hidden layer a DQN may have (a 4096 x 4096 layer is 64 MB of weights).
-pub const MAX_WIDTH: usize = 4096;
 /// Most environments a DQN may collect from at once (`envs`).
 pub const MAX_ENVS: usize = 256;
-/// Longest a DQN decision may hold its action (`decision_interval`), in env steps.
-pub const MAX_DECISION_INTERVAL: usize = 1000;
 
 /// DQN settings. Every field has a default; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

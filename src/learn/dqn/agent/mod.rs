@@ -5,10 +5,8 @@
 //! window `window`, its policy file and checkpoint `learner` (what a checkpoint must satisfy,
 //! `restore`), and the player of a saved policy `greedy`.
 
-use super::adam::{Adam, AdamConfig};
 use super::head::QHead;
 use super::loss::{td_loss, td_targets};
-use super::mlp::{Gradients, Mlp, MlpParams, SingleWorkspace, Workspace};
 use super::prioritized::{Priorities, PrioritizedConfig};
 use super::replay::{Batch, ReplayBuffer};
 use crate::agents::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
@@ -17,6 +15,8 @@ use crate::agents::{
     Transition,
 };
 use crate::learn::held::{GreedyHold, HeldStep};
+use crate::learn::nn::adam::{Adam, AdamConfig};
+use crate::learn::nn::mlp::{Gradients, Mlp, MlpParams, SingleWorkspace, Workspace};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use faer::Mat;

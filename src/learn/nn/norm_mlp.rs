@@ -1,4 +1,4 @@
-//! PQN's Q-network: the DQN's [`Mlp`] with a LayerNorm (Ba et al. 2016) after every hidden
+//! PQN's Q-network: the [`Mlp`] with a LayerNorm (Ba et al. 2016) after every hidden
 //! layer, forward and backward by hand.
 //!
 //! Hidden layer `l`: `z = W_l a_l + b_l`, then per sample `x = (z - mean z) / sqrt(var z + eps)`,
@@ -14,8 +14,8 @@
 //! Batches are one sample per column, as in [`Mlp`]. Nothing here allocates after
 //! [`NormWorkspace::new`].
 
-use crate::learn::dqn::kernels;
-use crate::learn::dqn::mlp::{padded_zeros, Gradients, Mlp, MlpError, MlpParams};
+use crate::learn::nn::kernels;
+use crate::learn::nn::mlp::{padded_zeros, Gradients, Mlp, MlpError, MlpParams};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
 use rand::Rng;
@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 pub struct NormMlp {
     pub(crate) mlp: Mlp,
     /// `norm[2 l]` is hidden layer `l`'s gain, `norm[2 l + 1]` its shift: the tensor list
-    /// [`crate::learn::dqn::adam::Adam::step_tensors`] steps.
+    /// [`crate::learn::nn::adam::Adam::step_tensors`] steps.
     pub(crate) norm: Vec<Vec<f32>>,
 }
 
@@ -75,7 +75,7 @@ impl NormMlp {
         self.mlp.n_outputs()
     }
 
-    /// The linear layers (what [`Adam::new`](crate::learn::dqn::adam::Adam::new) is built on).
+    /// The linear layers (what [`Adam::new`](crate::learn::nn::adam::Adam::new) is built on).
     pub fn linear(&self) -> &Mlp {
         &self.mlp
     }
@@ -84,8 +84,8 @@ impl NormMlp {
     /// gains and shifts (both stepping together, so their step counts stay equal).
     pub fn step(
         &mut self,
-        adam: &mut crate::learn::dqn::adam::Adam,
-        adam_norm: &mut crate::learn::dqn::adam::Adam,
+        adam: &mut crate::learn::nn::adam::Adam,
+        adam_norm: &mut crate::learn::nn::adam::Adam,
         grads: &NormGradients,
     ) {
         adam.step(&mut self.mlp, &grads.mlp);
@@ -254,7 +254,7 @@ impl NormMlp {
             }
         }
         let q = &ws.acts[layers].col_as_slice(0)[..self.n_outputs()];
-        crate::learn::dqn::mlp::argmax(q)
+        crate::learn::nn::mlp::argmax(q)
     }
 }
 

@@ -1,7 +1,7 @@
 //! Adam (Kingma & Ba 2015, Algorithm 1) over the parameters of an [`Mlp`].
 //!
 //! The moment buffers are allocated once, flat per tensor in the fixed
-//! parameter order of [`crate::learn::dqn::mlp`] (`W_0, b_0, W_1, b_1, ...`, weights
+//! parameter order of [`crate::learn::nn::mlp`] (`W_0, b_0, W_1, b_1, ...`, weights
 //! column-major), so the whole optimiser state serialises as plain vectors
 //! for checkpoints.
 
