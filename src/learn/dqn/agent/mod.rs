@@ -523,8 +523,8 @@ mod tests {
     /// own single-observation forward pass. The two sum in different orders (faer's product
     /// against the hand loop of `Mlp::q_values`), so their Q-values are not bit-equal (none of
     /// these rows is; they differ by at most 2.2e-7 relative, a few ulps): they are held to the
-    /// relative 1e-5 that `mlp.rs` states for the two paths, and the actions are compared
-    /// wherever the two best Q-values are further apart than that (every row here).
+    /// relative 1e-5 that `learn/nn/mlp/tests.rs` states for the two paths, and the actions are
+    /// compared wherever the two best Q-values are further apart than that (every row here).
     #[test]
     fn batched_greedy_actions_equal_single_forwards() {
         let scenario = Scenario::load("slow-3").unwrap();
