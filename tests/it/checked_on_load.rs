@@ -380,8 +380,8 @@ fn learner_config_values_are_checked() {
 
 #[test]
 fn policy_parameters_are_checked() {
-    use evasion::learn::dqn::mlp::MlpParams;
-    use evasion::learn::pqn::net::NormMlpParams;
+    use evasion::learn::nn::mlp::MlpParams;
+    use evasion::learn::nn::norm_mlp::NormMlpParams;
     use evasion::learn::qtable::FittedDiscretizer;
     let err = policy_refusal("policies/slow-3-dqn.bin", |f| {
         let mut params: MlpParams = bincode::deserialize(&f.payload).unwrap();
@@ -451,7 +451,7 @@ fn optimiser_state_in_checkpoints_is_checked() {
 /// "Checkpoints") is whole but one unit narrower in its first hidden layer than the online one.
 #[test]
 fn dqn_checkpoint_target_network_sizes_are_checked() {
-    use evasion::learn::dqn::mlp::MlpParams;
+    use evasion::learn::nn::mlp::MlpParams;
     let s = Scenario::load("slow-3").unwrap();
     let config = LearnerConfig::preset(Preset::Tuned, s.regime);
     let mut learner = evasion::build_learner(LearnerKind::Dqn, &config, &s, 1).unwrap();

@@ -2,11 +2,11 @@
 //! a run's future depends on, and its restore, which refuses a section that does not fit the
 //! run's settings.
 
-use super::net::{NormMlp, NormMlpParams};
 use super::rollout::Rollout;
 use super::{Held, Pqn};
 use crate::agents::{LearnReport, RestoreError};
-use crate::learn::dqn::adam::Adam;
+use crate::learn::nn::adam::Adam;
+use crate::learn::nn::norm_mlp::{NormMlp, NormMlpParams};
 use crate::persist::formats::PQN_CHECKPOINT_SECTION_V1;
 use crate::sim::Action;
 use serde::{Deserialize, Serialize};

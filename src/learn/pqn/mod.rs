@@ -3,7 +3,7 @@
 //!
 //! Read top to bottom, one rollout is (each step is a method of [`Pqn`], in this order):
 //! 1. **Act** (`act_round`, through [`Learner::act_envs`]): every game that takes a decision now
-//!    is one column of a single batched forward pass of the LayerNorm network ([`net`]); its
+//!    is one column of a single batched forward pass of the LayerNorm network ([`crate::learn::nn::norm_mlp`]); its
 //!    epsilon-greedy action is held `decision_interval` steps (`learn::held`). The same pass gives
 //!    max_a Q of the state each of those games is in, the bootstrap of its previous decision.
 //! 2. **Collect** (`collect`, through [`Learner::learn_env`]): each game's steps go into its held
@@ -24,7 +24,6 @@
 
 pub mod config;
 pub mod greedy;
-pub mod net;
 pub mod returns;
 pub mod rollout;
 
@@ -39,11 +38,11 @@ use crate::agents::policy::{LearnerKind, PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::{
     ActMode, Agent, LearnReport, Learner, LearnerStats, Percept, RestoreError, Transition,
 };
-use crate::learn::dqn::adam::{Adam, AdamConfig};
 use crate::learn::held::{discount_after, GreedyHold, HeldDecision, HeldStep};
+use crate::learn::nn::adam::{Adam, AdamConfig};
+use crate::learn::nn::norm_mlp::{NormGradients, NormMlp, NormMlpParams, NormWorkspace};
 use crate::sim::Action;
 use faer::Mat;
-use net::{NormGradients, NormMlp, NormMlpParams, NormWorkspace};
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rollout::Rollout;
@@ -99,11 +98,11 @@ impl Buffers {
         let n = net.n_inputs();
         let max_minibatch = (settings.envs * settings.rollout_steps).div_ceil(settings.minibatches);
         Buffers {
-            act_input: crate::learn::dqn::mlp::padded_zeros(n, settings.envs),
+            act_input: crate::learn::nn::mlp::padded_zeros(n, settings.envs),
             deciders: Vec::with_capacity(settings.envs),
             act_ws: NormWorkspace::new(net, settings.envs),
             greedy_ws: NormWorkspace::new(net, 1),
-            batch_input: crate::learn::dqn::mlp::padded_zeros(n, max_minibatch),
+            batch_input: crate::learn::nn::mlp::padded_zeros(n, max_minibatch),
             d_output: Mat::zeros(Action::COUNT, max_minibatch),
             train_ws: NormWorkspace::new(net, max_minibatch),
             grads: NormGradients::new(net),
@@ -211,7 +210,7 @@ impl Pqn {
             let a = if rng.random::<f64>() < epsilon {
                 rng.random_range(0..Action::COUNT)
             } else {
-                crate::learn::dqn::mlp::argmax(q.as_slice())
+                crate::learn::nn::mlp::argmax(q.as_slice())
             };
             self.held[i].action = a as u8;
             self.rollout.open(i, &observations[i * n..(i + 1) * n], a);

@@ -21,7 +21,7 @@ fn one_game() -> Pqn {
 
 /// max_a Q of `observation` by a pass of its own.
 fn value(net: &NormMlp, observation: &[f32]) -> f32 {
-    let mut input = crate::learn::dqn::mlp::padded_zeros(OBS_DIM, 1);
+    let mut input = crate::learn::nn::mlp::padded_zeros(OBS_DIM, 1);
     input.col_as_slice_mut(0).copy_from_slice(observation);
     let mut ws = NormWorkspace::new(net, 1);
     net.forward(input.as_ref(), &mut ws);

@@ -5,10 +5,8 @@
 //! window `window`, its policy file and checkpoint `learner` (what a checkpoint must satisfy,
 //! `restore`), and the player of a saved policy `greedy`.
 
-use super::adam::{Adam, AdamConfig};
 use super::head::QHead;
 use super::loss::{td_loss, td_targets};
-use super::mlp::{Gradients, Mlp, MlpParams, SingleWorkspace, Workspace};
 use super::prioritized::{Priorities, PrioritizedConfig};
 use super::replay::{Batch, ReplayBuffer};
 use crate::agents::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
@@ -18,6 +16,8 @@ use crate::agents::{
 };
 use crate::learn::held::{discount_after, GreedyHold, HeldStep};
 use crate::learn::linear::LinearSchedule;
+use crate::learn::nn::adam::{Adam, AdamConfig};
+use crate::learn::nn::mlp::{Gradients, Mlp, MlpParams, SingleWorkspace, Workspace};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use faer::Mat;
@@ -519,8 +519,8 @@ mod tests {
     /// own single-observation forward pass. The two sum in different orders (faer's product
     /// against the hand loop of `Mlp::q_values`), so their Q-values are not bit-equal (none of
     /// these rows is; they differ by at most 2.2e-7 relative, a few ulps): they are held to the
-    /// relative 1e-5 that `mlp.rs` states for the two paths, and the actions are compared
-    /// wherever the two best Q-values are further apart than that (every row here).
+    /// relative 1e-5 that `learn/nn/mlp/tests.rs` states for the two paths, and the actions are
+    /// compared wherever the two best Q-values are further apart than that (every row here).
     #[test]
     fn batched_greedy_actions_equal_single_forwards() {
         let scenario = Scenario::load("slow-3").unwrap();
