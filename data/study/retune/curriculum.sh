@@ -6,7 +6,8 @@
 # best validated snapshot), grown to the fourth pursuer's entries with zero weights
 # (`evasion train --init`, docs/learners.md), and trains 30M env steps on slow-4; beside it the
 # same preset from nothing with 30M env steps (the same slow-4 budget) and 60M (the curriculum's
-# total).
+# total), the 60M runs with the step-size decay spread over their 60M
+# (data/study/retune/pqn-wide-60m.toml), as the 30M runs spread theirs over 30M.
 #
 #   data/study/retune/curriculum.sh          # 9 runs of slow-3/slow-4 reused if present, 6 new
 #
@@ -18,6 +19,7 @@ cd "$(dirname "$0")/../../.."
 here=data/study/retune
 runs=data/runs/retune-pqn
 wide=$here/pqn-wide.toml
+wide60=$here/pqn-wide-60m.toml
 results=data/study/results/retune
 # 1. The slow-3 runs the curriculum starts from (pqn.sh's wide cell; reused when finished).
 data/study/learner_cells.sh "$here/pqn-tuned.toml" "$runs/slow-3" "$results/curriculum-slow-3" \
@@ -28,7 +30,7 @@ data/study/learner_cells.sh "$here/pqn-tuned.toml" "$runs/slow-4" "$results/curr
   start "PQN on slow-4, 256-256 (data/study/retune/curriculum.sh)" \
   "slow-4|slow-4|from nothing|$wide" \
   "slow-4|slow-4|from the slow-3 run's policy (30M env steps there)|$wide|$runs/slow-3/slow-3--pqn-wide"
-# 3. From nothing with the curriculum's total budget.
+# 3. From nothing with the curriculum's total budget, the step-size decay over that budget.
 STEPS=60000000 data/study/learner_cells.sh "$here/pqn-tuned.toml" "$runs/slow-4-60m" \
   "$results/curriculum-60m" start "PQN on slow-4, 256-256 (data/study/retune/curriculum.sh)" \
-  "slow-4|slow-4|from nothing, the curriculum's total env steps|$wide"
+  "slow-4|slow-4|from nothing, the curriculum's total env steps, the step-size decay over 60M|$wide60"
