@@ -29,16 +29,20 @@
 //!
 //! With K = 1 all of this is what one environment has always done, step for step.
 
+mod compat;
 mod games;
+mod records;
 mod round;
 pub mod schedule;
 pub mod selection;
 
+use compat::OneEnvState;
+pub use compat::OtherEnvs;
 use games::Games;
+pub use records::{EnvEpisode, EpisodeEnd, EpisodeRecord};
 pub use round::RoundAhead;
 
 use crate::agents::{ActMode, Learner, Percept, Transition};
-use crate::scenario::Phase;
 use crate::scenario::Scenario;
 use crate::sim::seeds::{agent_seed, train_episode_seed};
 use crate::sim::{Action, Outcome, World};
@@ -46,99 +50,6 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use schedule::{PhaseSwitch, RewardSchedule};
 use serde::{Deserialize, Serialize};
-
-/// How a training episode ended: the game's three ends, or cut off by the step budget.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EpisodeEnd {
-    /// A pursuer came within the capture radius.
-    Captured,
-    /// The regime's success.
-    Escaped,
-    /// Fast regime: the horizon came first.
-    Timeout,
-    /// The run's step budget ended the episode; it counts in no rate.
-    Truncated,
-}
-
-impl EpisodeEnd {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            EpisodeEnd::Captured => "captured",
-            EpisodeEnd::Escaped => "escaped",
-            EpisodeEnd::Timeout => "timeout",
-            EpisodeEnd::Truncated => "truncated",
-        }
-    }
-
-    /// The regime's success (`escaped`).
-    pub fn is_success(self) -> bool {
-        self == EpisodeEnd::Escaped
-    }
-
-    /// The episode ended inside the task (not cut off by the budget), so it counts in rates.
-    pub fn is_complete(self) -> bool {
-        self != EpisodeEnd::Truncated
-    }
-
-    /// The game's outcome, for an episode the game ended.
-    pub fn outcome(self) -> Option<Outcome> {
-        match self {
-            EpisodeEnd::Captured => Some(Outcome::Captured),
-            EpisodeEnd::Escaped => Some(Outcome::Escaped),
-            EpisodeEnd::Timeout => Some(Outcome::Timeout),
-            EpisodeEnd::Truncated => None,
-        }
-    }
-}
-
-impl From<Outcome> for EpisodeEnd {
-    fn from(o: Outcome) -> Self {
-        match o {
-            Outcome::Captured => EpisodeEnd::Captured,
-            Outcome::Escaped => EpisodeEnd::Escaped,
-            Outcome::Timeout => EpisodeEnd::Timeout,
-        }
-    }
-}
-
-/// One finished training episode: a row of a run's `metrics.csv` (the field order is the
-/// column order) and what the dashboard plots.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeRecord {
-    /// 0-based episode index.
-    pub episode: u64,
-    /// Env steps so far, this episode included.
-    pub env_steps: u64,
-    #[serde(rename = "return")]
-    pub episode_return: f64,
-    /// Steps in this episode.
-    pub length: u32,
-    pub outcome: EpisodeEnd,
-    pub epsilon: f64,
-    /// Mean TD loss over the episode's updates (empty if none).
-    pub td_loss: Option<f64>,
-    /// Mean Q of the episode's updates (empty if none).
-    pub q_mean: Option<f64>,
-    /// Reward phase the episode was played in.
-    pub phase: Phase,
-    /// Seconds of training so far (summed over resumed sessions), to the millisecond; the run
-    /// folder stamps it (the trainer leaves 0). The one column that differs between two runs of
-    /// the same command.
-    pub wall_s: f64,
-}
-
-impl EpisodeRecord {
-    /// The episode reached the regime's success.
-    pub fn is_success(&self) -> bool {
-        self.outcome.is_success()
-    }
-
-    /// The episode ended inside the task, so it counts in rates.
-    pub fn is_complete(&self) -> bool {
-        self.outcome.is_complete()
-    }
-}
 
 /// What one call to [`Trainer::step`] produced.
 #[derive(Debug, Clone, PartialEq)]
@@ -153,34 +64,6 @@ pub struct StepEvent {
     /// has already been reset for the next episode, so this is the only view of the final state
     /// (a capture, an escape) that a recorder can draw.
     pub final_world: Option<World>,
-}
-
-/// One environment's episode in progress: its steps, return, loss sums, and the env's world.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EnvEpisode {
-    pub episode_steps: u32,
-    pub episode_return: f64,
-    pub loss_sum: f64,
-    pub q_sum: f64,
-    pub updates_in_episode: u64,
-    pub world: World,
-    /// The seed the episode started from; on restore it gives back the start distances of the
-    /// fast-regime rule.
-    pub episode_seed: u64,
-}
-
-impl EnvEpisode {
-    fn start(world: World, episode_seed: u64) -> Self {
-        EnvEpisode {
-            episode_steps: 0,
-            episode_return: 0.0,
-            loss_sum: 0.0,
-            q_sum: 0.0,
-            updates_in_episode: 0,
-            world,
-            episode_seed,
-        }
-    }
 }
 
 /// The counters and RNG of a run, everything besides the learner that a checkpoint must hold.
@@ -208,96 +91,10 @@ pub struct TrainerState {
     pub episodes_started: u64,
 }
 
-/// How [`TrainerState`] serializes: the one-environment layout of checkpoint format v1.
-#[derive(Serialize, Deserialize)]
-struct OneEnvState {
-    run_seed: u64,
-    env_steps: u64,
-    episodes: u64,
-    schedule: RewardSchedule,
-    rng: ChaCha8Rng,
-    /// Laid out as the flat fields it replaced (bincode writes a nested struct's fields in place).
-    episode: EnvEpisode,
-}
-
-impl From<TrainerState> for OneEnvState {
-    fn from(s: TrainerState) -> Self {
-        OneEnvState {
-            run_seed: s.run_seed,
-            env_steps: s.env_steps,
-            episodes: s.episodes,
-            schedule: s.schedule,
-            rng: s.rng,
-            episode: s
-                .in_progress
-                .into_iter()
-                .next()
-                .expect("at least one environment"),
-        }
-    }
-}
-
-impl From<OneEnvState> for TrainerState {
-    fn from(s: OneEnvState) -> Self {
-        TrainerState {
-            run_seed: s.run_seed,
-            env_steps: s.env_steps,
-            // With one environment the episode in progress is the one after those finished.
-            episodes_started: s.episodes + 1,
-            episodes: s.episodes,
-            schedule: s.schedule,
-            rng: s.rng,
-            in_progress: vec![s.episode],
-            next_env: 0,
-            round_actions: Vec::new(),
-        }
-    }
-}
-
-/// The part of a [`TrainerState`] of several environments that its serialized form leaves out.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct OtherEnvs {
-    /// Environments 1.. (environment 0's is in the state's own layout).
-    in_progress: Vec<EnvEpisode>,
-    next_env: u64,
-    round_actions: Vec<u8>,
-    episodes_started: u64,
-}
-
 impl TrainerState {
     /// Environments this state trains on.
     pub fn envs(&self) -> usize {
         self.in_progress.len()
-    }
-
-    /// What a checkpoint writes after the serialized state: `None` for one environment.
-    pub fn other_envs(&self) -> Option<OtherEnvs> {
-        (self.envs() > 1).then(|| OtherEnvs {
-            in_progress: self.in_progress[1..].to_vec(),
-            next_env: self.next_env as u64,
-            round_actions: self.round_actions.iter().map(|a| a.index() as u8).collect(),
-            episodes_started: self.episodes_started,
-        })
-    }
-
-    /// A deserialized state (environment 0 only) with the other environments put back.
-    pub fn with_other_envs(mut self, others: OtherEnvs) -> Result<TrainerState, String> {
-        if let Some(&bad) = others
-            .round_actions
-            .iter()
-            .find(|&&a| usize::from(a) >= Action::COUNT)
-        {
-            return Err(format!("the round in progress has action index {bad}"));
-        }
-        self.in_progress.extend(others.in_progress);
-        self.next_env = usize::try_from(others.next_env).unwrap_or(usize::MAX);
-        self.round_actions = others
-            .round_actions
-            .iter()
-            .map(|&a| Action::from_index(a.into()))
-            .collect();
-        self.episodes_started = others.episodes_started;
-        Ok(self)
     }
 }
 
@@ -611,85 +408,5 @@ impl Trainer {
             Games::Batch { .. } => self.games.restart_in_round(env, episode_seed),
         }
         s.in_progress[env] = EnvEpisode::start(self.games.world(env), episode_seed);
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::learn::presets::{LearnerConfig, LearnerKind};
-    use crate::learn::registry::build_learner;
-
-    fn trained(envs: usize, steps: u64) -> Trainer {
-        let scenario = Scenario::load("slow-3").unwrap();
-        let mut config = LearnerConfig::default();
-        config.dqn.learning_starts = 100;
-        config.dqn.envs = envs;
-        let learner = build_learner(LearnerKind::Dqn, &config, &scenario, 1).unwrap();
-        let mut trainer = Trainer::new(&scenario, learner, 1);
-        for _ in 0..steps {
-            trainer.step();
-        }
-        trainer
-    }
-
-    /// The state of one environment serializes in checkpoint format v1's layout: the
-    /// counters, schedule and RNG, then the episode in progress as flat fields.
-    #[test]
-    fn one_env_state_keeps_the_checkpoint_layout() {
-        #[derive(Serialize)]
-        struct Flat<'a> {
-            run_seed: u64,
-            env_steps: u64,
-            episodes: u64,
-            schedule: &'a RewardSchedule,
-            rng: &'a ChaCha8Rng,
-            episode_steps: u32,
-            episode_return: f64,
-            loss_sum: f64,
-            q_sum: f64,
-            updates_in_episode: u64,
-            world: World,
-            episode_seed: u64,
-        }
-        let trainer = trained(1, 1234);
-        let s = &trainer.state;
-        let e = &s.in_progress[0];
-        assert!(s.episodes > 0 && e.episode_steps > 0 && e.updates_in_episode > 0);
-        let flat = Flat {
-            run_seed: s.run_seed,
-            env_steps: s.env_steps,
-            episodes: s.episodes,
-            schedule: &s.schedule,
-            rng: &s.rng,
-            episode_steps: e.episode_steps,
-            episode_return: e.episode_return,
-            loss_sum: e.loss_sum,
-            q_sum: e.q_sum,
-            updates_in_episode: e.updates_in_episode,
-            world: e.world,
-            episode_seed: e.episode_seed,
-        };
-        let bytes = bincode::serialize(s).unwrap();
-        assert_eq!(bytes, bincode::serialize(&flat).unwrap());
-        let back: TrainerState = bincode::deserialize(&bytes).unwrap();
-        assert_eq!(&back, s);
-        assert!(s.other_envs().is_none());
-    }
-
-    /// Several environments: the serialized state holds environment 0, and the rest put back
-    /// gives the whole state, mid-round; a bad action index is refused.
-    #[test]
-    fn other_envs_complete_the_serialized_state() {
-        let trainer = trained(3, 1001);
-        let s = &trainer.state;
-        assert_eq!((s.envs(), s.next_env), (3, 2));
-        let back: TrainerState = bincode::deserialize(&bincode::serialize(s).unwrap()).unwrap();
-        assert_eq!(back.envs(), 1);
-        let others = s.other_envs().unwrap();
-        let mut broken = others.clone();
-        broken.round_actions[1] = Action::COUNT as u8;
-        assert!(back.clone().with_other_envs(broken).is_err());
-        assert_eq!(&back.with_other_envs(others).unwrap(), s);
     }
 }
