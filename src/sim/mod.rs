@@ -5,6 +5,7 @@ mod block;
 pub mod capture;
 pub mod dynamics;
 pub mod env;
+mod game;
 pub(crate) mod lanes;
 pub(crate) mod num;
 pub mod observation;

@@ -1,12 +1,12 @@
 //! The rules of one scenario's games: what they share and never change while playing, and every
 //! method of them: how one game's state resets, is observed and steps under them (the state is
-//! `sim::env`'s [`GameState`]; a block of games steps in `sim::block`), and what a step computes
+//! `sim::game`'s [`GameState`]; a block of games steps in `sim::block`), and what a step computes
 //! once everyone has moved, written once for one game and for a block (the types of
 //! `sim::transition`).
 
 use super::capture::nearest_swept_sq;
 use super::dynamics::{Dynamics, PointMass};
-use super::env::{Action, GameState, StepResult};
+use super::game::{Action, GameState, StepResult};
 use super::num::{Cond, Real};
 use super::observation::{ObservationScales, ObservationSpec};
 use super::pursuit::{PursuitContext, PursuitStrategy};
@@ -24,7 +24,7 @@ use rand_chacha::ChaCha8Rng;
 
 /// What every game of one scenario shares and never changes while playing: the scenario, the
 /// bodies, the strategy's context, the observation spec and the constants derived from them. An
-/// [`Env`](super::Env) is one of these and one [`GameState`](super::env::GameState); the batched
+/// [`Env`](super::Env) is one of these and one [`GameState`](super::game::GameState); the batched
 /// core (`sim::batch`) keeps one of these for all its games.
 pub(crate) struct Rules<D: Dynamics = PointMass> {
     pub(super) scenario: Scenario,

@@ -1,25 +1,10 @@
 //! The lane kernels of a batched step: a run of point-mass lane groups, or of robot games, stepped
 //! with their actions and next-step autoresets, their results written into the caller's rows.
 
-use super::simd::VectorExtension;
-use super::{BatchOutput, LaneGroup, Slot};
-use crate::scenario::PhaseWeights;
+use super::{BatchOutput, Job, LaneGroup, Slot};
 use crate::sim::block::{Stepped, Workspace};
-use crate::sim::dynamics::PointMass;
 use crate::sim::env::Action;
 use crate::sim::lanes::WIDTH;
-use crate::sim::pursuit::Builtin;
-use crate::sim::rules::Rules;
-
-/// What every chunk of a batched step shares.
-#[derive(Clone, Copy)]
-pub(super) struct Job<'a> {
-    pub(super) rules: &'a Rules<PointMass>,
-    pub(super) strategy: Builtin,
-    pub(super) weights: &'a PhaseWeights,
-    pub(super) size: usize,
-    pub(super) extension: VectorExtension,
-}
 
 impl Job<'_> {
     #[inline(always)]

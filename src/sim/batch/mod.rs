@@ -21,6 +21,7 @@ mod threads;
 pub use simd::{UnavailableExtension, VectorExtension};
 
 use super::block::Block;
+use super::dynamics::PointMass;
 use super::env::{Action, GameState};
 use super::lanes::WIDTH;
 use super::pursuit::Builtin;
@@ -29,7 +30,6 @@ use super::rules::Rules;
 use super::world::{Outcome, World};
 use crate::scenario::{PhaseWeights, Scenario};
 use crate::sim::seeds::stream_episode_seed;
-use kernels::Job;
 
 /// An outcome as one byte, for the batched `outcome` buffer: 0 while the episode runs.
 pub fn outcome_code(outcome: Option<Outcome>) -> u8 {
@@ -403,6 +403,16 @@ impl BatchEnv {
         };
         threads::step_shared(pool, self.threads, &mut self.games, &job, actions, out);
     }
+}
+
+/// What every chunk of a batched step shares.
+#[derive(Clone, Copy)]
+struct Job<'a> {
+    rules: &'a Rules<PointMass>,
+    strategy: Builtin,
+    weights: &'a PhaseWeights,
+    size: usize,
+    extension: VectorExtension,
 }
 
 #[cfg(test)]

@@ -1,8 +1,7 @@
 //! The choice of vector extension for the lane kernels: which extensions there are, which this
 //! CPU has, and the copies of the point-mass kernel compiled for each.
 
-use super::kernels::Job;
-use super::{BatchOutput, LaneGroup};
+use super::{BatchOutput, Job, LaneGroup};
 use crate::sim::env::Action;
 
 /// The vector extension the batched core's lane arithmetic runs on. The block step is compiled

@@ -1,8 +1,7 @@
 //! A batched step split over threads: contiguous chunks of whole units (lane groups, or robot
 //! games), the calling thread stepping the first and the batch's rayon pool the others.
 
-use super::kernels::Job;
-use super::{BatchOutput, Games};
+use super::{BatchOutput, Games, Job};
 use crate::sim::env::Action;
 
 /// Steps every game with its action on `threads` threads (the calling one and `pool`'s), writing
