@@ -1,11 +1,53 @@
-//! Every reward term of eqs. 21-31, and one Euler step, against values computed by hand.
+//! The reward breakdown of eqs. 21-31 against its terms written from the equations, and the
+//! episode ends and one Euler step against values computed by hand.
 
 use evasion::scenario::{PhaseWeights, Scenario, Shaping};
 use evasion::sim::dynamics::{Dynamics, PointMass};
-use evasion::sim::reward::{
-    is_surrounded, position_potential, pursuit_centre, sparse_reward, velocity_potential,
-};
 use evasion::sim::{Action, AgentState, Env, Outcome, Vec2, World};
+
+// The terms for one pursuer, written from the equations, to check the game's breakdown against
+// (the game's own forms are checked against values computed by hand in `sim::reward`).
+
+/// U_g (eq. 22): delta (1/rho - 1/rho_0) inside rho_0, else 0, rho clamped at the capture radius.
+fn position_potential(rho: f64, influence_radius: f64, gain: f64, capture_radius: f64) -> f64 {
+    if rho > influence_radius {
+        return 0.0;
+    }
+    gain * (1.0 / rho.max(capture_radius) - 1.0 / influence_radius)
+}
+
+/// U_v (eqs. 24-25): beta |v_re| cos(theta_re) inside rho_0, 0 where either length is 0.
+fn velocity_potential(
+    evader: &AgentState,
+    pursuer: &AgentState,
+    influence_radius: f64,
+    gain: f64,
+) -> f64 {
+    let offset = evader.pos - pursuer.pos;
+    let v_re = pursuer.vel - evader.vel;
+    let (rho, speed) = (offset.norm(), v_re.norm());
+    if rho > influence_radius || rho == 0.0 || speed == 0.0 {
+        return 0.0;
+    }
+    gain * speed * offset.dot(v_re) / (rho * speed)
+}
+
+/// g_ce (eq. 27).
+fn pursuit_centre(pursuers: &[AgentState]) -> Vec2 {
+    let n = pursuers.len() as f64;
+    let sum = |f: fn(&AgentState) -> f64| pursuers.iter().map(f).sum::<f64>();
+    Vec2::new(sum(|p| p.pos.x) / n, sum(|p| p.pos.y) / n)
+}
+
+/// Eq. 29: the evader inside the axis-aligned box of the pursuers.
+fn is_surrounded(evader: Vec2, pursuers: &[AgentState]) -> bool {
+    let (mut lo, mut hi) = (Vec2::new(f64::MAX, f64::MAX), Vec2::new(f64::MIN, f64::MIN));
+    for p in pursuers {
+        lo = Vec2::new(lo.x.min(p.pos.x), lo.y.min(p.pos.y));
+        hi = Vec2::new(hi.x.max(p.pos.x), hi.y.max(p.pos.y));
+    }
+    lo.x <= evader.x && evader.x <= hi.x && lo.y <= evader.y && evader.y <= hi.y
+}
 
 fn agent(x: f64, y: f64, vx: f64, vy: f64) -> AgentState {
     AgentState::new(Vec2::new(x, y), Vec2::new(vx, vy))
@@ -13,67 +55,6 @@ fn agent(x: f64, y: f64, vx: f64, vy: f64) -> AgentState {
 
 fn close(a: f64, b: f64) {
     assert!((a - b).abs() < 1e-9, "{a} != {b}");
-}
-
-#[test]
-fn position_potential_inside_outside_and_clamped() {
-    // eq. 22 with delta = 20, rho_0 = 200: at rho = 100, 20 (1/100 - 1/200) = 0.1.
-    close(position_potential(100.0, 200.0, 20.0, 20.0), 0.1);
-    // On the boundary it is exactly 0, and outside it is 0.
-    close(position_potential(200.0, 200.0, 20.0, 20.0), 0.0);
-    close(position_potential(250.0, 200.0, 20.0, 20.0), 0.0);
-    // Below the capture radius the distance is clamped at c = 20: 20 (1/20 - 1/200) = 0.9.
-    close(position_potential(5.0, 200.0, 20.0, 20.0), 0.9);
-}
-
-#[test]
-fn velocity_potential_closing_opening_and_zero_relative_speed() {
-    // Pursuer 100 m west of the evader flying east at 10 m/s, evader at rest: the pursuer closes
-    // head-on, cos = 1, |v_re| = 10, U_v = beta * 10 = 0.2 with beta = 0.02.
-    let e = agent(0.0, 0.0, 0.0, 0.0);
-    let p = agent(-100.0, 0.0, 10.0, 0.0);
-    close(velocity_potential(&e, &p, 200.0, 0.02), 0.2);
-    // Flying away: cos = -1.
-    let away = agent(-100.0, 0.0, -10.0, 0.0);
-    close(velocity_potential(&e, &away, 200.0, 0.02), -0.2);
-    // Perpendicular 3-4-5 case: offset (100, 0) from p to e, v_re = (6, 8): cos = 0.6, |v_re| = 10.
-    let slant = agent(-100.0, 0.0, 6.0, 8.0);
-    close(
-        velocity_potential(&e, &slant, 200.0, 0.02),
-        0.02 * 10.0 * 0.6,
-    );
-    // |v_re| = 0: same velocity, the potential is 0 rather than NaN.
-    let same = agent(-100.0, 0.0, 3.0, 4.0);
-    let moving_e = agent(0.0, 0.0, 3.0, 4.0);
-    close(velocity_potential(&moving_e, &same, 200.0, 0.02), 0.0);
-    // Outside rho_0: 0.
-    let far = agent(-300.0, 0.0, 10.0, 0.0);
-    close(velocity_potential(&e, &far, 200.0, 0.02), 0.0);
-}
-
-#[test]
-fn centre_surrounded_and_sparse_terms() {
-    let ps = [
-        agent(-10.0, -10.0, 0.0, 0.0),
-        agent(10.0, -10.0, 0.0, 0.0),
-        agent(0.0, 20.0, 0.0, 0.0),
-    ];
-    let c = pursuit_centre(&ps);
-    close(c.x, 0.0);
-    close(c.y, 0.0);
-    // eq. 29: inside the pursuers' box [-10, 10] x [-10, 20].
-    assert!(is_surrounded(Vec2::new(0.0, 0.0), &ps));
-    assert!(
-        is_surrounded(Vec2::new(10.0, 20.0), &ps),
-        "the box is closed"
-    );
-    assert!(!is_surrounded(Vec2::new(11.0, 0.0), &ps));
-    assert!(!is_surrounded(Vec2::new(0.0, -10.5), &ps));
-    // eq. 21
-    close(sparse_reward(Some(Outcome::Captured), 10.0, 7.0), -10.0);
-    close(sparse_reward(Some(Outcome::Timeout), 10.0, 7.0), -10.0);
-    close(sparse_reward(Some(Outcome::Escaped), 10.0, 7.0), 7.0);
-    close(sparse_reward(None, 10.0, 7.0), 0.0);
 }
 
 #[test]
