@@ -1,6 +1,6 @@
 //! What a step computes once everyone has moved, in every game of `N` (`f64` for one game, `F64s`
 //! for a block): the potentials of s' (eqs. 22-28), how the episode ends (eq. 3 and the regime's
-//! rule) and the reward terms (eqs. 21-30). [`Rules::transition`](super::rules::Rules) computes
+//! rule) and the reward terms (eqs. 21-30). [`Rules::transition`](super::rules::Rules::transition) computes
 //! them, written once for both.
 
 use super::num::{Cond, Real};
