@@ -157,3 +157,94 @@ fn dqn_on_three_envs_resumes_bit_for_bit() {
     // round of three, with an episode and an n-step window in progress in every environment.
     check_resume(r, &[1100, 2600]);
 }
+
+/// `fast-3` with a reward schedule that switches to the sparse phase after three episodes, as a
+/// scenario file in `dir`: a short run then outlives its reward phase as well.
+fn fast_3_switching_early(dir: &std::path::Path) -> String {
+    let text = evasion::scenario::Scenario::load("fast-3")
+        .unwrap()
+        .to_toml();
+    let (rule, episodes) = ("rule = \"adaptive\"", "switch_episodes = 200");
+    assert!(text.contains(rule) && text.contains(episodes), "{text}");
+    let text = text
+        .replace(rule, "rule = \"after-episodes\"")
+        .replace(episodes, "switch_episodes = 3");
+    let path = dir.join("fast-3-switching-early.toml");
+    fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+/// A run of `agent` with `settings` on [`fast_3_switching_early`], stopped at `stops` after every
+/// one of its schedules (exploration, step size, reward phase) has ended, resumes to the bytes
+/// of the same run uninterrupted. The rows before the first stop show exploration at its floor
+/// `epsilon_end` (to rounding) and the sparse phase, so the stops do fall after the schedules' ends.
+fn check_resume_past_every_schedule(
+    agent: LearnerKind,
+    settings: &str,
+    steps: u64,
+    stops: &[u64],
+    epsilon_end: f64,
+) {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("schedules.toml");
+    fs::write(&config, settings).unwrap();
+    let mut r = request(agent, steps);
+    r.scenario = fast_3_switching_early(tmp.path());
+    r.config = Some(config);
+
+    let probe = tmp.path().join("probe");
+    run::create_run(&probe, &r.resolve().unwrap()).unwrap();
+    run::train(&probe, &mut Silent, &AtomicBool::new(false)).unwrap();
+    let rows = fs::read_to_string(probe.join(run::METRICS_FILE)).unwrap();
+    let ended = rows.lines().skip(1).any(|row| {
+        let cells: Vec<&str> = row.split(',').collect();
+        let (env_steps, epsilon, phase) = (cells[1], cells[5], cells[8]);
+        env_steps.parse::<u64>().unwrap() < stops[0]
+            && (epsilon.parse::<f64>().unwrap() - epsilon_end).abs() < 1e-12
+            && phase == "sparse"
+    });
+    assert!(
+        ended,
+        "no row before env step {} past the schedules:\n{rows}",
+        stops[0]
+    );
+    check_resume(r, stops);
+}
+
+#[test]
+fn qtable_resumes_past_every_schedule() {
+    // Exploration halves every episode to its floor; eq. 13's step size is constant.
+    check_resume_past_every_schedule(
+        LearnerKind::Qtable,
+        "[qtable]\nepsilon_decay = 0.5\nepsilon_end = 0.02\n",
+        20_000,
+        &[9100, 15_000],
+        0.02,
+    );
+}
+
+#[test]
+fn dqn_resumes_past_every_schedule() {
+    check_resume_past_every_schedule(
+        LearnerKind::Dqn,
+        "[dqn]\nepsilon_decay_steps = 500\nepsilon_end = 0.02\n\
+         learning_rate_end = 1e-4\nlearning_rate_decay_steps = 1000\n",
+        4000,
+        &[2300, 3001],
+        0.02,
+    );
+}
+
+#[test]
+fn pqn_resumes_past_every_schedule() {
+    // The step size decays to PQN's default end of 0 within 1000 env steps: the state a run
+    // stopped after the decay holds (docs/learners.md).
+    check_resume_past_every_schedule(
+        LearnerKind::Pqn,
+        "[pqn]\nenvs = 10\nrollout_steps = 16\nminibatches = 4\ndecision_interval = 3\n\
+         epsilon_decay_steps = 1000\nepsilon_end = 0.05\nlearning_rate_decay_steps = 1000\n",
+        20_000,
+        &[3000, 10_900],
+        0.05,
+    );
+}

@@ -2,7 +2,7 @@
 //! and `compare` stop them the way Ctrl-C does: a checkpoint at the step reached, the command that
 //! continues printed, exit code 1, nothing lost. (The dashboard's side is in `tests/tty.rs`.)
 
-use crate::support::cli::{spawn, wait_until};
+use crate::support::cli::{spawn, wait_until, wait_until_within};
 use evasion::experiment::run::{self, Checkpoint};
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -221,4 +221,72 @@ fn pqn_killed_and_stopped_resumes_to_the_same_files() {
         fs::read(dir.join(run::POLICY_FILE)).unwrap()
     );
     println!("signals: pqn killed at {rows} rows, stopped by SIGTERM at env step {at}, resumed to the uninterrupted run's files");
+}
+
+/// PQN with its step size decayed to 0 within 1000 env steps, killed outright after 2M env steps
+/// (long past every schedule's end) and resumed, ends in the files of the same run uninterrupted.
+#[test]
+fn pqn_killed_past_its_step_size_schedule_resumes_to_the_same_files() {
+    use crate::support::cli::{evasion, metrics_without_wall, ok};
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("short-decay.toml");
+    fs::write(
+        &config,
+        "[pqn]\nlearning_rate_decay_steps = 1000\nepsilon_decay_steps = 1000\n",
+    )
+    .unwrap();
+    let config_s = config.display().to_string();
+    let args = |dir: &str| {
+        [
+            "train",
+            "--scenario",
+            "fast-3",
+            "--agent",
+            "pqn",
+            "--seed",
+            "4",
+            "--steps",
+            "2400000",
+            "--config",
+            &config_s,
+            "--checkpoint-every",
+            "1000",
+            "--out",
+            dir,
+            "--quiet",
+        ]
+        .map(String::from)
+    };
+    let whole = tmp.path().join("whole");
+    let whole_s = whole.display().to_string();
+    let a = args(&whole_s);
+    ok(&evasion(&a.iter().map(String::as_str).collect::<Vec<_>>()));
+
+    let dir = tmp.path().join("run");
+    let dir_s = dir.display().to_string();
+    let a = args(&dir_s);
+    let child = spawn(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let checkpointed = || {
+        Checkpoint::load(&dir)
+            .ok()
+            .flatten()
+            .map_or(0, |ck| ck.env_steps())
+    };
+    // 2M env steps take minutes on a loaded debug build.
+    wait_until_within(
+        "a checkpoint past 2M env steps",
+        Duration::from_secs(1200),
+        || checkpointed() >= 2_000_000,
+    );
+    let (code, _) = signal_and_wait(child, "KILL");
+    assert_eq!(code, None, "killed by the signal");
+    let at = checkpointed();
+    assert!((2_000_000..2_400_000).contains(&at), "checkpoint at {at}");
+    ok(&evasion(&["train", "--resume", &dir_s, "--quiet"]));
+    assert_eq!(metrics_without_wall(&whole), metrics_without_wall(&dir));
+    assert_eq!(
+        fs::read(whole.join(run::POLICY_FILE)).unwrap(),
+        fs::read(dir.join(run::POLICY_FILE)).unwrap()
+    );
+    println!("signals: pqn killed with a checkpoint at env step {at}, past its step-size decay, resumed to the uninterrupted run's files");
 }

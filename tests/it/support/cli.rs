@@ -52,8 +52,13 @@ pub fn spawn_in(cwd: &Path, args: &[&str]) -> Child {
 }
 
 /// Waits until `ready` holds, failing after a minute.
-pub fn wait_until(what: &str, mut ready: impl FnMut() -> bool) {
-    let deadline = Instant::now() + Duration::from_secs(60);
+pub fn wait_until(what: &str, ready: impl FnMut() -> bool) {
+    wait_until_within(what, Duration::from_secs(60), ready)
+}
+
+/// [`wait_until`] with a deadline of `limit` for what takes longer than a minute.
+pub fn wait_until_within(what: &str, limit: Duration, mut ready: impl FnMut() -> bool) {
+    let deadline = Instant::now() + limit;
     while !ready() {
         assert!(Instant::now() < deadline, "timed out waiting for {what}");
         std::thread::sleep(Duration::from_millis(50));
