@@ -3,21 +3,29 @@
 //! transition updates one entry.
 //!
 //! Reading order: [`QTableConfig`] (settings, paper defaults, and [`QTableSettings`], their
-//! checked form, in `config`), [`build`] (the
-//! constructor the experiment layer calls), [`QTable`] (the agent: act, learn, save, restore). The
-//! tabular core, free of the game, is [`table::QValues`]; the discretizers are in [`grid`] and
-//! [`kmeans`].
+//! checked form, in `config`), [`build`] (the constructor the experiment layer calls), [`QTable`]
+//! (the agent: construction, acting and learning here; its policy file, statistics and several
+//! games at once in `learner`; its checkpoint, written and checked before it is taken, in
+//! `restore`). The tabular core, free of the game, is [`table::QValues`]; the discretizers are in
+//! [`grid`] and [`kmeans`], held as a [`FittedDiscretizer`] (`discretizer`), each game's last
+//! observation and its state in a one-slot cache (`cache`).
 //!
 //! Exploration: epsilon starts at the paper's exploration factor 0.5 and after every training
 //! episode (an episode in which the learner updated at least once, so evaluation episodes do not
 //! count) becomes `max(epsilon_end, epsilon * epsilon_decay)`.
 
+mod cache;
 mod config;
+mod discretizer;
 pub mod grid;
 pub mod kmeans;
+mod learner;
+mod restore;
 pub mod table;
 
+use cache::StateCache;
 pub use config::*;
+pub use discretizer::FittedDiscretizer;
 
 use crate::agents::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::{
@@ -28,7 +36,6 @@ use crate::learn::held::{discount_after, GreedyHold, HeldStep};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use grid::GridDiscretizer;
-use kmeans::KMeansCodebook;
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 use table::{QValues, UpdateRule};
@@ -57,128 +64,6 @@ pub enum QTableError {
     BadPayload { origin: String, message: String },
     #[error(transparent)]
     Fit(#[from] kmeans::FitError),
-}
-
-/// A discretizer as fitted for one scenario: what a policy stores to reproduce the table's states.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum FittedDiscretizer {
-    /// The feature grid, with the scales it reads the scenario's observation with.
-    Grid(GridDiscretizer),
-    /// The fitted centroids.
-    KMeans(KMeansCodebook),
-}
-
-impl FittedDiscretizer {
-    /// Length of the observation vectors it reads.
-    pub fn observation_size(&self) -> usize {
-        match self {
-            FittedDiscretizer::Grid(g) => g.observation_size(),
-            FittedDiscretizer::KMeans(k) => k.dim(),
-        }
-    }
-
-    /// Whether it reads `scenario`'s observation vector; the error says what differs.
-    pub fn check(&self, scenario: &Scenario) -> Result<(), String> {
-        let size = scenario.observation_size();
-        if self.observation_size() != size {
-            return Err(format!(
-                "discretizer reads observations of length {}, scenario `{}` has {size}",
-                self.observation_size(),
-                scenario.name
-            ));
-        }
-        if let FittedDiscretizer::Grid(g) = self {
-            let o = &scenario.observation;
-            if g.layout() != o.layout
-                || g.pursuers() != scenario.pursuers
-                || g.time_aware() != o.time_aware
-            {
-                return Err(format!(
-                    "grid was built for layout {} with {} pursuers (time-aware {}), scenario `{}` has {} with {} (time-aware {})",
-                    g.layout().as_str(),
-                    g.pursuers(),
-                    g.time_aware(),
-                    scenario.name,
-                    o.layout.as_str(),
-                    scenario.pursuers,
-                    o.time_aware
-                ));
-            }
-        }
-        Ok(())
-    }
-}
-
-impl Discretizer for FittedDiscretizer {
-    fn state_count(&self) -> usize {
-        match self {
-            FittedDiscretizer::Grid(g) => g.state_count(),
-            FittedDiscretizer::KMeans(k) => k.state_count(),
-        }
-    }
-
-    #[inline]
-    fn state(&self, obs: &[f32]) -> usize {
-        match self {
-            FittedDiscretizer::Grid(g) => g.state(obs),
-            FittedDiscretizer::KMeans(k) => k.state(obs),
-        }
-    }
-}
-
-/// The state of the last observation discretized. A step's `act` and `learn` see the same
-/// observation (and the next step's `act` sees this step's s'), so with this one slot each env step
-/// discretizes once. The key is the observation's exact bits, so a hit can never be wrong.
-#[derive(Debug, Clone)]
-struct StateCache {
-    observation: Vec<f32>,
-    state: usize,
-    valid: bool,
-}
-
-impl StateCache {
-    fn new(observation_size: usize) -> Self {
-        StateCache {
-            observation: vec![0.0; observation_size],
-            state: 0,
-            valid: false,
-        }
-    }
-
-    #[inline]
-    fn state_of(&mut self, discretizer: &FittedDiscretizer, obs: &[f32]) -> usize {
-        let same = self.valid
-            && self.observation.len() == obs.len()
-            && self
-                .observation
-                .iter()
-                .zip(obs)
-                .all(|(a, b)| a.to_bits() == b.to_bits());
-        if same {
-            return self.state;
-        }
-        let state = discretizer.state(obs);
-        self.valid = self.observation.len() == obs.len();
-        if self.valid {
-            self.observation.copy_from_slice(obs);
-            self.state = state;
-        }
-        state
-    }
-}
-
-/// Everything a checkpoint holds.
-#[derive(Serialize, Deserialize)]
-struct CheckpointData {
-    /// The settings as TOML (bincode cannot read the internally tagged discretizer choice).
-    settings: String,
-    discretizer: FittedDiscretizer,
-    values: Vec<f32>,
-    visits: Vec<u32>,
-    epsilon: f64,
-    episodes: u64,
-    updates: u64,
-    updates_this_episode: u64,
 }
 
 /// The tabular Q-learner (eq. 13) as an evader.
@@ -405,146 +290,5 @@ impl Agent for QTable {
 
     fn epsilon(&self) -> f64 {
         self.epsilon
-    }
-}
-
-impl Learner for QTable {
-    fn policy(&self, facts: ScenarioFacts, provenance: Provenance) -> PolicyFile {
-        let payload =
-            bincode::serialize(&(&self.discretizer, self.table.values(), self.table.visits()))
-                .expect("the table always encodes");
-        PolicyFile {
-            learner: LearnerKind::Qtable,
-            settings: self.config.to_toml(),
-            facts,
-            provenance,
-            payload,
-        }
-    }
-
-    fn checkpoint(&self) -> Vec<u8> {
-        let mut bytes = bincode::serialize(&CheckpointData {
-            settings: self.config.to_toml(),
-            discretizer: self.discretizer.clone(),
-            values: self.table.values().to_vec(),
-            visits: self.table.visits().to_vec(),
-            epsilon: self.epsilon,
-            episodes: self.episodes,
-            updates: self.updates,
-            updates_this_episode: self.updates_this_episode,
-        })
-        .expect("a checkpoint always encodes");
-        // The decision in progress follows, so runs that hold none write what they did; with
-        // several games, the other games' decisions after it.
-        if self.config.decision_interval > 1 {
-            bincode::serialize_into(&mut bytes, &self.held[0]).expect("a decision encodes");
-            if self.config.envs > 1 {
-                bincode::serialize_into(&mut bytes, &self.held[1..]).expect("decisions encode");
-            }
-        }
-        bytes
-    }
-
-    fn restore(&mut self, bytes: &[u8]) -> Result<(), RestoreError> {
-        let mut rest = bytes;
-        let data: CheckpointData = bincode::deserialize_from(&mut rest)
-            .map_err(|e| RestoreError(format!("qtable checkpoint does not decode: {e}")))?;
-        let config = QTableSettings::from_toml(&data.settings)
-            .map_err(|e| RestoreError(format!("qtable checkpoint has bad settings: {e}")))?;
-        if config != self.config {
-            return Err(RestoreError(
-                "qtable checkpoint was taken with different settings than this learner's".into(),
-            ));
-        }
-        // Exploration only ever decays from epsilon_start to the floor, so any other value
-        // (NaN among them) is a damaged or hand-made checkpoint.
-        if !(config.epsilon_end..=config.epsilon_start).contains(&data.epsilon) {
-            return Err(RestoreError(format!(
-                "qtable checkpoint epsilon must be in [epsilon_end, epsilon_start] = [{}, {}], got {}",
-                config.epsilon_end, config.epsilon_start, data.epsilon
-            )));
-        }
-        if data.discretizer.observation_size() != self.discretizer.observation_size() {
-            return Err(RestoreError(format!(
-                "qtable checkpoint reads observations of length {}, this learner {}",
-                data.discretizer.observation_size(),
-                self.discretizer.observation_size()
-            )));
-        }
-        let states = data.discretizer.state_count();
-        let (n_values, n_visits) = (data.values.len(), data.visits.len());
-        let table = QValues::from_parts(states, data.values, data.visits).ok_or_else(|| {
-            RestoreError(format!(
-                "qtable checkpoint holds {n_values} values and {n_visits} visit counts for {states} states"
-            ))
-        })?;
-        table
-            .check_finite()
-            .map_err(|e| RestoreError(format!("qtable checkpoint {e}")))?;
-        let holds = config.decision_interval > 1;
-        let first: HeldDecision =
-            optional_section(&mut rest, holds, "qtable", "held decision that decodes")?
-                .unwrap_or_default();
-        let others: Vec<HeldDecision> = optional_section(
-            &mut rest,
-            holds && config.envs > 1,
-            "qtable",
-            "held decisions of its other games that decode",
-        )?
-        .unwrap_or_else(|| vec![HeldDecision::default(); config.envs - 1]);
-        let held: Vec<HeldDecision> = std::iter::once(first).chain(others).collect();
-        let damaged = |h: &HeldDecision| {
-            !h.resumable(config.decision_interval)
-                || h.action >= table::ACTIONS
-                || h.state >= states
-        };
-        if held.len() != config.envs || (holds && held.iter().any(damaged)) {
-            return Err(RestoreError(
-                "qtable checkpoint held decision is damaged".into(),
-            ));
-        }
-        *self = QTable {
-            held,
-            epsilon: data.epsilon,
-            episodes: data.episodes,
-            updates: data.updates,
-            updates_this_episode: data.updates_this_episode,
-            ..QTable::from_table(config, data.discretizer, table)
-        };
-        Ok(())
-    }
-
-    fn stats(&self) -> LearnerStats {
-        LearnerStats {
-            epsilon: self.epsilon,
-            updates: self.updates,
-            coverage: Some(self.table.coverage()),
-        }
-    }
-
-    fn envs(&self) -> usize {
-        self.config.envs
-    }
-
-    fn threads(&self) -> usize {
-        self.config.threads
-    }
-
-    fn act_envs(&mut self, observations: &[f32], actions: &mut [Action], rng: &mut dyn RngCore) {
-        // Each game's epsilon-greedy draw in turn, the draws `act` makes for one.
-        let n = self.discretizer.observation_size();
-        for (i, action) in actions.iter_mut().enumerate() {
-            if let Some(a) = self.held[i].replay() {
-                *action = Action::from_index(a);
-                continue;
-            }
-            let state =
-                self.caches[i].state_of(&self.discretizer, &observations[i * n..(i + 1) * n]);
-            *action = Action::from_index(self.table.epsilon_greedy(state, self.epsilon, rng));
-        }
-    }
-
-    fn learn_env(&mut self, env: usize, t: &Transition<'_>, _rng: &mut dyn RngCore) -> LearnReport {
-        self.learn_in(env, t)
     }
 }
