@@ -5,7 +5,7 @@ use crate::agents::policy::PolicyError;
 use crate::learn::dqn::agent::{DqnConfig, DqnConfigError};
 use crate::learn::pqn::{PqnConfig, PqnConfigError};
 use crate::learn::qtable::{DiscretizerConfig, QTableConfig, QTableError};
-use crate::learn::train::selection::SelectionConfig;
+use crate::learn::train::selection::{SelectionConfig, SelectionError};
 use crate::persist::names::Named;
 use crate::scenario::Regime;
 use serde::{Deserialize, Serialize};
@@ -147,6 +147,8 @@ pub enum LearnerError {
     Dqn(#[from] DqnConfigError),
     #[error("config: {0}")]
     Pqn(#[from] PqnConfigError),
+    #[error("config: {0}")]
+    Selection(#[from] SelectionError),
     #[error(transparent)]
     Policy(#[from] PolicyError),
     #[error("cannot start from policy {path}: {message}")]
@@ -169,6 +171,7 @@ impl LearnerError {
             LearnerError::QTable(e) => e.to_string(),
             LearnerError::Dqn(e) => e.to_string(),
             LearnerError::Pqn(e) => e.to_string(),
+            LearnerError::Selection(e) => e.to_string(),
             LearnerError::Parse { origin: o, message } if o == "config" => message.clone(),
             _ => return self,
         };
@@ -278,12 +281,7 @@ impl LearnerConfig {
         self.qtable.check()?;
         self.dqn.check()?;
         self.pqn.check()?;
-        self.selection
-            .validate()
-            .map_err(|message| LearnerError::Parse {
-                origin: "config".into(),
-                message,
-            })?;
+        self.selection.check()?;
         Ok(LearnerSettings(self.clone()))
     }
 

@@ -32,12 +32,20 @@ impl SelectionConfig {
         *self == SelectionConfig::off()
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    /// Whether these settings can select: validation episodes to play whenever it is on.
+    pub fn check(&self) -> Result<(), SelectionError> {
         if self.is_on() && self.episodes == 0 {
-            return Err("selection.episodes must be >= 1 when selection.every > 0, got 0".into());
+            return Err(SelectionError::NoEpisodes);
         }
         Ok(())
     }
+}
+
+/// A `[selection]` setting that cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SelectionError {
+    #[error("selection.episodes must be >= 1 when selection.every > 0, got 0")]
+    NoEpisodes,
 }
 
 impl Default for SelectionConfig {
