@@ -1,0 +1,229 @@
+use super::*;
+
+/// An expert of a hundredth of the default budget: these tests check the distillation, not
+/// the planner, whose default search costs seconds per episode.
+fn light_expert() -> PlannerConfig {
+    PlannerConfig {
+        budget: 200,
+        heavy_budget: 200,
+        ..PlannerConfig::default()
+    }
+}
+
+fn short(expert: Expert) -> DistillConfig {
+    DistillConfig {
+        iterations: 2,
+        episodes: 2,
+        epochs: 4,
+        expert,
+        planner: light_expert(),
+        ..DistillConfig::default()
+    }
+}
+
+#[test]
+fn a_short_distillation_learns_to_agree_with_the_planner_whatever_the_thread_count() {
+    let s = Scenario::load("slow-3").unwrap();
+    let config = short(Expert::Stateful);
+    let mut reports = Vec::new();
+    let a = distill(&s, &config, 3, "test", None, |r| reports.push(*r)).unwrap();
+    assert_eq!(reports.len(), 2);
+    assert!(reports[1].samples > reports[0].samples);
+    assert_eq!(a.samples, reports[1].samples);
+    assert!(reports.iter().all(|r| r.labelled_now));
+    // Five actions: chance agreement is about 0.2.
+    assert!(reports[1].agreement > 0.4, "{reports:?}");
+    // Replayed on two threads: the same labels in the same order, so the same bytes.
+    let two = DistillConfig {
+        threads: 2,
+        ..config.clone()
+    };
+    let b = distill(&s, &two, 3, "test", None, |_| {}).unwrap();
+    assert_eq!(a.policy.to_bytes(), b.policy.to_bytes());
+    assert!(DistillConfig {
+        threads: 0,
+        ..DistillConfig::default()
+    }
+    .check()
+    .unwrap_err()
+    .to_string()
+    .contains("distill.threads"));
+    assert!(DistillConfig {
+        episodes: 0,
+        ..DistillConfig::default()
+    }
+    .check()
+    .unwrap_err()
+    .to_string()
+    .contains("distill.episodes"));
+}
+
+/// The stateless expert with soft targets: a short run agrees with its labels better than
+/// chance, replays bit for bit, and soft targets without it are refused.
+#[test]
+fn a_stateless_soft_distillation_learns_and_is_deterministic() {
+    let s = Scenario::load("slow-3").unwrap();
+    let config = DistillConfig {
+        episodes: 1,
+        soft_temperature: 20.0,
+        ..short(Expert::Stateless)
+    };
+    let mut reports = Vec::new();
+    let a = distill(&s, &config, 3, "test", None, |r| reports.push(*r)).unwrap();
+    assert!(reports[1].samples > reports[0].samples);
+    assert!(reports[1].agreement > 0.3, "{reports:?}");
+    let b = distill(&s, &config, 3, "test", None, |_| {}).unwrap();
+    assert_eq!(a.policy.to_bytes(), b.policy.to_bytes());
+    let err = DistillConfig {
+        soft_temperature: 5.0,
+        ..DistillConfig::default()
+    }
+    .check()
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("distill.soft_temperature"), "{err}");
+}
+
+/// A run stopped after its first iteration and started again with the same labels file ends
+/// in the bytes of an unbroken run, labelling only the second iteration; a wider network
+/// learns from the recorded iterations, but cannot extend them; a file labelled otherwise,
+/// or damaged, is refused by name.
+#[test]
+fn a_labels_file_continues_a_run_and_teaches_another_width() {
+    let s = Scenario::load("fast-3").unwrap();
+    let config = DistillConfig {
+        episodes: 1,
+        ..short(Expert::Stateless)
+    };
+    let unbroken = distill(&s, &config, 5, "test", None, |_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("labels.bin");
+    let first = DistillConfig {
+        iterations: 1,
+        ..config.clone()
+    };
+    distill(&s, &first, 5, "test", Some(&path), |_| {}).unwrap();
+    let one_iteration = std::fs::read(&path).unwrap();
+    let mut reports = Vec::new();
+    let continued = distill(&s, &config, 5, "test", Some(&path), |r| reports.push(*r)).unwrap();
+    assert_eq!(
+        reports.iter().map(|r| r.labelled_now).collect::<Vec<_>>(),
+        [false, true]
+    );
+    assert_eq!(continued.policy.to_bytes(), unbroken.policy.to_bytes());
+    assert!(std::fs::read(&path).unwrap().len() > one_iteration.len());
+
+    // Another width: trained on both recorded iterations, labelling nothing.
+    let wide = DistillConfig {
+        hidden: vec![16, 16],
+        ..config.clone()
+    };
+    let mut reports = Vec::new();
+    let w = distill(&s, &wide, 5, "test", Some(&path), |r| reports.push(*r)).unwrap();
+    assert!(reports.iter().all(|r| !r.labelled_now));
+    assert_eq!(w.samples, continued.samples);
+    let more = DistillConfig {
+        iterations: 3,
+        ..wide.clone()
+    };
+    let err = distill(&s, &more, 5, "test", Some(&path), |_| {}).unwrap_err();
+    assert!(err.contains("followed a student [64, 64]"), "{err}");
+
+    let err = distill(&s, &config, 6, "test", Some(&path), |_| {}).unwrap_err();
+    assert!(err.contains("recorded with another seed"), "{err}");
+    let slow = Scenario::load("slow-3").unwrap();
+    let err = distill(&slow, &config, 5, "test", Some(&path), |_| {}).unwrap_err();
+    assert!(err.contains("recorded with another scenario"), "{err}");
+
+    let bytes = std::fs::read(&path).unwrap();
+    let damaged = dir.path().join("damaged.bin");
+    for (what, b, expected) in [
+        ("cut", bytes[..bytes.len() - 7].to_vec(), "truncated"),
+        (
+            "flipped",
+            {
+                let mut b = bytes.clone();
+                let last = b.len() - 1;
+                b[last] ^= 1;
+                b
+            },
+            "corrupted",
+        ),
+        (
+            "policy",
+            unbroken.policy.to_bytes(),
+            "not an evasion labels file",
+        ),
+    ] {
+        std::fs::write(&damaged, &b).unwrap();
+        let err = distill(&s, &config, 5, "test", Some(&damaged), |_| {}).unwrap_err();
+        assert!(
+            err.contains(expected) && err.contains("damaged.bin"),
+            "{what}: {err}"
+        );
+    }
+
+    // Well-formed files (re-framed after the edit) holding a value no labelling writes.
+    let recorded = LabelsFile::from_bytes(&bytes).unwrap();
+    let n = recorded.data.len();
+    let mut nan = recorded.clone();
+    nan.data.obs[recorded.data.dim + 3] = f32::NAN;
+    let mut soft = recorded.clone();
+    soft.data.targets = vec![[0.2; Action::COUNT]; n];
+    soft.data.targets[n - 1] = [0.5, 0.5, 0.5, 0.0, 0.0];
+    for (file, expected) in [
+        (
+            nan,
+            "record 1: observation value 3 is NaN, observations must be finite".to_string(),
+        ),
+        (
+            soft,
+            format!(
+                "record {}: soft targets sum to 1.5, a distribution sums to 1",
+                n - 1
+            ),
+        ),
+    ] {
+        std::fs::write(&damaged, file.to_bytes()).unwrap();
+        let err = distill(&s, &config, 5, "test", Some(&damaged), |_| {}).unwrap_err();
+        assert_eq!(err, format!("labels {}: {expected}", damaged.display()));
+    }
+}
+
+/// The test episodes: the expert's own held-out states, each labelled, and the network's
+/// agreement on them.
+#[test]
+fn test_episodes_measure_agreement_off_the_training_data() {
+    let s = Scenario::load("slow-3").unwrap();
+    let config = DistillConfig {
+        iterations: 1,
+        episodes: 2,
+        test_episodes: 2,
+        test_seed_base: 2_000_000,
+        validation_episodes: 4,
+        ..short(Expert::Stateless)
+    };
+    let d = distill(&s, &config, 3, "test", None, |_| {}).unwrap();
+    let t = d.test.expect("asked for test episodes");
+    assert_eq!((t.episodes, t.seed_base), (2, 2_000_000));
+    assert!(t.states > 2);
+    assert!(
+        (0.0..=1.0).contains(&t.agreement) && t.agreement > 0.2,
+        "{t:?}"
+    );
+    assert!([0.0, 0.5, 1.0].contains(&t.expert_success), "{t:?}");
+    let v = d.validation_success.expect("asked for validation episodes");
+    assert!([0.0, 0.25, 0.5, 0.75, 1.0].contains(&v), "{v}");
+    let none = distill(
+        &s,
+        &DistillConfig {
+            test_episodes: 0,
+            ..config
+        },
+        3,
+        "test",
+        None,
+        |_| {},
+    );
+    assert_eq!(none.unwrap().test, None);
+}
