@@ -1,6 +1,7 @@
 //! Every results table the README and `docs/` quote is the table its file holds: a quoted table
 //! sits between `<!-- results: FILE -->` and `<!-- end results -->` and must equal FILE's first
-//! table (`data/study/sync_tables.py` rewrites them after a ship script has run).
+//! table (`data/study/sync_tables.py` rewrites them after `data/study/ship.py` or a study script
+//! has run).
 
 use std::fs;
 use std::path::Path;
@@ -83,4 +84,21 @@ fn the_docs_quote_their_results_files_exactly() {
     }
     // The tables of the shipped policies and the studies are quoted this way.
     assert!(quoted >= 5, "only {quoted} quoted tables found");
+}
+
+/// The ship's tables, its standing table and the shipped policies' sidecars are what
+/// `data/study/ship.py` renders from its JSON records (`data/study/test_ship.py`: equal files,
+/// and a drifted record refused); its reuse smoke runs need a release binary and stay out.
+#[test]
+fn the_ship_tables_and_sidecars_render_from_their_records() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = std::process::Command::new("python3")
+        .arg("data/study/test_ship.py")
+        .current_dir(root)
+        .env_remove("EVASION_BIN")
+        .output()
+        .expect("python3 runs (the Python tests need it too)");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "data/study/test_ship.py:\n{stderr}");
+    assert!(stderr.contains("OK"), "{stderr}");
 }
