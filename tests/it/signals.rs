@@ -169,40 +169,54 @@ fn sigterm_stops_compare_with_checkpoints_and_the_rerun_hint() {
     );
 }
 
+/// `evasion train` of PQN on fast-3 into `dir`, with an optional learner config.
+fn pqn_train(dir: &Path, seed: u64, steps: u64, every: u64, config: Option<&Path>) -> Vec<String> {
+    let mut args: Vec<String> = ["train", "--scenario", "fast-3", "--agent", "pqn", "--quiet"]
+        .map(String::from)
+        .to_vec();
+    for (flag, value) in [
+        ("--seed", seed.to_string()),
+        ("--steps", steps.to_string()),
+        ("--checkpoint-every", every.to_string()),
+        ("--out", dir.display().to_string()),
+    ] {
+        args.extend([flag.to_string(), value]);
+    }
+    if let Some(config) = config {
+        args.extend(["--config".to_string(), config.display().to_string()]);
+    }
+    args
+}
+
+/// The `&str`s of `args`, as the command helpers take them.
+fn strs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
+}
+
+/// Two run folders end in the same rows (wall time aside) and the same policy bytes; the rows.
+fn assert_same_files(whole: &Path, dir: &Path) -> Vec<String> {
+    use crate::support::cli::metrics_without_wall;
+    let (x, y) = (metrics_without_wall(whole), metrics_without_wall(dir));
+    assert_eq!(x, y);
+    assert_eq!(
+        fs::read(whole.join(run::POLICY_FILE)).unwrap(),
+        fs::read(dir.join(run::POLICY_FILE)).unwrap()
+    );
+    x
+}
+
 /// PQN, killed outright (`kill -9`) and stopped by SIGTERM, then resumed each time, ends in the
 /// files of an uninterrupted run: the same rows (wall time aside) and the same policy bytes.
 #[test]
 fn pqn_killed_and_stopped_resumes_to_the_same_files() {
-    use crate::support::cli::{evasion, metrics_without_wall, ok};
+    use crate::support::cli::{evasion, ok};
     let tmp = tempfile::tempdir().unwrap();
-    let args = |dir: &str| {
-        [
-            "train",
-            "--scenario",
-            "fast-3",
-            "--agent",
-            "pqn",
-            "--seed",
-            "2",
-            "--steps",
-            "1500000",
-            "--checkpoint-every",
-            "100",
-            "--out",
-            dir,
-            "--quiet",
-        ]
-        .map(String::from)
-    };
     let whole = tmp.path().join("whole");
-    let whole_s = whole.display().to_string();
-    let a = args(&whole_s);
-    ok(&evasion(&a.iter().map(String::as_str).collect::<Vec<_>>()));
+    ok(&evasion(&strs(&pqn_train(&whole, 2, 1_500_000, 100, None))));
 
     let dir = tmp.path().join("run");
     let dir_s = dir.display().to_string();
-    let a = args(&dir_s);
-    let child = spawn(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let child = spawn(&strs(&pqn_train(&dir, 2, 1_500_000, 100, None)));
     wait_until("training to write a checkpoint and rows", || {
         metrics_rows(&dir) >= 200 && dir.join(run::CHECKPOINT_FILE).exists()
     });
@@ -213,13 +227,8 @@ fn pqn_killed_and_stopped_resumes_to_the_same_files() {
     let at = stop_train(child, &dir, rows + 200, "TERM");
     assert!(at > 0);
     ok(&evasion(&["train", "--resume", &dir_s, "--quiet"]));
-    let (x, y) = (metrics_without_wall(&whole), metrics_without_wall(&dir));
+    let x = assert_same_files(&whole, &dir);
     assert!(x.len() > 1000, "episodes: {}", x.len());
-    assert_eq!(x, y);
-    assert_eq!(
-        fs::read(whole.join(run::POLICY_FILE)).unwrap(),
-        fs::read(dir.join(run::POLICY_FILE)).unwrap()
-    );
     println!("signals: pqn killed at {rows} rows, stopped by SIGTERM at env step {at}, resumed to the uninterrupted run's files");
 }
 
@@ -227,7 +236,7 @@ fn pqn_killed_and_stopped_resumes_to_the_same_files() {
 /// (long past every schedule's end) and resumed, ends in the files of the same run uninterrupted.
 #[test]
 fn pqn_killed_past_its_step_size_schedule_resumes_to_the_same_files() {
-    use crate::support::cli::{evasion, metrics_without_wall, ok};
+    use crate::support::cli::{evasion, ok};
     let tmp = tempfile::tempdir().unwrap();
     let config = tmp.path().join("short-decay.toml");
     fs::write(
@@ -235,37 +244,18 @@ fn pqn_killed_past_its_step_size_schedule_resumes_to_the_same_files() {
         "[pqn]\nlearning_rate_decay_steps = 1000\nepsilon_decay_steps = 1000\n",
     )
     .unwrap();
-    let config_s = config.display().to_string();
-    let args = |dir: &str| {
-        [
-            "train",
-            "--scenario",
-            "fast-3",
-            "--agent",
-            "pqn",
-            "--seed",
-            "4",
-            "--steps",
-            "2400000",
-            "--config",
-            &config_s,
-            "--checkpoint-every",
-            "1000",
-            "--out",
-            dir,
-            "--quiet",
-        ]
-        .map(String::from)
-    };
     let whole = tmp.path().join("whole");
-    let whole_s = whole.display().to_string();
-    let a = args(&whole_s);
-    ok(&evasion(&a.iter().map(String::as_str).collect::<Vec<_>>()));
+    ok(&evasion(&strs(&pqn_train(
+        &whole,
+        4,
+        2_400_000,
+        1000,
+        Some(&config),
+    ))));
 
     let dir = tmp.path().join("run");
     let dir_s = dir.display().to_string();
-    let a = args(&dir_s);
-    let child = spawn(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let child = spawn(&strs(&pqn_train(&dir, 4, 2_400_000, 1000, Some(&config))));
     let checkpointed = || {
         Checkpoint::load(&dir)
             .ok()
@@ -283,10 +273,6 @@ fn pqn_killed_past_its_step_size_schedule_resumes_to_the_same_files() {
     let at = checkpointed();
     assert!((2_000_000..2_400_000).contains(&at), "checkpoint at {at}");
     ok(&evasion(&["train", "--resume", &dir_s, "--quiet"]));
-    assert_eq!(metrics_without_wall(&whole), metrics_without_wall(&dir));
-    assert_eq!(
-        fs::read(whole.join(run::POLICY_FILE)).unwrap(),
-        fs::read(dir.join(run::POLICY_FILE)).unwrap()
-    );
+    assert_same_files(&whole, &dir);
     println!("signals: pqn killed with a checkpoint at env step {at}, past its step-size decay, resumed to the uninterrupted run's files");
 }
