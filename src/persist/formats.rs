@@ -52,6 +52,12 @@ pub const LABELS_V1: FormatVersion = FormatVersion {
 
 /// The learner section of a PQN run's checkpoint (inside `CHECKPOINT_V2_ENVS`, or version 1 for
 /// one game), version 1: the network with its normalisation, both optimiser states, the rollout
-/// in progress, every game's held decision and the counters. The section starts with this
-/// number, so a later layout is refused by name rather than misread.
+/// in progress (each decision with a terminal flag), every game's held decision and the
+/// counters. The section starts with its version number, so another layout is refused by number
+/// rather than misread. Still read.
 pub const PQN_CHECKPOINT_SECTION_V1: u32 = 1;
+
+/// Version 2 of PQN's learner section, the one written: version 1's layout with each decision's
+/// end told as continues / truncated / terminal, so that a decision that ends a cut-short
+/// episode takes no lambda-return of the next episode's (`learn::pqn::returns`).
+pub const PQN_CHECKPOINT_SECTION_V2: u32 = 2;

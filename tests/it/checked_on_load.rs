@@ -127,7 +127,7 @@ fn qtable_run_with(dir: &Path, config: Option<PathBuf>) {
     }
     .resolve()
     .unwrap();
-    assert_eq!(config.learner.qtable.decision_interval, 1);
+    assert_eq!(config.learner().qtable.decision_interval, 1);
     interrupted_at(dir, &config, 1200);
 }
 

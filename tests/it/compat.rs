@@ -5,6 +5,12 @@
 //! `evasion train --scenario slow-3 --agent dqn --seed 5 --steps 3000 --checkpoint-every 1000`
 //! and `evasion train --scenario fast-3 --agent qtable --seed 2 --steps 3000 --checkpoint-every 1000`.
 //! The Q-table run keeps only its config, metrics and the FNV-1a hash of its 830 kB policy.
+//!
+//! `tests/data/pqn-section-v1-run/` is a PQN run whose checkpoint holds learner section version 1
+//! (written by the build before decisions told a cut-short episode apart, at 0b32335):
+//! `evasion train --scenario slow-3 --agent pqn --config tiny.toml --seed 5 --steps 60000
+//! --checkpoint-every 999`, interrupted with SIGINT at env step 19980 (mid-rollout, decisions
+//! held); `uninterrupted-*` are that build's policy and metrics of the same command run through.
 
 use evasion::agents::policy::PolicyFile;
 use evasion::experiment::eval::{evaluate_policy, EvalSettings};
@@ -54,7 +60,7 @@ fn an_old_dqn_run_folder_reads_whole_and_retrains_to_the_same_bytes() {
         fs::copy(old.join(f), copy.path().join(f)).unwrap();
     }
     let config = RunConfig::load(copy.path()).unwrap();
-    assert_eq!(config.scenario.name, "slow-3");
+    assert_eq!(config.scenario().name, "slow-3");
     let rows = run::read_metrics(&copy.path().join(run::METRICS_FILE)).unwrap();
     assert_eq!(rows.len(), 25);
     assert_eq!(rows.last().unwrap().env_steps, 3000);
@@ -93,6 +99,46 @@ fn an_old_qtable_run_retrains_to_the_same_metrics_and_policy() {
     assert_eq!(
         without_wall_time(&fs::read_to_string(fresh.path().join(run::METRICS_FILE)).unwrap()),
         without_wall_time(&fs::read_to_string(old.join("metrics.csv")).unwrap())
+    );
+}
+
+#[test]
+fn a_pqn_run_interrupted_under_section_version_1_resumes_to_the_uninterrupted_bytes() {
+    let old = fixture("pqn-section-v1-run");
+    let copy = tempfile::tempdir().unwrap();
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "checkpoint.bin",
+        "log.txt",
+        "validation.csv",
+    ] {
+        fs::copy(old.join(f), copy.path().join(f)).unwrap();
+    }
+    match run::train(copy.path(), &mut Silent, &AtomicBool::new(false)).unwrap() {
+        RunOutcome::Finished(s) => {
+            assert!(!s.already_finished, "the fixture is a run in progress");
+            assert_eq!(s.env_steps, 60000);
+        }
+        other => panic!("{other:?}"),
+    }
+    let resumed = fs::read(copy.path().join(run::POLICY_FILE)).unwrap();
+    assert_eq!(
+        resumed,
+        fs::read(old.join("uninterrupted-policy.bin")).unwrap(),
+        "the resumed run must end where the old build's uninterrupted run did"
+    );
+    assert_eq!(
+        without_wall_time(&fs::read_to_string(copy.path().join(run::METRICS_FILE)).unwrap()),
+        without_wall_time(&fs::read_to_string(old.join("uninterrupted-metrics.csv")).unwrap())
+    );
+    // This build, run through from nothing, trains the same bytes: no episode is cut short
+    // in training, so the decisions' new end flag changes no target.
+    let config = RunConfig::load(copy.path()).unwrap();
+    let fresh = retrain(&config);
+    assert_eq!(
+        fs::read(fresh.path().join(run::POLICY_FILE)).unwrap(),
+        resumed
     );
 }
 

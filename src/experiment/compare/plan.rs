@@ -26,7 +26,7 @@ pub(super) struct Task {
 }
 
 pub(super) fn cost_rank(task: &Task) -> u8 {
-    match task.config.as_ref().map(|c| c.run.agent) {
+    match task.config.as_ref().map(|c| c.run().agent) {
         Some(LearnerKind::Dqn) => 2,
         Some(LearnerKind::Pqn) => 2,
         Some(LearnerKind::Qtable) => 1,
@@ -85,7 +85,7 @@ pub(super) fn plan(spec: &CompareSpec) -> Result<Vec<Task>, ExperimentError> {
                                 checkpoint_every: spec.checkpoint_every,
                             }
                             .resolve()?;
-                            let l = agent_label(*kind, &config.learner);
+                            let l = agent_label(*kind, config.learner());
                             if seed == 0 && !labels.insert(l.clone()) {
                                 return Err(ExperimentError::Invalid {
                                     key: "agents",
@@ -190,16 +190,16 @@ pub(super) fn expected_cost(task: &Task, eval_episodes: u64) -> u64 {
     let eval = eval_episodes * DECISIONS_PER_EPISODE * per_decision;
     let train = match &task.config {
         None => 0,
-        Some(c) => match c.run.agent {
-            LearnerKind::Dqn => c.run.steps * 25,
+        Some(c) => match c.run().agent {
+            LearnerKind::Dqn => c.run().steps * 25,
             // About one tenth of the DQN's cost per env step (`docs/performance.md`).
-            LearnerKind::Pqn => c.run.steps * 5 / 2,
+            LearnerKind::Pqn => c.run().steps * 5 / 2,
             LearnerKind::Qtable => {
-                let fit = match DiscretizerKind::of(&c.learner.qtable.discretizer) {
+                let fit = match DiscretizerKind::of(&c.learner().qtable.discretizer) {
                     DiscretizerKind::Kmeans => 5_000_000,
                     DiscretizerKind::Grid => 0,
                 };
-                c.run.steps * 3 / 2 + fit
+                c.run().steps * 3 / 2 + fit
             }
         },
     };

@@ -97,16 +97,41 @@ pub struct RunSettings {
     pub code_version: String,
 }
 
-/// A run folder's `config.toml`: everything the run's numbers depend on, resolved.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A run folder's `config.toml`: everything the run's numbers depend on, resolved. It exists
+/// only checked: made by [`RunRequest::resolve`] or read by [`RunConfig::from_toml`], and read
+/// through its accessors.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunConfig {
-    pub run: RunSettings,
-    pub scenario: Scenario,
-    pub learner: LearnerSettings,
+    run: RunSettings,
+    scenario: Scenario,
+    learner: LearnerSettings,
+}
+
+/// `config.toml` as it reads, before its run settings are checked ([`RunConfig::check`]).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RunConfigFile {
+    run: RunSettings,
+    scenario: Scenario,
+    learner: LearnerSettings,
 }
 
 impl RunConfig {
+    /// The run's own settings: learner kind, seed, budget, warm start, checkpoints, provenance.
+    pub fn run(&self) -> &RunSettings {
+        &self.run
+    }
+
+    /// The resolved scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The resolved learner settings.
+    pub fn learner(&self) -> &LearnerSettings {
+        &self.learner
+    }
+
     /// The agent's name in folder names and reports: `dqn`, or `qtable-<discretizer>`.
     pub fn label(&self) -> String {
         agent_label(self.run.agent, &self.learner)
@@ -126,9 +151,15 @@ impl RunConfig {
             path: origin.to_string(),
             message,
         };
-        let config: RunConfig = toml::from_str(text)
+        let file: RunConfigFile = toml::from_str(text)
             .map_err(|e| bad(crate::persist::toml_error::one_line(text, &e)))?;
-        config.check().map_err(|e| bad(e.to_string()))
+        RunConfig {
+            run: file.run,
+            scenario: file.scenario,
+            learner: file.learner,
+        }
+        .check()
+        .map_err(|e| bad(e.to_string()))
     }
 
     /// Reads the `config.toml` of run folder `dir`.

@@ -2,25 +2,26 @@
 //! a run's future depends on, and its restore, which refuses a section that does not fit the
 //! run's settings.
 
-use super::rollout::Rollout;
+use super::rollout::{Rollout, RolloutV1};
 use super::{Held, Pqn};
 use crate::agents::{LearnReport, RestoreError};
 use crate::learn::nn::adam::Adam;
 use crate::learn::nn::norm_mlp::{NormMlp, NormMlpParams};
-use crate::persist::formats::PQN_CHECKPOINT_SECTION_V1;
+use crate::persist::formats::{PQN_CHECKPOINT_SECTION_V1, PQN_CHECKPOINT_SECTION_V2};
 use crate::sim::Action;
 use serde::{Deserialize, Serialize};
 
 /// Everything a run's future depends on: the learner section of a run's checkpoint
-/// ([`PQN_CHECKPOINT_SECTION_V1`], `docs/formats.md`).
+/// ([`PQN_CHECKPOINT_SECTION_V2`], `docs/formats.md`); version 1 differs in its rollout's
+/// layout alone (`R = RolloutV1`).
 #[derive(Serialize, Deserialize)]
-struct PqnCheckpoint {
-    /// [`PQN_CHECKPOINT_SECTION_V1`].
+struct PqnCheckpoint<R = Rollout> {
+    /// [`PQN_CHECKPOINT_SECTION_V2`], or 1.
     version: u32,
     net: NormMlpParams,
     adam: Adam,
     adam_norm: Adam,
-    rollout: Rollout,
+    rollout: R,
     held: Vec<Held>,
     env_steps: u64,
     updates: u64,
@@ -32,7 +33,7 @@ impl Pqn {
     /// The learner section of a run's checkpoint.
     pub(super) fn checkpoint_section(&self) -> Vec<u8> {
         bincode::serialize(&PqnCheckpoint {
-            version: PQN_CHECKPOINT_SECTION_V1,
+            version: PQN_CHECKPOINT_SECTION_V2,
             net: self.net.to_params(),
             adam: self.adam.clone(),
             adam_norm: self.adam_norm.clone(),
@@ -53,14 +54,22 @@ impl Pqn {
         let version = bytes
             .get(..4)
             .map(|v| u32::from_le_bytes(v.try_into().expect("4 bytes")));
-        if version != Some(PQN_CHECKPOINT_SECTION_V1) {
-            return Err(bad(format!(
-                "section version {}, this build reads {PQN_CHECKPOINT_SECTION_V1}",
-                version.map_or("missing".into(), |v| v.to_string())
-            )));
-        }
-        let cp: PqnCheckpoint =
-            bincode::deserialize(bytes).map_err(|e| bad(format!("does not decode: {e}")))?;
+        let decode_error = |e: bincode::Error| bad(format!("does not decode: {e}"));
+        let cp: PqnCheckpoint = match version {
+            Some(PQN_CHECKPOINT_SECTION_V2) => bincode::deserialize(bytes).map_err(decode_error)?,
+            Some(PQN_CHECKPOINT_SECTION_V1) => {
+                bincode::deserialize::<PqnCheckpoint<RolloutV1>>(bytes)
+                    .map_err(decode_error)?
+                    .into_current()
+            }
+            _ => {
+                return Err(bad(format!(
+                    "section version {}, this build reads {PQN_CHECKPOINT_SECTION_V1} and \
+                     {PQN_CHECKPOINT_SECTION_V2}",
+                    version.map_or("missing".into(), |v| v.to_string())
+                )))
+            }
+        };
         let net = NormMlp::from_params(&cp.net).map_err(bad)?;
         if net.sizes() != self.net.sizes() {
             return Err(bad(format!(
@@ -105,5 +114,22 @@ impl Pqn {
             .report
             .map(|(td_loss, q_mean)| LearnReport { td_loss, q_mean });
         Ok(())
+    }
+}
+
+impl PqnCheckpoint<RolloutV1> {
+    fn into_current(self) -> PqnCheckpoint {
+        PqnCheckpoint {
+            version: PQN_CHECKPOINT_SECTION_V2,
+            net: self.net,
+            adam: self.adam,
+            adam_norm: self.adam_norm,
+            rollout: self.rollout.into(),
+            held: self.held,
+            env_steps: self.env_steps,
+            updates: self.updates,
+            rollout_steps: self.rollout_steps,
+            report: self.report,
+        }
     }
 }

@@ -45,6 +45,7 @@ use crate::sim::Action;
 use faer::Mat;
 use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use returns::End;
 use rollout::Rollout;
 
 /// The learner's name in reports and policy files.
@@ -228,17 +229,29 @@ impl Pqn {
             terminated: t.terminated,
             truncated: t.truncated,
         });
-        if let Some(done) = finished {
-            let discount = discount_after(f64::from(s.discount), done.len) as f32;
-            self.rollout
-                .finish(env, done.reward as f32, discount, done.terminal);
-            // TRAP: a decision whose k-th step is a truncation bootstraps from that step's own
-            // next observation: the state the game decides on next is the next episode's first
-            // after the auto-reset.
-            if t.truncated && !done.terminal {
-                let value = self.value_of(t.next_observation);
-                self.rollout.bootstrap(env, value);
+        match finished {
+            Some(done) => {
+                let discount = discount_after(f64::from(s.discount), done.len) as f32;
+                let end = if done.terminal {
+                    End::Terminal
+                } else if t.truncated {
+                    End::Truncated
+                } else {
+                    End::Continues
+                };
+                self.rollout.finish(env, done.reward as f32, discount, end);
+                // TRAP: a decision whose k-th step is a truncation bootstraps from that step's
+                // own next observation: the state the game decides on next is the next
+                // episode's first after the auto-reset.
+                if end == End::Truncated {
+                    let value = self.value_of(t.next_observation);
+                    self.rollout.bootstrap(env, value);
+                }
             }
+            // TRAP: a truncation dropped the decision in progress, so the game's last finished
+            // one ended the episode, and the next in its segment is another episode's.
+            None if t.truncated => self.rollout.cut_episode(env),
+            None => {}
         }
         self.env_steps += 1;
         // TRAP: a round gives every game one step, so a round is over when the env steps are a

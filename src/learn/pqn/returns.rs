@@ -5,11 +5,25 @@
 //!
 //! where decision `j` held its action `L_j` env steps for the return `R_j` (eq. 14 over held
 //! decisions). A decision on which the task ended has `G_j = R_j`: nothing past the episode's
-//! end, neither its bootstrap nor the next episode's return, flows into it. The last decision of
-//! the rollout has no `G_(j+1)`, so its target is the one-step one,
-//! `G = R + omega^L max_a Q(s', a)`, seeded from the state after it.
+//! end, neither its bootstrap nor the next episode's return, flows into it. A decision on which
+//! the episode was cut short by its time limit (not by the task) bootstraps from the state after
+//! it but takes no lambda of the next episode's return: `G_j = R_j + omega^(L_j) max_a Q(s', a)`.
+//! The last decision of the rollout has no `G_(j+1)`, so its target is that one-step one too,
+//! seeded from the state after it.
 
 use serde::{Deserialize, Serialize};
+
+/// How a decision's last step left its episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum End {
+    /// The episode goes on: the next decision of the game is the next of this episode.
+    Continues,
+    /// The episode was cut short (truncated) on it: the state after it still has a value, but
+    /// the game's next decision belongs to another episode.
+    Truncated,
+    /// The task ended on it (capture, or survival to the horizon): nothing follows it.
+    Terminal,
+}
 
 /// One decision, as the recursion reads it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -18,9 +32,8 @@ pub struct Decision {
     pub reward: f32,
     /// omega^L, the discount of what follows it.
     pub discount: f32,
-    /// The task ended on its last step.
-    pub terminal: bool,
-    /// max_a Q(s', a) of the state after it (unread when `terminal`).
+    pub end: End,
+    /// max_a Q(s', a) of the state after it (unread when `Terminal`).
     pub next_value: f32,
 }
 
@@ -30,14 +43,12 @@ pub fn lambda_returns(decisions: &[Decision], lambda: f32, out: &mut [f32]) {
     // G_(j+1) of the decision after, if the rollout has one.
     let mut later: Option<f32> = None;
     for (d, g) in decisions.iter().zip(out.iter_mut()).rev() {
-        *g = if d.terminal {
-            d.reward
-        } else {
-            let ahead = match later {
-                Some(next) => (1.0 - lambda) * d.next_value + lambda * next,
-                None => d.next_value,
-            };
-            d.reward + d.discount * ahead
+        *g = match (d.end, later) {
+            (End::Terminal, _) => d.reward,
+            (End::Continues, Some(next)) => {
+                d.reward + d.discount * ((1.0 - lambda) * d.next_value + lambda * next)
+            }
+            (End::Continues, None) | (End::Truncated, _) => d.reward + d.discount * d.next_value,
         };
         later = Some(*g);
     }
@@ -47,11 +58,11 @@ pub fn lambda_returns(decisions: &[Decision], lambda: f32, out: &mut [f32]) {
 mod tests {
     use super::*;
 
-    fn step(reward: f32, terminal: bool, next_value: f32) -> Decision {
+    fn step(reward: f32, end: End, next_value: f32) -> Decision {
         Decision {
             reward,
             discount: 0.5,
-            terminal,
+            end,
             next_value,
         }
     }
@@ -63,9 +74,9 @@ mod tests {
     #[test]
     fn returns_by_hand_seeded_at_the_last_decision() {
         let d = [
-            step(0.0, false, 8.0),
-            step(2.0, false, 6.0),
-            step(1.0, false, 4.0),
+            step(0.0, End::Continues, 8.0),
+            step(2.0, End::Continues, 6.0),
+            step(1.0, End::Continues, 4.0),
         ];
         let mut g = [0.0; 3];
         lambda_returns(&d, 0.5, &mut g);
@@ -82,9 +93,9 @@ mod tests {
     #[test]
     fn no_return_leaks_across_an_episode_end() {
         let d = [
-            step(1.0, false, 10.0),
-            step(-5.0, true, 99.0),
-            step(1.0, false, 200.0),
+            step(1.0, End::Continues, 10.0),
+            step(-5.0, End::Terminal, 99.0),
+            step(1.0, End::Continues, 200.0),
         ];
         let mut g = [0.0; 3];
         lambda_returns(&d, 0.5, &mut g);
@@ -92,5 +103,20 @@ mod tests {
         assert_eq!(g[1], -5.0);
         // 1 + 0.5 (0.5 * 10 + 0.5 * -5) = 2.25
         assert_eq!(g[0], 2.25);
+    }
+
+    /// An episode is cut short at decision 1: its target bootstraps from its own next state
+    /// (1 + 0.5 * 6 = 4) and takes no lambda of the next episode's return (decision 2, G = 101);
+    /// decision 0 takes lambda of decision 1's: 2 + 0.5 (0.5 * 8 + 0.5 * 4) = 5.
+    #[test]
+    fn a_truncated_decision_bootstraps_but_takes_nothing_of_the_next_episode() {
+        let d = [
+            step(2.0, End::Continues, 8.0),
+            step(1.0, End::Truncated, 6.0),
+            step(1.0, End::Continues, 200.0),
+        ];
+        let mut g = [0.0; 3];
+        lambda_returns(&d, 0.5, &mut g);
+        assert_eq!(g, [5.0, 4.0, 101.0]);
     }
 }

@@ -2,7 +2,7 @@
 //! taken, in a segment of its own (a decision finishes on an env step, so a game of T steps has
 //! at most T), with what the targets need.
 
-use super::returns::{lambda_returns, Decision};
+use super::returns::{lambda_returns, Decision, End};
 use serde::{Deserialize, Serialize};
 
 /// The decisions of a rollout of `steps` env steps over `envs` games.
@@ -36,7 +36,7 @@ impl Rollout {
                 Decision {
                     reward: 0.0,
                     discount: 0.0,
-                    terminal: false,
+                    end: End::Continues,
                     next_value: 0.0,
                 };
                 slots
@@ -82,17 +82,31 @@ impl Rollout {
         self.actions[slot] = action as u8;
     }
 
-    /// Game `env`'s open decision finished with `reward` over steps discounted `discount` after.
-    pub fn finish(&mut self, env: usize, reward: f32, discount: f32, terminal: bool) {
+    /// Game `env`'s open decision finished with `reward` over steps discounted `discount` after,
+    /// its episode ending on it as `end` says.
+    pub fn finish(&mut self, env: usize, reward: f32, discount: f32, end: End) {
         let slot = self.slot(env, self.counts[env]);
         self.decisions[slot] = Decision {
             reward,
             discount,
-            terminal,
+            end,
             next_value: 0.0,
         };
         self.counts[env] += 1;
-        self.awaiting[env] = !terminal;
+        self.awaiting[env] = end != End::Terminal;
+    }
+
+    /// Game `env`'s episode was cut short under a decision that is dropped (`learn::held`): the
+    /// last finished decision, if this rollout holds one, is the episode's last, so the next
+    /// one in its segment belongs to another episode and lends it no return.
+    pub fn cut_episode(&mut self, env: usize) {
+        if let Some(j) = self.counts[env].checked_sub(1) {
+            let slot = self.slot(env, j);
+            let d = &mut self.decisions[slot];
+            if d.end == End::Continues {
+                d.end = End::Truncated;
+            }
+        }
     }
 
     /// The value of the state game `env` decides on now, which follows its last finished
@@ -160,5 +174,58 @@ impl Rollout {
     /// Slots in all (the length a `targets` buffer needs).
     pub fn capacity(&self) -> usize {
         self.actions.len()
+    }
+}
+
+/// A rollout as a version-1 checkpoint section holds it: each decision with a terminal flag
+/// where version 2 has its [`End`]. Version 1 did not tell a cut-short episode from one that
+/// goes on; the trainer never cuts one short, so every non-terminal decision it wrote is one
+/// that continues, and the rollout reads back exactly.
+#[derive(Deserialize)]
+pub(super) struct RolloutV1 {
+    envs: usize,
+    steps: usize,
+    obs_dim: usize,
+    counts: Vec<usize>,
+    observations: Vec<f32>,
+    actions: Vec<u8>,
+    decisions: Vec<DecisionV1>,
+    awaiting: Vec<bool>,
+}
+
+#[derive(Deserialize)]
+struct DecisionV1 {
+    reward: f32,
+    discount: f32,
+    terminal: bool,
+    next_value: f32,
+}
+
+impl From<RolloutV1> for Rollout {
+    fn from(v1: RolloutV1) -> Rollout {
+        let decisions = v1
+            .decisions
+            .into_iter()
+            .map(|d| Decision {
+                reward: d.reward,
+                discount: d.discount,
+                end: if d.terminal {
+                    End::Terminal
+                } else {
+                    End::Continues
+                },
+                next_value: d.next_value,
+            })
+            .collect();
+        Rollout {
+            envs: v1.envs,
+            steps: v1.steps,
+            obs_dim: v1.obs_dim,
+            counts: v1.counts,
+            observations: v1.observations,
+            actions: v1.actions,
+            decisions,
+            awaiting: v1.awaiting,
+        }
     }
 }
