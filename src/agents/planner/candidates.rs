@@ -25,20 +25,33 @@ fn joins_at(i: usize, all: usize, level: usize) -> bool {
     in_level(i, all, level) && (level <= all.min(4) || !in_level(i, all, level / 2))
 }
 
+/// Decisions a segment that begins at step `from` holds for `k`: `k`, or with `aligned` up to
+/// the next whole multiple of `k`.
+fn hold(aligned: bool, from: u32, k: u32) -> u32 {
+    if aligned {
+        (from / k + 1) * k - from
+    } else {
+        k
+    }
+}
+
 /// Rolls the list out, in order, until the search is done.
 pub(crate) fn search(s: &mut Search<'_>, c: &CandidateConfig, headings: &[Vec2]) {
     let now = s.now.step;
     let all = headings.len();
     let moves = |i: usize| Move::Heading(headings[i]);
+    let first = |k: u32| hold(c.aligned, now, k);
     if c.idle {
         for &k in &c.hold_steps {
-            s.consider(Plan::flee().then(now, Move::Idle, k));
+            s.consider(Plan::flee().then(now, Move::Idle, first(k)));
         }
     }
     for level in levels(all) {
         for i in (0..all).filter(|&i| joins_at(i, all, level)) {
             for &k in &c.hold_steps {
-                if s.consider(Plan::flee().then(now, moves(i), k)).is_none() {
+                if s.consider(Plan::flee().then(now, moves(i), first(k)))
+                    .is_none()
+                {
                     return;
                 }
             }
@@ -50,12 +63,14 @@ pub(crate) fn search(s: &mut Search<'_>, c: &CandidateConfig, headings: &[Vec2])
                 if i == j || !(joins_at(i, all, level) || joins_at(j, all, level)) {
                     continue;
                 }
-                for &first in &c.second_after {
+                for &after in &c.second_after {
                     for &second in &c.second_hold_steps {
-                        let plan =
-                            Plan::flee()
-                                .then(now, moves(i), first)
-                                .then(now, moves(j), second);
+                        let k = first(after);
+                        let plan = Plan::flee().then(now, moves(i), k).then(
+                            now,
+                            moves(j),
+                            hold(c.aligned, now + k, second),
+                        );
                         if s.consider(plan).is_none() {
                             return;
                         }
@@ -97,5 +112,14 @@ mod tests {
         assert_eq!(first, [0, 8, 16, 24]);
         let second: Vec<usize> = (0..32).filter(|&i| joins_at(i, 32, 8)).collect();
         assert_eq!(second, [4, 12, 20, 28]);
+    }
+
+    /// Aligned holds end on whole multiples: from step 13, a hold of 8 lasts 3 (to 16), of 1 one
+    /// step, of 13 thirteen (to 26); unaligned, each lasts its own length.
+    #[test]
+    fn aligned_holds_end_on_multiples() {
+        assert_eq!([8, 1, 13].map(|k| hold(true, 13, k)), [3, 1, 13]);
+        assert_eq!([8, 1, 13].map(|k| hold(false, 13, k)), [8, 1, 13]);
+        assert_eq!(hold(true, 16, 8), 8);
     }
 }

@@ -26,11 +26,13 @@ mod config;
 mod rollout;
 mod search;
 mod shooting;
+mod teacher;
 
 pub use config::{
     CandidateConfig, PlannerConfig, PlannerConfigError, PlannerSettings, SearchFamily,
     ShootingConfig, MAX_SEGMENTS,
 };
+pub use teacher::{ActionValues, Teacher};
 
 use crate::agents::{ActMode, Agent, Percept};
 use crate::scenario::Scenario;

@@ -67,13 +67,15 @@ impl Plan {
     }
 }
 
-/// How a rollout went, comparable as one number (larger is better).
+/// How a rollout went, comparable as one number (larger is better), with what it measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Scored {
     pub score: f64,
     pub outcome: Option<Outcome>,
     /// Closest approach of any pursuer during the rollout (m).
     pub closest: f64,
+    /// The rollout's measurements, for a value on another scale (`teacher`).
+    pub measured: Measured,
 }
 
 impl Scored {
@@ -212,9 +214,15 @@ impl Simulator {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// Rolls `plan` out from `now` for up to `horizon` steps; returns the measurements and the
-    /// steps simulated.
-    pub fn rollout(&mut self, plan: &Plan, now: &World, horizon: u32) -> Measured {
+    /// Rolls `plan` out from `now` for up to `horizon` steps, its first step replaced by `first`
+    /// if given; returns the measurements and the steps simulated.
+    pub fn rollout(
+        &mut self,
+        first: Option<Action>,
+        plan: &Plan,
+        now: &World,
+        horizon: u32,
+    ) -> Measured {
         self.env.restore_mid_episode(*now);
         let mut m = Measured {
             outcome: None,
@@ -225,7 +233,10 @@ impl Simulator {
         let mut d = [0.0f64; MAX_PURSUERS];
         while m.steps < horizon {
             let world = *self.env.world();
-            let action = self.plan_action(plan, &world);
+            let action = match first {
+                Some(a) if m.steps == 0 => a,
+                _ => self.plan_action(plan, &world),
+            };
             let r = self.env.step(action);
             m.steps += 1;
             m.closest = m.closest.min(r.min_distance);

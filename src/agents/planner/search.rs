@@ -17,6 +17,10 @@ pub(crate) struct Search<'a> {
     pub best: Option<(Plan, Scored)>,
     /// For each first action, the best score of a plan that starts with it (`-inf`: none tried).
     pub by_first_action: [f64; Action::COUNT],
+    /// Every plan's first step plays this action instead of its own (`teacher`).
+    first: Option<Action>,
+    /// Whether a settling plan ends the search before the budget does.
+    stop_early: bool,
 }
 
 impl<'a> Search<'a> {
@@ -34,7 +38,17 @@ impl<'a> Search<'a> {
             cost: 0,
             best: None,
             by_first_action: [f64::NEG_INFINITY; Action::COUNT],
+            first: None,
+            stop_early: true,
         }
+    }
+
+    /// The same search over the plans that start with `first`, spending its whole budget: what
+    /// is found depends on the state and the budget alone, not on when a plan happened to settle.
+    pub fn exhaustive_after(mut self, first: Action) -> Search<'a> {
+        self.first = Some(first);
+        self.stop_early = false;
+        self
     }
 
     /// Decisions each rollout looks ahead.
@@ -45,9 +59,10 @@ impl<'a> Search<'a> {
     /// Nothing more is worth rolling out: the budget is spent or the best plan needs no rival.
     pub fn done(&self) -> bool {
         self.cost >= self.budget
-            || self
-                .best
-                .is_some_and(|(_, s)| s.settles(self.sim.regime, self.config.safe_distance))
+            || self.stop_early
+                && self
+                    .best
+                    .is_some_and(|(_, s)| s.settles(self.sim.regime, self.config.safe_distance))
     }
 
     /// Rolls `plan` out unless the search is done; returns its score if it was rolled out.
@@ -61,14 +76,20 @@ impl<'a> Search<'a> {
     /// Rolls `plan` out whatever the budget says.
     pub fn force(&mut self, plan: Plan) -> Scored {
         let now = self.now;
-        let m = self.sim.rollout(&plan, &now, self.config.horizon);
+        let m = self
+            .sim
+            .rollout(self.first, &plan, &now, self.config.horizon);
         self.cost += m.steps;
         let scored = Scored {
             score: score(self.sim.regime, &m, self.config),
             outcome: m.outcome,
             closest: m.closest,
+            measured: m,
         };
-        let first = self.sim.plan_action(&plan, &now).index();
+        let first = match self.first {
+            Some(a) => a.index(),
+            None => self.sim.plan_action(&plan, &now).index(),
+        };
         self.by_first_action[first] = self.by_first_action[first].max(scored.score);
         if self.best.is_none_or(|(_, b)| scored.score > b.score) {
             self.best = Some((plan, scored));

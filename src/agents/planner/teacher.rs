@@ -1,0 +1,306 @@
+//! The planner as a teacher: for each of the five drives (eq. 20), the value of the best plan
+//! that starts with it, so that a network of the observation has a target that is a function of
+//! the state (`docs/study.md`, "The planner as a teacher").
+//!
+//! What makes the planner's own choice a poor target is how it searches, not what it knows: it
+//! stops at the first plan that settles the episode, spends a budget that depends on the elapsed
+//! time, and scores only the drives its plans happen to start with. The teacher searches the same
+//! candidate list once per drive, each search with that drive as every plan's first step, the same
+//! budget for every drive and every state, and no early stop. Each drive's best plan is then put on
+//! one bounded scale ([`value`]): a capture scores in [0, 0.4] (a later one higher), a timeout in
+//! the fast regime (0.4, 0.6), a rollout cut by the horizon (0.6, 1), and a success 1 + margin in
+//! [1, 2], where the margin is the closest approach capped at `safe_distance` and, in the fast
+//! regime, how early the escape came.
+
+use super::candidates;
+use super::config::PlannerConfig;
+use super::rollout::{Measured, Plan};
+use super::search::Search;
+use super::Planner;
+use crate::agents::{ActMode, Agent, Percept};
+use crate::scenario::{Regime, Scenario};
+use crate::sim::{Action, Outcome, World};
+use rand::RngCore;
+
+/// The top of the capture tier: the value of a capture at the task's last step.
+const CAPTURE_TOP: f64 = 0.4;
+/// The fast regime's timeout tier is (CAPTURE_TOP, TIMEOUT_TOP).
+const TIMEOUT_TOP: f64 = 0.6;
+
+/// Per-drive values of one state ([`Planner::action_values`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActionValues {
+    /// For each action, the value of the best plan found that starts with it ([`value`]).
+    pub values: [f64; Action::COUNT],
+    /// Simulated steps the five searches spent.
+    pub cost: u32,
+}
+
+impl ActionValues {
+    /// The drive of highest value (the lower index among equals).
+    pub fn best(&self) -> Action {
+        let mut best = 0;
+        for (i, &v) in self.values.iter().enumerate() {
+            if v > self.values[best] {
+                best = i;
+            }
+        }
+        Action::from_index(best)
+    }
+}
+
+/// `1 / (1 + e^-x)`: a margin in metres onto (0, 1), monotone, so the tiers keep the score's order.
+fn logistic(x: f64) -> f64 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// A rollout's measurements on the teacher's bounded scale (see the module's docs), `remaining`
+/// the steps from the decision to the task's end. Within each tier the order is the planner's
+/// score's (`rollout::score`) except that margins past `safe_distance` tie.
+pub(crate) fn value(regime: Regime, m: &Measured, config: &PlannerConfig, remaining: u32) -> f64 {
+    let t = f64::from(m.steps) / f64::from(remaining.max(1));
+    let safe = config.safe_distance;
+    let capped = if safe > 0.0 {
+        m.closest.min(safe) / safe
+    } else {
+        1.0
+    };
+    let scale = safe.max(1.0);
+    let standing = match regime {
+        Regime::Slow => m.closest,
+        Regime::Fast => m.progress + config.safety_weight * m.closest.min(safe),
+    };
+    match m.outcome {
+        Some(Outcome::Captured) => CAPTURE_TOP * t.min(1.0),
+        Some(Outcome::Timeout) => {
+            CAPTURE_TOP + (TIMEOUT_TOP - CAPTURE_TOP) * logistic(standing / scale)
+        }
+        None => TIMEOUT_TOP + (1.0 - TIMEOUT_TOP) * logistic(standing / scale),
+        Some(Outcome::Escaped) => match regime {
+            Regime::Slow => 1.0 + capped,
+            Regime::Fast => 1.0 + 0.5 * (1.0 - t.min(1.0)) + 0.5 * capped,
+        },
+    }
+}
+
+impl Planner {
+    /// For each drive, the value of the best candidate plan whose first step is that drive,
+    /// searched with `budget` simulated steps per drive and no early stop; `start` is the
+    /// episode's start state (the fast regime's reference distances). A function of the state
+    /// and the settings alone; leaves the planner's own play untouched except that its next `act`
+    /// re-plans.
+    pub fn action_values(&mut self, now: &World, start: &World, budget: u32) -> ActionValues {
+        self.sim.begin(start);
+        self.expected = None;
+        let remaining = self.sim.last_step.saturating_sub(now.step);
+        let mut out = ActionValues {
+            values: [0.0; Action::COUNT],
+            cost: 0,
+        };
+        for (i, v) in out.values.iter_mut().enumerate() {
+            let mut s = Search::new(&mut self.sim, &self.settings, *now, budget)
+                .exhaustive_after(Action::from_index(i));
+            s.force(Plan::flee());
+            candidates::search(&mut s, &self.settings.candidates, &self.headings);
+            let (_, best) = s.best.expect("at least the flee plan was rolled out");
+            out.cost += s.cost;
+            *v = value(self.sim.regime, &best.measured, &self.settings, remaining);
+        }
+        out
+    }
+}
+
+/// The teacher as an evader: in every state it plays the drive of highest value, decided from
+/// the state alone (nothing is committed between decisions), with a fixed budget per drive.
+pub struct Teacher {
+    planner: Planner,
+    budget: u32,
+    /// The start state of the episode being played (the fast regime's reference distances).
+    start: Option<World>,
+    last_step: Option<u32>,
+    /// Simulated steps of the last decision.
+    last_cost: u32,
+}
+
+impl Teacher {
+    /// A teacher on `scenario` searching `budget` simulated steps per drive with the candidate
+    /// list of `planner`'s settings (checked).
+    pub fn new(
+        scenario: &Scenario,
+        planner: PlannerConfig,
+        budget: u32,
+    ) -> Result<Teacher, super::PlannerConfigError> {
+        if budget == 0 {
+            return Err(super::PlannerConfigError {
+                key: "teacher budget",
+                message: "must be >= 1, got 0".into(),
+            });
+        }
+        Ok(Teacher {
+            planner: Planner::new(scenario, planner)?,
+            budget,
+            start: None,
+            last_step: None,
+            last_cost: 0,
+        })
+    }
+
+    /// Simulated steps the last decision cost.
+    pub fn last_cost(&self) -> u32 {
+        self.last_cost
+    }
+
+    /// The values of `now` in the episode that started in `start`.
+    pub fn values(&mut self, now: &World, start: &World) -> ActionValues {
+        let v = self.planner.action_values(now, start, self.budget);
+        self.last_cost = v.cost;
+        v
+    }
+}
+
+impl Agent for Teacher {
+    fn name(&self) -> &str {
+        "teacher"
+    }
+
+    fn act(&mut self, percept: &Percept<'_>, _mode: ActMode, _rng: &mut dyn RngCore) -> Action {
+        let now = *percept.world;
+        // A new episode: remember its start state, as the planner does.
+        if now.step == 0 || self.last_step.is_none_or(|s| now.step <= s) {
+            self.start = Some(now);
+        }
+        self.last_step = Some(now.step);
+        let start = self.start.unwrap_or(now);
+        self.values(&now, &start).best()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::seeds::train_episode_seed;
+    use crate::sim::Env;
+
+    fn measured(outcome: Option<Outcome>, steps: u32, closest: f64, progress: f64) -> Measured {
+        Measured {
+            outcome,
+            steps,
+            closest,
+            progress,
+        }
+    }
+
+    /// The tiers worked by hand with `safe_distance` 150 and 200 steps left.
+    #[test]
+    fn values_by_hand() {
+        let c = PlannerConfig::default();
+        let v = |r, m| value(r, &m, &c, 200);
+        // A capture after 50 of 200 steps: 0.4 * 0.25.
+        assert_eq!(
+            v(
+                Regime::Slow,
+                measured(Some(Outcome::Captured), 50, 0.0, 0.0)
+            ),
+            0.1
+        );
+        // A slow survival 75 m away: 1 + 75 / 150; past 150 m the margin is full.
+        assert_eq!(
+            v(
+                Regime::Slow,
+                measured(Some(Outcome::Escaped), 200, 75.0, 0.0)
+            ),
+            1.5
+        );
+        assert_eq!(
+            v(
+                Regime::Slow,
+                measured(Some(Outcome::Escaped), 200, 900.0, 0.0)
+            ),
+            2.0
+        );
+        // A fast escape after 100 steps at 150 m: 1 + 0.5 * 0.5 + 0.5.
+        assert_eq!(
+            v(
+                Regime::Fast,
+                measured(Some(Outcome::Escaped), 100, 300.0, 5.0)
+            ),
+            1.75
+        );
+        // A fast timeout with standing 0 m (progress -150 m, closest 150 m): the tier's middle.
+        assert_eq!(
+            v(
+                Regime::Fast,
+                measured(Some(Outcome::Timeout), 200, 150.0, -150.0)
+            ),
+            0.5
+        );
+        // The tiers in order: capture < timeout < cut < success.
+        let capture = v(
+            Regime::Fast,
+            measured(Some(Outcome::Captured), 200, 0.0, 0.0),
+        );
+        let timeout = v(
+            Regime::Fast,
+            measured(Some(Outcome::Timeout), 200, 1e6, 1e6),
+        );
+        let cut = v(Regime::Fast, measured(None, 20, 0.0, -1e6));
+        let late = v(
+            Regime::Fast,
+            measured(Some(Outcome::Escaped), 200, 0.0, 0.0),
+        );
+        assert!(
+            capture <= timeout && timeout <= cut && cut <= late,
+            "{capture} {timeout} {cut} {late}"
+        );
+    }
+
+    /// Values depend on the state alone (a teacher that played another episode first gives the
+    /// same), every drive's search spends the whole budget, and the drive `flee` plays first is
+    /// worth at least the `flee` plan itself.
+    #[test]
+    fn values_are_a_function_of_the_state_searched_to_the_budget() {
+        for name in ["slow-3", "fast-3"] {
+            let s = Scenario::load(name).unwrap();
+            let budget = 1500;
+            let mut env = Env::new(&s);
+            env.reset(train_episode_seed(7, 2));
+            let start = *env.world();
+            for _ in 0..30 {
+                env.step(Action::Idle);
+            }
+            let state = *env.world();
+            let mut fresh = Teacher::new(&s, PlannerConfig::default(), budget).unwrap();
+            let first = fresh.values(&state, &start);
+            assert!(
+                first.values.iter().all(|v| (0.0..=2.0).contains(v)),
+                "{first:?}"
+            );
+            assert!(
+                first.cost >= 5 * budget,
+                "{name}: {} < 5 x {budget}",
+                first.cost
+            );
+            let mut used = Teacher::new(&s, PlannerConfig::default(), budget).unwrap();
+            let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+            let mut other = Env::new(&s);
+            other.reset(train_episode_seed(7, 3));
+            for _ in 0..5 {
+                let percept = Percept {
+                    observation: &[],
+                    world: other.world(),
+                };
+                let a = used.act(&percept, ActMode::Greedy, &mut rng);
+                other.step(a);
+            }
+            assert_eq!(used.values(&state, &start), first, "{name}");
+
+            let mut planner = Planner::new(&s, PlannerConfig::default()).unwrap();
+            planner.sim.begin(&start);
+            let flee_first = planner.sim.flee_action(&state);
+            let flee = planner.sim.rollout(None, &Plan::flee(), &state, 400);
+            let remaining = planner.sim.last_step - state.step;
+            let flee_value = value(s.regime, &flee, &planner.settings, remaining);
+            assert!(first.values[flee_first.index()] >= flee_value, "{name}");
+        }
+    }
+}
