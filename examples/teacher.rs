@@ -10,7 +10,7 @@
 //! finishes; docs/study.md "The planner as a teacher" quotes these lines.
 
 use evasion::agents::episode::play_episode;
-use evasion::agents::planner::{Planner, PlannerConfig, Teacher};
+use evasion::agents::planner::{Planner, PlannerConfig, Teacher, TeacherConfig};
 use evasion::agents::{ActMode, Agent};
 use evasion::analysis::stats::{wilson_interval, Z_95};
 use evasion::sim::seeds::{eval_episode_seed, train_episode_seed};
@@ -74,9 +74,12 @@ fn episode(who: &Who, scenario: &Scenario, seed: u64) -> (bool, u64, u64) {
             )
         }
         Who::Teacher { budget, aligned } => {
-            let mut config = PlannerConfig::default();
-            config.candidates.aligned = *aligned;
-            let mut t = Teacher::new(scenario, config, *budget).expect("a budget >= 1");
+            let config = TeacherConfig {
+                budget: *budget,
+                aligned: *aligned,
+            };
+            let mut t =
+                Teacher::new(scenario, PlannerConfig::default(), config).expect("a budget >= 1");
             let mut counted = Counting {
                 agent: &mut t,
                 steps: &mut steps,

@@ -35,12 +35,15 @@ fn hold(aligned: bool, from: u32, k: u32) -> u32 {
     }
 }
 
-/// Rolls the list out, in order, until the search is done.
-pub(crate) fn search(s: &mut Search<'_>, c: &CandidateConfig, headings: &[Vec2]) {
+/// Rolls the list out, in order, until the search is done. With `aligned`, segments end on whole
+/// multiples of their hold (in episode steps) rather than that many decisions after they begin:
+/// a plan found now is in the next decision's list too (less its first step), so a search made
+/// afresh at every decision keeps finding it (`teacher`).
+pub(crate) fn search(s: &mut Search<'_>, c: &CandidateConfig, headings: &[Vec2], aligned: bool) {
     let now = s.now.step;
     let all = headings.len();
     let moves = |i: usize| Move::Heading(headings[i]);
-    let first = |k: u32| hold(c.aligned, now, k);
+    let first = |k: u32| hold(aligned, now, k);
     if c.idle {
         for &k in &c.hold_steps {
             s.consider(Plan::flee().then(now, Move::Idle, first(k)));
@@ -69,7 +72,7 @@ pub(crate) fn search(s: &mut Search<'_>, c: &CandidateConfig, headings: &[Vec2])
                         let plan = Plan::flee().then(now, moves(i), k).then(
                             now,
                             moves(j),
-                            hold(c.aligned, now + k, second),
+                            hold(aligned, now + k, second),
                         );
                         if s.consider(plan).is_none() {
                             return;

@@ -67,10 +67,6 @@ pub struct CandidateConfig {
     pub second_hold_steps: Vec<u32>,
     /// Also try holding the idle action (coasting) as a first segment.
     pub idle: bool,
-    /// Segments end on whole multiples of their hold (in episode steps) rather than that many
-    /// decisions after they begin: a plan found now is in the next decision's list too (less its
-    /// first step), so a search made afresh at every decision keeps finding it (`Teacher`).
-    pub aligned: bool,
 }
 
 /// The cross-entropy method (Rubinstein 1999) over open-loop plans: a plan holds one heading per
@@ -121,7 +117,6 @@ impl Default for CandidateConfig {
             second_after: vec![4, 12, 30],
             second_hold_steps: vec![10, 30, 400],
             idle: false,
-            aligned: false,
         }
     }
 }

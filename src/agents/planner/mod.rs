@@ -32,7 +32,7 @@ pub use config::{
     CandidateConfig, PlannerConfig, PlannerConfigError, PlannerSettings, SearchFamily,
     ShootingConfig, MAX_SEGMENTS,
 };
-pub use teacher::{ActionValues, Teacher};
+pub use teacher::{ActionValues, Teacher, TeacherConfig};
 
 use crate::agents::{ActMode, Agent, Percept};
 use crate::scenario::Scenario;
@@ -129,7 +129,7 @@ impl Planner {
         s.force(Plan::flee());
         match self.settings.family {
             SearchFamily::Candidates => {
-                candidates::search(&mut s, &self.settings.candidates, &self.headings)
+                candidates::search(&mut s, &self.settings.candidates, &self.headings, false)
             }
             SearchFamily::Shooting => {
                 self.shooting

@@ -21,11 +21,32 @@ use crate::agents::{ActMode, Agent, Percept};
 use crate::scenario::{Regime, Scenario};
 use crate::sim::{Action, Outcome, World};
 use rand::RngCore;
+use serde::{Deserialize, Serialize};
 
 /// The top of the capture tier: the value of a capture at the task's last step.
 const CAPTURE_TOP: f64 = 0.4;
 /// The fast regime's timeout tier is (CAPTURE_TOP, TIMEOUT_TOP).
 const TIMEOUT_TOP: f64 = 0.6;
+
+/// How the teacher searches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TeacherConfig {
+    /// Simulated steps each drive's search spends (five per decision).
+    pub budget: u32,
+    /// Candidate segments end on aligned steps (`candidates::search`), so that the plan a search
+    /// found is among the next decision's candidates.
+    pub aligned: bool,
+}
+
+impl Default for TeacherConfig {
+    fn default() -> Self {
+        TeacherConfig {
+            budget: 10_000,
+            aligned: true,
+        }
+    }
+}
 
 /// Per-drive values of one state ([`Planner::action_values`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -85,11 +106,15 @@ pub(crate) fn value(regime: Regime, m: &Measured, config: &PlannerConfig, remain
 
 impl Planner {
     /// For each drive, the value of the best candidate plan whose first step is that drive,
-    /// searched with `budget` simulated steps per drive and no early stop; `start` is the
-    /// episode's start state (the fast regime's reference distances). A function of the state
-    /// and the settings alone; leaves the planner's own play untouched except that its next `act`
-    /// re-plans.
-    pub fn action_values(&mut self, now: &World, start: &World, budget: u32) -> ActionValues {
+    /// searched as `teacher` says with no early stop; `start` is the episode's start state (the
+    /// fast regime's reference distances). A function of the state and the settings alone;
+    /// leaves the planner's own play untouched except that its next `act` re-plans.
+    pub fn action_values(
+        &mut self,
+        now: &World,
+        start: &World,
+        teacher: &TeacherConfig,
+    ) -> ActionValues {
         self.sim.begin(start);
         self.expected = None;
         let remaining = self.sim.last_step.saturating_sub(now.step);
@@ -98,10 +123,11 @@ impl Planner {
             cost: 0,
         };
         for (i, v) in out.values.iter_mut().enumerate() {
-            let mut s = Search::new(&mut self.sim, &self.settings, *now, budget)
+            let mut s = Search::new(&mut self.sim, &self.settings, *now, teacher.budget)
                 .exhaustive_after(Action::from_index(i));
             s.force(Plan::flee());
-            candidates::search(&mut s, &self.settings.candidates, &self.headings);
+            let c = &self.settings.candidates;
+            candidates::search(&mut s, c, &self.headings, teacher.aligned);
             let (_, best) = s.best.expect("at least the flee plan was rolled out");
             out.cost += s.cost;
             *v = value(self.sim.regime, &best.measured, &self.settings, remaining);
@@ -114,7 +140,7 @@ impl Planner {
 /// the state alone (nothing is committed between decisions), with a fixed budget per drive.
 pub struct Teacher {
     planner: Planner,
-    budget: u32,
+    config: TeacherConfig,
     /// The start state of the episode being played (the fast regime's reference distances).
     start: Option<World>,
     last_step: Option<u32>,
@@ -123,14 +149,14 @@ pub struct Teacher {
 }
 
 impl Teacher {
-    /// A teacher on `scenario` searching `budget` simulated steps per drive with the candidate
-    /// list of `planner`'s settings (checked).
+    /// A teacher on `scenario` searching as `config` says with the candidate list and scoring of
+    /// `planner`'s settings (checked).
     pub fn new(
         scenario: &Scenario,
         planner: PlannerConfig,
-        budget: u32,
+        config: TeacherConfig,
     ) -> Result<Teacher, super::PlannerConfigError> {
-        if budget == 0 {
+        if config.budget == 0 {
             return Err(super::PlannerConfigError {
                 key: "teacher budget",
                 message: "must be >= 1, got 0".into(),
@@ -138,7 +164,7 @@ impl Teacher {
         }
         Ok(Teacher {
             planner: Planner::new(scenario, planner)?,
-            budget,
+            config,
             start: None,
             last_step: None,
             last_cost: 0,
@@ -152,7 +178,7 @@ impl Teacher {
 
     /// The values of `now` in the episode that started in `start`.
     pub fn values(&mut self, now: &World, start: &World) -> ActionValues {
-        let v = self.planner.action_values(now, start, self.budget);
+        let v = self.planner.action_values(now, start, &self.config);
         self.last_cost = v.cost;
         v
     }
@@ -269,7 +295,11 @@ mod tests {
                 env.step(Action::Idle);
             }
             let state = *env.world();
-            let mut fresh = Teacher::new(&s, PlannerConfig::default(), budget).unwrap();
+            let config = TeacherConfig {
+                budget,
+                aligned: true,
+            };
+            let mut fresh = Teacher::new(&s, PlannerConfig::default(), config).unwrap();
             let first = fresh.values(&state, &start);
             assert!(
                 first.values.iter().all(|v| (0.0..=2.0).contains(v)),
@@ -280,7 +310,7 @@ mod tests {
                 "{name}: {} < 5 x {budget}",
                 first.cost
             );
-            let mut used = Teacher::new(&s, PlannerConfig::default(), budget).unwrap();
+            let mut used = Teacher::new(&s, PlannerConfig::default(), config).unwrap();
             let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
             let mut other = Env::new(&s);
             other.reset(train_episode_seed(7, 3));
