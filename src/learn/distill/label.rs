@@ -90,6 +90,14 @@ fn play_and_label(
                 }
                 decision.action
             }
+            Expert::Teacher(teacher) => {
+                let values = planner.action_values(env.world(), &start, &teacher);
+                if config.soft_temperature > 0.0 {
+                    out.targets
+                        .push(soft_target(&values.values, config.soft_temperature));
+                }
+                values.best()
+            }
         };
         out.obs.extend_from_slice(&obs);
         out.labels.push(expert.index() as u8);

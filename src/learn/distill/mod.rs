@@ -16,7 +16,7 @@ mod fit;
 mod label;
 mod store;
 
-use crate::agents::planner::PlannerConfig;
+use crate::agents::planner::{PlannerConfig, TeacherConfig};
 use crate::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::Learner;
 use crate::learn::dqn::agent::{Dqn, DqnConfig};
@@ -43,6 +43,10 @@ pub enum Expert {
     /// A decision made afresh from each state alone (`Planner::decide_afresh`): the label is a
     /// function of the state, which is what a network of the observation can hold.
     Stateless,
+    /// The planner as a teacher (`agents::planner::Teacher`): each drive's value from the state
+    /// alone, every drive searched with the same budget and no early stop; the label is the best
+    /// drive, a soft target softmax(value / temperature) over the five values.
+    Teacher(TeacherConfig),
 }
 
 /// Settings of a distillation.
@@ -61,10 +65,11 @@ pub struct DistillConfig {
     pub learning_rate: f32,
     /// Who labels the states.
     pub expert: Expert,
-    /// Soft targets (stateless expert only): each state's target is softmax(score / temperature)
-    /// over the planner's best score of a plan starting with each action (scores in metres within
-    /// a tier, tiers 1e9 apart, so a failing action gets no weight beside a surviving one); 0
-    /// trains on the chosen action alone.
+    /// Soft targets (stateless expert and teacher): each state's target is
+    /// softmax(score / temperature) over the best score of a plan starting with each action. For
+    /// the stateless planner the scores are in metres within a tier, tiers 1e9 apart, so a failing
+    /// action gets no weight beside a surviving one; for the teacher they are its values, on a
+    /// scale from 0 (a capture now) to 2. 0 trains on the chosen action alone.
     pub soft_temperature: f64,
     /// The expert: the planner's settings (the default planner unless set).
     pub planner: PlannerConfig,
@@ -129,14 +134,18 @@ impl DistillConfig {
                 format!("must be finite and >= 0, got {}", self.soft_temperature),
             );
         }
-        if self.soft_temperature > 0.0 && self.expert != Expert::Stateless {
+        if self.soft_temperature > 0.0 && self.expert == Expert::Stateful {
             return bad(
                 "soft_temperature",
                 format!(
-                    "needs expert = \"stateless\" (the scores of a decision made afresh), got {}",
+                    "needs expert = \"stateless\" or the teacher (the scores of a decision made \
+                     afresh), got {}",
                     self.soft_temperature
                 ),
             );
+        }
+        if let Expert::Teacher(TeacherConfig { budget: 0, .. }) = self.expert {
+            return bad("expert.teacher.budget", "must be >= 1, got 0".into());
         }
         if self.hidden.contains(&0) {
             return bad(

@@ -227,3 +227,36 @@ fn test_episodes_measure_agreement_off_the_training_data() {
     );
     assert_eq!(none.unwrap().test, None);
 }
+
+/// The teacher as the expert: a short soft run learns its labels better than chance and replays
+/// bit for bit; a teacher of budget 0 is refused by name.
+#[test]
+fn a_teacher_distillation_learns_and_is_deterministic() {
+    let s = Scenario::load("fast-3").unwrap();
+    let teacher = crate::agents::planner::TeacherConfig {
+        budget: 300,
+        aligned: true,
+    };
+    let config = DistillConfig {
+        episodes: 1,
+        soft_temperature: 0.05,
+        ..short(Expert::Teacher(teacher))
+    };
+    let mut reports = Vec::new();
+    let a = distill(&s, &config, 3, "test", None, |r| reports.push(*r)).unwrap();
+    assert!(reports[1].samples > reports[0].samples);
+    assert!(reports[1].agreement > 0.3, "{reports:?}");
+    let b = distill(&s, &config, 3, "test", None, |_| {}).unwrap();
+    assert_eq!(a.policy.to_bytes(), b.policy.to_bytes());
+    let err = DistillConfig {
+        expert: Expert::Teacher(crate::agents::planner::TeacherConfig {
+            budget: 0,
+            aligned: true,
+        }),
+        ..DistillConfig::default()
+    }
+    .check()
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("distill.expert.teacher.budget"), "{err}");
+}
