@@ -12,7 +12,8 @@
 use crate::agents::policy::{LearnerKind, PolicyFile};
 use crate::agents::Learner;
 use crate::learn::dqn::agent::{decode_policy as decode_dqn, Dqn};
-use crate::learn::nn::mlp::{Mlp, MlpParams};
+use crate::learn::dqn::net::{QNet, QNetParams};
+use crate::learn::nn::mlp::MlpParams;
 use crate::learn::nn::norm_mlp::NormMlp;
 use crate::learn::pqn::{decode_policy as decode_pqn, Pqn};
 use crate::learn::presets::{LearnerConfig, LearnerError};
@@ -20,7 +21,7 @@ use crate::scenario::{observation_columns, Scenario};
 
 /// The network a warm start begins from, grown to its scenario's observation.
 pub enum WarmNetwork {
-    Dqn(Mlp),
+    Dqn(QNet),
     Pqn(NormMlp),
 }
 
@@ -80,9 +81,24 @@ pub fn warm_network(
         }
         LearnerKind::Dqn => {
             let (_, online) = decode_dqn(init, &source, origin)?;
-            let online = Mlp::from_params(&grow_inputs(&online.to_params(), &columns))
-                .map_err(|e| refuse(e.to_string()))?;
-            fits(online.sizes(), config.dqn.check()?.sizes(inputs))?;
+            let dqn = config.dqn.check()?;
+            if online.is_layer_norm() != dqn.layer_norm {
+                return Err(refuse(format!(
+                    "the policy's network {} a LayerNorm and these settings have dqn.layer_norm = {}",
+                    if online.is_layer_norm() { "has" } else { "has no" },
+                    dqn.layer_norm
+                )));
+            }
+            // The normalisation acts on hidden units, which a grown input leaves as they were.
+            let grown = match online.to_params() {
+                QNetParams::Plain(p) => QNetParams::Plain(grow_inputs(&p, &columns)),
+                QNetParams::Norm(mut p) => {
+                    p.mlp = grow_inputs(&p.mlp, &columns);
+                    QNetParams::Norm(p)
+                }
+            };
+            let online = QNet::from_params(&grown).map_err(refuse)?;
+            fits(online.sizes(), dqn.sizes(inputs))?;
             Ok(WarmNetwork::Dqn(online))
         }
         LearnerKind::Qtable => Err(refuse(
@@ -113,7 +129,7 @@ pub fn build_warm_learner(
                 })?;
             Box::new(learner)
         }
-        WarmNetwork::Dqn(online) => Box::new(Dqn::with_network(config.dqn.clone(), online)?),
+        WarmNetwork::Dqn(online) => Box::new(Dqn::with_q_network(config.dqn.clone(), online)?),
     })
 }
 

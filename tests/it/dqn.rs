@@ -75,14 +75,14 @@ fn one_update_by_hand_on_a_one_layer_net() {
     assert!((loss - 1.92f64 * 1.92).abs() < 1e-5, "MSE loss {loss}");
     assert!((report.q_mean.unwrap() + 0.2).abs() < 1e-6);
     // dL/dQ = 2 delta < 0, so W[2] moves up by lr along sign(s) = (+, +), b[2] up by lr.
-    let w = dqn.network().weight(0);
+    let w = dqn.network().linear().weight(0);
     assert!((w[(2, 0)] - (0.2 + 0.01)).abs() < 1e-6);
     assert!((w[(2, 1)] - (-0.2 + 0.01)).abs() < 1e-6);
-    assert!((dqn.network().bias(0)[2] - 0.01).abs() < 1e-6);
+    assert!((dqn.network().linear().bias(0)[2] - 0.01).abs() < 1e-6);
     // Rows of the actions not taken are untouched.
     for a in [0usize, 1, 3, 4] {
         assert_eq!(w[(a, 0)], a as f32 / 10.0);
-        assert_eq!(dqn.network().bias(0)[a], 0.0);
+        assert_eq!(dqn.network().linear().bias(0)[a], 0.0);
     }
     // A terminated transition does not bootstrap: y = r exactly.
     let mut dqn2 = Dqn::with_network(dqn.config().clone(), Mlp::zeros(&[2, 5]).unwrap()).unwrap();
@@ -404,7 +404,7 @@ fn continues_bit_identically(config: DqnConfig) {
 /// Trains 3000 steps straight, and again stopped after `split` steps and resumed from the
 /// learner's checkpoint and the trainer's state: the same weights, learner checkpoint, trainer
 /// state and episode rows.
-fn continues_bit_identically_from(config: DqnConfig, split: u64) {
+pub(crate) fn continues_bit_identically_from(config: DqnConfig, split: u64) {
     let s = Scenario::load("fast-3").unwrap();
     let make = || Box::new(Dqn::new(config.clone(), s.observation_size(), 8).unwrap());
     let mut straight = evasion::learn::train::Trainer::new(&s, make(), 8);
@@ -880,7 +880,7 @@ fn the_averaged_policy_follows_the_online_network_by_hand() {
         ..DqnConfig::default()
     };
     let mut dqn = Dqn::new(config, s.observation_size(), 3).unwrap();
-    let mut avg = dqn.network().to_params();
+    let mut avg = dqn.network().linear().to_params();
     let mut env = Env::new(&s);
     env.reset(eval_episode_seed(5, 0));
     let mut obs = vec![0.0; s.observation_size()];
@@ -898,7 +898,7 @@ fn the_averaged_policy_follows_the_online_network_by_hand() {
         );
         if report.td_loss.is_some() {
             updates += 1;
-            let online = dqn.network().to_params();
+            let online = dqn.network().linear().to_params();
             let mix = |d: &mut Vec<f32>, o: &Vec<f32>| {
                 for (d, &o) in d.iter_mut().zip(o) {
                     *d = tau * o + (1.0 - tau) * *d;
@@ -924,7 +924,7 @@ fn the_averaged_policy_follows_the_online_network_by_hand() {
     let saved: evasion::learn::nn::mlp::MlpParams = bincode::deserialize(&file.payload).unwrap();
     assert_eq!(saved.weights, avg.weights);
     assert_eq!(saved.biases, avg.biases);
-    assert_ne!(saved.weights, dqn.network().to_params().weights);
+    assert_ne!(saved.weights, dqn.network().linear().to_params().weights);
 }
 
 /// Kill-and-resume with an averaged policy and held decisions continues bit-identically (the

@@ -1,8 +1,8 @@
 //! The DQN learner acts and learns (replay push, sampling, forward, backward, Adam, target sync)
 //! without a heap allocation, counted by a global allocator over thousands of steps, with the
-//! plain and the dueling head and with uniform and prioritized replay; and the trainer's
-//! collection from several environments (one batched forward pass a round, each environment's
-//! step, n-step window and episode ends) allocates nothing either.
+//! plain and the dueling head, uniform and prioritized replay, the plain and the LayerNorm
+//! network; and the trainer's collection from several environments (one batched forward pass a
+//! round, each environment's step, n-step window and episode ends) allocates nothing either.
 
 use crate::support::counting_alloc;
 
@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 #[test]
 fn acting_and_learning_allocate_nothing() {
     // Uniform replay with the plain head; then Double DQN with Polyak targets, a dueling head,
-    // prioritized replay and 3-step returns.
+    // prioritized replay, 3-step returns and the LayerNorm network with an averaged policy.
     for (double_dqn, polyak_tau, extras) in [(false, None, false), (true, Some(0.01), true)] {
         let s = Scenario::load("slow-3").unwrap();
         let config = DqnConfig {
@@ -31,6 +31,8 @@ fn acting_and_learning_allocate_nothing() {
             dueling: extras,
             prioritized: extras.then(PrioritizedConfig::default),
             n_step: if extras { 3 } else { 1 },
+            layer_norm: extras,
+            policy_average: extras.then_some(0.01),
             ..DqnConfig::default()
         };
         let mut dqn = Dqn::new(config, s.observation_size(), 1).unwrap();

@@ -248,3 +248,17 @@ fn pqn_resumes_past_every_schedule() {
         0.05,
     );
 }
+
+#[test]
+fn dqn_with_layer_norm_resumes_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("ln.toml");
+    fs::write(
+        &config,
+        "[dqn]\nlayer_norm = true\npolicy_average = 0.01\nn_step = 3\n",
+    )
+    .unwrap();
+    let mut r = request(LearnerKind::Dqn, 4000);
+    r.config = Some(config);
+    check_resume(r, &[1300, 2900]);
+}

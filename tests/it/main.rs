@@ -14,6 +14,7 @@ mod determinism;
 mod docs_tables;
 mod dqn;
 mod dqn_alloc;
+mod dqn_layer_norm;
 mod experiment_cli;
 mod experiment_resume;
 mod full_disk;

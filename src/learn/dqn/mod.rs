@@ -11,5 +11,6 @@
 pub mod agent;
 pub mod head;
 pub mod loss;
+pub mod net;
 pub mod prioritized;
 pub mod replay;

@@ -227,6 +227,17 @@ impl NormMlp {
     /// same arithmetic as a column of [`NormMlp::forward`] up to the order of the dot products'
     /// sums.
     pub fn greedy(&self, observation: &[f32], ws: &mut NormWorkspace) -> usize {
+        crate::learn::nn::mlp::argmax(self.run_single(observation, ws))
+    }
+
+    /// The Q-values of one observation into `out` (`n_outputs` long), by the path
+    /// [`NormMlp::greedy`] takes (a dueling DQN head needs the values, not only their argmax).
+    pub fn q_values(&self, observation: &[f32], ws: &mut NormWorkspace, out: &mut [f32]) {
+        out.copy_from_slice(self.run_single(observation, ws));
+    }
+
+    /// One observation through every layer on `ws`; returns the output layer's values.
+    fn run_single<'w>(&self, observation: &[f32], ws: &'w mut NormWorkspace) -> &'w [f32] {
         assert_eq!(observation.len(), self.n_inputs(), "observation length");
         ws.batch = 1;
         ws.acts[0].col_as_slice_mut(0).copy_from_slice(observation);
@@ -253,8 +264,7 @@ impl NormMlp {
                 );
             }
         }
-        let q = &ws.acts[layers].col_as_slice(0)[..self.n_outputs()];
-        crate::learn::nn::mlp::argmax(q)
+        &ws.acts[layers].col_as_slice(0)[..self.n_outputs()]
     }
 }
 

@@ -92,6 +92,14 @@ pub struct DqnConfig {
     /// choices swing from one snapshot to the next. Exploration still follows the online network.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy_average: Option<f32>,
+    /// The online, target and averaged networks are the LayerNorm network PQN trains
+    /// ([`crate::learn::nn::norm_mlp`]: a per-sample normalisation with a gain and a shift per
+    /// unit after every hidden layer, then ReLU), the gains and shifts stepped by an Adam of their
+    /// own. The normalisation bounds each layer's activations whatever the observation's scale
+    /// or the bootstrapped targets' drift, which is what lets PQN train without a target network;
+    /// here it is measured on top of one (`docs/study.md`, "LayerNorm in the DQN").
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub layer_norm: bool,
 }
 
 // Defaults of the optional settings: a policy file that does not name one means this value, and
@@ -145,6 +153,7 @@ impl Default for DqnConfig {
             envs: 1,
             decision_interval: 1,
             policy_average: None,
+            layer_norm: false,
         }
     }
 }
@@ -197,6 +206,17 @@ impl DqnConfig {
                 "hidden",
                 format!(
                     "must have at most {MAX_HIDDEN_LAYERS} layers of at most {MAX_WIDTH} units, got {:?}",
+                    self.hidden
+                ),
+            );
+        }
+        if self.layer_norm && (self.hidden.is_empty() || self.hidden.contains(&1)) {
+            // A LayerNorm over one unit outputs its shift whatever the input (x = 0), and with no
+            // hidden layer there is nothing to normalise: the option would be silently inert.
+            return bad(
+                "hidden",
+                format!(
+                    "with layer_norm = true must have at least one layer, each of >= 2 units, got {:?}",
                     self.hidden
                 ),
             );

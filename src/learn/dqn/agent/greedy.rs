@@ -2,13 +2,14 @@
 //! `decision_interval` steps as in training.
 
 use super::*;
+use crate::learn::dqn::net::QNetParams;
 
 /// The settings and network of a DQN policy file, checked against `scenario`.
 pub(crate) fn decode_policy(
     file: &PolicyFile,
     scenario: &Scenario,
     origin: &str,
-) -> Result<(DqnSettings, Mlp), PolicyError> {
+) -> Result<(DqnSettings, QNet), PolicyError> {
     file.expect_learner(LearnerKind::Dqn, origin)?;
     file.facts.check(scenario, origin)?;
     let decode = |message: String| PolicyError::Decode {
@@ -18,9 +19,10 @@ pub(crate) fn decode_policy(
     // A well-formed file can still hold an impossible setting (a decision held 0 steps):
     // checked as a config file's are.
     let config = DqnSettings::from_toml(&file.settings).map_err(decode)?;
-    let params: MlpParams =
-        bincode::deserialize(&file.payload).map_err(|e| decode(e.to_string()))?;
-    let online = Mlp::from_params(&params).map_err(|e| decode(e.to_string()))?;
+    // The payload is the network the settings name: the plain MLP's parameters, or with
+    // `layer_norm` the LayerNorm network's (a PQN policy's payload layout).
+    let params = QNetParams::decode(&file.payload, config.layer_norm).map_err(decode)?;
+    let online = QNet::from_params(&params).map_err(decode)?;
     let outputs = config.head().outputs(Action::COUNT);
     if online.n_inputs() != scenario.observation_size() || online.n_outputs() != outputs {
         return Err(decode(format!(
@@ -41,8 +43,8 @@ pub struct GreedyDqn {
     /// Env steps each decision holds (the settings' `decision_interval`).
     decision_interval: usize,
     held: GreedyHold,
-    online: Mlp,
-    single_ws: SingleWorkspace,
+    online: QNet,
+    single_ws: QSingle,
     output_single: Vec<f32>,
 }
 
@@ -58,7 +60,7 @@ impl GreedyDqn {
             head: config.head(),
             decision_interval: config.decision_interval,
             held: GreedyHold::new(config.decision_interval),
-            single_ws: SingleWorkspace::new(&online),
+            single_ws: QSingle::new(&online),
             output_single: vec![0.0; online.n_outputs()],
             online,
         })
@@ -76,9 +78,9 @@ impl GreedyDqn {
 /// the advantages.
 pub(super) fn greedy_action(
     head: QHead,
-    online: &Mlp,
+    online: &QNet,
     observation: &[f32],
-    single_ws: &mut SingleWorkspace,
+    single_ws: &mut QSingle,
     output: &mut [f32],
 ) -> usize {
     match head {

@@ -2,6 +2,8 @@
 //! the checkpoint that restores it bit for bit.
 
 use super::*;
+use crate::learn::dqn::net::QNetParams;
+use crate::learn::nn::norm_mlp::NormMlpParams;
 
 /// Everything a checkpoint holds.
 #[derive(Serialize, Deserialize)]
@@ -15,6 +17,16 @@ pub(super) struct DqnCheckpoint {
     /// The n-step window in progress (empty, and absent from the checkpoint, with one-step
     /// targets).
     pub(super) pending: NStepWindow,
+}
+
+/// The LayerNorm networks' gains and shifts and their optimiser (`layer_norm`): the last
+/// section of a checkpoint, after the linear layers [`DqnCheckpoint`] holds as it always did.
+#[derive(Serialize, Deserialize)]
+pub(super) struct NormSection {
+    pub(super) online: Vec<Vec<f32>>,
+    pub(super) target: Vec<Vec<f32>>,
+    pub(super) averaged: Option<Vec<Vec<f32>>>,
+    pub(super) adam: Adam,
 }
 
 /// The learner checkpoint's first layout, without the n-step window: [`DqnCheckpoint`] without
@@ -36,18 +48,20 @@ impl Learner for Dqn {
             settings: toml::to_string(self.config.config()).expect("settings serialize"),
             facts,
             provenance,
-            payload: bincode::serialize(
-                &self.averaged.as_ref().unwrap_or(&self.online).to_params(),
-            )
-            .expect("weights serialize"),
+            payload: self
+                .averaged
+                .as_ref()
+                .unwrap_or(&self.online)
+                .to_params()
+                .encode(),
         }
     }
 
     fn checkpoint(&self) -> Vec<u8> {
         let cp = DqnCheckpoint {
-            online: self.online.to_params(),
-            target: self.target.to_params(),
-            adam: self.adam.clone(),
+            online: self.online.linear().to_params(),
+            target: self.target.linear().to_params(),
+            adam: self.adam.linear.clone(),
             replay: self.replay.clone(),
             env_steps: self.env_steps,
             updates: self.updates,
@@ -66,7 +80,17 @@ impl Learner for Dqn {
             bincode::serialize_into(&mut bytes, &self.held).expect("decisions serialize");
         }
         if let Some(avg) = &self.averaged {
-            bincode::serialize_into(&mut bytes, &avg.to_params()).expect("average serializes");
+            bincode::serialize_into(&mut bytes, &avg.linear().to_params())
+                .expect("average serializes");
+        }
+        if let Some(adam) = &self.adam.norm {
+            let section = NormSection {
+                online: self.online.norm().to_vec(),
+                target: self.target.norm().to_vec(),
+                averaged: self.averaged.as_ref().map(|a| a.norm().to_vec()),
+                adam: adam.clone(),
+            };
+            bincode::serialize_into(&mut bytes, &section).expect("normalisation serializes");
         }
         bytes
     }
@@ -125,18 +149,39 @@ impl Learner for Dqn {
             "dqn",
             "averaged policy network that decodes (dqn.policy_average)",
         )?;
+        let norm: Option<NormSection> = optional_section(
+            &mut rest,
+            self.config.layer_norm,
+            "dqn",
+            "LayerNorm parameters that decode (dqn.layer_norm)",
+        )?;
+        let averaged = averaged
+            .map(|mlp| match &norm {
+                None => Ok(QNetParams::Plain(mlp)),
+                Some(n) => n
+                    .averaged
+                    .clone()
+                    .map(|norm| QNetParams::Norm(NormMlpParams { mlp, norm }))
+                    .ok_or_else(|| {
+                        RestoreError(
+                            "dqn checkpoint has no LayerNorm parameters of the averaged network"
+                                .into(),
+                        )
+                    }),
+            })
+            .transpose()?;
         let averaged = self.restored_average(averaged)?;
         if !rest.is_empty() {
-            // A prioritized run, one of several environments, of held decisions or of an
-            // averaged policy, restored into settings without.
+            // A prioritized run, one of several environments, of held decisions, of an
+            // averaged policy or of a LayerNorm network, restored into settings without.
             return Err(RestoreError(
-                "dqn checkpoint holds state these settings do not use (prioritized replay, dqn.envs > 1, dqn.decision_interval > 1 or dqn.policy_average)".into(),
+                "dqn checkpoint holds state these settings do not use (prioritized replay, dqn.envs > 1, dqn.decision_interval > 1, dqn.policy_average or dqn.layer_norm)".into(),
             ));
         }
         if self.config.decision_interval > 1 {
             self.check_held(&held)?;
         }
-        self.install(cp, others, priorities)?;
+        self.install(cp, norm, others, priorities)?;
         if self.config.decision_interval > 1 {
             self.held = held;
         }

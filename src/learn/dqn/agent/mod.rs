@@ -7,6 +7,7 @@
 
 use super::head::QHead;
 use super::loss::{td_loss, td_targets};
+use super::net::{QAdam, QGradients, QNet, QSingle, QWorkspace};
 use super::prioritized::{Priorities, PrioritizedConfig};
 use super::replay::{Batch, ReplayBuffer};
 use crate::agents::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
@@ -17,7 +18,7 @@ use crate::agents::{
 use crate::learn::held::{discount_after, GreedyHold, HeldStep};
 use crate::learn::linear::LinearSchedule;
 use crate::learn::nn::adam::{Adam, AdamConfig};
-use crate::learn::nn::mlp::{Gradients, Mlp, MlpParams, SingleWorkspace, Workspace};
+use crate::learn::nn::mlp::{Mlp, MlpParams};
 use crate::scenario::Scenario;
 use crate::sim::Action;
 use faer::Mat;
@@ -79,17 +80,18 @@ impl Prioritized {
 pub struct Dqn {
     config: DqnSettings,
     head: QHead,
-    online: Mlp,
-    target: Mlp,
-    adam: Adam,
+    /// The plain MLP, or the LayerNorm one with `layer_norm` ([`super::net`]).
+    online: QNet,
+    target: QNet,
+    adam: QAdam,
     replay: ReplayBuffer,
     // Buffers allocated once: the hot paths below allocate nothing.
     batch: Batch,
-    online_ws: Workspace,
-    target_ws: Workspace,
-    online_next_ws: Workspace,
-    single_ws: SingleWorkspace,
-    grads: Gradients,
+    online_ws: QWorkspace,
+    target_ws: QWorkspace,
+    online_next_ws: QWorkspace,
+    single_ws: QSingle,
+    grads: QGradients,
     targets: Vec<f32>,
     d_q: Mat<f32>,
     // The dueling head's Q-values and output gradient (unused by the plain head).
@@ -99,7 +101,7 @@ pub struct Dqn {
     d_output: Mat<f32>,
     output_single: Vec<f32>,
     /// The batched forward pass of [`Learner::act_envs`], one column per environment.
-    envs_ws: Workspace,
+    envs_ws: QWorkspace,
     /// Each environment's n-step window, environment 0 first.
     pending: Vec<NStepWindow>,
     /// Each environment's decision in progress (used when `decision_interval` > 1).
@@ -107,7 +109,7 @@ pub struct Dqn {
     /// The greedy decision held between decision steps when playing (selection, replay).
     greedy_held: GreedyHold,
     /// The moving average of the online network that plays greedily (`policy_average`).
-    averaged: Option<Mlp>,
+    averaged: Option<QNet>,
     prioritized: Option<Prioritized>,
     env_steps: u64,
     updates: u64,
@@ -118,25 +120,49 @@ impl Dqn {
     pub fn new(config: DqnConfig, inputs: usize, seed: u64) -> Result<Dqn, DqnConfigError> {
         let config = config.check()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let online = Mlp::new(&config.sizes(inputs), &mut rng).map_err(|e| DqnConfigError {
-            key: "hidden",
-            message: e.to_string(),
-        })?;
+        let online =
+            QNet::new(&config.sizes(inputs), config.layer_norm, &mut rng).map_err(|e| {
+                DqnConfigError {
+                    key: "hidden",
+                    message: e.to_string(),
+                }
+            })?;
         Ok(Dqn::from_network(config, online))
     }
 
-    /// A learner around a given network (its target starts as a copy), for tests and tools.
+    /// A learner around a given plain network (its target starts as a copy), for tests and
+    /// tools; settings with `layer_norm` need [`Dqn::with_q_network`].
     pub fn with_network(config: DqnConfig, online: Mlp) -> Result<Dqn, DqnConfigError> {
-        Ok(Dqn::from_network(config.check()?, online))
+        Dqn::with_q_network(config, QNet::Plain(online))
     }
 
-    fn from_network(config: DqnSettings, online: Mlp) -> Dqn {
+    /// A learner around a given network of the kind the settings name (a warm start's).
+    pub fn with_q_network(config: DqnConfig, online: QNet) -> Result<Dqn, DqnConfigError> {
+        let config = config.check()?;
+        if online.is_layer_norm() != config.layer_norm {
+            return Err(DqnConfigError {
+                key: "layer_norm",
+                message: format!(
+                    "is {} but the network given {} a LayerNorm",
+                    config.layer_norm,
+                    if online.is_layer_norm() {
+                        "has"
+                    } else {
+                        "has no"
+                    }
+                ),
+            });
+        }
+        Ok(Dqn::from_network(config, online))
+    }
+
+    fn from_network(config: DqnSettings, online: QNet) -> Dqn {
         let inputs = online.n_inputs();
         let b = config.batch_size;
         let mut target = online.clone();
         target.copy_from(&online);
         Dqn {
-            adam: Adam::new(
+            adam: QAdam::new(
                 &online,
                 AdamConfig {
                     learning_rate: config.learning_rate,
@@ -145,11 +171,11 @@ impl Dqn {
             ),
             replay: ReplayBuffer::new(config.buffer_capacity, inputs),
             batch: Batch::new(inputs, b),
-            online_ws: Workspace::new(&online, b),
-            target_ws: Workspace::new(&online, b),
-            online_next_ws: Workspace::new(&online, b),
-            single_ws: SingleWorkspace::new(&online),
-            grads: Gradients::new(&online),
+            online_ws: QWorkspace::new(&online, b),
+            target_ws: QWorkspace::new(&online, b),
+            online_next_ws: QWorkspace::new(&online, b),
+            single_ws: QSingle::new(&online),
+            grads: QGradients::new(&online),
             targets: vec![0.0; b],
             d_q: Mat::zeros(Action::COUNT, b),
             q_online: Mat::zeros(Action::COUNT, b),
@@ -157,7 +183,7 @@ impl Dqn {
             q_online_next: Mat::zeros(Action::COUNT, b),
             d_output: Mat::zeros(online.n_outputs(), b),
             output_single: vec![0.0; online.n_outputs()],
-            envs_ws: Workspace::new(&online, config.envs),
+            envs_ws: QWorkspace::new(&online, config.envs),
             head: config.head(),
             pending: vec![NStepWindow::new(config.n_step, inputs); config.envs],
             held: vec![open_decision(inputs); config.envs],
@@ -205,7 +231,7 @@ impl Dqn {
     }
 
     /// The online network.
-    pub fn network(&self) -> &Mlp {
+    pub fn network(&self) -> &QNet {
         &self.online
     }
 
@@ -429,7 +455,7 @@ impl Dqn {
         self.online
             .backward(&mut self.online_ws, d_output, &mut self.grads);
         self.grads.clip_global_norm(self.config.grad_clip_norm);
-        self.adam.config.learning_rate = self.current_learning_rate();
+        self.adam.set_learning_rate(self.current_learning_rate());
         self.adam.step(&mut self.online, &self.grads);
         self.updates += 1;
         if let (Some(tau), Some(avg)) = (self.config.policy_average, &mut self.averaged) {

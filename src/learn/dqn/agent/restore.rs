@@ -2,21 +2,23 @@
 //! for these settings and whole, so a damaged or foreign checkpoint is refused by name
 //! (`docs/reliability.md`) instead of playing on with state it cannot use.
 
-use super::learner::DqnCheckpoint;
+use super::learner::{DqnCheckpoint, NormSection};
 use super::*;
+use crate::learn::dqn::net::{QAdam, QNetParams};
+use crate::learn::nn::norm_mlp::NormMlpParams;
 
 impl Dqn {
     /// The averaged policy network of a checkpoint (`policy_average`), if it holds one: it must
     /// decode and be this run's network.
     pub(super) fn restored_average(
         &self,
-        params: Option<MlpParams>,
-    ) -> Result<Option<Mlp>, RestoreError> {
+        params: Option<QNetParams>,
+    ) -> Result<Option<QNet>, RestoreError> {
         let Some(params) = params else {
             return Ok(None);
         };
         let avg =
-            Mlp::from_params(&params).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+            QNet::from_params(&params).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
         if avg.sizes() != self.online.sizes() {
             return Err(RestoreError(format!(
                 "dqn checkpoint averaged network is {:?}, this run's is {:?}",
@@ -51,6 +53,7 @@ impl Dqn {
     pub(super) fn install(
         &mut self,
         cp: DqnCheckpoint,
+        norm: Option<NormSection>,
         others: Vec<NStepWindow>,
         priorities: Option<Priorities>,
     ) -> Result<(), RestoreError> {
@@ -75,8 +78,34 @@ impl Dqn {
                 )));
             }
         }
-        let online = Mlp::from_params(&cp.online)
-            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        // The linear layers of `cp`, with the LayerNorm section's gains and shifts when the
+        // settings have them (`restore` read that section only then).
+        let (online, target, adam) = match norm {
+            None => (
+                QNetParams::Plain(cp.online),
+                QNetParams::Plain(cp.target),
+                QAdam {
+                    linear: cp.adam,
+                    norm: None,
+                },
+            ),
+            Some(n) => (
+                QNetParams::Norm(NormMlpParams {
+                    mlp: cp.online,
+                    norm: n.online,
+                }),
+                QNetParams::Norm(NormMlpParams {
+                    mlp: cp.target,
+                    norm: n.target,
+                }),
+                QAdam {
+                    linear: cp.adam,
+                    norm: Some(n.adam),
+                },
+            ),
+        };
+        let online =
+            QNet::from_params(&online).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
         if online.sizes() != self.online.sizes() {
             return Err(RestoreError(format!(
                 "dqn checkpoint network is {:?}, this run's is {:?}",
@@ -84,8 +113,8 @@ impl Dqn {
                 self.online.sizes()
             )));
         }
-        let target = Mlp::from_params(&cp.target)
-            .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
+        let target =
+            QNet::from_params(&target).map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
         // The target network is read wherever the online one is (eq. 14's bootstrap): a
         // target of other sizes would panic at the first update instead of being refused here.
         if target.sizes() != self.online.sizes() {
@@ -95,9 +124,7 @@ impl Dqn {
                 self.online.sizes()
             )));
         }
-        cp.adam
-            .check_fits(&online)
-            .and_then(|()| cp.adam.check_state(&self.adam.config))
+        adam.check(&online, &self.adam)
             .map_err(|e| RestoreError(format!("dqn checkpoint: {e}")))?;
         if cp.replay.obs_dim() != self.replay.obs_dim()
             || cp.replay.capacity() != self.replay.capacity()
@@ -108,7 +135,7 @@ impl Dqn {
         }
         self.online = online;
         self.target = target;
-        self.adam = cp.adam;
+        self.adam = adam;
         self.replay = cp.replay;
         self.env_steps = cp.env_steps;
         self.updates = cp.updates;
