@@ -17,7 +17,8 @@ cargo build --release --locked --quiet
 bin=target/release/evasion
 
 eval_json() { # policy scenario -> one JSON line
-  "$bin" eval --policy "$1" --scenario "$2" --episodes "$EPISODES" --seed-base "$SEED_BASE" --json
+  # --any-scenario: a point-mass policy on its robot counterpart is the point of the study.
+  "$bin" eval --policy "$1" --scenario "$2" --any-scenario --episodes "$EPISODES" --seed-base "$SEED_BASE" --json
 }
 
 csv="$out/results.csv"

@@ -102,8 +102,9 @@ class Policy:
     """A saved policy (``policies/*.bin``) played greedily from observations."""
 
     @staticmethod
-    def load(path: str, scenario: str | None = None) -> Policy:
-        """Loads ``path``, checked against ``scenario`` (default: the one it was trained on)."""
+    def load(path: str, scenario: str | None = None, any_scenario: bool = False) -> Policy:
+        """Loads ``path`` (a file, run folder or shipped name), checked against ``scenario``
+        (default: the one it was trained on); another scenario needs ``any_scenario=True``."""
     @overload
     def act(self, obs: npt.NDArray[np.float32]) -> int: ...
     @overload

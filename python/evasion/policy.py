@@ -8,7 +8,7 @@ from . import _core
 
 
 class Policy:
-    """A trained policy (DQN or Q-table) that plays greedily: the Rust CLI's choice.
+    """A trained policy (Q-table, DQN, PQN or distilled) that plays greedily: the Rust CLI's choice.
 
     ``Policy.load("policies/slow-3-dqn.bin").act(obs)`` returns an int for one observation of
     shape ``(size,)`` and an int64 array for a batch ``(batch, size)``. The file is checked against
@@ -21,8 +21,11 @@ class Policy:
         self._inner = inner
 
     @classmethod
-    def load(cls, path: str, scenario: str | None = None) -> "Policy":
-        return cls(_core.Policy.load(str(path), scenario))
+    def load(cls, path: str, scenario: str | None = None, any_scenario: bool = False) -> "Policy":
+        """Loads a policy file, a run folder (its ``policy.bin``) or a shipped policy by name
+        (``"slow-3-dqn"``). On a ``scenario`` other than the one it learned it is refused unless
+        ``any_scenario=True`` (the pursuer count and observation must fit regardless)."""
+        return cls(_core.Policy.load(str(path), scenario, any_scenario))
 
     def act(self, obs):
         return self._inner.act(np.ascontiguousarray(obs, dtype=np.float32))

@@ -7,6 +7,7 @@
 //! methods reach it with `get_mut`, which takes no lock.
 
 use evasion::agents::policy::PolicyFile;
+use evasion::experiment::player::PlayerSource;
 use evasion::experiment::two_sided::TwoSidedGame;
 use evasion::learn::registry::ObservationPolicy;
 use evasion::scenario::{Scenario, BUILTIN};
@@ -448,12 +449,23 @@ struct Policy {
 
 #[pymethods]
 impl Policy {
-    /// Loads `path`, checked against `scenario` (default: the scenario the policy was trained on,
-    /// with its pursuer count).
+    /// Loads `path` (a policy file, a run folder or a shipped policy's name), checked against
+    /// `scenario` (default: the scenario the policy was trained on, with its pursuer count); a
+    /// scenario other than the one it learned is refused unless `any_scenario`.
     #[staticmethod]
-    #[pyo3(signature = (path, scenario=None))]
-    fn load(path: &str, scenario: Option<&str>) -> PyResult<Policy> {
-        let file = PolicyFile::load(Path::new(path)).map_err(value_error)?;
+    #[pyo3(signature = (path, scenario=None, any_scenario=false))]
+    fn load(path: &str, scenario: Option<&str>, any_scenario: bool) -> PyResult<Policy> {
+        let resolved = match PlayerSource::resolve(path).map_err(value_error)? {
+            PlayerSource::Policy(p) => p,
+            PlayerSource::Baseline(kind) => {
+                return Err(value_error(format!(
+                    "`{}` is a baseline, not a policy file",
+                    kind.as_str()
+                )))
+            }
+        };
+        let path = &resolved.display().to_string();
+        let file = PolicyFile::load(&resolved).map_err(value_error)?;
         let s = match scenario {
             Some(name) => load_scenario(name, None, false)?,
             None => load_scenario(
@@ -463,6 +475,11 @@ impl Policy {
             )?,
         };
         let player = ObservationPolicy::new(&file, &s, path).map_err(value_error)?;
+        if !any_scenario {
+            file.check_trained_on(&s, path).map_err(|e| {
+                value_error(format!("{e}; any_scenario=True plays it there anyway"))
+            })?;
+        }
         Ok(Policy {
             player: Mutex::new(player),
             learner: file.learner.as_str(),

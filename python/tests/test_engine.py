@@ -131,3 +131,12 @@ def test_a_policy_refuses_an_observation_with_nan():
     batch[1, 2] = np.inf
     with pytest.raises(ValueError, match="observation 1 entry 2 is inf"):
         p.act(batch)
+
+
+def test_a_policy_on_a_scenario_it_did_not_learn_needs_any_scenario():
+    with pytest.raises(ValueError, match=r"learned scenario `fast-3`, not `slow-3` \(regime fast vs slow\); any_scenario=True plays it there anyway"):
+        evasion.Policy.load("fast-3-dqn", scenario="slow-3")
+    p = evasion.Policy.load("fast-3-dqn", scenario="slow-3", any_scenario=True)
+    assert p.scenario == "slow-3" and p.learner == "dqn"
+    # A shipped policy by name, from any directory, on the scenario it learned.
+    assert evasion.Policy.load("slow-3-pqn").scenario == "slow-3"

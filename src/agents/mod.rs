@@ -1,10 +1,12 @@
 //! Evaders: the `Agent`/`Learner` traits, playing one episode, the hand-written baselines, the
-//! planner that gives the ceiling, and the policy file every trained evader is saved as.
+//! planner that gives the ceiling, the policy file every trained evader is saved as, and the
+//! shipped policies by name.
 
 pub mod baselines;
 pub mod episode;
 pub mod planner;
 pub mod policy;
+pub mod shipped;
 mod traits;
 
 pub use baselines::BaselineKind;

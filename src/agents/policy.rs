@@ -55,6 +55,14 @@ pub enum PolicyError {
         policy: String,
         expected: String,
     },
+    #[error("policy {path} learned scenario `{trained}`, not `{here}`{differences}")]
+    OtherScenario {
+        path: String,
+        trained: String,
+        here: String,
+        /// What differs between the two games, as ` (regime fast vs slow, ..)`, or empty.
+        differences: String,
+    },
     #[error("policy {path} was written by learner `{found}`, expected `{expected}`")]
     WrongLearner {
         path: String,
@@ -119,7 +127,8 @@ impl TryFrom<String> for LearnerKind {
 /// The facts about a scenario that a trained policy depends on.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ScenarioFacts {
-    /// The scenario it was trained on (informational; not checked).
+    /// The name of the scenario it was trained on (`NAME@nN` with a pursuer count other than the
+    /// scenario's own): [`PolicyFile::check_trained_on`] refuses another one unless asked.
     pub scenario: String,
     pub observation_layout: ObservationLayout,
     pub time_aware: bool,
@@ -291,6 +300,24 @@ impl PolicyFile {
         PolicyFile::from_bytes(&bytes, &path.display().to_string())
     }
 
+    /// Fails unless `s` is the scenario this policy learned (the same name), so that a policy for
+    /// another regime, pursuer law or world is not played silently; the error names both and what
+    /// differs between them. The facts a policy cannot act without are checked apart, always
+    /// ([`ScenarioFacts::check`]).
+    pub fn check_trained_on(&self, s: &Scenario, origin: &str) -> Result<(), PolicyError> {
+        if self.facts.scenario == s.name {
+            return Ok(());
+        }
+        Err(PolicyError::OtherScenario {
+            path: origin.to_string(),
+            trained: self.facts.scenario.clone(),
+            here: s.name.clone(),
+            differences: Scenario::load_named(&self.facts.scenario)
+                .map(|trained| game_differences(&trained, s))
+                .unwrap_or_default(),
+        })
+    }
+
     /// Fails unless this file was written by `learner`.
     pub fn expect_learner(&self, learner: LearnerKind, origin: &str) -> Result<(), PolicyError> {
         if self.learner == learner {
@@ -302,6 +329,47 @@ impl PolicyFile {
                 expected: learner.as_str().to_string(),
             })
         }
+    }
+}
+
+/// What sets two games apart, as ` (regime fast vs slow, pursuer law ..)`, or empty.
+fn game_differences(trained: &Scenario, here: &Scenario) -> String {
+    let fields = [
+        (
+            "regime",
+            trained.regime.as_str().to_string(),
+            here.regime.as_str().to_string(),
+        ),
+        (
+            "pursuer law",
+            trained.strategy.as_str().to_string(),
+            here.strategy.as_str().to_string(),
+        ),
+        (
+            "pursuers",
+            trained.pursuers.to_string(),
+            here.pursuers.to_string(),
+        ),
+        (
+            "dynamics",
+            trained.physics.dynamics.as_str().to_string(),
+            here.physics.dynamics.as_str().to_string(),
+        ),
+        (
+            "time step",
+            format!("{} s", trained.time.dt),
+            format!("{} s", here.time.dt),
+        ),
+    ];
+    let differing: Vec<String> = fields
+        .iter()
+        .filter(|(_, a, b)| a != b)
+        .map(|(field, a, b)| format!("{field} {a} vs {b}"))
+        .collect();
+    if differing.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", differing.join(", "))
     }
 }
 
@@ -349,6 +417,23 @@ mod tests {
             PolicyFile::from_bytes(b"name,value\n", "x"),
             Err(PolicyError::NotAPolicy(_))
         ));
+    }
+
+    #[test]
+    fn another_scenario_is_refused_naming_both_and_what_differs() {
+        let p = sample();
+        let fast = Scenario::load("fast-3").unwrap();
+        let err = p.check_trained_on(&fast, "p.bin").unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "policy p.bin learned scenario `slow-3`, not `fast-3` (regime slow vs fast)"
+        );
+        let robot = Scenario::load("robot-slow-3").unwrap();
+        let err = p.check_trained_on(&robot, "p.bin").unwrap_err().to_string();
+        assert!(err.contains("dynamics point-mass vs "), "{err}");
+        assert!(p
+            .check_trained_on(&Scenario::load("slow-3").unwrap(), "p.bin")
+            .is_ok());
     }
 
     #[test]

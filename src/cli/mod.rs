@@ -9,8 +9,8 @@ use crate::agents::BaselineKind;
 use crate::dashboard::WatchRequest;
 use crate::experiment::calibrate;
 use crate::experiment::{
-    self, compare::AgentSpec, eval::EvalAgent, progress, run, CompareOutcome, CompareSpec,
-    EvalSettings, RunOutcome, RunRequest,
+    self, compare::AgentSpec, progress, run, CompareOutcome, CompareSpec, EvalSettings, RunOutcome,
+    RunRequest,
 };
 use crate::learn::presets::{DiscretizerKind, LearnerKind, Preset};
 use crate::scenario::{builtin_names, Scenario};
@@ -132,12 +132,17 @@ pub struct TrainArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
-    /// A policy file, or a baseline: random, straight, flee, planner.
-    #[arg(long, value_name = "FILE|random|straight|flee|planner")]
+    /// A policy file, a run folder (its policy.bin), a shipped policy by name (slow-3-dqn), or a
+    /// baseline: random, straight, flee, planner.
+    #[arg(long, value_name = "FILE|DIR|NAME|random|straight|flee|planner")]
     pub policy: String,
-    /// Built-in scenario name or path to a .toml file.
+    /// Built-in scenario name or path to a .toml file [default: the scenario a policy learned;
+    /// slow-3 for a baseline].
     #[arg(long)]
-    pub scenario: String,
+    pub scenario: Option<String>,
+    /// Play a policy on a scenario other than the one it learned (refused otherwise).
+    #[arg(long)]
+    pub any_scenario: bool,
     /// Override the number of pursuers.
     #[arg(long)]
     pub pursuers: Option<usize>,
@@ -329,15 +334,20 @@ fn train(args: TrainArgs) -> Result<()> {
 }
 
 fn eval(args: EvalArgs) -> Result<()> {
-    let scenario = Scenario::load_with_pursuers(&args.scenario, args.pursuers)?;
+    let (player, scenario) = experiment::player::resolve(&experiment::player::PlayRequest {
+        player: args.policy.clone(),
+        scenario: args.scenario.clone(),
+        pursuers: args.pursuers,
+        any_scenario: args.any_scenario,
+    })?;
     let settings = EvalSettings {
         episodes: args.episodes,
         seed_base: args.seed_base,
         record: args.record,
         record_mcap: args.record_mcap,
     };
-    let summary = experiment::eval::evaluate(&EvalAgent::parse(&args.policy), &scenario, &settings)
-        .map_err(flag_named)?;
+    let summary =
+        experiment::eval::evaluate_player(&player, &scenario, &settings).map_err(flag_named)?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
@@ -523,9 +533,13 @@ pub struct WatchArgs {
     /// Run seed of both learners; with --policy, the base of the held-out episode seeds.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Replay this policy file, or a baseline evader (random, straight, flee, planner), instead of training.
+    /// Replay this policy file, run folder, shipped policy (slow-3-dqn), or a baseline evader
+    /// (random, straight, flee, planner), instead of training.
     #[arg(long)]
     pub policy: Option<String>,
+    /// Replay a policy on a scenario other than the one it learned (refused otherwise).
+    #[arg(long, requires = "policy")]
+    pub any_scenario: bool,
     /// Draw at wall-clock speed, one simulated second per second (`+`/`-` leave it).
     #[arg(long)]
     pub realtime: bool,
@@ -587,6 +601,7 @@ fn watch(args: WatchArgs) -> Result<()> {
         pursuers: args.pursuers,
         seed: args.seed,
         policy: args.policy,
+        any_scenario: args.any_scenario,
         realtime: args.realtime,
     })
 }

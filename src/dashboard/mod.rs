@@ -275,6 +275,8 @@ pub struct WatchRequest {
     pub seed: u64,
     /// A policy file or a baseline's name to replay instead of training.
     pub policy: Option<String>,
+    /// Replay a policy on a scenario other than the one it learned.
+    pub any_scenario: bool,
     /// Draw at wall-clock speed: one simulated second per second.
     pub realtime: bool,
 }
@@ -284,11 +286,9 @@ pub struct WatchRequest {
 /// Inputs (scenario, policy file) are checked first, so a bad one is reported as such even
 /// without a terminal; the dashboard itself then refuses to start without one.
 pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
-    use crate::agents::policy::PolicyFile;
-    use crate::agents::BaselineKind;
     use crate::learn::presets::LearnerKind;
     use crate::learn::presets::{DiscretizerKind, LearnerConfig};
-    use crate::learn::registry::{agent_from_policy, build_learner, PlayerName};
+    use crate::learn::registry::build_learner;
     use crate::scenario::DEFAULT_SCENARIO;
     use anyhow::Context;
 
@@ -325,34 +325,14 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
         };
         return run_training(options, learners);
     };
-    let path = match PlayerName::parse(policy) {
-        PlayerName::Baseline(kind) => {
-            let scenario = load(request.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO))?;
-            return run_replay(
-                &scenario,
-                policy,
-                kind.build(&scenario),
-                request.seed,
-                request.realtime,
-            );
-        }
-        PlayerName::Policy(path) => path,
-    };
-    // A policy file is read once: its scenario is the default one to replay it on.
-    let file = PolicyFile::load(&path).with_context(|| {
-        format!(
-            "--policy is neither a policy file nor a baseline ({})",
-            BaselineKind::names()
-        )
-    })?;
-    let name = request
-        .scenario
-        .clone()
-        .unwrap_or_else(|| file.facts.scenario.clone());
-    let scenario = load(&name)?;
-    let agent = agent_from_policy(&file, &scenario, policy)?;
-    let label = path
-        .file_name()
-        .map_or(policy.clone(), |f| f.to_string_lossy().into_owned());
+    let (player, scenario) =
+        crate::experiment::player::resolve(&crate::experiment::player::PlayRequest {
+            player: policy.clone(),
+            scenario: request.scenario.clone(),
+            pursuers: request.pursuers,
+            any_scenario: request.any_scenario,
+        })?;
+    let agent = player.agent(&scenario)?;
+    let label = player.label();
     run_replay(&scenario, &label, agent, request.seed, request.realtime)
 }

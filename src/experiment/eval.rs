@@ -358,6 +358,21 @@ pub fn evaluate_baseline(
     evaluate_with(&make, kind.as_str(), scenario, settings)
 }
 
+/// Evaluates a resolved player ([`crate::experiment::player::resolve`]) on its scenario.
+pub fn evaluate_player(
+    player: &crate::experiment::player::Player,
+    scenario: &Scenario,
+    settings: &EvalSettings,
+) -> Result<EvalSummary, ExperimentError> {
+    use crate::experiment::player::Player;
+    match player {
+        Player::Baseline(kind) => evaluate_baseline(*kind, scenario, settings),
+        Player::Policy { file, path } => {
+            evaluate_policy(file, &path.display().to_string(), scenario, settings)
+        }
+    }
+}
+
 /// Evaluates either kind of [`EvalAgent`].
 pub fn evaluate(
     agent: &EvalAgent,

@@ -9,6 +9,7 @@ pub mod compare;
 pub mod eval;
 pub mod lock;
 pub mod planner_budget;
+pub mod player;
 pub mod progress;
 pub mod rollout;
 pub mod run;
@@ -63,6 +64,8 @@ pub enum ExperimentError {
     InitMissing(String),
     #[error("{0} is not a run folder (it has no config.toml)")]
     NotARun(String),
+    #[error("run folder {0} does not exist")]
+    NoSuchRun(String),
     #[error("{dir} is being trained by another process ({holder}); wait for it to end or stop it")]
     Busy { dir: String, holder: String },
     #[error("{0} already holds this run; continue it with `evasion train --resume {0}`")]

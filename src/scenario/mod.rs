@@ -131,6 +131,17 @@ impl Scenario {
         Err(ScenarioError::Unknown(name_or_path.to_string()))
     }
 
+    /// The scenario a policy or run recorded by its name: a built-in one, `NAME@nN` for one with
+    /// N pursuers (as [`Scenario::with_pursuers`] names it), or a TOML file by path.
+    pub fn load_named(name: &str) -> Result<Scenario, ScenarioError> {
+        if let Some((base, n)) = name.rsplit_once("@n") {
+            if let (true, Ok(n)) = (BUILTIN.iter().any(|(b, _)| *b == base), n.parse()) {
+                return Scenario::load(base)?.with_pursuers(n);
+            }
+        }
+        Scenario::load(name)
+    }
+
     /// A built-in scenario by name or a TOML file by path, with an optional pursuer count.
     pub fn load_with_pursuers(
         name_or_path: &str,

@@ -471,7 +471,7 @@ fn bad_input_gets_a_one_line_error_and_overwrites_nothing() {
     let err = one_line_error(&evasion_in(cwd, &["train", "--resume", "empty"]));
     assert!(err.contains("not a run folder"), "{err}");
     let err = one_line_error(&evasion_in(cwd, &["train", "--resume", "missing"]));
-    assert!(err.contains("not a run folder"), "{err}");
+    assert_eq!(err, "error: run folder missing does not exist");
     assert!(snapshot(&cwd.join("empty")).is_empty() && !cwd.join("missing").exists());
 
     // --out onto a run: the same run points to --resume, a different one is refused.

@@ -16,6 +16,7 @@ mod dqn;
 mod dqn_alloc;
 mod experiment_cli;
 mod experiment_resume;
+mod first_hour;
 mod full_disk;
 mod fuzz;
 mod mcap_cdr;

@@ -134,6 +134,9 @@ impl RunConfig {
     /// Reads the `config.toml` of run folder `dir`.
     pub fn load(dir: &Path) -> Result<RunConfig, ExperimentError> {
         let path = dir.join(CONFIG_FILE);
+        if !dir.exists() {
+            return Err(ExperimentError::NoSuchRun(dir.display().to_string()));
+        }
         if !path.is_file() {
             return Err(ExperimentError::NotARun(dir.display().to_string()));
         }

@@ -1,0 +1,186 @@
+//! What a researcher meets in a first hour (issue 43): a policy plays the scenario it learned and
+//! refuses another unless asked, shipped policies resolve by name from any directory, `info`
+//! says what a file holds, and natural mistakes get errors that say what to do.
+
+use crate::support::cli::{evasion_in, ok};
+use std::fs;
+use std::path::Path;
+use std::process::Output;
+
+/// The single line of a failed command's stderr.
+fn one_line_error(out: &Output) -> String {
+    assert!(!out.status.success(), "command should have failed");
+    let err = String::from_utf8_lossy(&out.stderr).trim().to_string();
+    assert_eq!(err.lines().count(), 1, "not one line: {err}");
+    assert!(err.starts_with("error: "), "{err}");
+    err
+}
+
+fn shipped(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("policies")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+#[test]
+fn a_policy_for_another_scenario_is_refused_unless_asked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fast = shipped("fast-3-dqn.bin");
+    let args = [
+        "eval",
+        "--policy",
+        &fast,
+        "--scenario",
+        "slow-3",
+        "--episodes",
+        "2",
+    ];
+    let err = one_line_error(&evasion_in(tmp.path(), &args));
+    assert_eq!(
+        err,
+        format!(
+            "error: policy {fast} learned scenario `fast-3`, not `slow-3` (regime fast vs slow); \
+             --any-scenario plays it there anyway"
+        )
+    );
+    let anyway = ok(&evasion_in(
+        tmp.path(),
+        &[&args[..], &["--any-scenario"]].concat(),
+    ));
+    assert!(
+        anyway.starts_with("dqn on slow-3: 2 held-out episodes"),
+        "{anyway}"
+    );
+    // The robot world is another scenario too: the transfer study asks for it.
+    let err = one_line_error(&evasion_in(
+        tmp.path(),
+        &[
+            "eval",
+            "--policy",
+            &shipped("slow-3-dqn.bin"),
+            "--scenario",
+            "robot-slow-3",
+        ],
+    ));
+    assert!(err.contains("(dynamics point-mass vs diff-drive)"), "{err}");
+    let study =
+        fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("data/study/transfer.sh"))
+            .unwrap();
+    assert!(
+        study.contains("--any-scenario"),
+        "the transfer study plays policies on robots"
+    );
+}
+
+#[test]
+fn a_shipped_policy_plays_by_name_on_its_own_scenario_from_an_empty_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = ok(&evasion_in(
+        tmp.path(),
+        &[
+            "eval",
+            "--policy",
+            "slow-3-dqn",
+            "--episodes",
+            "20",
+            "--json",
+        ],
+    ));
+    let summary: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(summary["scenario"], "slow-3");
+    assert_eq!(summary["agent"], "dqn");
+    assert_eq!(summary["episodes"], 20);
+    // The same numbers as the file played by its path on the scenario named.
+    let by_path = ok(&evasion_in(
+        tmp.path(),
+        &[
+            "eval",
+            "--policy",
+            &shipped("slow-3-dqn.bin"),
+            "--scenario",
+            "slow-3",
+            "--episodes",
+            "20",
+            "--json",
+        ],
+    ));
+    assert_eq!(out, by_path);
+    assert_eq!(
+        fs::read_dir(tmp.path()).unwrap().count(),
+        0,
+        "eval wrote nothing"
+    );
+}
+
+#[test]
+fn the_policies_folder_can_be_named_by_the_environment() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mine = tmp.path().join("mine");
+    fs::create_dir(&mine).unwrap();
+    fs::copy(shipped("fast-3-pqn.bin"), mine.join("my-fast.bin")).unwrap();
+    let out = std::process::Command::new(crate::support::cli::BIN)
+        .current_dir(tmp.path())
+        .env("EVASION_POLICIES", &mine)
+        .args(["eval", "--policy", "my-fast", "--episodes", "2"])
+        .output()
+        .unwrap();
+    assert!(ok(&out).starts_with("pqn on fast-3: 2 held-out episodes"));
+}
+
+#[test]
+fn mistaken_policy_arguments_say_what_they_are_and_what_reads_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cwd = tmp.path();
+    let err = one_line_error(&evasion_in(cwd, &["eval", "--policy", "flees"]));
+    assert!(
+        err.starts_with("error: `flees` is neither a policy file, a run folder, a baseline (random, straight, flee, planner) nor a shipped policy (fast-3-distilled,"),
+        "{err}"
+    );
+    // A run folder stands for its policy.bin.
+    let run = cwd.join("run");
+    let train = [
+        "train",
+        "--scenario",
+        "slow-3",
+        "--agent",
+        "qtable",
+        "--seed",
+        "1",
+        "--steps",
+        "2000",
+        "--checkpoint-every",
+        "500",
+        "--out",
+        "run",
+        "--quiet",
+    ];
+    assert!(evasion_in(cwd, &train).status.success());
+    let by_folder = ok(&evasion_in(
+        cwd,
+        &["eval", "--policy", "run", "--episodes", "2"],
+    ));
+    let by_file = ok(&evasion_in(
+        cwd,
+        &["eval", "--policy", "run/policy.bin", "--episodes", "2"],
+    ));
+    assert_eq!(by_folder, by_file);
+    // Its checkpoint is not a policy: the error names the command that reads it.
+    assert!(run.join("checkpoint.bin").is_file());
+    let err = one_line_error(&evasion_in(
+        cwd,
+        &["eval", "--policy", "run/checkpoint.bin"],
+    ));
+    assert_eq!(
+        err,
+        "error: run/checkpoint.bin is a training checkpoint, not a policy: `evasion train --resume run` reads it, and writes the run's policy as run/policy.bin"
+    );
+    // A run folder without its policy yet.
+    fs::remove_file(run.join("policy.bin")).unwrap();
+    let err = one_line_error(&evasion_in(cwd, &["eval", "--policy", "run"]));
+    assert!(
+        err.contains("run is a run folder without a policy.bin yet"),
+        "{err}"
+    );
+}
