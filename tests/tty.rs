@@ -39,7 +39,7 @@ fn bad_watch_input_is_named_before_the_terminal_check() {
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(
-        stderr.contains("missing.bin") && stderr.contains("neither a policy file nor a baseline"),
+        stderr.contains(&format!("policy file {} does not exist", missing.display())),
         "{stderr}"
     );
     let out = Command::new(BIN)
@@ -298,5 +298,71 @@ fn a_panicking_worker_thread_restores_the_terminal_and_prints_the_error() {
     assert!(
         screen.contains("error: the dqn training thread panicked: injected fault"),
         "screen:\n{screen}"
+    );
+}
+
+/// `s` from a folder that holds a `policies/` (as the repository root does) saves beside the
+/// runs, says where on screen, and leaves `policies/` as it was.
+#[test]
+fn the_save_key_leaves_the_shipped_policies_alone() {
+    let Some(tmux) = Tmux::start("save") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let policies = dir.path().join("policies");
+    std::fs::create_dir(&policies).unwrap();
+    std::fs::write(policies.join("slow-3-dqn.bin"), b"shipped").unwrap();
+    launch_training(&tmux, dir.path(), "");
+    tmux.keys(&["s"]);
+    tmux.wait_for(
+        &["saved data/runs/dashboard/dashboard-slow-3-qtable-1.bin"],
+        Duration::from_secs(60),
+    );
+    tmux.keys(&["q"]);
+    assert_clean_exit(&tmux);
+    let entries: Vec<_> = std::fs::read_dir(&policies).unwrap().collect();
+    assert_eq!(entries.len(), 1, "policies/ holds only what it held");
+    assert_eq!(
+        std::fs::read(policies.join("slow-3-dqn.bin")).unwrap(),
+        b"shipped"
+    );
+    for name in ["qtable", "dqn", "pqn"] {
+        let saved = dir
+            .path()
+            .join(format!("data/runs/dashboard/dashboard-slow-3-{name}-1.bin"));
+        assert!(saved.is_file(), "{} is missing", saved.display());
+    }
+}
+
+/// `eval` shows its episodes on a terminal (the planner's take seconds each) and nothing on a
+/// pipe.
+#[test]
+fn eval_shows_a_bar_on_a_terminal_and_stays_quiet_on_a_pipe() {
+    let piped = Command::new(BIN)
+        .args(["eval", "--policy", "flee", "--episodes", "3"])
+        .output()
+        .unwrap();
+    assert!(piped.status.success());
+    assert!(
+        piped.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&piped.stderr)
+    );
+    let Some(tmux) = Tmux::start("eval-bar") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    tmux.launch(
+        dir.path(),
+        &format!("{BIN} eval --policy planner --episodes 6"),
+    );
+    tmux.wait_for(
+        &["planner on slow-3 [", "/6 episodes, ", "episodes/s, ETA"],
+        Duration::from_secs(120),
+    );
+    let screen = tmux.wait_for(&["EXIT=0"], Duration::from_secs(600));
+    assert!(
+        screen.contains("planner on slow-3: 6 held-out episodes"),
+        "{screen}"
     );
 }

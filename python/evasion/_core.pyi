@@ -105,6 +105,8 @@ class Policy:
     def load(path: str, scenario: str | None = None, any_scenario: bool = False) -> Policy:
         """Loads ``path`` (a file, run folder or shipped name), checked against ``scenario``
         (default: the one it was trained on); another scenario needs ``any_scenario=True``."""
+    def __repr__(self) -> str:
+        """What the file holds, as ``evasion info`` prints it."""
     @overload
     def act(self, obs: npt.NDArray[np.float32]) -> int: ...
     @overload

@@ -27,6 +27,11 @@ class Policy:
         ``any_scenario=True`` (the pursuer count and observation must fit regardless)."""
         return cls(_core.Policy.load(str(path), scenario, any_scenario))
 
+    def __repr__(self) -> str:
+        """What the file holds (learner, scenario, network, settings, provenance, recorded
+        evaluations), as ``evasion info`` prints it."""
+        return repr(self._inner)
+
     def act(self, obs):
         return self._inner.act(np.ascontiguousarray(obs, dtype=np.float32))
 

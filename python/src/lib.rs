@@ -7,6 +7,7 @@
 //! methods reach it with `get_mut`, which takes no lock.
 
 use evasion::agents::policy::PolicyFile;
+use evasion::experiment::info::describe_policy;
 use evasion::experiment::player::PlayerSource;
 use evasion::experiment::two_sided::TwoSidedGame;
 use evasion::learn::registry::ObservationPolicy;
@@ -19,7 +20,6 @@ use numpy::{
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use std::path::Path;
 use std::sync::Mutex;
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
@@ -443,6 +443,8 @@ impl Batch {
 #[pyclass(module = "evasion._core")]
 struct Policy {
     player: Mutex<ObservationPolicy>,
+    /// What `evasion info` prints of the file: its repr.
+    description: String,
     learner: &'static str,
     scenario: String,
 }
@@ -481,6 +483,7 @@ impl Policy {
             })?;
         }
         Ok(Policy {
+            description: describe_policy(&file, &resolved),
             player: Mutex::new(player),
             learner: file.learner.as_str(),
             scenario: s.name.clone(),
@@ -517,6 +520,11 @@ impl Policy {
                 "observations must have shape ({size},) or (batch, {size}), got {shape:?}"
             ))),
         }
+    }
+
+    /// What the file holds, as `evasion info` prints it.
+    fn __repr__(&self) -> String {
+        self.description.trim_end().to_string()
     }
 
     /// Env steps each decision holds its action for: ask at steps 0, k, 2k, .. of an episode

@@ -140,3 +140,11 @@ def test_a_policy_on_a_scenario_it_did_not_learn_needs_any_scenario():
     assert p.scenario == "slow-3" and p.learner == "dqn"
     # A shipped policy by name, from any directory, on the scenario it learned.
     assert evasion.Policy.load("slow-3-pqn").scenario == "slow-3"
+
+
+def test_a_policy_reads_as_evasion_info_prints_it(evasion_bin):
+    text = repr(evasion.Policy.load("slow-3-pqn"))
+    info = subprocess.run([evasion_bin, "info", "slow-3-pqn"], check=True, capture_output=True, text=True).stdout
+    assert text == info.rstrip()
+    assert "a pqn policy" in text and "hidden layers 256-256, LayerNorm" in text
+    assert "success 0.900 [0.880, 0.917] on 1000 held-out episodes of slow-3" in text

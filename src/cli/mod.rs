@@ -72,6 +72,13 @@ pub enum Command {
     },
     /// List the built-in scenarios.
     Scenarios,
+    /// What a policy file (or shipped policy by name), checkpoint or run folder holds: learner,
+    /// scenario, network, settings, provenance, recorded evaluations.
+    Info {
+        /// A policy file, a shipped policy's name (slow-3-dqn), a checkpoint.bin or a run folder.
+        #[arg(value_name = "FILE|NAME|DIR")]
+        target: String,
+    },
     /// Train one learner on one scenario from one seed, in a run folder (or continue one).
     Train(TrainArgs),
     /// Play a policy (or a baseline) greedily on held-out episodes and report its success rate.
@@ -345,6 +352,7 @@ fn eval(args: EvalArgs) -> Result<()> {
         seed_base: args.seed_base,
         record: args.record,
         record_mcap: args.record_mcap,
+        progress: true,
     };
     let summary =
         experiment::eval::evaluate_player(&player, &scenario, &settings).map_err(flag_named)?;
@@ -540,6 +548,9 @@ pub struct WatchArgs {
     /// Replay a policy on a scenario other than the one it learned (refused otherwise).
     #[arg(long, requires = "policy")]
     pub any_scenario: bool,
+    /// Where `s` (policies) and `m` (the episode on screen) save [default: data/runs/dashboard].
+    #[arg(long, value_name = "DIR")]
+    pub save_dir: Option<PathBuf>,
     /// Draw at wall-clock speed, one simulated second per second (`+`/`-` leave it).
     #[arg(long)]
     pub realtime: bool,
@@ -553,6 +564,10 @@ pub fn run(cli: Cli) -> Result<()> {
         Some(Command::Eval(args)) => eval(args),
         Some(Command::Compare(args)) => compare(args),
         Some(Command::PlannerBudget(args)) => planning::planner_budget(args),
+        Some(Command::Info { target }) => {
+            print!("{}", experiment::info::describe(&target)?);
+            Ok(())
+        }
         Some(Command::Scenarios) => {
             for name in builtin_names() {
                 let s = Scenario::load(name)?;
@@ -587,7 +602,7 @@ pub fn run(cli: Cli) -> Result<()> {
         }) => {
             print!(
                 "{}",
-                calibrate::report(&scenarios, pursuers, episodes).map_err(flag_named)?
+                calibrate::report(&scenarios, pursuers, episodes, true).map_err(flag_named)?
             );
             Ok(())
         }
@@ -602,6 +617,7 @@ fn watch(args: WatchArgs) -> Result<()> {
         seed: args.seed,
         policy: args.policy,
         any_scenario: args.any_scenario,
+        save_dir: args.save_dir,
         realtime: args.realtime,
     })
 }

@@ -11,6 +11,10 @@ use crate::scenario::Phase;
 use crate::scenario::{Regime, Scenario, StrategyKind};
 use crate::sim::Outcome;
 use crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
+
+/// Where `s` and `m` save unless `watch --save-dir` names another folder: beside the runs
+/// `evasion train` makes, never into the shipped `policies/`.
+pub const DEFAULT_SAVE_DIR: &str = "data/runs/dashboard";
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::TryRecvError;
@@ -237,6 +241,9 @@ pub struct App {
     pub status: Option<Status>,
     /// Where `s` writes the policies and `m` the episode on screen.
     pub save_dir: PathBuf,
+    /// The number in the names of the last `s` (0 before the first): each save takes a number no
+    /// file in `save_dir` has, so it never replaces an earlier one.
+    save_number: u64,
     /// The game, for `m`'s recordings (absent in tests that draw without one).
     scenario: Option<crate::scenario::Scenario>,
     saves_outstanding: Vec<SaveResult>,
@@ -276,7 +283,8 @@ impl App {
             realtime: false,
             tick_rate: 30.0,
             status: None,
-            save_dir: PathBuf::from("policies"),
+            save_dir: PathBuf::from(DEFAULT_SAVE_DIR),
+            save_number: 0,
             scenario: None,
             saves_outstanding: Vec::new(),
             saves_expected: 0,
@@ -332,8 +340,13 @@ impl App {
         self.learners.get(self.drawn)
     }
 
-    /// Where `s` saves learner `name`'s policy: `<save_dir>/dashboard-<scenario>-<name>.bin`.
+    /// Where the last `s` saved learner `name`'s policy:
+    /// `<save_dir>/dashboard-<scenario>-<name>-<number>.bin`.
     pub fn save_path(&self, name: &str) -> PathBuf {
+        self.numbered_save_path(name, self.save_number)
+    }
+
+    fn numbered_save_path(&self, name: &str, number: u64) -> PathBuf {
         // A scenario name could come from a user's file; keep the file name tame.
         let scenario: String = self
             .info
@@ -348,7 +361,7 @@ impl App {
             })
             .collect();
         self.save_dir
-            .join(format!("dashboard-{scenario}-{name}.bin"))
+            .join(format!("dashboard-{scenario}-{name}-{number}.bin"))
     }
 
     // ---- events ----
@@ -427,6 +440,15 @@ impl App {
         }
         self.saves_outstanding.clear();
         self.saves_expected = self.trainers.len();
+        // The first number above the last one that no learner's file has yet.
+        let names: Vec<String> = self.trainers.iter().map(|t| t.name.clone()).collect();
+        self.save_number = (self.save_number + 1..)
+            .find(|&n| {
+                names
+                    .iter()
+                    .all(|name| !self.numbered_save_path(name, n).exists())
+            })
+            .expect("some number is free");
         for t in &self.trainers {
             let path = self.save_path(&t.name);
             t.send(Control::Save(path));
@@ -646,11 +668,13 @@ impl App {
 
     /// Where `m` writes the episode on screen:
     /// `<save_dir>/dashboard-<scenario>-<source>-ep<index>.mcap`.
+    /// (`-2`, `-3`, .. before `.mcap` when that file exists: a recording is never replaced).
     pub fn episode_mcap_path(&self, source: &str, index: u64) -> PathBuf {
-        self.save_dir.join(format!(
-            "dashboard-{}-{source}-ep{index}.mcap",
-            self.info.name
-        ))
+        let stem = format!("dashboard-{}-{source}-ep{index}", self.info.name);
+        std::iter::once(self.save_dir.join(format!("{stem}.mcap")))
+            .chain((2..).map(|n| self.save_dir.join(format!("{stem}-{n}.mcap"))))
+            .find(|p| !p.exists())
+            .expect("some name is free")
     }
 
     /// Writes the episode being drawn, whole, as a ROS 2 bag (MCAP) beside the saved policies.

@@ -232,11 +232,12 @@ pub fn run_replay(
     agent: Box<dyn Agent>,
     seed_base: u64,
     realtime: bool,
+    save_dir: &Path,
 ) -> anyhow::Result<()> {
     ensure_terminal()?;
     leave_worker_panics_to_the_ui();
     let mut app = App::replay(ScenarioInfo::from(scenario), label)
-        .with_save_dir(Path::new("policies"))
+        .with_save_dir(save_dir)
         .with_scenario(scenario)
         .with_realtime(realtime);
     app.attach_replay(spawn_replay(label.to_string(), scenario, agent, seed_base)?);
@@ -277,6 +278,8 @@ pub struct WatchRequest {
     pub policy: Option<String>,
     /// Replay a policy on a scenario other than the one it learned.
     pub any_scenario: bool,
+    /// Where `s` and `m` save (default [`app::DEFAULT_SAVE_DIR`]).
+    pub save_dir: Option<PathBuf>,
     /// Draw at wall-clock speed: one simulated second per second.
     pub realtime: bool,
 }
@@ -293,6 +296,10 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
     use anyhow::Context;
 
     let load = |name: &str| Scenario::load_with_pursuers(name, request.pursuers);
+    let save_dir = request
+        .save_dir
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(app::DEFAULT_SAVE_DIR));
     let Some(policy) = &request.policy else {
         let name = request.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO);
         let scenario = load(name)?;
@@ -318,7 +325,7 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
         let options = TrainingOptions {
             scenario,
             seed: request.seed,
-            save_dir: PathBuf::from("policies"),
+            save_dir: save_dir.clone(),
             command,
             worker: WorkerSettings::default(),
             realtime: request.realtime,
@@ -334,5 +341,12 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
         })?;
     let agent = player.agent(&scenario)?;
     let label = player.label();
-    run_replay(&scenario, &label, agent, request.seed, request.realtime)
+    run_replay(
+        &scenario,
+        &label,
+        agent,
+        request.seed,
+        request.realtime,
+        &save_dir,
+    )
 }

@@ -594,7 +594,7 @@ fn save_key_writes_both_policies_that_load_back() {
     let status = app.status.clone().unwrap();
     assert_eq!(status.kind, StatusKind::Success, "{}", status.text);
     for name in ["qtable", "dqn"] {
-        let path = dir.path().join(format!("dashboard-slow-3-{name}.bin"));
+        let path = dir.path().join(format!("dashboard-slow-3-{name}-1.bin"));
         assert!(
             status.text.contains(&path.display().to_string()),
             "{}",
@@ -607,7 +607,38 @@ fn save_key_writes_both_policies_that_load_back() {
         assert!(file.provenance.env_steps > 0);
         file.facts.check(&scenario(), "x").unwrap();
     }
+    // A second save takes new names and leaves the first one's files as they were.
+    let first = std::fs::read(dir.path().join("dashboard-slow-3-dqn-1.bin")).unwrap();
+    app.on_key(key(KeyCode::Char('s')));
+    tick_until(&mut app, "the second save report", |a| {
+        a.status
+            .as_ref()
+            .is_some_and(|s| s.kind != StatusKind::Info)
+    });
+    let second = app.status.clone().unwrap().text;
+    assert!(second.contains("dashboard-slow-3-dqn-2.bin"), "{second}");
+    assert!(dir.path().join("dashboard-slow-3-qtable-2.bin").is_file());
+    assert_eq!(
+        std::fs::read(dir.path().join("dashboard-slow-3-dqn-1.bin")).unwrap(),
+        first
+    );
     assert_eq!(app.shutdown(), None);
+}
+
+#[test]
+fn saves_go_beside_the_runs_never_into_the_shipped_policies() {
+    let app = App::training(info(), &["qtable"]);
+    assert_eq!(app.save_dir, std::path::Path::new("data/runs/dashboard"));
+    // A recording whose name is taken gets the next free one.
+    let dir = tempfile::tempdir().unwrap();
+    let app = app.with_save_dir(dir.path());
+    let first = app.episode_mcap_path("dqn", 4);
+    assert_eq!(first, dir.path().join("dashboard-slow-3-dqn-ep4.mcap"));
+    std::fs::write(&first, b"taken").unwrap();
+    assert_eq!(
+        app.episode_mcap_path("dqn", 4),
+        dir.path().join("dashboard-slow-3-dqn-ep4-2.mcap")
+    );
 }
 
 #[test]

@@ -38,8 +38,17 @@ pub fn calibrate_one(
     episodes: u64,
     seed_base: u64,
 ) -> Result<CalibrationRow, ExperimentError> {
-    let settings = EvalSettings::new(episodes, seed_base);
-    let summary = evaluate_baseline(evader, scenario, &settings)?;
+    calibrate_with(scenario, evader, &EvalSettings::new(episodes, seed_base))
+}
+
+/// [`calibrate_one`] with these evaluation settings (a progress bar, say).
+fn calibrate_with(
+    scenario: &Scenario,
+    evader: BaselineKind,
+    settings: &EvalSettings,
+) -> Result<CalibrationRow, ExperimentError> {
+    let episodes = settings.episodes;
+    let summary = evaluate_baseline(evader, scenario, settings)?;
     let (lo, hi) = wilson_interval(summary.captured, episodes, Z_95);
     Ok(CalibrationRow {
         scenario: scenario.name.clone(),
@@ -53,16 +62,21 @@ pub fn calibrate_one(
     })
 }
 
-/// Every baseline on every scenario.
+/// Every baseline on every scenario; `progress` shows each evaluation's bar on a terminal.
 pub fn calibrate(
     scenarios: &[Scenario],
     episodes: u64,
     seed_base: u64,
+    progress: bool,
 ) -> Result<Vec<CalibrationRow>, ExperimentError> {
+    let settings = EvalSettings {
+        progress,
+        ..EvalSettings::new(episodes, seed_base)
+    };
     let mut rows = Vec::new();
     for s in scenarios {
         for e in BaselineKind::ALL {
-            rows.push(calibrate_one(s, e, episodes, seed_base)?);
+            rows.push(calibrate_with(s, e, &settings)?);
         }
     }
     Ok(rows)
@@ -75,6 +89,7 @@ pub fn report(
     scenarios: &[String],
     pursuers: Option<usize>,
     episodes: u64,
+    progress: bool,
 ) -> Result<String, ExperimentError> {
     let names: Vec<String> = if scenarios.is_empty() {
         builtin_names().into_iter().map(String::from).collect()
@@ -85,7 +100,7 @@ pub fn report(
         .iter()
         .map(|n| Scenario::load_with_pursuers(n, pursuers))
         .collect::<Result<Vec<_>, _>>()?;
-    let rows = calibrate(&list, episodes, 0)?;
+    let rows = calibrate(&list, episodes, 0, progress)?;
     let mut out = markdown(&rows);
     out.push('\n');
     for s in &list {

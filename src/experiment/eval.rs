@@ -16,6 +16,7 @@ use crate::learn::registry::agent_from_policy;
 use crate::scenario::Scenario;
 use crate::sim::seeds::{agent_seed, eval_episode_seed};
 use crate::sim::{Env, Outcome};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -36,6 +37,9 @@ pub struct EvalSettings {
     pub record: Option<PathBuf>,
     /// Write every episode, one after another, into this rosbag2 MCAP file ([`crate::record`]).
     pub record_mcap: Option<PathBuf>,
+    /// Show a bar of episodes done, their rate and an ETA on stderr, when it is a terminal
+    /// ([`crate::experiment::progress::use_bar`]); never on a pipe or a file.
+    pub progress: bool,
 }
 
 impl EvalSettings {
@@ -46,6 +50,7 @@ impl EvalSettings {
             seed_base,
             record: None,
             record_mcap: None,
+            progress: false,
         }
     }
 }
@@ -210,6 +215,7 @@ pub fn evaluate_with(
     if let Some(path) = &settings.record_mcap {
         return evaluate_into_mcap(make_agent, label, scenario, settings, path);
     }
+    let bar = episodes_bar(label, scenario, settings);
     let episodes: Vec<EpisodeSummary> = (0..settings.episodes)
         .into_par_iter()
         .map_init(
@@ -217,7 +223,7 @@ pub fn evaluate_with(
             |(env, agent), i| {
                 let seed = eval_episode_seed(settings.seed_base, i);
                 let mut rng = ChaCha8Rng::seed_from_u64(agent_seed(seed));
-                match &settings.record {
+                let played = match &settings.record {
                     Some(dir) => {
                         let path = dir.join(format!("episode_{i}.csv"));
                         record_episode(env, agent.as_mut(), seed, ActMode::Greedy, &mut rng, &path)
@@ -231,13 +237,39 @@ pub fn evaluate_with(
                         &mut rng,
                         |_, _| {},
                     )),
-                }
+                };
+                bar.inc(1);
+                played
             },
         )
         .collect::<Result<_, _>>()?;
+    bar.finish_and_clear();
     let summary = EvalSummary::from_episodes(label, scenario, settings.seed_base, &episodes);
     write_summary(settings, &summary)?;
     Ok(summary)
+}
+
+/// The bar of an evaluation's episodes: drawn only when asked and stderr is a terminal.
+fn episodes_bar(label: &str, scenario: &Scenario, settings: &EvalSettings) -> ProgressBar {
+    if !(settings.progress && crate::experiment::progress::use_bar(false)) {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(settings.episodes), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30.cyan/blue}] {human_pos}/{human_len} episodes, {rate}, ETA {eta}",
+        )
+        .expect("a valid template")
+        .with_key(
+            "rate",
+            |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = write!(w, "{:.2} episodes/s", state.per_sec());
+            },
+        )
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(format!("{label} on {}", scenario.name));
+    bar
 }
 
 /// With `--record DIR`, the summary beside the episodes as `DIR/summary.json`.
@@ -280,6 +312,7 @@ fn evaluate_into_mcap(
 ) -> Result<EvalSummary, ExperimentError> {
     use crate::record::{EpisodeTrace, McapRecorder};
     let mut recorder = McapRecorder::create(path, scenario, label)?;
+    let bar = episodes_bar(label, scenario, settings);
     let mut episodes = Vec::with_capacity(settings.episodes as usize);
     let mut start = 0;
     while start < settings.episodes {
@@ -295,6 +328,7 @@ fn evaluate_into_mcap(
                 },
             )
             .collect();
+        bar.inc(end - start);
         for (i, (summary, trace)) in (start..end).zip(played) {
             recorder.write_trace(&trace)?;
             if let Some(dir) = &settings.record {
@@ -319,6 +353,7 @@ fn evaluate_into_mcap(
         start = end;
     }
     recorder.finish()?;
+    bar.finish_and_clear();
     let summary = EvalSummary::from_episodes(label, scenario, settings.seed_base, &episodes);
     write_summary(settings, &summary)?;
     Ok(summary)

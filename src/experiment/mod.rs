@@ -7,6 +7,7 @@
 pub mod calibrate;
 pub mod compare;
 pub mod eval;
+pub mod info;
 pub mod lock;
 pub mod planner_budget;
 pub mod player;

@@ -24,6 +24,10 @@ pub enum PlayError {
         shipped: String,
     },
     #[error(
+        "policy file {0} does not exist (a shipped policy goes by its name alone, as slow-3-dqn)"
+    )]
+    NoSuchFile(String),
+    #[error(
         "{0} is a run folder without a policy.bin yet; `evasion train --resume {0}` finishes it"
     )]
     UnfinishedRun(String),
@@ -92,6 +96,9 @@ impl PlayerSource {
         }
         if let Some(shipped) = shipped::shipped_path(arg) {
             return Ok(PlayerSource::Policy(shipped));
+        }
+        if arg.contains(['/', '\\']) || arg.ends_with(".bin") {
+            return Err(PlayError::NoSuchFile(arg.to_string()));
         }
         Err(PlayError::Unknown {
             arg: arg.to_string(),
@@ -244,5 +251,12 @@ mod tests {
         assert!(err.starts_with("`flees` is neither a policy file"), "{err}");
         assert!(err.contains("random, straight, flee, planner"), "{err}");
         assert!(err.contains("slow-3-dqn"), "{err}");
+        let err = PlayerSource::resolve("runs/x/policy.bin")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "policy file runs/x/policy.bin does not exist (a shipped policy goes by its name alone, as slow-3-dqn)"
+        );
     }
 }

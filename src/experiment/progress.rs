@@ -119,7 +119,12 @@ impl RunObserver for Bar {
     fn finished(&mut self, p: &Progress) {
         self.bar.set_position(p.env_steps);
         self.bar.set_message(p.summary());
-        self.bar.finish();
+        if p.env_steps < p.total_steps {
+            // Stopped early (Ctrl-C): indicatif's `finish` would draw the bar full.
+            self.bar.abandon();
+        } else {
+            self.bar.finish();
+        }
     }
 }
 
@@ -317,5 +322,39 @@ impl RunObserver for GridRunObserver {
     }
     fn finished(&mut self, p: &Progress) {
         self.progress(p);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(env_steps: u64) -> Progress {
+        Progress {
+            env_steps,
+            total_steps: 2_000_000,
+            episodes: 3,
+            rolling_success: None,
+            session_steps: env_steps,
+            session_s: 1.0,
+        }
+    }
+
+    #[test]
+    fn a_run_stopped_early_leaves_its_bar_where_it_stopped() {
+        let mut bar = Bar {
+            bar: ProgressBar::hidden(),
+        };
+        bar.started(&at(0));
+        bar.progress(&at(640_320));
+        bar.finished(&at(640_320));
+        assert_eq!(bar.bar.position(), 640_320);
+        assert!(bar.bar.is_finished());
+        let mut done = Bar {
+            bar: ProgressBar::hidden(),
+        };
+        done.started(&at(0));
+        done.finished(&at(2_000_000));
+        assert_eq!(done.bar.position(), 2_000_000);
     }
 }

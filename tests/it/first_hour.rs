@@ -184,3 +184,80 @@ fn mistaken_policy_arguments_say_what_they_are_and_what_reads_them() {
         "{err}"
     );
 }
+
+#[test]
+fn info_says_what_a_policy_a_run_folder_and_a_checkpoint_hold() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cwd = tmp.path();
+    let pqn = ok(&evasion_in(cwd, &["info", "slow-3-pqn"]));
+    let lines: Vec<&str> = pqn.lines().collect();
+    assert_eq!(
+        lines[0],
+        format!(
+            "{}: a pqn policy (policy format 1)",
+            shipped("slow-3-pqn.bin")
+        )
+    );
+    assert_eq!(
+        lines[1],
+        "  scenario     slow-3 (slow regime, 3 voronoi pursuers, point-mass)"
+    );
+    assert_eq!(
+        lines[3],
+        "  network      MLP, hidden layers 256-256, LayerNorm"
+    );
+    assert_eq!(
+        lines[4],
+        "  trained      30000000 env steps from seed 1 (evasion 0.1.0)"
+    );
+    assert!(pqn.contains("    decision_interval = 4\n"), "{pqn}");
+    // The evaluation its sidecar records, the README's number.
+    assert!(
+        pqn.contains("  evaluation   success 0.900 [0.880, 0.917] on 1000 held-out episodes of slow-3 (seed base 2000000)"),
+        "{pqn}"
+    );
+
+    let train = [
+        "train",
+        "--scenario",
+        "fast-3",
+        "--agent",
+        "qtable",
+        "--seed",
+        "2",
+        "--steps",
+        "1500",
+        "--checkpoint-every",
+        "500",
+        "--out",
+        "run",
+        "--quiet",
+    ];
+    assert!(evasion_in(cwd, &train).status.success());
+    let run = ok(&evasion_in(cwd, &["info", "run"]));
+    assert!(
+        run.starts_with(
+            "run: a run folder of qtable-grid on fast-3 from seed 2 for 1500 env steps\n"
+        ),
+        "{run}"
+    );
+    assert!(
+        run.contains("  state        finished; its policy is run/policy.bin\n"),
+        "{run}"
+    );
+    assert!(
+        run.contains("    trained      1500 env steps from seed 2"),
+        "{run}"
+    );
+    let checkpoint = ok(&evasion_in(cwd, &["info", "run/checkpoint.bin"]));
+    assert!(
+        checkpoint.starts_with("run/checkpoint.bin: a training checkpoint at env step 1500 (")
+            && checkpoint.contains("  read by      `evasion train --resume run`\n"),
+        "{checkpoint}"
+    );
+    let err = one_line_error(&evasion_in(cwd, &["info", "run/metrics.csv"]));
+    assert_eq!(
+        err,
+        "error: run/metrics.csv is neither a policy file, a checkpoint nor a run folder"
+    );
+}

@@ -550,7 +550,7 @@ fn dashboard_save_keys_on_a_full_disk_say_so_and_keep_the_saved_files() {
     assert_eq!(status.kind, StatusKind::Error, "{}", status.text);
     assert!(!status.text.contains('\n'), "{:?}", status.text);
     assert!(
-        status.text.contains(&bag.display().to_string())
+        status.text.contains(&save_dir.display().to_string())
             && status.text.contains("No space left on device"),
         "{}",
         status.text
