@@ -3,7 +3,8 @@
 - :func:`make` / ``gymnasium.make("evasion/slow-3-v0")``: the evader's game as a Gymnasium env.
 - :class:`VectorEnv`: many games stepped in one Rust call (next-step autoreset).
 - :func:`parallel_env`: a PettingZoo ``ParallelEnv`` with the pursuers as agents too.
-- :class:`Policy`: a saved policy (``policies/*.bin``) played greedily.
+- :class:`Policy`: a saved policy (``policies/*.bin``) played greedily; :func:`evaluate` plays one
+  (or a baseline) on the CLI's held-out episodes, the numbers of ``evasion eval --json``.
 
 Seeds: ``reset(seed=s)`` plays the start state ``s`` of the Rust engine (``evasion rollout --seed
 s``), and each later ``reset()`` the next episode of that stream, ``episode_seed(s, k)``. Env ``i`` of
@@ -13,7 +14,7 @@ a :class:`VectorEnv` reset with seed ``s`` is :func:`make` reset with seed ``s +
 from __future__ import annotations
 
 from ._core import episode_seed, scenarios
-from .policy import Policy
+from .policy import Policy, evaluate
 from .env import EvasionEnv, make
 from .vector import VectorEnv
 
@@ -23,6 +24,7 @@ __all__ = [
     "Policy",
     "VectorEnv",
     "episode_seed",
+    "evaluate",
     "make",
     "parallel_env",
     "scenarios",

@@ -98,6 +98,15 @@ class Batch:
     @property
     def threads(self) -> int: ...
 
+def evaluate(
+    player: str,
+    scenario: str | None = None,
+    episodes: int = 100,
+    seed_base: int = 0,
+    any_scenario: bool = False,
+) -> dict[str, object]:
+    """``evasion eval --json``'s summary of ``player`` on the CLI's held-out episodes."""
+
 class Policy:
     """A saved policy (``policies/*.bin``) played greedily from observations."""
 
@@ -107,6 +116,8 @@ class Policy:
         (default: the one it was trained on); another scenario needs ``any_scenario=True``."""
     def __repr__(self) -> str:
         """What the file holds, as ``evasion info`` prints it."""
+    @property
+    def path(self) -> str: ...
     @overload
     def act(self, obs: npt.NDArray[np.float32]) -> int: ...
     @overload

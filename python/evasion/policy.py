@@ -54,3 +54,15 @@ class Policy:
     @property
     def scenario(self) -> str:
         return self._inner.scenario
+
+
+def evaluate(player, scenario: str | None = None, episodes: int = 100, seed_base: int = 0, any_scenario: bool = False) -> dict:
+    """``evasion eval --json`` from Python: ``player`` (a :class:`Policy`, a policy file, a run
+    folder, a shipped policy's name or a baseline name) played greedily on the CLI's held-out
+    episodes ``0..episodes`` of ``seed_base`` (seeds no training draws), on the scenario it
+    learned unless ``scenario`` names one. Returns the same keys and numbers as the CLI's JSON."""
+    if isinstance(player, Policy):
+        if scenario is None:
+            scenario = player.scenario
+        player = player._inner.path
+    return _core.evaluate(str(player), scenario, episodes, seed_base, any_scenario)

@@ -87,6 +87,63 @@ fn episode_seed(seed: u64, episode: u64) -> u64 {
     stream_episode_seed(seed, episode)
 }
 
+/// `evasion eval --json` from Python: `player` (a baseline name, a policy file, a run folder or
+/// a shipped policy's name) greedily on the CLI's held-out episodes `0..episodes` of `seed_base`,
+/// on the scenario it learned unless `scenario` names one; the summary as a dict with the keys
+/// and values of `evasion eval --json`.
+#[pyfunction]
+#[pyo3(signature = (player, scenario=None, episodes=100, seed_base=0, any_scenario=false))]
+fn evaluate<'py>(
+    py: Python<'py>,
+    player: &str,
+    scenario: Option<&str>,
+    episodes: u64,
+    seed_base: u64,
+    any_scenario: bool,
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use evasion::experiment::eval::{evaluate_player, EvalSettings};
+    use evasion::experiment::player::{resolve, PlayError, PlayRequest};
+    let (player, s) = resolve(&PlayRequest {
+        player: player.to_string(),
+        scenario: scenario.map(str::to_string),
+        pursuers: None,
+        any_scenario,
+    })
+    .map_err(|e| match e {
+        PlayError::OtherScenario(inner) => {
+            value_error(format!("{inner}; any_scenario=True plays it there anyway"))
+        }
+        other => value_error(other),
+    })?;
+    let settings = EvalSettings::new(episodes, seed_base);
+    let summary = py
+        .detach(|| evaluate_player(&player, &s, &settings))
+        .map_err(value_error)?;
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("agent", &summary.agent)?;
+    d.set_item("scenario", &summary.scenario)?;
+    for (key, n) in [
+        ("episodes", summary.episodes),
+        ("seed_base", summary.seed_base),
+        ("escaped", summary.escaped),
+        ("captured", summary.captured),
+        ("timeout", summary.timeout),
+    ] {
+        d.set_item(key, n)?;
+    }
+    for (key, x) in [
+        ("success_rate", summary.success_rate),
+        ("wilson_low", summary.wilson_low),
+        ("wilson_high", summary.wilson_high),
+        ("mean_survival_s", summary.mean_survival_s),
+        ("mean_closest_m", summary.mean_closest_m),
+        ("mean_return", summary.mean_return),
+    ] {
+        d.set_item(key, x)?;
+    }
+    Ok(d)
+}
+
 /// One game. `evader`: None when the evader's action comes with each step, else a baseline name or
 /// a policy path that plays it; `control_pursuers`: the pursuers' actions come with each step.
 #[pyclass(module = "evasion._core")]
@@ -445,6 +502,8 @@ struct Policy {
     player: Mutex<ObservationPolicy>,
     /// What `evasion info` prints of the file: its repr.
     description: String,
+    /// The file it was read from (a shipped name resolved to its path).
+    path: String,
     learner: &'static str,
     scenario: String,
 }
@@ -484,6 +543,7 @@ impl Policy {
         }
         Ok(Policy {
             description: describe_policy(&file, &resolved),
+            path: path.clone(),
             player: Mutex::new(player),
             learner: file.learner.as_str(),
             scenario: s.name.clone(),
@@ -527,6 +587,12 @@ impl Policy {
         self.description.trim_end().to_string()
     }
 
+    /// The file it was read from.
+    #[getter]
+    fn path(&self) -> String {
+        self.path.clone()
+    }
+
     /// Env steps each decision holds its action for: ask at steps 0, k, 2k, .. of an episode
     /// and play the answer until the next (1: every step).
     #[getter]
@@ -559,6 +625,7 @@ impl Policy {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_class::<Game>()?;
     m.add_class::<Batch>()?;
     m.add_class::<Policy>()?;

@@ -148,3 +148,21 @@ def test_a_policy_reads_as_evasion_info_prints_it(evasion_bin):
     assert text == info.rstrip()
     assert "a pqn policy" in text and "hidden layers 256-256, LayerNorm" in text
     assert "success 0.900 [0.880, 0.917] on 1000 held-out episodes of slow-3" in text
+
+
+def test_evaluate_gives_the_numbers_of_evasion_eval_json(evasion_bin):
+    import json
+
+    cli = json.loads(subprocess.run(
+        [evasion_bin, "eval", "--policy", "fast-3-dqn", "--episodes", "12", "--seed-base", "7", "--json"],
+        check=True, capture_output=True, text=True,
+    ).stdout)
+    assert evasion.evaluate("fast-3-dqn", episodes=12, seed_base=7) == cli
+    assert evasion.evaluate(evasion.Policy.load("fast-3-dqn"), episodes=12, seed_base=7) == cli
+    flee = json.loads(subprocess.run(
+        [evasion_bin, "eval", "--policy", "flee", "--scenario", "fast-3", "--episodes", "12", "--json"],
+        check=True, capture_output=True, text=True,
+    ).stdout)
+    assert evasion.evaluate("flee", scenario="fast-3", episodes=12) == flee
+    with pytest.raises(ValueError, match="any_scenario=True plays it there anyway"):
+        evasion.evaluate("fast-3-dqn", scenario="slow-3", episodes=2)

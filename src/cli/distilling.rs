@@ -101,8 +101,13 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
         ..Default::default()
     };
     let start = std::time::Instant::now();
+    let bar = crate::experiment::progress::rounds_bar(
+        &format!("distill {}", s.name),
+        config.iterations as u64,
+    );
     let result = distill(&s, &config, args.seed, command, args.labels.as_deref(), |r| {
-        eprintln!(
+        bar.inc(1);
+        crate::experiment::progress::round_line(&bar, &format!(
             "iteration {}: {} labelled states{}, episodes played {:.3} success, agreement {:.3}, loss {:.4} ({:.0} s)",
             r.iteration,
             r.samples,
@@ -111,9 +116,10 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
             r.agreement,
             r.loss,
             start.elapsed().as_secs_f64()
-        )
+        ))
     })
     .map_err(anyhow::Error::msg)?;
+    bar.finish_and_clear();
     result.policy.save(&args.out)?;
     if args.json {
         let report = serde_json::json!({

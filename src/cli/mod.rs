@@ -5,7 +5,6 @@ mod distilling;
 mod names;
 mod planning;
 
-use crate::agents::BaselineKind;
 use crate::dashboard::WatchRequest;
 use crate::experiment::calibrate;
 use crate::experiment::{
@@ -32,20 +31,26 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Open the live dashboard (the default command): the Q-table learner and the DQN train side
-    /// by side; or, with --policy, replay a saved policy or a baseline greedily.
+    /// Open the live dashboard (the default command): the Q-table, the DQN and PQN train side by
+    /// side; or, with --policy, replay a saved policy or a baseline greedily.
     Watch(WatchArgs),
-    /// Record one episode of a baseline evader as a trajectory CSV (+ FILE.meta.json).
+    /// Record one episode of an evader (a baseline or a trained policy) as a trajectory CSV (+
+    /// FILE.meta.json) and/or a ROS 2 bag.
     Rollout {
-        /// Built-in scenario name or path to a .toml file.
-        #[arg(long, default_value = crate::scenario::DEFAULT_SCENARIO)]
-        scenario: String,
+        /// Built-in scenario name or path to a .toml file [default: the scenario a policy
+        /// learned; slow-3 for a baseline].
+        #[arg(long)]
+        scenario: Option<String>,
         /// Override the number of pursuers (1..=8).
         #[arg(long)]
         pursuers: Option<usize>,
-        /// The baseline evader.
-        #[arg(long, value_enum, default_value_t = BaselineKind::Flee)]
-        evader: BaselineKind,
+        /// The evader: a baseline (random, straight, flee, planner), a policy file, a run folder
+        /// or a shipped policy by name (slow-3-dqn).
+        #[arg(long, value_name = "NAME|FILE|DIR", default_value = "flee")]
+        evader: String,
+        /// Play a policy on a scenario other than the one it learned (refused otherwise).
+        #[arg(long)]
+        any_scenario: bool,
         /// Episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -579,14 +584,20 @@ pub fn run(cli: Cli) -> Result<()> {
             scenario,
             pursuers,
             evader,
+            any_scenario,
             seed,
             out,
             mcap,
         }) => {
-            let s = Scenario::load_with_pursuers(&scenario, pursuers)?;
-            let line = crate::experiment::rollout::rollout_baseline(
+            let (player, s) = experiment::player::resolve(&experiment::player::PlayRequest {
+                player: evader,
+                scenario,
+                pursuers,
+                any_scenario,
+            })?;
+            let line = crate::experiment::rollout::rollout(
                 &s,
-                evader,
+                &player,
                 seed,
                 out.as_deref(),
                 mcap.as_deref(),

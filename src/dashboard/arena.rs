@@ -26,8 +26,11 @@ pub const CAPTURING: Color = Color::Rgb(230, 60, 60);
 pub const WALL: Color = Color::Rgb(140, 140, 140);
 /// What the oldest trail segments fade towards.
 const FADED: Color = Color::Rgb(45, 45, 55);
-/// The symbol every agent is drawn with.
-pub const AGENT_SYMBOL: &str = "●";
+/// The symbol the evader is drawn with.
+pub const EVADER_SYMBOL: &str = "●";
+/// The symbol the pursuers are drawn with: another shape than the evader's, so the two are told
+/// apart without colour (a colour-blind reader, a monochrome terminal, a screenshot in grey).
+pub const PURSUER_SYMBOL: &str = "▲";
 /// Capture circles are drawn at least this many cell widths in radius: at a 70-column arena one
 /// cell is ~43 m, wider than the usual capture radius, and a circle hidden under its pursuer's own
 /// symbol would tell nothing.
@@ -131,11 +134,8 @@ impl Widget for ArenaView<'_> {
                         color,
                     });
                 }
-                let symbol = |color| {
-                    Span::styled(
-                        AGENT_SYMBOL,
-                        Style::new().fg(color).add_modifier(Modifier::BOLD),
-                    )
+                let symbol = |glyph, color| {
+                    Span::styled(glyph, Style::new().fg(color).add_modifier(Modifier::BOLD))
                 };
                 if self.headings {
                     let tick = TICK_CELLS * cell_width;
@@ -150,10 +150,14 @@ impl Widget for ArenaView<'_> {
                     }
                 }
                 for p in world.pursuers() {
-                    ctx.print(p.pos.x, p.pos.y, symbol(PURSUER));
+                    ctx.print(p.pos.x, p.pos.y, symbol(PURSUER_SYMBOL, PURSUER));
                 }
                 // Last, so the evader stays visible when a pursuer is on top of it.
-                ctx.print(world.evader.pos.x, world.evader.pos.y, symbol(EVADER));
+                ctx.print(
+                    world.evader.pos.x,
+                    world.evader.pos.y,
+                    symbol(EVADER_SYMBOL, EVADER),
+                );
             })
             .render(canvas, buf);
     }
@@ -237,11 +241,11 @@ mod tests {
         assert_eq!(square_area(area), area);
         assert_eq!(cell_of(area, l, Vec2::new(0.0, 0.0)), (20, 10));
         let centre = &buf[(20, 10)];
-        assert_eq!(centre.symbol(), AGENT_SYMBOL);
+        assert_eq!(centre.symbol(), EVADER_SYMBOL);
         assert_eq!(centre.fg, EVADER);
         for (x, y) in [(41, 0), (0, 20), (0, 0)] {
             let cell = &buf[(x, y)];
-            assert_eq!(cell.symbol(), AGENT_SYMBOL, "pursuer at ({x}, {y})");
+            assert_eq!(cell.symbol(), PURSUER_SYMBOL, "pursuer at ({x}, {y})");
             assert_eq!(cell.fg, PURSUER, "pursuer colour at ({x}, {y})");
         }
         // The fourth corner has only the wall: a Braille dot in the wall colour.

@@ -314,6 +314,9 @@ fn whole_screen_after_training_updates() {
         "t =   0 / 400 s",
         "in play",
         "capture 20 m",
+        // Told apart by shape as well as colour.
+        "● evader",
+        "▲ pursuers",
         "Learners",
         "qtable return",
         "dqn return",
@@ -860,8 +863,9 @@ fn m_writes_the_episode_on_screen_as_a_ros2_bag() {
         with_recording(recording("qtable", 12, 30, Outcome::Captured)),
     );
     app.on_tick();
-    app.on_event(Event::Key(KeyEvent::from(KeyCode::Char('m'))));
+    // The free name before `m` takes it.
     let path = app.episode_mcap_path("qtable", 12);
+    app.on_event(Event::Key(KeyEvent::from(KeyCode::Char('m'))));
     let status = app.status.clone().unwrap();
     assert_eq!(status.kind, StatusKind::Success, "{}", status.text);
     let buf = std::fs::read(&path).unwrap();

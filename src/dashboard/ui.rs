@@ -191,9 +191,9 @@ fn render_arena_panel(app: &App, area: Rect, buf: &mut Buffer) {
         _ => " Arena ".to_string(),
     };
     let mut legend = vec![
-        Span::raw(" ● ").fg(EVADER),
+        Span::raw(format!(" {} ", super::arena::EVADER_SYMBOL)).fg(EVADER),
         Span::raw("evader "),
-        Span::raw(" ● ").fg(PURSUER),
+        Span::raw(format!(" {} ", super::arena::PURSUER_SYMBOL)).fg(PURSUER),
         Span::raw("pursuers "),
     ];
     if wide {

@@ -78,7 +78,7 @@ pub enum ExperimentError {
     /// A setting out of its range, named as on the command line.
     #[error("{key} {message}")]
     Invalid { key: &'static str, message: String },
-    #[error("unknown agent `{0}` (expected one of qtable, qtable-grid, qtable-kmeans, dqn, random, straight, flee, planner)")]
+    #[error("unknown agent `{0}` (expected one of qtable, qtable-grid, qtable-kmeans, dqn, pqn, random, straight, flee, planner)")]
     UnknownAgent(String),
     #[error("{count} run(s) failed; first: {first}")]
     RunsFailed { count: usize, first: String },

@@ -193,6 +193,36 @@ pub fn for_single_run(label: &str, quiet: bool) -> Box<dyn RunObserver> {
     }
 }
 
+/// A bar over `total` rounds of a long command whose steps the library reports only per round
+/// (`evasion distill`'s DAgger iterations): on a terminal it shows the rounds done, the time so
+/// far (ticking between rounds) and an ETA; elsewhere it is hidden, and [`ProgressBar::println`]
+/// on a hidden bar prints nothing, so callers print their lines with [`round_line`].
+pub fn rounds_bar(label: &str, total: u64) -> ProgressBar {
+    if !use_bar(false) {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {prefix} [{bar:30.cyan/blue}] {pos}/{len} iterations, {elapsed} so far, ETA {eta}",
+        )
+        .expect("a valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_string());
+    bar.enable_steady_tick(Duration::from_millis(200));
+    bar
+}
+
+/// A line above `bar` on a terminal, on stderr otherwise.
+pub fn round_line(bar: &ProgressBar, line: &str) {
+    if bar.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        bar.println(line);
+    }
+}
+
 /// Progress of a whole comparison: one overall bar (or periodic line) over the env steps of all
 /// runs still to do, and one line per finished run. Cloned into each run's observer.
 #[derive(Clone)]

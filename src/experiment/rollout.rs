@@ -251,6 +251,20 @@ pub fn rollout_baseline(
     csv_path: Option<&Path>,
     mcap_path: Option<&Path>,
 ) -> Result<String, crate::experiment::ExperimentError> {
+    let player = crate::experiment::player::Player::Baseline(evader);
+    rollout(scenario, &player, seed, csv_path, mcap_path)
+}
+
+/// One greedy episode of `evader` (a baseline or a trained policy,
+/// [`crate::experiment::player::resolve`]) on `scenario`, written as a trajectory CSV and/or a
+/// ROS 2 bag; returns the line `evasion rollout` prints.
+pub fn rollout(
+    scenario: &Scenario,
+    evader: &crate::experiment::player::Player,
+    seed: u64,
+    csv_path: Option<&Path>,
+    mcap_path: Option<&Path>,
+) -> Result<String, crate::experiment::ExperimentError> {
     use crate::agents::ActMode;
     use rand::SeedableRng;
     let mut env = Env::new(scenario);
@@ -267,7 +281,7 @@ pub fn rollout_baseline(
     }
     #[cfg(feature = "record")]
     if let Some(mcap) = mcap_path {
-        let mut agent = evader.build(scenario);
+        let mut agent = evader.agent(scenario)?;
         let s = crate::record::record_episode_mcap(
             &mut env,
             agent.as_mut(),
@@ -280,7 +294,7 @@ pub fn rollout_baseline(
         wrote.push(mcap.display().to_string());
     }
     if let Some(csv) = csv_path {
-        let mut agent = evader.build(scenario);
+        let mut agent = evader.agent(scenario)?;
         let s = record_episode(
             &mut env,
             agent.as_mut(),

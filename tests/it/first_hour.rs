@@ -261,3 +261,60 @@ fn info_says_what_a_policy_a_run_folder_and_a_checkpoint_hold() {
         "error: run/metrics.csv is neither a policy file, a checkpoint nor a run folder"
     );
 }
+
+#[test]
+fn rollout_plays_a_trained_evader_by_name_or_path() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cwd = tmp.path();
+    let line = ok(&evasion_in(
+        cwd,
+        &[
+            "rollout",
+            "--evader",
+            "fast-3-pqn",
+            "--seed",
+            "5",
+            "--out",
+            "r.csv",
+        ],
+    ));
+    assert!(line.starts_with("fast-3: "), "{line}");
+    let meta: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(cwd.join("r.meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["seed"], 5, "{meta}");
+    let path = shipped("fast-3-pqn.bin");
+    ok(&evasion_in(
+        cwd,
+        &[
+            "rollout",
+            "--evader",
+            &path,
+            "--scenario",
+            "fast-3",
+            "--seed",
+            "5",
+            "--out",
+            "p.csv",
+        ],
+    ));
+    let rows = fs::read(cwd.join("r.csv")).unwrap();
+    assert!(rows.len() > 1000);
+    assert_eq!(rows, fs::read(cwd.join("p.csv")).unwrap());
+    let err = one_line_error(&evasion_in(
+        cwd,
+        &[
+            "rollout",
+            "--evader",
+            "fast-3-pqn",
+            "--scenario",
+            "slow-3",
+            "--out",
+            "s.csv",
+        ],
+    ));
+    assert!(
+        err.contains("--any-scenario plays it there anyway"),
+        "{err}"
+    );
+    assert!(!cwd.join("s.csv").exists());
+}

@@ -576,17 +576,20 @@ fn dashboard_save_keys_on_a_full_disk_say_so_and_keep_the_saved_files() {
             .all(|(now, then)| now > then)
     });
 
-    // Space freed, `s` saves again: the newer policies replace the older ones.
+    // Space freed, `s` saves again: the newer policies under new names, the older ones kept.
     fs::remove_file(&filler).unwrap();
     let (kind, text) = save_policies(&mut app);
     assert_eq!(kind, StatusKind::Success, "{text}");
-    for (p, then) in policies.iter().zip(&steps_saved) {
-        let now = PolicyFile::load(p).unwrap().provenance.env_steps;
+    for ((name, old), then) in names.iter().zip(&policies).zip(&steps_saved) {
+        let new = app.save_path(name);
+        assert_ne!(&new, old);
+        let now = PolicyFile::load(&new).unwrap().provenance.env_steps;
         assert!(
             now > *then,
             "{}: env steps {now}, before {then}",
-            p.display()
+            new.display()
         );
+        assert_eq!(PolicyFile::load(old).unwrap().provenance.env_steps, *then);
     }
     assert_eq!(app.shutdown(), None);
     println!(
