@@ -12,9 +12,8 @@ use crate::scenario::{Regime, Scenario, StrategyKind};
 use crate::sim::Outcome;
 use crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 
-/// Where `s` and `m` save unless `watch --save-dir` names another folder: beside the runs
-/// `evasion train` makes, never into the shipped `policies/`.
-pub const DEFAULT_SAVE_DIR: &str = "data/runs/dashboard";
+mod saves;
+pub use saves::DEFAULT_SAVE_DIR;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::TryRecvError;
@@ -340,30 +339,6 @@ impl App {
         self.learners.get(self.drawn)
     }
 
-    /// Where the last `s` saved learner `name`'s policy:
-    /// `<save_dir>/dashboard-<scenario>-<name>-<number>.bin`.
-    pub fn save_path(&self, name: &str) -> PathBuf {
-        self.numbered_save_path(name, self.save_number)
-    }
-
-    fn numbered_save_path(&self, name: &str, number: u64) -> PathBuf {
-        // A scenario name could come from a user's file; keep the file name tame.
-        let scenario: String = self
-            .info
-            .name
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        self.save_dir
-            .join(format!("dashboard-{scenario}-{name}-{number}.bin"))
-    }
-
     // ---- events ----
 
     pub fn on_event(&mut self, event: Event) {
@@ -440,15 +415,7 @@ impl App {
         }
         self.saves_outstanding.clear();
         self.saves_expected = self.trainers.len();
-        // The first number above the last one that no learner's file has yet.
-        let names: Vec<String> = self.trainers.iter().map(|t| t.name.clone()).collect();
-        self.save_number = (self.save_number + 1..)
-            .find(|&n| {
-                names
-                    .iter()
-                    .all(|name| !self.numbered_save_path(name, n).exists())
-            })
-            .expect("some number is free");
+        self.save_number = self.next_save_number();
         for t in &self.trainers {
             let path = self.save_path(&t.name);
             t.send(Control::Save(path));
@@ -664,17 +631,6 @@ impl App {
     pub fn with_scenario(mut self, scenario: &crate::scenario::Scenario) -> Self {
         self.scenario = Some(scenario.clone());
         self
-    }
-
-    /// Where `m` writes the episode on screen:
-    /// `<save_dir>/dashboard-<scenario>-<source>-ep<index>.mcap`.
-    /// (`-2`, `-3`, .. before `.mcap` when that file exists: a recording is never replaced).
-    pub fn episode_mcap_path(&self, source: &str, index: u64) -> PathBuf {
-        let stem = format!("dashboard-{}-{source}-ep{index}", self.info.name);
-        std::iter::once(self.save_dir.join(format!("{stem}.mcap")))
-            .chain((2..).map(|n| self.save_dir.join(format!("{stem}-{n}.mcap"))))
-            .find(|p| !p.exists())
-            .expect("some name is free")
     }
 
     /// Writes the episode being drawn, whole, as a ROS 2 bag (MCAP) beside the saved policies.
