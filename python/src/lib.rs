@@ -7,6 +7,8 @@
 //! methods reach it with `get_mut`, which takes no lock.
 
 use evasion::agents::policy::PolicyFile;
+use evasion::experiment::info::describe_policy;
+use evasion::experiment::player::PlayerSource;
 use evasion::experiment::two_sided::TwoSidedGame;
 use evasion::learn::registry::ObservationPolicy;
 use evasion::scenario::{Scenario, BUILTIN};
@@ -18,7 +20,6 @@ use numpy::{
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use std::path::Path;
 use std::sync::Mutex;
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
@@ -84,6 +85,63 @@ fn scenarios() -> Vec<&'static str> {
 #[pyfunction]
 fn episode_seed(seed: u64, episode: u64) -> u64 {
     stream_episode_seed(seed, episode)
+}
+
+/// `evasion eval --json` from Python: `player` (a baseline name, a policy file, a run folder or
+/// a shipped policy's name) greedily on the CLI's held-out episodes `0..episodes` of `seed_base`,
+/// on the scenario it learned unless `scenario` names one; the summary as a dict with the keys
+/// and values of `evasion eval --json`.
+#[pyfunction]
+#[pyo3(signature = (player, scenario=None, episodes=100, seed_base=0, any_scenario=false))]
+fn evaluate<'py>(
+    py: Python<'py>,
+    player: &str,
+    scenario: Option<&str>,
+    episodes: u64,
+    seed_base: u64,
+    any_scenario: bool,
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use evasion::experiment::eval::{evaluate_player, EvalSettings};
+    use evasion::experiment::player::{resolve, PlayError, PlayRequest};
+    let (player, s) = resolve(&PlayRequest {
+        player: player.to_string(),
+        scenario: scenario.map(str::to_string),
+        pursuers: None,
+        any_scenario,
+    })
+    .map_err(|e| match e {
+        PlayError::OtherScenario(inner) => {
+            value_error(format!("{inner}; any_scenario=True plays it there anyway"))
+        }
+        other => value_error(other),
+    })?;
+    let settings = EvalSettings::new(episodes, seed_base);
+    let summary = py
+        .detach(|| evaluate_player(&player, &s, &settings))
+        .map_err(value_error)?;
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("agent", &summary.agent)?;
+    d.set_item("scenario", &summary.scenario)?;
+    for (key, n) in [
+        ("episodes", summary.episodes),
+        ("seed_base", summary.seed_base),
+        ("escaped", summary.escaped),
+        ("captured", summary.captured),
+        ("timeout", summary.timeout),
+    ] {
+        d.set_item(key, n)?;
+    }
+    for (key, x) in [
+        ("success_rate", summary.success_rate),
+        ("wilson_low", summary.wilson_low),
+        ("wilson_high", summary.wilson_high),
+        ("mean_survival_s", summary.mean_survival_s),
+        ("mean_closest_m", summary.mean_closest_m),
+        ("mean_return", summary.mean_return),
+    ] {
+        d.set_item(key, x)?;
+    }
+    Ok(d)
 }
 
 /// One game. `evader`: None when the evader's action comes with each step, else a baseline name or
@@ -442,18 +500,33 @@ impl Batch {
 #[pyclass(module = "evasion._core")]
 struct Policy {
     player: Mutex<ObservationPolicy>,
+    /// What `evasion info` prints of the file: its repr.
+    description: String,
+    /// The file it was read from (a shipped name resolved to its path).
+    path: String,
     learner: &'static str,
     scenario: String,
 }
 
 #[pymethods]
 impl Policy {
-    /// Loads `path`, checked against `scenario` (default: the scenario the policy was trained on,
-    /// with its pursuer count).
+    /// Loads `path` (a policy file, a run folder or a shipped policy's name), checked against
+    /// `scenario` (default: the scenario the policy was trained on, with its pursuer count); a
+    /// scenario other than the one it learned is refused unless `any_scenario`.
     #[staticmethod]
-    #[pyo3(signature = (path, scenario=None))]
-    fn load(path: &str, scenario: Option<&str>) -> PyResult<Policy> {
-        let file = PolicyFile::load(Path::new(path)).map_err(value_error)?;
+    #[pyo3(signature = (path, scenario=None, any_scenario=false))]
+    fn load(path: &str, scenario: Option<&str>, any_scenario: bool) -> PyResult<Policy> {
+        let resolved = match PlayerSource::resolve(path).map_err(value_error)? {
+            PlayerSource::Policy(p) => p,
+            PlayerSource::Baseline(kind) => {
+                return Err(value_error(format!(
+                    "`{}` is a baseline, not a policy file",
+                    kind.as_str()
+                )))
+            }
+        };
+        let path = &resolved.display().to_string();
+        let file = PolicyFile::load(&resolved).map_err(value_error)?;
         let s = match scenario {
             Some(name) => load_scenario(name, None, false)?,
             None => load_scenario(
@@ -463,7 +536,14 @@ impl Policy {
             )?,
         };
         let player = ObservationPolicy::new(&file, &s, path).map_err(value_error)?;
+        if !any_scenario {
+            file.check_trained_on(&s, path).map_err(|e| {
+                value_error(format!("{e}; any_scenario=True plays it there anyway"))
+            })?;
+        }
         Ok(Policy {
+            description: describe_policy(&file, &resolved),
+            path: path.clone(),
             player: Mutex::new(player),
             learner: file.learner.as_str(),
             scenario: s.name.clone(),
@@ -502,6 +582,17 @@ impl Policy {
         }
     }
 
+    /// What the file holds, as `evasion info` prints it.
+    fn __repr__(&self) -> String {
+        self.description.trim_end().to_string()
+    }
+
+    /// The file it was read from.
+    #[getter]
+    fn path(&self) -> String {
+        self.path.clone()
+    }
+
     /// Env steps each decision holds its action for: ask at steps 0, k, 2k, .. of an episode
     /// and play the answer until the next (1: every step).
     #[getter]
@@ -534,6 +625,7 @@ impl Policy {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_class::<Game>()?;
     m.add_class::<Batch>()?;
     m.add_class::<Policy>()?;

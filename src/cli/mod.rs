@@ -5,12 +5,11 @@ mod distilling;
 mod names;
 mod planning;
 
-use crate::agents::BaselineKind;
 use crate::dashboard::WatchRequest;
 use crate::experiment::calibrate;
 use crate::experiment::{
-    self, compare::AgentSpec, eval::EvalAgent, progress, run, CompareOutcome, CompareSpec,
-    EvalSettings, RunOutcome, RunRequest,
+    self, compare::AgentSpec, progress, run, CompareOutcome, CompareSpec, EvalSettings, RunOutcome,
+    RunRequest,
 };
 use crate::learn::presets::{DiscretizerKind, LearnerKind, Preset};
 use crate::scenario::{builtin_names, Scenario};
@@ -32,20 +31,26 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Open the live dashboard (the default command): the Q-table learner and the DQN train side
-    /// by side; or, with --policy, replay a saved policy or a baseline greedily.
+    /// Open the live dashboard (the default command): the Q-table, the DQN and PQN train side by
+    /// side; or, with --policy, replay a saved policy or a baseline greedily.
     Watch(WatchArgs),
-    /// Record one episode of a baseline evader as a trajectory CSV (+ FILE.meta.json).
+    /// Record one episode of an evader (a baseline or a trained policy) as a trajectory CSV (+
+    /// FILE.meta.json) and/or a ROS 2 bag.
     Rollout {
-        /// Built-in scenario name or path to a .toml file.
-        #[arg(long, default_value = crate::scenario::DEFAULT_SCENARIO)]
-        scenario: String,
+        /// Built-in scenario name or path to a .toml file [default: the scenario a policy
+        /// learned; slow-3 for a baseline].
+        #[arg(long)]
+        scenario: Option<String>,
         /// Override the number of pursuers (1..=8).
         #[arg(long)]
         pursuers: Option<usize>,
-        /// The baseline evader.
-        #[arg(long, value_enum, default_value_t = BaselineKind::Flee)]
-        evader: BaselineKind,
+        /// The evader: a baseline (random, straight, flee, planner), a policy file, a run folder
+        /// or a shipped policy by name (slow-3-dqn).
+        #[arg(long, value_name = "NAME|FILE|DIR", default_value = "flee")]
+        evader: String,
+        /// Play a policy on a scenario other than the one it learned (refused otherwise).
+        #[arg(long)]
+        any_scenario: bool,
         /// Episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -72,6 +77,13 @@ pub enum Command {
     },
     /// List the built-in scenarios.
     Scenarios,
+    /// What a policy file (or shipped policy by name), checkpoint or run folder holds: learner,
+    /// scenario, network, settings, provenance, recorded evaluations.
+    Info {
+        /// A policy file, a shipped policy's name (slow-3-dqn), a checkpoint.bin or a run folder.
+        #[arg(value_name = "FILE|NAME|DIR")]
+        target: String,
+    },
     /// Train one learner on one scenario from one seed, in a run folder (or continue one).
     Train(TrainArgs),
     /// Play a policy (or a baseline) greedily on held-out episodes and report its success rate.
@@ -132,12 +144,17 @@ pub struct TrainArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
-    /// A policy file, or a baseline: random, straight, flee, planner.
-    #[arg(long, value_name = "FILE|random|straight|flee|planner")]
+    /// A policy file, a run folder (its policy.bin), a shipped policy by name (slow-3-dqn), or a
+    /// baseline: random, straight, flee, planner.
+    #[arg(long, value_name = "FILE|DIR|NAME|random|straight|flee|planner")]
     pub policy: String,
-    /// Built-in scenario name or path to a .toml file.
+    /// Built-in scenario name or path to a .toml file [default: the scenario a policy learned;
+    /// slow-3 for a baseline].
     #[arg(long)]
-    pub scenario: String,
+    pub scenario: Option<String>,
+    /// Play a policy on a scenario other than the one it learned (refused otherwise).
+    #[arg(long)]
+    pub any_scenario: bool,
     /// Override the number of pursuers.
     #[arg(long)]
     pub pursuers: Option<usize>,
@@ -329,15 +346,21 @@ fn train(args: TrainArgs) -> Result<()> {
 }
 
 fn eval(args: EvalArgs) -> Result<()> {
-    let scenario = Scenario::load_with_pursuers(&args.scenario, args.pursuers)?;
+    let (player, scenario) = experiment::player::resolve(&experiment::player::PlayRequest {
+        player: args.policy.clone(),
+        scenario: args.scenario.clone(),
+        pursuers: args.pursuers,
+        any_scenario: args.any_scenario,
+    })?;
     let settings = EvalSettings {
         episodes: args.episodes,
         seed_base: args.seed_base,
         record: args.record,
         record_mcap: args.record_mcap,
+        progress: true,
     };
-    let summary = experiment::eval::evaluate(&EvalAgent::parse(&args.policy), &scenario, &settings)
-        .map_err(flag_named)?;
+    let summary =
+        experiment::eval::evaluate_player(&player, &scenario, &settings).map_err(flag_named)?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
@@ -523,9 +546,16 @@ pub struct WatchArgs {
     /// Run seed of both learners; with --policy, the base of the held-out episode seeds.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Replay this policy file, or a baseline evader (random, straight, flee, planner), instead of training.
+    /// Replay this policy file, run folder, shipped policy (slow-3-dqn), or a baseline evader
+    /// (random, straight, flee, planner), instead of training.
     #[arg(long)]
     pub policy: Option<String>,
+    /// Replay a policy on a scenario other than the one it learned (refused otherwise).
+    #[arg(long, requires = "policy")]
+    pub any_scenario: bool,
+    /// Where `s` (policies) and `m` (the episode on screen) save [default: data/runs/dashboard].
+    #[arg(long, value_name = "DIR")]
+    pub save_dir: Option<PathBuf>,
     /// Draw at wall-clock speed, one simulated second per second (`+`/`-` leave it).
     #[arg(long)]
     pub realtime: bool,
@@ -539,6 +569,10 @@ pub fn run(cli: Cli) -> Result<()> {
         Some(Command::Eval(args)) => eval(args),
         Some(Command::Compare(args)) => compare(args),
         Some(Command::PlannerBudget(args)) => planning::planner_budget(args),
+        Some(Command::Info { target }) => {
+            print!("{}", experiment::info::describe(&target)?);
+            Ok(())
+        }
         Some(Command::Scenarios) => {
             for name in builtin_names() {
                 let s = Scenario::load(name)?;
@@ -550,14 +584,20 @@ pub fn run(cli: Cli) -> Result<()> {
             scenario,
             pursuers,
             evader,
+            any_scenario,
             seed,
             out,
             mcap,
         }) => {
-            let s = Scenario::load_with_pursuers(&scenario, pursuers)?;
-            let line = crate::experiment::rollout::rollout_baseline(
+            let (player, s) = experiment::player::resolve(&experiment::player::PlayRequest {
+                player: evader,
+                scenario,
+                pursuers,
+                any_scenario,
+            })?;
+            let line = crate::experiment::rollout::rollout(
                 &s,
-                evader,
+                &player,
                 seed,
                 out.as_deref(),
                 mcap.as_deref(),
@@ -573,7 +613,7 @@ pub fn run(cli: Cli) -> Result<()> {
         }) => {
             print!(
                 "{}",
-                calibrate::report(&scenarios, pursuers, episodes).map_err(flag_named)?
+                calibrate::report(&scenarios, pursuers, episodes, true).map_err(flag_named)?
             );
             Ok(())
         }
@@ -587,6 +627,8 @@ fn watch(args: WatchArgs) -> Result<()> {
         pursuers: args.pursuers,
         seed: args.seed,
         policy: args.policy,
+        any_scenario: args.any_scenario,
+        save_dir: args.save_dir,
         realtime: args.realtime,
     })
 }

@@ -11,6 +11,9 @@ use crate::scenario::Phase;
 use crate::scenario::{Regime, Scenario, StrategyKind};
 use crate::sim::Outcome;
 use crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
+
+mod saves;
+pub use saves::DEFAULT_SAVE_DIR;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::TryRecvError;
@@ -237,6 +240,9 @@ pub struct App {
     pub status: Option<Status>,
     /// Where `s` writes the policies and `m` the episode on screen.
     pub save_dir: PathBuf,
+    /// The number in the names of the last `s` (0 before the first): each save takes a number no
+    /// file in `save_dir` has, so it never replaces an earlier one.
+    save_number: u64,
     /// The game, for `m`'s recordings (absent in tests that draw without one).
     scenario: Option<crate::scenario::Scenario>,
     saves_outstanding: Vec<SaveResult>,
@@ -276,7 +282,8 @@ impl App {
             realtime: false,
             tick_rate: 30.0,
             status: None,
-            save_dir: PathBuf::from("policies"),
+            save_dir: PathBuf::from(DEFAULT_SAVE_DIR),
+            save_number: 0,
             scenario: None,
             saves_outstanding: Vec::new(),
             saves_expected: 0,
@@ -330,25 +337,6 @@ impl App {
     /// The learner whose episodes are drawn, if any.
     pub fn drawn_learner(&self) -> Option<&LearnerView> {
         self.learners.get(self.drawn)
-    }
-
-    /// Where `s` saves learner `name`'s policy: `<save_dir>/dashboard-<scenario>-<name>.bin`.
-    pub fn save_path(&self, name: &str) -> PathBuf {
-        // A scenario name could come from a user's file; keep the file name tame.
-        let scenario: String = self
-            .info
-            .name
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        self.save_dir
-            .join(format!("dashboard-{scenario}-{name}.bin"))
     }
 
     // ---- events ----
@@ -427,6 +415,7 @@ impl App {
         }
         self.saves_outstanding.clear();
         self.saves_expected = self.trainers.len();
+        self.save_number = self.next_save_number();
         for t in &self.trainers {
             let path = self.save_path(&t.name);
             t.send(Control::Save(path));
@@ -642,15 +631,6 @@ impl App {
     pub fn with_scenario(mut self, scenario: &crate::scenario::Scenario) -> Self {
         self.scenario = Some(scenario.clone());
         self
-    }
-
-    /// Where `m` writes the episode on screen:
-    /// `<save_dir>/dashboard-<scenario>-<source>-ep<index>.mcap`.
-    pub fn episode_mcap_path(&self, source: &str, index: u64) -> PathBuf {
-        self.save_dir.join(format!(
-            "dashboard-{}-{source}-ep{index}.mcap",
-            self.info.name
-        ))
     }
 
     /// Writes the episode being drawn, whole, as a ROS 2 bag (MCAP) beside the saved policies.

@@ -232,11 +232,12 @@ pub fn run_replay(
     agent: Box<dyn Agent>,
     seed_base: u64,
     realtime: bool,
+    save_dir: &Path,
 ) -> anyhow::Result<()> {
     ensure_terminal()?;
     leave_worker_panics_to_the_ui();
     let mut app = App::replay(ScenarioInfo::from(scenario), label)
-        .with_save_dir(Path::new("policies"))
+        .with_save_dir(save_dir)
         .with_scenario(scenario)
         .with_realtime(realtime);
     app.attach_replay(spawn_replay(label.to_string(), scenario, agent, seed_base)?);
@@ -275,6 +276,10 @@ pub struct WatchRequest {
     pub seed: u64,
     /// A policy file or a baseline's name to replay instead of training.
     pub policy: Option<String>,
+    /// Replay a policy on a scenario other than the one it learned.
+    pub any_scenario: bool,
+    /// Where `s` and `m` save (default [`app::DEFAULT_SAVE_DIR`]).
+    pub save_dir: Option<PathBuf>,
     /// Draw at wall-clock speed: one simulated second per second.
     pub realtime: bool,
 }
@@ -284,15 +289,17 @@ pub struct WatchRequest {
 /// Inputs (scenario, policy file) are checked first, so a bad one is reported as such even
 /// without a terminal; the dashboard itself then refuses to start without one.
 pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
-    use crate::agents::policy::PolicyFile;
-    use crate::agents::BaselineKind;
     use crate::learn::presets::LearnerKind;
     use crate::learn::presets::{DiscretizerKind, LearnerConfig};
-    use crate::learn::registry::{agent_from_policy, build_learner, PlayerName};
+    use crate::learn::registry::build_learner;
     use crate::scenario::DEFAULT_SCENARIO;
     use anyhow::Context;
 
     let load = |name: &str| Scenario::load_with_pursuers(name, request.pursuers);
+    let save_dir = request
+        .save_dir
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(app::DEFAULT_SAVE_DIR));
     let Some(policy) = &request.policy else {
         let name = request.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO);
         let scenario = load(name)?;
@@ -318,41 +325,28 @@ pub fn watch(request: &WatchRequest) -> anyhow::Result<()> {
         let options = TrainingOptions {
             scenario,
             seed: request.seed,
-            save_dir: PathBuf::from("policies"),
+            save_dir: save_dir.clone(),
             command,
             worker: WorkerSettings::default(),
             realtime: request.realtime,
         };
         return run_training(options, learners);
     };
-    let path = match PlayerName::parse(policy) {
-        PlayerName::Baseline(kind) => {
-            let scenario = load(request.scenario.as_deref().unwrap_or(DEFAULT_SCENARIO))?;
-            return run_replay(
-                &scenario,
-                policy,
-                kind.build(&scenario),
-                request.seed,
-                request.realtime,
-            );
-        }
-        PlayerName::Policy(path) => path,
-    };
-    // A policy file is read once: its scenario is the default one to replay it on.
-    let file = PolicyFile::load(&path).with_context(|| {
-        format!(
-            "--policy is neither a policy file nor a baseline ({})",
-            BaselineKind::names()
-        )
-    })?;
-    let name = request
-        .scenario
-        .clone()
-        .unwrap_or_else(|| file.facts.scenario.clone());
-    let scenario = load(&name)?;
-    let agent = agent_from_policy(&file, &scenario, policy)?;
-    let label = path
-        .file_name()
-        .map_or(policy.clone(), |f| f.to_string_lossy().into_owned());
-    run_replay(&scenario, &label, agent, request.seed, request.realtime)
+    let (player, scenario) =
+        crate::experiment::player::resolve(&crate::experiment::player::PlayRequest {
+            player: policy.clone(),
+            scenario: request.scenario.clone(),
+            pursuers: request.pursuers,
+            any_scenario: request.any_scenario,
+        })?;
+    let agent = player.agent(&scenario)?;
+    let label = player.label();
+    run_replay(
+        &scenario,
+        &label,
+        agent,
+        request.seed,
+        request.realtime,
+        &save_dir,
+    )
 }

@@ -314,6 +314,9 @@ fn whole_screen_after_training_updates() {
         "t =   0 / 400 s",
         "in play",
         "capture 20 m",
+        // Told apart by shape as well as colour.
+        "● evader",
+        "▲ pursuers",
         "Learners",
         "qtable return",
         "dqn return",
@@ -594,7 +597,7 @@ fn save_key_writes_both_policies_that_load_back() {
     let status = app.status.clone().unwrap();
     assert_eq!(status.kind, StatusKind::Success, "{}", status.text);
     for name in ["qtable", "dqn"] {
-        let path = dir.path().join(format!("dashboard-slow-3-{name}.bin"));
+        let path = dir.path().join(format!("dashboard-slow-3-{name}-1.bin"));
         assert!(
             status.text.contains(&path.display().to_string()),
             "{}",
@@ -607,7 +610,38 @@ fn save_key_writes_both_policies_that_load_back() {
         assert!(file.provenance.env_steps > 0);
         file.facts.check(&scenario(), "x").unwrap();
     }
+    // A second save takes new names and leaves the first one's files as they were.
+    let first = std::fs::read(dir.path().join("dashboard-slow-3-dqn-1.bin")).unwrap();
+    app.on_key(key(KeyCode::Char('s')));
+    tick_until(&mut app, "the second save report", |a| {
+        a.status
+            .as_ref()
+            .is_some_and(|s| s.kind != StatusKind::Info)
+    });
+    let second = app.status.clone().unwrap().text;
+    assert!(second.contains("dashboard-slow-3-dqn-2.bin"), "{second}");
+    assert!(dir.path().join("dashboard-slow-3-qtable-2.bin").is_file());
+    assert_eq!(
+        std::fs::read(dir.path().join("dashboard-slow-3-dqn-1.bin")).unwrap(),
+        first
+    );
     assert_eq!(app.shutdown(), None);
+}
+
+#[test]
+fn saves_go_beside_the_runs_never_into_the_shipped_policies() {
+    let app = App::training(info(), &["qtable"]);
+    assert_eq!(app.save_dir, std::path::Path::new("data/runs/dashboard"));
+    // A recording whose name is taken gets the next free one.
+    let dir = tempfile::tempdir().unwrap();
+    let app = app.with_save_dir(dir.path());
+    let first = app.episode_mcap_path("dqn", 4);
+    assert_eq!(first, dir.path().join("dashboard-slow-3-dqn-ep4.mcap"));
+    std::fs::write(&first, b"taken").unwrap();
+    assert_eq!(
+        app.episode_mcap_path("dqn", 4),
+        dir.path().join("dashboard-slow-3-dqn-ep4-2.mcap")
+    );
 }
 
 #[test]
@@ -829,8 +863,9 @@ fn m_writes_the_episode_on_screen_as_a_ros2_bag() {
         with_recording(recording("qtable", 12, 30, Outcome::Captured)),
     );
     app.on_tick();
-    app.on_event(Event::Key(KeyEvent::from(KeyCode::Char('m'))));
+    // The free name before `m` takes it.
     let path = app.episode_mcap_path("qtable", 12);
+    app.on_event(Event::Key(KeyEvent::from(KeyCode::Char('m'))));
     let status = app.status.clone().unwrap();
     assert_eq!(status.kind, StatusKind::Success, "{}", status.text);
     let buf = std::fs::read(&path).unwrap();

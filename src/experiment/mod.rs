@@ -7,8 +7,10 @@
 pub mod calibrate;
 pub mod compare;
 pub mod eval;
+pub mod info;
 pub mod lock;
 pub mod planner_budget;
+pub mod player;
 pub mod progress;
 pub mod rollout;
 pub mod run;
@@ -63,6 +65,8 @@ pub enum ExperimentError {
     InitMissing(String),
     #[error("{0} is not a run folder (it has no config.toml)")]
     NotARun(String),
+    #[error("run folder {0} does not exist")]
+    NoSuchRun(String),
     #[error("{dir} is being trained by another process ({holder}); wait for it to end or stop it")]
     Busy { dir: String, holder: String },
     #[error("{0} already holds this run; continue it with `evasion train --resume {0}`")]
@@ -74,7 +78,7 @@ pub enum ExperimentError {
     /// A setting out of its range, named as on the command line.
     #[error("{key} {message}")]
     Invalid { key: &'static str, message: String },
-    #[error("unknown agent `{0}` (expected one of qtable, qtable-grid, qtable-kmeans, dqn, random, straight, flee, planner)")]
+    #[error("unknown agent `{0}` (expected one of qtable, qtable-grid, qtable-kmeans, dqn, pqn, random, straight, flee, planner)")]
     UnknownAgent(String),
     #[error("{count} run(s) failed; first: {first}")]
     RunsFailed { count: usize, first: String },

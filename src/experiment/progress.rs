@@ -119,7 +119,12 @@ impl RunObserver for Bar {
     fn finished(&mut self, p: &Progress) {
         self.bar.set_position(p.env_steps);
         self.bar.set_message(p.summary());
-        self.bar.finish();
+        if p.env_steps < p.total_steps {
+            // Stopped early (Ctrl-C): indicatif's `finish` would draw the bar full.
+            self.bar.abandon();
+        } else {
+            self.bar.finish();
+        }
     }
 }
 
@@ -185,6 +190,36 @@ pub fn for_single_run(label: &str, quiet: bool) -> Box<dyn RunObserver> {
         Box::new(Bar::new(label))
     } else {
         Box::new(Lines::new(label, Duration::from_secs(5)))
+    }
+}
+
+/// A bar over `total` rounds of a long command whose steps the library reports only per round
+/// (`evasion distill`'s DAgger iterations): on a terminal it shows the rounds done, the time so
+/// far (ticking between rounds) and an ETA; elsewhere it is hidden, and [`ProgressBar::println`]
+/// on a hidden bar prints nothing, so callers print their lines with [`round_line`].
+pub fn rounds_bar(label: &str, total: u64) -> ProgressBar {
+    if !use_bar(false) {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {prefix} [{bar:30.cyan/blue}] {pos}/{len} iterations, {elapsed} so far, ETA {eta}",
+        )
+        .expect("a valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_string());
+    bar.enable_steady_tick(Duration::from_millis(200));
+    bar
+}
+
+/// A line above `bar` on a terminal, on stderr otherwise.
+pub fn round_line(bar: &ProgressBar, line: &str) {
+    if bar.is_hidden() {
+        eprintln!("{line}");
+    } else {
+        bar.println(line);
     }
 }
 
@@ -317,5 +352,39 @@ impl RunObserver for GridRunObserver {
     }
     fn finished(&mut self, p: &Progress) {
         self.progress(p);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(env_steps: u64) -> Progress {
+        Progress {
+            env_steps,
+            total_steps: 2_000_000,
+            episodes: 3,
+            rolling_success: None,
+            session_steps: env_steps,
+            session_s: 1.0,
+        }
+    }
+
+    #[test]
+    fn a_run_stopped_early_leaves_its_bar_where_it_stopped() {
+        let mut bar = Bar {
+            bar: ProgressBar::hidden(),
+        };
+        bar.started(&at(0));
+        bar.progress(&at(640_320));
+        bar.finished(&at(640_320));
+        assert_eq!(bar.bar.position(), 640_320);
+        assert!(bar.bar.is_finished());
+        let mut done = Bar {
+            bar: ProgressBar::hidden(),
+        };
+        done.started(&at(0));
+        done.finished(&at(2_000_000));
+        assert_eq!(done.bar.position(), 2_000_000);
     }
 }

@@ -17,6 +17,7 @@ mod dqn_alloc;
 mod dqn_layer_norm;
 mod experiment_cli;
 mod experiment_resume;
+mod first_hour;
 mod full_disk;
 mod fuzz;
 mod mcap_cdr;
