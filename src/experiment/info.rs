@@ -158,8 +158,8 @@ fn summary_in(v: &serde_json::Value, key: &str) -> Option<EvalSummary> {
 /// A run folder: its settings, how far it got, and what it left.
 fn describe_run(dir: &Path) -> Result<String, ExperimentError> {
     let config = RunConfig::load(dir)?;
-    let r = &config.run;
-    let s = &config.scenario;
+    let r = config.run();
+    let s = config.scenario();
     let mut t = format!(
         "{}: a run folder of {} on {} from seed {} for {} env steps\n",
         dir.display(),
