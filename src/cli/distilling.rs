@@ -1,6 +1,7 @@
 //! `evasion distill`: the planner distilled into the DQN's network.
 
 use super::planning::planner_config;
+use crate::agents::planner::TeacherConfig;
 use crate::learn::distill::{distill, DistillConfig, Expert};
 use crate::scenario::Scenario;
 use anyhow::Result;
@@ -32,7 +33,12 @@ pub struct DistillArgs {
     /// Label each state with the planner's decision made afresh from that state alone.
     #[arg(long)]
     pub stateless: bool,
-    /// Soft targets at this temperature (m; needs --stateless); 0: the chosen action alone.
+    /// Label each state with the planner as a teacher: every drive's value from the state alone,
+    /// searched with this many simulated steps per drive, no early stop (docs/study.md).
+    #[arg(long, value_name = "BUDGET", conflicts_with = "stateless")]
+    pub teacher: Option<u32>,
+    /// Soft targets at this temperature (needs --stateless, in m, or --teacher, in value units
+    /// from 0 to 2); 0: the chosen action alone.
     #[arg(long, default_value_t = 0.0)]
     pub soft_temperature: f64,
     /// The expert's settings: a TOML file of planner keys (default: the shipped planner).
@@ -81,10 +87,13 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
         iterations: args.iterations,
         episodes: args.episodes,
         epochs: args.epochs,
-        expert: if args.stateless {
-            Expert::Stateless
-        } else {
-            Expert::Stateful
+        expert: match (args.teacher, args.stateless) {
+            (Some(budget), _) => Expert::Teacher(TeacherConfig {
+                budget,
+                ..TeacherConfig::default()
+            }),
+            (None, true) => Expert::Stateless,
+            (None, false) => Expert::Stateful,
         },
         soft_temperature: args.soft_temperature,
         planner: planner_config(

@@ -70,3 +70,48 @@ fn decisions_allocate_nothing() {
         );
     }
 }
+
+/// `evasion distill --teacher BUDGET` labels with the teacher and writes a policy the evaluator
+/// plays; a budget of 0 is refused in one line naming the key, and nothing is written.
+#[test]
+fn distill_takes_the_teacher_as_its_expert() {
+    use crate::support::cli::{evasion, ok};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("student.bin");
+    let out_s = out.to_str().unwrap();
+    let common = [
+        "distill",
+        "--scenario",
+        "fast-3",
+        "--iterations",
+        "1",
+        "--episodes",
+        "1",
+        "--epochs",
+        "1",
+        "--soft-temperature",
+        "0.05",
+        "--out",
+        out_s,
+    ];
+    let refused = evasion(&[&common[..], &["--teacher", "0"]].concat());
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("distill.expert.teacher.budget must be >= 1, got 0"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    ok(&evasion(&[&common[..], &["--teacher", "200"]].concat()));
+    let played = ok(&evasion(&[
+        "eval",
+        "--policy",
+        out_s,
+        "--scenario",
+        "fast-3",
+        "--episodes",
+        "2",
+    ]));
+    assert!(played.contains("success"), "{played}");
+}
