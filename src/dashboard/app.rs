@@ -496,7 +496,9 @@ impl App {
     pub fn apply_snapshot(&mut self, index: usize, snapshot: Snapshot) {
         let view = &mut self.learners[index];
         for record in &snapshot.finished {
-            let x = record.episode as f64;
+            // Env steps, not episodes: the learners' episodes differ in length and count, and
+            // only a shared x says which learner got where with the same experience.
+            let x = record.env_steps as f64;
             view.returns.push(x, record.episode_return);
             let rate = view.rolling.push(record.is_success());
             view.success.push(x, rate);

@@ -332,12 +332,14 @@ fn whole_screen_after_training_updates() {
     }
     // The first row is the title bar, the last the key footer.
     let rows = lines(terminal.backend().buffer());
-    // Each learner's charts run over its own episodes: 50 for qtable (0..=49), 20 for dqn.
+    // Both learners' charts run over the same env steps: qtable's 50 episodes reach 5000, dqn's
+    // 20 reach 2000, and both axes end at 5000.
     let axis_row = rows
         .iter()
-        .find(|r| r.contains("49") && r.contains("19"))
-        .unwrap_or_else(|| panic!("no x-axis row with both episode counts in\n{text}"));
-    assert!(axis_row.find("49") < axis_row.find("19"), "{axis_row}");
+        .find(|r| r.contains("5000"))
+        .unwrap_or_else(|| panic!("no x-axis row in env steps in\n{text}"));
+    assert_eq!(axis_row.matches("5000").count(), 2, "{axis_row}");
+    assert!(!axis_row.contains("2000"), "{axis_row}");
     // The success axis tops out at the best rate rounded up to a tenth: 20% here, not 100%.
     assert!(text.contains("20%") && !text.contains("100%"), "{text}");
     assert!(rows[0].starts_with(" evasion"), "{}", rows[0]);
@@ -834,8 +836,8 @@ fn live_numbers_come_from_the_latest_snapshot() {
     let live: LiveNumbers = app.learners[0].live.unwrap();
     assert_eq!(live.env_steps, 200_000);
     assert_eq!(live.stats.coverage, Some(0.75));
-    // Charts keep the earlier episode.
-    assert_eq!(app.learners[0].returns.points(), vec![(0.0, 1.0)]);
+    // Charts keep the earlier episode, at the env step it ended on.
+    assert_eq!(app.learners[0].returns.points(), vec![(100.0, 1.0)]);
 }
 
 #[test]

@@ -269,10 +269,9 @@ fn render_training_side(app: &App, area: Rect, buf: &mut Buffer) {
     ])
     .areas(area);
     render_stats(&app.learners, app.drawn, stats, buf);
-    // One chart per learner, each over its own episodes: the learners run at very different
-    // speeds (a table update is ~100x cheaper than a network update), so on a shared episode
-    // axis the slower one would be a sliver at the left. The same metric sits side by side on a
-    // shared y range, so the two stay comparable at a glance.
+    // One chart per learner, all over the same env-step range: a curve that ends early is a
+    // learner that has seen fewer env steps so far, and equal x is equal experience. The same
+    // metric sits side by side on a shared y range, so they stay comparable at a glance.
     let returns: Vec<Vec<(f64, f64)>> = app.learners.iter().map(|l| l.returns.points()).collect();
     let success: Vec<Vec<(f64, f64)>> = app.learners.iter().map(|l| l.success.points()).collect();
     let return_axis = YAxis {
@@ -436,22 +435,30 @@ fn render_chart_row(
 ) {
     let constraints = vec![Constraint::Fill(1); curves.len().max(1)];
     let areas = Layout::horizontal(constraints).split(area);
+    let x_max = curves.iter().flatten().map(|p| p.0).fold(1.0, f64::max);
     for (i, (points, cell)) in curves.iter().zip(areas.iter()).enumerate() {
         let name = app.learners.get(i).map_or("", |l| l.name.as_str());
-        render_chart(metric, name, learner_color(i), points, y, *cell, buf);
+        let chart = ChartSpec {
+            metric,
+            name,
+            color: learner_color(i),
+            x_max,
+        };
+        render_chart(&chart, points, y, *cell, buf);
     }
 }
 
-/// A line chart of one learner's metric over its episodes.
-fn render_chart(
-    metric: &str,
-    name: &str,
+/// What one learner's chart shows: its metric, its name and colour, and the row's env-step range.
+struct ChartSpec<'a> {
+    metric: &'a str,
+    name: &'a str,
     color: Color,
-    points: &[(f64, f64)],
-    y: YAxis,
-    area: Rect,
-    buf: &mut Buffer,
-) {
+    x_max: f64,
+}
+
+/// A line chart of one learner's metric over env steps.
+fn render_chart(c: &ChartSpec<'_>, points: &[(f64, f64)], y: YAxis, area: Rect, buf: &mut Buffer) {
+    let (metric, name, color, x_max) = (c.metric, c.name, c.color, c.x_max);
     let heading = Line::from(vec![
         Span::raw(format!(" {name} ")).fg(color),
         Span::raw(format!("{metric} ")),
@@ -471,13 +478,16 @@ fn render_chart(
             .render(row, buf);
         return;
     }
-    let x_max = points.iter().map(|p| p.0).fold(1.0, f64::max);
     let (y_min, y_max) = y.range;
     // A short chart keeps its rows for the curve: no x labels (and so no x axis line), and only
     // the y range's ends.
     let inner_height = area.height.saturating_sub(2);
     let x_labels: Vec<String> = if inner_height >= 6 {
-        vec!["0".to_string(), fmt_count(x_max as u64)]
+        vec![
+            "0".to_string(),
+            // Env steps; the words do not fit under a chart a third of the panel wide.
+            fmt_count(x_max as u64),
+        ]
     } else {
         Vec::new()
     };
