@@ -348,9 +348,9 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
         let mut target = QNet::new(&[3, 4, 2], true, &mut rng).unwrap();
         assert_ne!(target.norm(), online.norm());
-        // Gains start at 1, shifts at 0; the online net's first gain is -1.
+        // Gains start at 1, shifts at 0; the online net's first gain is -1: 0.25 (-1) + 0.75 (1).
         target.polyak_from(&online, 0.25);
-        assert_eq!(target.norm()[0][0], 0.25 * -1.0 + 0.75 * 1.0);
+        assert_eq!(target.norm()[0][0], -0.25 + 0.75);
         assert_eq!(target.norm()[1][0], 0.25 * 1.0);
         target.copy_from(&online);
         assert_eq!(target, online);
