@@ -84,6 +84,18 @@ pub enum Command {
         #[arg(value_name = "FILE|NAME|DIR")]
         target: String,
     },
+    /// Draw one run's learning curves (validation with its 95% interval and the training
+    /// episodes' rolling success) against env steps and wall time, as SVG and PNG.
+    #[cfg(feature = "plots")]
+    Plot {
+        /// The run folder.
+        #[arg(value_name = "DIR")]
+        run: PathBuf,
+        /// Path stem of the figures: STEM-steps.svg/.png and STEM-wall.svg/.png [default:
+        /// DIR/curves].
+        #[arg(long, value_name = "STEM")]
+        out: Option<PathBuf>,
+    },
     /// Train one learner on one scenario from one seed, in a run folder (or continue one).
     Train(TrainArgs),
     /// Play a policy (or a baseline) greedily on held-out episodes and report its success rate.
@@ -569,6 +581,14 @@ pub fn run(cli: Cli) -> Result<()> {
         Some(Command::Eval(args)) => eval(args),
         Some(Command::Compare(args)) => compare(args),
         Some(Command::PlannerBudget(args)) => planning::planner_budget(args),
+        #[cfg(feature = "plots")]
+        Some(Command::Plot { run, out }) => {
+            let stem = out.unwrap_or_else(|| run.join("curves"));
+            for path in experiment::run::plot::plot_run(&run, &stem)? {
+                println!("wrote {}", path.display());
+            }
+            Ok(())
+        }
         Some(Command::Info { target }) => {
             print!("{}", experiment::info::describe(&target)?);
             Ok(())

@@ -32,6 +32,25 @@ pub const BEST_FILE: &str = "best.bin";
 /// The last snapshot, when selection chose another as `policy.bin`.
 pub const FINAL_FILE: &str = "final.bin";
 
+/// The checks of run folder `dir`'s `validation.csv`, each checked; the error names the file
+/// and the row.
+pub fn read_validation(dir: &Path) -> Result<Vec<ValidationRow>, ExperimentError> {
+    let path = dir.join(VALIDATION_FILE);
+    let bad = |message: String| ExperimentError::BadRunFile {
+        path: path.display().to_string(),
+        message,
+    };
+    let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
+    let mut rows = Vec::new();
+    for (i, row) in reader.deserialize::<ValidationRow>().enumerate() {
+        let row: ValidationRow = row.map_err(|e| bad(e.to_string()))?;
+        row.check()
+            .map_err(|e| bad(format!("row {}: {e}", i + 1)))?;
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
 /// One validation check.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ValidationRow {
@@ -80,22 +99,10 @@ impl Selection {
         run_seed: u64,
         env_steps: u64,
     ) -> Result<Selection, ExperimentError> {
-        let path = dir.join(VALIDATION_FILE);
         let mut rows = Vec::new();
-        if env_steps > 0 && path.is_file() {
-            let bad = |message: String| ExperimentError::BadRunFile {
-                path: path.display().to_string(),
-                message,
-            };
-            let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
-            for (i, row) in reader.deserialize::<ValidationRow>().enumerate() {
-                let row = row.map_err(|e| bad(e.to_string()))?;
-                row.check()
-                    .map_err(|e| bad(format!("row {}: {e}", i + 1)))?;
-                if row.env_steps <= env_steps {
-                    rows.push(row);
-                }
-            }
+        if env_steps > 0 && dir.join(VALIDATION_FILE).is_file() {
+            rows = read_validation(dir)?;
+            rows.retain(|row| row.env_steps <= env_steps);
         }
         let selection = Selection {
             config,

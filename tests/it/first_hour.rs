@@ -318,3 +318,55 @@ fn rollout_plays_a_trained_evader_by_name_or_path() {
     );
     assert!(!cwd.join("s.csv").exists());
 }
+
+/// `evasion plot DIR` draws a run's own curves: validation with its interval and the training
+/// episodes' rolling success, against env steps and against wall time, as SVG and PNG; a folder
+/// that is not a run is refused in one line.
+#[test]
+fn a_run_plots_its_own_learning_curves() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("select.toml");
+    fs::write(&config, "[selection]\nevery = 5000\nepisodes = 10\n").unwrap();
+    let run = tmp.path().join("run");
+    ok(&evasion_in(
+        tmp.path(),
+        &[
+            "train",
+            "--scenario",
+            "slow-3",
+            "--agent",
+            "qtable",
+            "--seed",
+            "1",
+            "--steps",
+            "20000",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+            "--quiet",
+        ],
+    ));
+    let out = ok(&evasion_in(tmp.path(), &["plot", run.to_str().unwrap()]));
+    assert_eq!(out.lines().count(), 4, "{out}");
+    for (suffix, axis) in [("steps", "env steps"), ("wall", "training wall time (s)")] {
+        let svg = fs::read_to_string(run.join(format!("curves-{suffix}.svg"))).unwrap();
+        assert!(svg.contains("<svg"), "{suffix}");
+        assert!(svg.contains(axis), "{suffix}: no axis title {axis}");
+        assert!(
+            svg.contains("validation (10 episodes, 95% interval)"),
+            "{suffix}"
+        );
+        assert!(svg.contains("training episodes (last 100)"), "{suffix}");
+        let png = fs::read(run.join(format!("curves-{suffix}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{suffix}");
+    }
+    let err = one_line_error(&evasion_in(
+        tmp.path(),
+        &["plot", tmp.path().to_str().unwrap()],
+    ));
+    assert!(
+        err.contains("config.toml") || err.contains("not a run"),
+        "{err}"
+    );
+}

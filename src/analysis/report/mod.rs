@@ -21,7 +21,9 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub use plot::{learning_curves, success_vs_pursuers, PLOT_HEIGHT, PLOT_WIDTH};
+pub use plot::{
+    learning_curves, learning_curves_against, success_vs_pursuers, XAxis, PLOT_HEIGHT, PLOT_WIDTH,
+};
 
 /// One learner's learning curve: a mean line with a confidence band.
 ///

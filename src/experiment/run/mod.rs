@@ -17,6 +17,8 @@
 
 mod checkpoint;
 mod folder;
+#[cfg(feature = "plots")]
+pub mod plot;
 
 use checkpoint::write_checkpoint;
 pub use checkpoint::Checkpoint;

@@ -216,7 +216,17 @@ where
 
 struct LearningCurves<'s> {
     title: &'s str,
+    axis: XAxis,
     series: &'s [CurveSeries],
+}
+
+/// What a learning curve's x values are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum XAxis {
+    /// Environment steps (ticks as 250k, 1.5M).
+    EnvSteps,
+    /// Seconds of training.
+    WallSeconds,
 }
 
 impl Figure for LearningCurves<'_> {
@@ -249,9 +259,17 @@ impl Figure for LearningCurves<'_> {
             .build_cartesian_2d(x0..x1, y0..y1)?;
         chart
             .configure_mesh()
-            .x_desc("env steps")
+            .x_desc(match self.axis {
+                XAxis::EnvSteps => "env steps",
+                XAxis::WallSeconds => "training wall time (s)",
+            })
             .y_desc("success rate")
-            .x_label_formatter(&|v| format_steps(*v))
+            .x_label_formatter(&|v| match self.axis {
+                XAxis::EnvSteps => format_steps(*v),
+                // Whole seconds as such, ticks between them (a short run's) with a decimal.
+                XAxis::WallSeconds if v.fract().abs() < 1e-9 => format!("{v:.0}"),
+                XAxis::WallSeconds => format!("{v:.1}"),
+            })
             .label_style((FONT_FAMILY, 15))
             .axis_desc_style((FONT_FAMILY, 18))
             .draw()?;
@@ -306,6 +324,19 @@ pub fn learning_curves(
     title: &str,
     series: &[CurveSeries],
 ) -> Result<(), PlotError> {
+    learning_curves_against(path_stem, title, XAxis::EnvSteps, series)
+}
+
+/// [`learning_curves`] with the x values read as `axis` says (env steps or wall seconds).
+///
+/// # Errors
+/// As [`learning_curves`].
+pub fn learning_curves_against(
+    path_stem: &Path,
+    title: &str,
+    axis: XAxis,
+    series: &[CurveSeries],
+) -> Result<(), PlotError> {
     if series.is_empty() {
         return Err(PlotError::NoSeries {
             path: path_stem.to_path_buf(),
@@ -321,7 +352,14 @@ pub fn learning_curves(
             });
         }
     }
-    write_figure(path_stem, &LearningCurves { title, series })
+    write_figure(
+        path_stem,
+        &LearningCurves {
+            title,
+            axis,
+            series,
+        },
+    )
 }
 
 /// A continuous f64 axis whose ticks are exactly the given values.
