@@ -96,10 +96,10 @@ pub enum Command {
 
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
-    /// Continue the run in this folder from its last checkpoint to its original --steps.
+    /// Continue the run in this folder from its last checkpoint to its --steps; with --steps,
+    /// to that budget instead (a finished run is extended).
     #[arg(long, value_name = "DIR", conflicts_with_all = [
-        "scenario", "agent", "discretizer", "pursuers", "seed", "steps", "preset", "config", "init",
-        "out",
+        "scenario", "agent", "discretizer", "pursuers", "seed", "preset", "config", "init", "out",
     ])]
     pub resume: Option<PathBuf>,
     /// Built-in scenario name or path to a .toml file.
@@ -117,7 +117,7 @@ pub struct TrainArgs {
     /// Run seed.
     #[arg(long, required_unless_present = "resume")]
     pub seed: Option<u64>,
-    /// Budget in env steps.
+    /// Budget in env steps; with --resume, the run's new budget (at least its old one).
     #[arg(long, required_unless_present = "resume")]
     pub steps: Option<u64>,
     /// Learner settings the config file overrides: the tuned defaults, or the paper's.
@@ -287,6 +287,24 @@ fn train(args: TrainArgs) -> Result<()> {
         Some(dir) => {
             // Refuse early, before any file is touched.
             run::RunConfig::load(dir)?;
+            if let Some(steps) = args.steps {
+                let extension = run::extend(dir, steps)?;
+                if extension.to > extension.from {
+                    eprintln!(
+                        "{} {} to {} env steps",
+                        if extension.was_finished {
+                            "extending the finished run"
+                        } else {
+                            "raising the budget"
+                        },
+                        dir.display(),
+                        extension.to
+                    );
+                }
+                if let Some(note) = &extension.note {
+                    eprintln!("note: {note}");
+                }
+            }
             dir.clone()
         }
         None => {

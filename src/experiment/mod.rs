@@ -69,6 +69,13 @@ pub enum ExperimentError {
     NoSuchRun(String),
     #[error("{dir} is being trained by another process ({holder}); wait for it to end or stop it")]
     Busy { dir: String, holder: String },
+    /// `--resume --steps` below the run's budget.
+    #[error("--steps {asked} is below the budget of run {dir} ({budget} env steps); a run can be extended, not shortened")]
+    Shorter {
+        dir: String,
+        asked: u64,
+        budget: u64,
+    },
     #[error("{0} already holds this run; continue it with `evasion train --resume {0}`")]
     SameRunExists(String),
     #[error("{dir} already holds a different run ({difference}); choose another --out")]

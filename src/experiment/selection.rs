@@ -187,19 +187,53 @@ impl Selection {
     }
 
     fn write_rows(&self, dir: &Path) -> Result<(), ExperimentError> {
-        let path = dir.join(VALIDATION_FILE);
-        let mut w = csv::Writer::from_writer(Vec::new());
-        if self.rows.is_empty() {
-            w.write_record(["env_steps", "success_rate", "mean_survival_s", "best"])
-                .map_err(|e| ExperimentError::io(&path, std::io::Error::other(e)))?;
-        }
-        for r in &self.rows {
-            w.serialize(r)
-                .map_err(|e| ExperimentError::io(&path, std::io::Error::other(e)))?;
-        }
-        let bytes = w
-            .into_inner()
-            .map_err(|e| ExperimentError::io(&path, std::io::Error::other(e.to_string())))?;
-        write_atomic(&path, &bytes).map_err(|e| ExperimentError::io(&path, e))
+        write_rows(dir, &self.rows)
     }
+
+    /// Removes the check recorded at `env_steps` if it is the last one and set no new best
+    /// (`best.bin` is then still the best before it): the check a finished run makes at its
+    /// budget, undone when the run is extended past it. Returns whether the last check is at
+    /// `env_steps` and stays, because it set a new best, whose `best.bin` replaced the previous.
+    pub fn drop_last_check_at(dir: &Path, env_steps: u64) -> Result<bool, ExperimentError> {
+        let path = dir.join(VALIDATION_FILE);
+        if !path.is_file() {
+            return Ok(false);
+        }
+        let bad = |message: String| ExperimentError::BadRunFile {
+            path: path.display().to_string(),
+            message,
+        };
+        let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(e.to_string()))?;
+        let mut rows = reader
+            .deserialize::<ValidationRow>()
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| bad(e.to_string()))?;
+        match rows.last() {
+            Some(last) if last.env_steps == env_steps && last.best => Ok(true),
+            Some(last) if last.env_steps == env_steps => {
+                rows.pop();
+                write_rows(dir, &rows)?;
+                Ok(false)
+            }
+            _ => Ok(false),
+        }
+    }
+}
+
+/// Writes `validation.csv` (its header alone without rows), atomically.
+fn write_rows(dir: &Path, rows: &[ValidationRow]) -> Result<(), ExperimentError> {
+    let path = dir.join(VALIDATION_FILE);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    if rows.is_empty() {
+        w.write_record(["env_steps", "success_rate", "mean_survival_s", "best"])
+            .map_err(|e| ExperimentError::io(&path, std::io::Error::other(e)))?;
+    }
+    for r in rows {
+        w.serialize(r)
+            .map_err(|e| ExperimentError::io(&path, std::io::Error::other(e)))?;
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| ExperimentError::io(&path, std::io::Error::other(e.to_string())))?;
+    write_atomic(&path, &bytes).map_err(|e| ExperimentError::io(&path, e))
 }

@@ -1,6 +1,8 @@
 //! Resume through the library for every learner: a run stopped part-way (mid-episode, after
 //! updates have started, with a replay buffer / k-means codebook / visit counts in flight) and
 //! continued ends with the same metrics and policy bytes as the same run uninterrupted.
+//! A run asked for fewer steps, finished or stopped, and extended (`train --resume --steps`) ends
+//! with the bytes of the run asked for the longer budget from the start.
 
 use crate::support::cli::metrics_without_wall;
 use crate::support::stop_at::StopAt;
@@ -261,4 +263,192 @@ fn dqn_with_layer_norm_resumes_bit_for_bit() {
     let mut r = request(LearnerKind::Dqn, 4000);
     r.config = Some(config);
     check_resume(r, &[1300, 2900]);
+}
+
+/// A run asked for `first` env steps, finished (or, with `stop`, stopped past that step) and
+/// extended to the request's budget, then resumed, ends with the files of the run asked for that
+/// budget from the start: `config.toml`, metrics (wall time aside), validation checks, policy.
+fn check_extend(request: RunRequest, first: u64, stop: Option<u64>) -> run::Extension {
+    let tmp = tempfile::tempdir().unwrap();
+    let never = AtomicBool::new(false);
+    let whole = tmp.path().join("whole");
+    run::create_run(&whole, &request.resolve().unwrap()).unwrap();
+    run::train(&whole, &mut Silent, &never).unwrap();
+
+    let short = RunRequest {
+        steps: first,
+        ..request.clone()
+    }
+    .resolve()
+    .unwrap();
+    let extended = tmp.path().join("extended");
+    match stop {
+        Some(at) => crate::support::stop_at::interrupted_at(&extended, &short, at),
+        None => {
+            run::create_run(&extended, &short).unwrap();
+            run::train(&extended, &mut Silent, &never).unwrap();
+            assert!(run::is_finished(&extended));
+            // The budget's `truncated` rows, which the longer run does not have.
+            let rows = metrics_without_wall(&extended);
+            assert!(rows.last().unwrap().contains(",truncated,"), "{rows:?}");
+            assert!(!metrics_without_wall(&whole).starts_with(&rows));
+        }
+    }
+    let extension = run::extend(&extended, request.steps).unwrap();
+    assert_eq!(
+        (extension.from, extension.to, extension.was_finished),
+        (first, request.steps, stop.is_none())
+    );
+    match run::train(&extended, &mut Silent, &never).unwrap() {
+        RunOutcome::Finished(s) => {
+            assert!(!s.already_finished);
+            assert_eq!(s.env_steps, request.steps);
+        }
+        other => panic!("expected the extended run to finish, got {other:?}"),
+    }
+    let log = fs::read_to_string(extended.join(run::LOG_FILE)).unwrap();
+    assert!(
+        log.contains(&format!(
+            "extended from {first} to {} env steps",
+            request.steps
+        )),
+        "{log}"
+    );
+    let (a, b) = (
+        metrics_without_wall(&whole),
+        metrics_without_wall(&extended),
+    );
+    assert!(a.len() > 3, "too few episodes");
+    assert_eq!(a, b);
+    // With a note, the check at the old budget stays: the validation checks and the policy
+    // may differ (see the test of that case).
+    let compared = match extension.note {
+        None => &[run::CONFIG_FILE, run::POLICY_FILE, "validation.csv"][..],
+        Some(_) => &[run::CONFIG_FILE][..],
+    };
+    for file in compared {
+        let (x, y) = (fs::read(whole.join(file)), fs::read(extended.join(file)));
+        assert_eq!(x.ok(), y.ok(), "{file} differs");
+    }
+    extension
+}
+
+#[test]
+fn qtable_extended_past_its_budget_gives_the_longer_runs_bytes() {
+    // 7001 steps: mid-episode, so the finished run closed an episode as truncated.
+    let e = check_extend(request(LearnerKind::Qtable, 12_000), 7001, None);
+    assert_eq!(e.note, None);
+}
+
+#[test]
+fn dqn_extended_past_its_budget_gives_the_longer_runs_bytes() {
+    let e = check_extend(request(LearnerKind::Dqn, 4000), 2501, None);
+    assert_eq!(e.note, None);
+}
+
+#[test]
+fn pqn_extended_past_its_budget_gives_the_longer_runs_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("pqn.toml");
+    fs::write(
+        &config,
+        "[pqn]\nenvs = 10\nrollout_steps = 16\nminibatches = 4\ndecision_interval = 3\n",
+    )
+    .unwrap();
+    let mut r = request(LearnerKind::Pqn, 12_000);
+    r.config = Some(config);
+    // 7003: mid-round (rounds of 10), mid-rollout (160 steps), with an episode in progress in
+    // every environment, so ten truncated rows are taken back.
+    let e = check_extend(r, 7003, None);
+    assert_eq!(e.note, None);
+}
+
+#[test]
+fn a_run_stopped_part_way_extends_to_the_longer_runs_bytes() {
+    // Asked for 3000, stopped mid-episode past 1300 and past 2300, and raised to 4000.
+    for stop in [1300, 2300] {
+        let e = check_extend(request(LearnerKind::Dqn, 4000), 3000, Some(stop));
+        assert_eq!(e.note, None);
+    }
+}
+
+#[test]
+fn a_finished_run_with_selection_extends_past_its_last_check() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = tmp.path().join("selection.toml");
+    fs::write(&config, "[selection]\nevery = 1000\nepisodes = 4\n").unwrap();
+    let mut r = request(LearnerKind::Dqn, 4000);
+    r.config = Some(config);
+    // The check the run made at its budget of 2500 (none was due there) is taken back.
+    let e = check_extend(r.clone(), 2500, None);
+    assert_eq!(e.note, None);
+
+    // At a budget of 500 that check is the run's first, so a new best whose best.bin cannot be
+    // taken back: it stays, and the note says so.
+    let e = check_extend(r, 500, None);
+    let note = e.note.expect("a note on the check that stays");
+    assert!(
+        note.starts_with("the validation check at env step 500 (made because the run ended there) set a new best and stays a candidate"),
+        "{note}"
+    );
+}
+
+#[test]
+fn train_resume_steps_extends_from_the_cli_and_refuses_fewer_steps_in_one_line() {
+    use crate::support::cli::{evasion, ok};
+    let tmp = tempfile::tempdir().unwrap();
+    let train = |dir: &std::path::Path, steps: &str| {
+        let args = [
+            "train",
+            "--scenario",
+            "fast-3",
+            "--agent",
+            "qtable",
+            "--seed",
+            "5",
+        ];
+        let rest = [
+            "--preset",
+            "paper",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        ok(&evasion(
+            &[&args[..], &["--steps", steps], &rest[..]].concat(),
+        ));
+    };
+    let dir = tmp.path().join("run");
+    train(&dir, "1501");
+    let d = dir.to_str().unwrap();
+    let config = fs::read(dir.join(run::CONFIG_FILE)).unwrap();
+
+    let out = evasion(&["train", "--resume", d, "--steps", "1000", "--quiet"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr).trim().to_string();
+    assert_eq!(err.lines().count(), 1, "not one line: {err}");
+    assert!(
+        err.starts_with("error: --steps 1000 is below the budget of run")
+            && err.contains("(1501 env steps); a run can be extended, not shortened"),
+        "{err}"
+    );
+    assert_eq!(fs::read(dir.join(run::CONFIG_FILE)).unwrap(), config);
+
+    let out = evasion(&["train", "--resume", d, "--steps", "3000", "--quiet"]);
+    ok(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!("extending the finished run {d} to 3000 env steps")),
+        "{err}"
+    );
+    let fresh = tmp.path().join("fresh");
+    train(&fresh, "3000");
+    assert_eq!(metrics_without_wall(&dir), metrics_without_wall(&fresh));
+    for file in [run::CONFIG_FILE, run::POLICY_FILE] {
+        assert_eq!(
+            fs::read(dir.join(file)).unwrap(),
+            fs::read(fresh.join(file)).unwrap(),
+            "{file}"
+        );
+    }
 }

@@ -36,7 +36,7 @@ pub struct Checkpoint {
 impl Checkpoint {
     /// A framed file ([`crate::persist::codec`]) around the bincode body: a file copied or truncated by hand
     /// is refused instead of resuming from garbage.
-    fn to_bytes(&self) -> Vec<u8> {
+    pub(super) fn to_bytes(&self) -> Vec<u8> {
         let mut body = bincode::serialize(self).expect("a checkpoint always encodes");
         match self.trainer.other_envs() {
             None => codec::encode(CHECKPOINT_MAGIC, CHECKPOINT_VERSION, &body),

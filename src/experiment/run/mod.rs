@@ -14,12 +14,15 @@
 //! checkpoint records how many of each it vouches for, and a resume cuts both files back to those
 //! counts. So a resumed run ends with the same files, wall-time column aside, as an uninterrupted
 //! one: checkpoints fall on fixed env steps and never touch an RNG.
+//! A run's budget can be raised afterwards, finished or not ([`extend`]).
 
 mod checkpoint;
+mod extend;
 mod folder;
 
 use checkpoint::write_checkpoint;
 pub use checkpoint::Checkpoint;
+pub use extend::{extend, Extension};
 pub use folder::*;
 
 use super::lock::RunLock;
