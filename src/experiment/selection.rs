@@ -191,9 +191,10 @@ impl Selection {
     }
 
     /// Removes the check recorded at `env_steps` if it is the last one and set no new best
-    /// (`best.bin` is then still the best before it): the check a finished run makes at its
-    /// budget, undone when the run is extended past it. Returns whether the last check is at
-    /// `env_steps` and stays, because it set a new best, whose `best.bin` replaced the previous.
+    /// (`best.bin` is then still the best before it), or is the only one (`best.bin`, its
+    /// snapshot, goes with it): the check a finished run makes at its budget, undone when the
+    /// run is extended past it. Returns whether the last check is at `env_steps` and stays,
+    /// because it set a new best whose `best.bin` replaced an earlier best's.
     pub fn drop_last_check_at(dir: &Path, env_steps: u64) -> Result<bool, ExperimentError> {
         let path = dir.join(VALIDATION_FILE);
         if !path.is_file() {
@@ -209,6 +210,17 @@ impl Selection {
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| bad(e.to_string()))?;
         match rows.last() {
+            Some(last) if last.env_steps == env_steps && rows.len() == 1 => {
+                rows.pop();
+                write_rows(dir, &rows)?;
+                let best = dir.join(BEST_FILE);
+                match std::fs::remove_file(&best) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                        Err(ExperimentError::io(&best, e))
+                    }
+                    _ => Ok(false),
+                }
+            }
             Some(last) if last.env_steps == env_steps && last.best => Ok(true),
             Some(last) if last.env_steps == env_steps => {
                 rows.pop();

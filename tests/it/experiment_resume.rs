@@ -383,12 +383,16 @@ fn a_finished_run_with_selection_extends_past_its_last_check() {
     let e = check_extend(r.clone(), 2500, None);
     assert_eq!(e.note, None);
 
-    // At a budget of 500 that check is the run's first, so a new best whose best.bin cannot be
-    // taken back: it stays, and the note says so.
-    let e = check_extend(r, 500, None);
+    // At a budget of 500 it is the run's only check: it goes, and best.bin with it.
+    let e = check_extend(r.clone(), 500, None);
+    assert_eq!(e.note, None);
+
+    // At 1500 it beat the check at 1000, whose best.bin it replaced: that cannot be taken
+    // back, so it stays, and the note says so.
+    let e = check_extend(r, 1500, None);
     let note = e.note.expect("a note on the check that stays");
     assert!(
-        note.starts_with("the validation check at env step 500 (made because the run ended there) set a new best and stays a candidate"),
+        note.starts_with("the validation check at env step 1500 (made because the run ended there) set a new best and stays a candidate"),
         "{note}"
     );
 }

@@ -6,10 +6,11 @@
 //! progress were closed as `truncated` (the learner never sees that cut: it changes the episode
 //! count and adds one row per environment). Extending it takes those rows back (the checkpoint
 //! then vouches for the rows before them, and the resume cuts them off) and undoes the
-//! validation check made at the budget when no check was due there and it set no new best. The
+//! validation check made at the budget when no check was due there and it set no new best or
+//! was the run's only check (its `best.bin` goes with it). The
 //! state is then the one a run asked for N from the start has at that env step, and the resume
-//! continues it to the same bytes. One thing cannot be undone: a check at the budget that set a
-//! new best replaced the previous best's `best.bin`; it stays, and [`Extension::note`] says so.
+//! continues it to the same bytes. One thing cannot be undone: a check at the budget that beat
+//! an earlier one replaced that one's `best.bin`; it stays, and [`Extension::note`] says so.
 
 use super::*;
 use crate::learn::train::EpisodeEnd;
