@@ -56,45 +56,34 @@ fn episode(who: &Who, scenario: &Scenario, seed: u64) -> (bool, u64, u64) {
     let mut env = Env::new(scenario);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let mut steps = 0u64;
-    let summary = match who {
-        Who::Planner => {
-            let mut p = Planner::with_defaults(scenario);
-            let mut counted = Counting {
-                agent: &mut p,
-                steps: &mut steps,
-                cost: Planner::last_cost,
-            };
-            play_episode(
-                &mut env,
-                &mut counted,
-                seed,
-                ActMode::Greedy,
-                &mut rng,
-                |_, _| {},
-            )
-        }
+    let mut agent: Box<dyn Agent + '_> = match who {
+        Who::Planner => Box::new(Counting {
+            agent: Planner::with_defaults(scenario),
+            steps: &mut steps,
+            cost: Planner::last_cost,
+        }),
         Who::Teacher { budget, aligned } => {
             let config = TeacherConfig {
                 budget: *budget,
                 aligned: *aligned,
             };
-            let mut t =
-                Teacher::new(scenario, PlannerConfig::default(), config).expect("a budget >= 1");
-            let mut counted = Counting {
-                agent: &mut t,
+            Box::new(Counting {
+                agent: Teacher::new(scenario, PlannerConfig::default(), config)
+                    .expect("a budget >= 1"),
                 steps: &mut steps,
                 cost: Teacher::last_cost,
-            };
-            play_episode(
-                &mut env,
-                &mut counted,
-                seed,
-                ActMode::Greedy,
-                &mut rng,
-                |_, _| {},
-            )
+            })
         }
     };
+    let summary = play_episode(
+        &mut env,
+        agent.as_mut(),
+        seed,
+        ActMode::Greedy,
+        &mut rng,
+        |_, _| {},
+    );
+    drop(agent);
     (
         summary.outcome == Outcome::Escaped,
         u64::from(summary.steps),
@@ -104,7 +93,7 @@ fn episode(who: &Who, scenario: &Scenario, seed: u64) -> (bool, u64, u64) {
 
 /// An agent whose decisions' simulated steps are added up.
 struct Counting<'a, A> {
-    agent: &'a mut A,
+    agent: A,
     steps: &'a mut u64,
     cost: fn(&A) -> u32,
 }
@@ -121,7 +110,7 @@ impl<A: Agent> Agent for Counting<'_, A> {
         rng: &mut dyn rand::RngCore,
     ) -> evasion::Action {
         let a = self.agent.act(percept, mode, rng);
-        *self.steps += u64::from((self.cost)(self.agent));
+        *self.steps += u64::from((self.cost)(&self.agent));
         a
     }
 }

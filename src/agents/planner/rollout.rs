@@ -258,18 +258,25 @@ impl Simulator {
     }
 }
 
+/// A rollout's measurements written by hand, for the tests of what is made of them.
+#[cfg(test)]
+pub(crate) fn measured(
+    outcome: Option<Outcome>,
+    steps: u32,
+    closest: f64,
+    progress: f64,
+) -> Measured {
+    Measured {
+        outcome,
+        steps,
+        closest,
+        progress,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn measured(outcome: Option<Outcome>, steps: u32, closest: f64, progress: f64) -> Measured {
-        Measured {
-            outcome,
-            steps,
-            closest,
-            progress,
-        }
-    }
 
     /// The score worked out by hand for each tier, with `safe_distance` 150 and weight 1.
     #[test]

@@ -203,18 +203,10 @@ impl Agent for Teacher {
 
 #[cfg(test)]
 mod tests {
+    use super::super::rollout::measured;
     use super::*;
     use crate::sim::seeds::train_episode_seed;
     use crate::sim::Env;
-
-    fn measured(outcome: Option<Outcome>, steps: u32, closest: f64, progress: f64) -> Measured {
-        Measured {
-            outcome,
-            steps,
-            closest,
-            progress,
-        }
-    }
 
     /// The tiers worked by hand with `safe_distance` 150 and 200 steps left.
     #[test]

@@ -60,6 +60,17 @@ fn a_short_distillation_learns_to_agree_with_the_planner_whatever_the_thread_cou
 
 /// The stateless expert with soft targets: a short run agrees with its labels better than
 /// chance, replays bit for bit, and soft targets without it are refused.
+/// A two-iteration run of `config`: its second iteration adds labels, agrees with them better
+/// than chance, and a second run gives the same policy bytes.
+fn learns_and_replays(s: &Scenario, config: &DistillConfig) {
+    let mut reports = Vec::new();
+    let a = distill(s, config, 3, "test", None, |r| reports.push(*r)).unwrap();
+    assert!(reports[1].samples > reports[0].samples);
+    assert!(reports[1].agreement > 0.3, "{reports:?}");
+    let b = distill(s, config, 3, "test", None, |_| {}).unwrap();
+    assert_eq!(a.policy.to_bytes(), b.policy.to_bytes());
+}
+
 #[test]
 fn a_stateless_soft_distillation_learns_and_is_deterministic() {
     let s = Scenario::load("slow-3").unwrap();
@@ -68,12 +79,7 @@ fn a_stateless_soft_distillation_learns_and_is_deterministic() {
         soft_temperature: 20.0,
         ..short(Expert::Stateless)
     };
-    let mut reports = Vec::new();
-    let a = distill(&s, &config, 3, "test", None, |r| reports.push(*r)).unwrap();
-    assert!(reports[1].samples > reports[0].samples);
-    assert!(reports[1].agreement > 0.3, "{reports:?}");
-    let b = distill(&s, &config, 3, "test", None, |_| {}).unwrap();
-    assert_eq!(a.policy.to_bytes(), b.policy.to_bytes());
+    learns_and_replays(&s, &config);
     let err = DistillConfig {
         soft_temperature: 5.0,
         ..DistillConfig::default()
@@ -242,12 +248,7 @@ fn a_teacher_distillation_learns_and_is_deterministic() {
         soft_temperature: 0.05,
         ..short(Expert::Teacher(teacher))
     };
-    let mut reports = Vec::new();
-    let a = distill(&s, &config, 3, "test", None, |r| reports.push(*r)).unwrap();
-    assert!(reports[1].samples > reports[0].samples);
-    assert!(reports[1].agreement > 0.3, "{reports:?}");
-    let b = distill(&s, &config, 3, "test", None, |_| {}).unwrap();
-    assert_eq!(a.policy.to_bytes(), b.policy.to_bytes());
+    learns_and_replays(&s, &config);
     let err = DistillConfig {
         expert: Expert::Teacher(crate::agents::planner::TeacherConfig {
             budget: 0,
