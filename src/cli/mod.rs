@@ -2,6 +2,8 @@
 //! it returns. Every behaviour lives in the library, where tests (and bindings) reach it.
 
 mod distilling;
+#[cfg(feature = "plots")]
+mod drawing;
 mod names;
 mod planning;
 
@@ -96,6 +98,9 @@ pub enum Command {
         #[arg(long, value_name = "STEM")]
         out: Option<PathBuf>,
     },
+    /// Draw an episode (rollout --out, eval --record) as SVG and PNG, and as an animated GIF.
+    #[cfg(feature = "plots")]
+    Draw(drawing::DrawArgs),
     /// Train one learner on one scenario from one seed, in a run folder (or continue one).
     Train(TrainArgs),
     /// Play a policy (or a baseline) greedily on held-out episodes and report its success rate.
@@ -607,6 +612,8 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        #[cfg(feature = "plots")]
+        Some(Command::Draw(args)) => drawing::run(args),
         Some(Command::Info { target }) => {
             print!("{}", experiment::info::describe(&target)?);
             Ok(())

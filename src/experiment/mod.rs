@@ -6,6 +6,8 @@
 
 pub mod calibrate;
 pub mod compare;
+#[cfg(feature = "plots")]
+pub mod draw;
 pub mod eval;
 pub mod info;
 pub mod lock;

@@ -370,3 +370,74 @@ fn a_run_plots_its_own_learning_curves() {
         "{err}"
     );
 }
+
+/// `evasion draw` turns recorded episodes into pictures: a folder from `eval --record` gives each
+/// episode its SVG and PNG beside its CSV, one CSV with `--gif` an animation a GIF decoder reads
+/// (one frame a state for a short episode), and a CSV without its sidecar is refused in one line.
+#[test]
+fn recorded_episodes_are_drawn_as_pictures_and_animations() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cwd = tmp.path();
+    ok(&evasion_in(
+        cwd,
+        &[
+            "eval",
+            "--policy",
+            "flee",
+            "--scenario",
+            "fast-3",
+            "--episodes",
+            "2",
+            "--record",
+            "rec",
+        ],
+    ));
+    let out = ok(&evasion_in(cwd, &["draw", "rec"]));
+    assert_eq!(out.lines().count(), 2, "{out}");
+    for i in 0..2 {
+        let meta: serde_json::Value = serde_json::from_str(
+            &fs::read_to_string(cwd.join(format!("rec/episode_{i}.meta.json"))).unwrap(),
+        )
+        .unwrap();
+        let svg = fs::read_to_string(cwd.join(format!("rec/episode_{i}.svg"))).unwrap();
+        let title = format!(
+            "flee on fast-3, seed {}: {}",
+            meta["seed"],
+            meta["outcome"].as_str().unwrap()
+        );
+        assert!(svg.contains(&title), "episode {i}: no title {title}");
+        assert!(svg.contains("pursuer 3") && !svg.contains("pursuer 4"));
+        let png = fs::read(cwd.join(format!("rec/episode_{i}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    }
+    ok(&evasion_in(
+        cwd,
+        &["draw", "rec/episode_1.csv", "--out", "pics/one", "--gif"],
+    ));
+    let states = fs::read_to_string(cwd.join("rec/episode_1.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let file = fs::File::open(cwd.join("pics/one.gif")).unwrap();
+    let mut decoder = options.read_info(file).unwrap();
+    let mut frames = 0;
+    while decoder.read_next_frame().unwrap().is_some() {
+        frames += 1;
+    }
+    // At most 150 frames: every k-th state, and the last.
+    let stride = states.div_ceil(150);
+    assert_eq!(
+        frames,
+        states.div_ceil(stride) + usize::from((states - 1) % stride != 0)
+    );
+    assert!(cwd.join("pics/one.svg").is_file() && cwd.join("pics/one.png").is_file());
+
+    fs::copy(cwd.join("rec/episode_0.csv"), cwd.join("bare.csv")).unwrap();
+    let err = one_line_error(&evasion_in(cwd, &["draw", "bare.csv"]));
+    assert!(err.contains("bare.meta.json: missing"), "{err}");
+    let err = one_line_error(&evasion_in(cwd, &["draw", "rec", "--out", "x"]));
+    assert!(err.contains("is a folder"), "{err}");
+}

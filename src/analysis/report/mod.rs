@@ -22,7 +22,8 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 pub use plot::{
-    learning_curves, learning_curves_against, success_vs_pursuers, XAxis, PLOT_HEIGHT, PLOT_WIDTH,
+    episode_animation, episode_picture, learning_curves, learning_curves_against,
+    success_vs_pursuers, EpisodePicture, XAxis, PLOT_HEIGHT, PLOT_WIDTH,
 };
 
 /// One learner's learning curve: a mean line with a confidence band.

@@ -17,6 +17,9 @@ use plotters::style::{register_font, FontStyle};
 
 use super::{CurveSeries, PlotError, PointSeries};
 
+mod episode;
+pub use episode::{episode_animation, episode_picture, EpisodePicture};
+
 /// Width of the PNG output in pixels (the SVG uses the same user units).
 pub const PLOT_WIDTH: u32 = 1024;
 /// Height of the PNG output in pixels (the SVG uses the same user units).
@@ -84,6 +87,15 @@ trait Figure {
 
 /// Renders `figure` to `STEM.svg` and `STEM.png`.
 fn write_figure(stem: &Path, figure: &impl Figure) -> Result<(), PlotError> {
+    write_figure_sized(stem, figure, (PLOT_WIDTH, PLOT_HEIGHT))
+}
+
+/// [`write_figure`] at `size` pixels (and SVG user units).
+fn write_figure_sized(
+    stem: &Path,
+    figure: &impl Figure,
+    size: (u32, u32),
+) -> Result<(), PlotError> {
     ensure_font(stem)?;
     if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| PlotError::CreateDir {
@@ -91,7 +103,6 @@ fn write_figure(stem: &Path, figure: &impl Figure) -> Result<(), PlotError> {
             source,
         })?;
     }
-    let size = (PLOT_WIDTH, PLOT_HEIGHT);
 
     let svg_path = with_appended_extension(stem, "svg");
     let draw_err = |path: &Path, e: &dyn std::fmt::Display| PlotError::Draw {
