@@ -431,7 +431,7 @@ fn recorded_episodes_are_drawn_as_pictures_and_animations() {
     let stride = states.div_ceil(150);
     assert_eq!(
         frames,
-        states.div_ceil(stride) + usize::from((states - 1) % stride != 0)
+        states.div_ceil(stride) + usize::from(!(states - 1).is_multiple_of(stride))
     );
     assert!(cwd.join("pics/one.svg").is_file() && cwd.join("pics/one.png").is_file());
 
