@@ -3,7 +3,7 @@
 
 use super::execute::RunResult;
 use super::spec::CompareSpec;
-use super::BOOTSTRAP_REPS;
+use super::{BOOTSTRAP_REPS, CURVE_POINTS};
 use crate::analysis::stats::{iqm, mean, median, stratified_bootstrap_ci, RollingRate};
 use crate::experiment::run::ROLLING_WINDOW;
 use crate::learn::train::EpisodeRecord;
@@ -27,10 +27,13 @@ pub struct CellSummary {
     pub ci_low: f64,
     pub ci_high: f64,
     pub mean_survival_s: f64,
-    /// Runs whose rolling training success reached the threshold.
-    pub reached: usize,
-    /// Median over those runs of the env steps and wall seconds at which it first did.
-    pub median_steps_to_threshold: Option<f64>,
+    /// The first of the learning-curve figure's points ([`curve_points`]) at which the curve it
+    /// draws (the mean over seeds of the rolling training success) is at or above the
+    /// threshold, so that the table and the figure say the same; `None` if the curve never is.
+    pub steps_to_threshold: Option<u64>,
+    /// Runs whose own rolling success is at or above the threshold at that point.
+    pub runs_at_threshold: usize,
+    /// Median over the runs of the training wall seconds at that point.
     pub median_wall_s_to_threshold: Option<f64>,
     /// Median training wall time of the cell's runs.
     pub median_train_wall_s: Option<f64>,
@@ -57,6 +60,40 @@ pub fn success_at(rows: &[EpisodeRecord], x: u64) -> Option<f64> {
         rate.push(r.is_success());
     }
     rate.rate()
+}
+
+/// The env steps at which the learning-curve figure samples every run: `CURVE_POINTS` evenly
+/// spaced points up to the budget.
+pub fn curve_points(steps: u64) -> Vec<u64> {
+    (1..=CURVE_POINTS)
+        .map(|k| steps * k / CURVE_POINTS)
+        .collect()
+}
+
+/// The training wall seconds at env step `x`: those of the last episode that ended by then (0
+/// before the first).
+fn wall_at(rows: &[EpisodeRecord], x: u64) -> f64 {
+    let i = rows.partition_point(|r| r.env_steps <= x);
+    i.checked_sub(1).map_or(0.0, |i| rows[i].wall_s)
+}
+
+/// Where the mean over `runs` of the rolling training success first reaches `threshold` at one
+/// of the figure's points: that point, how many runs are at or above it there, and the median
+/// of their wall seconds at it.
+pub fn mean_curve_reaches(
+    runs: &[&[EpisodeRecord]],
+    steps: u64,
+    threshold: f64,
+) -> Option<(u64, usize, f64)> {
+    curve_points(steps).into_iter().find_map(|x| {
+        let rates: Option<Vec<f64>> = runs.iter().map(|r| success_at(r, x)).collect();
+        let rates = rates?;
+        (mean(&rates) >= threshold).then(|| {
+            let mut walls: Vec<f64> = runs.iter().map(|r| wall_at(r, x)).collect();
+            let at = rates.iter().filter(|&&v| v >= threshold).count();
+            (x, at, median(&mut walls).unwrap_or(0.0))
+        })
+    })
 }
 
 /// The report's cells, in grid order.
@@ -86,12 +123,11 @@ pub(super) fn summarize(spec: &CompareSpec, results: &[RunResult]) -> Vec<CellSu
             let e = &r.eval;
             (e.success_rate, e.wilson_low, e.wilson_high)
         };
-        let reached: Vec<(u64, f64)> = runs
-            .iter()
-            .filter_map(|o| time_to_threshold(&o.metrics, spec.threshold))
-            .collect();
-        let mut steps: Vec<f64> = reached.iter().map(|x| x.0 as f64).collect();
-        let mut walls: Vec<f64> = reached.iter().map(|x| x.1).collect();
+        let trained = r.task.config.is_some();
+        let curves: Vec<&[EpisodeRecord]> = runs.iter().map(|o| o.metrics.as_slice()).collect();
+        let reached = trained
+            .then(|| mean_curve_reaches(&curves, spec.steps, spec.threshold))
+            .flatten();
         let mut train_walls: Vec<f64> = runs
             .iter()
             .filter_map(|o| o.metrics.last().map(|m| m.wall_s))
@@ -111,13 +147,9 @@ pub(super) fn summarize(spec: &CompareSpec, results: &[RunResult]) -> Vec<CellSu
                     .map(|o| o.eval.mean_survival_s)
                     .collect::<Vec<_>>(),
             ),
-            reached: reached.len(),
-            median_steps_to_threshold: if r.task.config.is_some() {
-                median(&mut steps)
-            } else {
-                None
-            },
-            median_wall_s_to_threshold: median(&mut walls),
+            steps_to_threshold: reached.map(|x| x.0),
+            runs_at_threshold: reached.map_or(0, |x| x.1),
+            median_wall_s_to_threshold: reached.map(|x| x.2),
             median_train_wall_s: median(&mut train_walls),
         });
     }

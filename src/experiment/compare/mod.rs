@@ -362,4 +362,26 @@ mod tests {
         assert_eq!(success_at(&rows, 250), Some(0.5));
         assert!((success_at(&rows, 300).unwrap() - 2.0 / 3.0).abs() < 1e-12);
     }
+
+    /// The table's "curve reaches" is read off the figure's curve. Seed a escapes its first 20
+    /// episodes (one every 50 env steps) and is captured after; seed b is always captured. By
+    /// the per-run first crossing, a "reached" 0.6 at step 1000; the figure's mean never exceeds
+    /// 0.5, and the table says so.
+    #[test]
+    fn the_curve_reaches_the_threshold_where_the_figure_draws_it() {
+        // Budget 2000: the figure's points are 100, 200, ..., 2000.
+        assert_eq!(analysis::curve_points(2000)[..3], [100, 200, 300]);
+        let a: Vec<EpisodeRecord> = (1..=40)
+            .map(|i| row(i * 50, if i <= 20 { "escaped" } else { "captured" }))
+            .collect();
+        let b: Vec<EpisodeRecord> = (1..=40).map(|i| row(i * 50, "captured")).collect();
+        assert_eq!(time_to_threshold(&a, 0.6), Some((1000, 1.0)));
+        assert_eq!(analysis::mean_curve_reaches(&[&a, &b], 2000, 0.6), None);
+        // At the first point, 100: a 2 of 2 escaped, b 0 of 2; the mean 0.5 reaches 0.5 there,
+        // a alone at it, both at 0.1 training seconds.
+        assert_eq!(
+            analysis::mean_curve_reaches(&[&a, &b], 2000, 0.5),
+            Some((100, 1, 0.1))
+        );
+    }
 }

@@ -2,10 +2,10 @@
 
 use super::super::run::ROLLING_WINDOW;
 use super::super::ExperimentError;
-use super::analysis::success_at;
+use super::analysis::{curve_points, success_at};
 use super::execute::RunResult;
 use super::spec::CompareSpec;
-use super::{BOOTSTRAP_REPS, CURVE_POINTS};
+use super::BOOTSTRAP_REPS;
 use crate::analysis::report::{learning_curves, success_vs_pursuers, CurveSeries, PointSeries};
 use crate::analysis::stats::{iqm, mean_ci95, stratified_bootstrap_ci, wilson_interval, Z_95};
 use crate::scenario::Scenario;
@@ -45,9 +45,7 @@ pub(super) fn write_plots(
             agents.push(&r.task.agent);
         }
     }
-    let edges: Vec<u64> = (1..=CURVE_POINTS)
-        .map(|k| spec.steps * k / CURVE_POINTS)
-        .collect();
+    let edges = curve_points(spec.steps);
 
     // Learning curves: per scenario, one series per learner, mean and 95% t-interval over seeds
     // of the rolling training success rate at each aligned env-step bin edge.

@@ -15,7 +15,7 @@ pub fn cells_table(cells: &[CellSummary], threshold: f64) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "| scenario | n | agent | runs | held-out success (IQM) | 95% CI | mean survival (s) | reached {threshold} | env steps to {threshold} | wall s to {threshold} | train wall s |"
+        "| scenario | n | agent | runs | held-out success (IQM) | 95% CI | mean survival (s) | curve reaches {threshold} at (env steps) | runs at {threshold} there | wall s to {threshold} | train wall s |"
     );
     t.push_str("|---|---|---|---|---|---|---|---|---|---|---|\n");
     for c in cells {
@@ -32,12 +32,16 @@ pub fn cells_table(cells: &[CellSummary], threshold: f64) -> String {
             c.ci_high,
             if baseline { " †" } else { "" },
             c.mean_survival_s,
-            if baseline {
+            match (baseline, c.steps_to_threshold) {
+                (true, _) => "-".to_string(),
+                (false, None) => "never".to_string(),
+                (false, Some(x)) => x.to_string(),
+            },
+            if baseline || c.steps_to_threshold.is_none() {
                 "-".to_string()
             } else {
-                format!("{}/{}", c.reached, c.runs)
+                format!("{}/{}", c.runs_at_threshold, c.runs)
             },
-            fmt_opt(c.median_steps_to_threshold, 0),
             fmt_opt(c.median_wall_s_to_threshold, 1),
             fmt_opt(c.median_train_wall_s, 1),
         );
@@ -80,9 +84,11 @@ pub(super) fn report_markdown(
          success rate; 95% CI: stratified-bootstrap percentile interval of the IQM with {BOOTSTRAP_REPS} \
          replicates (rliable's method). † baselines: one evaluation, 95% Wilson interval over episodes.\n\
          - mean survival: mean across runs of the mean held-out episode length.\n\
-         - reached / env steps / wall s to {t}: runs whose rolling training success rate over the \
-         last {ROLLING_WINDOW} completed episodes first reached {t}, and the median over those runs \
-         of the env steps and training wall seconds at that episode.\n\
+         - curve reaches {t} at: the first of the learning-curve figure's {CURVE_POINTS} points at \
+         which its curve (the mean over seeds of the rolling training success over the last \
+         {ROLLING_WINDOW} completed episodes) is at or above {t} (never: it is at none); runs at {t} \
+         there: the seeds whose own rate is at or above {t} at that point; wall s to {t}: the \
+         median over seeds of the training wall seconds at that point.\n\
          - train wall s: median training wall time per run.\n",
         t = spec.threshold
     );
