@@ -73,6 +73,9 @@ pub enum Command {
         /// Only these scenarios (default: all built-in).
         #[arg(long, num_args = 1..)]
         scenarios: Vec<String>,
+        /// Only these evaders (default: all four; the planner costs seconds an episode).
+        #[arg(long, num_args = 1.., value_enum)]
+        evaders: Vec<crate::agents::BaselineKind>,
         /// Override the number of pursuers.
         #[arg(long)]
         pursuers: Option<usize>,
@@ -654,11 +657,13 @@ pub fn run(cli: Cli) -> Result<()> {
         Some(Command::Calibrate {
             episodes,
             scenarios,
+            evaders,
             pursuers,
         }) => {
             print!(
                 "{}",
-                calibrate::report(&scenarios, pursuers, episodes, true).map_err(flag_named)?
+                calibrate::report(&scenarios, &evaders, pursuers, episodes, true)
+                    .map_err(flag_named)?
             );
             Ok(())
         }

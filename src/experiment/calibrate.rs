@@ -62,9 +62,10 @@ fn calibrate_with(
     })
 }
 
-/// Every baseline on every scenario; `progress` shows each evaluation's bar on a terminal.
+/// Each of `evaders` on every scenario; `progress` shows each evaluation's bar on a terminal.
 pub fn calibrate(
     scenarios: &[Scenario],
+    evaders: &[BaselineKind],
     episodes: u64,
     seed_base: u64,
     progress: bool,
@@ -75,18 +76,19 @@ pub fn calibrate(
     };
     let mut rows = Vec::new();
     for s in scenarios {
-        for e in BaselineKind::ALL {
+        for &e in evaders {
             rows.push(calibrate_with(s, e, &settings)?);
         }
     }
     Ok(rows)
 }
 
-/// `evasion calibrate`: every baseline on the named scenarios (all built-in ones if none), with
-/// an optional pursuer count; returns the report it prints (the table, then each scenario's
-/// verdict).
+/// `evasion calibrate`: the named baselines (all if none) on the named scenarios (all built-in
+/// ones if none), with an optional pursuer count; returns the report it prints (the table, then
+/// the verdict of each scenario whose rule's evaders were played).
 pub fn report(
     scenarios: &[String],
+    evaders: &[BaselineKind],
     pursuers: Option<usize>,
     episodes: u64,
     progress: bool,
@@ -100,7 +102,12 @@ pub fn report(
         .iter()
         .map(|n| Scenario::load_with_pursuers(n, pursuers))
         .collect::<Result<Vec<_>, _>>()?;
-    let rows = calibrate(&list, episodes, 0, progress)?;
+    let evaders = if evaders.is_empty() {
+        &BaselineKind::ALL[..]
+    } else {
+        evaders
+    };
+    let rows = calibrate(&list, evaders, episodes, 0, progress)?;
     let mut out = markdown(&rows);
     out.push('\n');
     for s in &list {

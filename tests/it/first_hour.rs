@@ -441,3 +441,50 @@ fn recorded_episodes_are_drawn_as_pictures_and_animations() {
     let err = one_line_error(&evasion_in(cwd, &["draw", "rec", "--out", "x"]));
     assert!(err.contains("is a folder"), "{err}");
 }
+
+/// `calibrate --evaders` plays only the named baselines (the planner's seconds an episode are
+/// left out unless asked for), and a scenario's verdict is printed only when its rule's two
+/// evaders were played.
+#[test]
+fn calibrate_plays_the_evaders_it_is_given() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cwd = tmp.path();
+    let out = ok(&evasion_in(
+        cwd,
+        &[
+            "calibrate",
+            "--scenarios",
+            "slow-3",
+            "--evaders",
+            "random",
+            "flee",
+            "--episodes",
+            "20",
+        ],
+    ));
+    let rows: Vec<&str> = out
+        .lines()
+        .filter(|l| l.starts_with("| slow-3 |"))
+        .collect();
+    assert_eq!(rows.len(), 2, "{out}");
+    assert!(rows[0].starts_with("| slow-3 | random | 20 |"), "{out}");
+    assert!(rows[1].starts_with("| slow-3 | flee | 20 |"), "{out}");
+    assert!(out.contains("slow-3: calibration rule met"), "{out}");
+    let out = ok(&evasion_in(
+        cwd,
+        &[
+            "calibrate",
+            "--scenarios",
+            "slow-3",
+            "--evaders",
+            "straight",
+            "--episodes",
+            "5",
+        ],
+    ));
+    assert_eq!(
+        out.lines().filter(|l| l.starts_with("| slow-3 |")).count(),
+        1
+    );
+    assert!(!out.contains("calibration rule"), "{out}");
+}
