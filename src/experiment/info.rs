@@ -100,12 +100,27 @@ pub fn describe_policy(file: &PolicyFile, path: &Path) -> String {
     }
     t += "  settings\n";
     for line in file.settings.lines().filter(|l| !l.trim().is_empty()) {
-        let _ = writeln!(t, "    {line}");
+        let _ = writeln!(t, "    {}", single_precision(line));
     }
     for (source, summary) in recorded_evaluations(path) {
         let _ = writeln!(t, "  evaluation   {} ({source})", eval_line(&summary));
     }
     t
+}
+
+/// A settings line `key = value` whose value is a single-precision setting widened to a double
+/// (`discount = 0.9900000095367432`, as TOML writes an f32) with the value as it was set
+/// (`discount = 0.99`); every other line as it is.
+fn single_precision(line: &str) -> String {
+    let Some((key, value)) = line.split_once(" = ") else {
+        return line.to_string();
+    };
+    match value.parse::<f64>() {
+        Ok(v) if value.contains('.') && v.is_finite() && f64::from(v as f32) == v => {
+            format!("{key} = {:?}", v as f32)
+        }
+        _ => line.to_string(),
+    }
 }
 
 /// The hidden layers of a network learner's settings, `None` for the Q-table.
@@ -233,4 +248,28 @@ fn describe_checkpoint(path: &Path) -> Result<String, ExperimentError> {
         }
     }
     Ok(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::single_precision;
+
+    #[test]
+    fn single_precision_settings_read_as_they_were_set() {
+        let widened = format!("discount = {}", f64::from(0.99f32));
+        assert_eq!(widened, "discount = 0.9900000095367432");
+        assert_eq!(single_precision(&widened), "discount = 0.99");
+        let step = format!("learning_rate = {}", f64::from(0.0005f32));
+        assert_eq!(single_precision(&step), "learning_rate = 0.0005");
+        // A double that no f32 widens to, an integer, a list and a string stay as written.
+        for line in [
+            "alpha = 0.1",
+            "envs = 128",
+            "hidden = [256, 256]",
+            "loss = \"huber\"",
+            "grad_clip_norm = 10.0",
+        ] {
+            assert_eq!(single_precision(line), line);
+        }
+    }
 }
