@@ -2,7 +2,7 @@
 
 use super::planning::planner_config;
 use crate::agents::planner::TeacherConfig;
-use crate::learn::distill::{distill, DistillConfig, Expert};
+use crate::learn::distill::{distill, Agreement, DistillConfig, Expert, Loss};
 use crate::scenario::Scenario;
 use anyhow::Result;
 use std::path::PathBuf;
@@ -41,6 +41,18 @@ pub struct DistillArgs {
     /// from 0 to 2); 0: the chosen action alone.
     #[arg(long, default_value_t = 0.0)]
     pub soft_temperature: f64,
+    /// Regress the network's five outputs on the teacher's per-action values (needs --teacher)
+    /// instead of the cross-entropy towards its action.
+    #[arg(long, requires = "teacher")]
+    pub value_regression: bool,
+    /// DAgger's mixing: iteration i plays the expert's action with probability DECAY^i in each
+    /// state, the network's otherwise (0: every round after the first is the network's play).
+    #[arg(long, value_name = "DECAY", default_value_t = DistillConfig::default().beta_decay)]
+    pub beta_decay: f64,
+    /// Agreement within epsilon: the network's action counts as the teacher's where its value is
+    /// at most this far below the best (the teacher's scale, 0 to 2).
+    #[arg(long, default_value_t = DistillConfig::default().agreement_epsilon)]
+    pub epsilon: f64,
     /// The expert's settings: a TOML file of planner keys (default: the shipped planner).
     #[arg(long, value_name = "FILE")]
     pub planner_config: Option<PathBuf>,
@@ -55,13 +67,14 @@ pub struct DistillArgs {
     /// the same states).
     #[arg(long, value_name = "FILE")]
     pub labels: Option<PathBuf>,
-    /// Held-out episodes the expert plays after training, to measure the network's agreement
-    /// with it on states it did not learn from (0: none).
+    /// Episodes the expert plays after training, to measure the network's agreement with it on
+    /// states it did not learn from (0: none).
     #[arg(long, default_value_t = 0)]
     pub test_episodes: u64,
-    /// Seed base of the test episodes.
-    #[arg(long, default_value_t = 0)]
-    pub test_seed_base: u64,
+    /// Seed base of the test episodes in the held-out stream (default: the validation stream of
+    /// the training half, after the validation episodes).
+    #[arg(long)]
+    pub test_seed_base: Option<u64>,
     /// Validation episodes (training half) the network plays after training, its success
     /// reported: where a choice between distilled networks may be made (0: none).
     #[arg(long, default_value_t = 0)]
@@ -96,6 +109,13 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
             (None, false) => Expert::Stateful,
         },
         soft_temperature: args.soft_temperature,
+        loss: if args.value_regression {
+            Loss::ValueRegression
+        } else {
+            Loss::CrossEntropy
+        },
+        beta_decay: args.beta_decay,
+        agreement_epsilon: args.epsilon,
         planner: planner_config(
             args.planner_config.as_deref(),
             args.budget,
@@ -117,12 +137,12 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
     let result = distill(&s, &config, args.seed, command, args.labels.as_deref(), |r| {
         bar.inc(1);
         crate::experiment::progress::round_line(&bar, &format!(
-            "iteration {}: {} labelled states{}, episodes played {:.3} success, agreement {:.3}, loss {:.4} ({:.0} s)",
+            "iteration {}: {} labelled states{}, episodes played {:.3} success, agreement {}, loss {:.4} ({:.0} s)",
             r.iteration,
             r.samples,
             if r.labelled_now { "" } else { " (read from the labels file)" },
             r.play_success,
-            r.agreement,
+            agreement_text(&r.agreement),
             r.loss,
             start.elapsed().as_secs_f64()
         ))
@@ -136,14 +156,23 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
             "samples": result.samples,
             "test": result.test,
             "validation_success": result.validation_success,
+            "labelling": result.labelling,
         });
         println!("{report}");
         return Ok(());
     }
     if let Some(t) = result.test {
         println!(
-            "test: {} held-out episodes (seed base {}), {} expert states: agreement {:.3}, expert success {:.3}",
-            t.episodes, t.seed_base, t.states, t.agreement, t.expert_success
+            "test: {} episodes ({}), {} expert states: agreement {} (epsilon {}), expert success {:.3}",
+            t.episodes,
+            match t.seed_base {
+                Some(base) => format!("held-out, seed base {base}"),
+                None => "validation stream".into(),
+            },
+            t.states,
+            agreement_text(&t.agreement),
+            t.epsilon,
+            t.expert_success
         );
     }
     if let Some(v) = result.validation_success {
@@ -152,6 +181,25 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
             args.validation_episodes
         );
     }
+    let c = result.labelling;
+    if c.labels > 0 {
+        println!(
+            "labelling: {} states in {:.0} s on {} threads ({:.2} thread-ms per label, {:.0} simulated steps per label)",
+            c.labels,
+            c.seconds,
+            c.threads,
+            c.seconds * 1e3 * c.threads as f64 / c.labels as f64,
+            c.sim_steps as f64 / c.labels as f64
+        );
+    }
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// "0.712", or with the teacher's values "0.712 (0.850 within epsilon)".
+fn agreement_text(a: &Agreement) -> String {
+    match a.within_epsilon {
+        Some(w) => format!("{:.3} ({w:.3} within epsilon)", a.argmax),
+        None => format!("{:.3}", a.argmax),
+    }
 }

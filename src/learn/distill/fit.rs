@@ -1,7 +1,9 @@
-//! Fitting the network to the labels: softmax cross-entropy on its five outputs read as action
-//! logits, with Adam.
+//! Fitting the network to the labels, with Adam: softmax cross-entropy on its five outputs read
+//! as action logits, or a regression of the five outputs on the teacher's per-action values
+//! (Rusu et al. 2016), whose argmax is the action played.
 
 use super::label::EpisodeLabels;
+use super::Loss;
 use crate::learn::nn::adam::Adam;
 use crate::learn::nn::mlp::{Gradients, Mlp, SingleWorkspace, Workspace};
 use crate::sim::Action;
@@ -10,15 +12,20 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-/// The labelled data: observations one after another, the expert's action for each, and with
-/// soft targets the distribution each is trained towards.
+/// The labelled data: observations one after another, the expert's action for each, with soft
+/// targets the distribution each is trained towards, and with the teacher each action's value.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(super) struct Dataset {
     pub dim: usize,
     pub obs: Vec<f32>,
     pub labels: Vec<u8>,
     pub targets: Vec<[f32; Action::COUNT]>,
+    /// The teacher's value of each action (`Planner::action_values`), or none.
+    pub values: Vec<[f32; Action::COUNT]>,
 }
+
+/// The teacher's values lie on its bounded scale (`agents::planner::teacher`).
+const VALUE_RANGE: std::ops::RangeInclusive<f32> = 0.0..=2.0;
 
 impl Dataset {
     pub fn new(dim: usize) -> Dataset {
@@ -27,6 +34,19 @@ impl Dataset {
             obs: Vec::new(),
             labels: Vec::new(),
             targets: Vec::new(),
+            values: Vec::new(),
+        }
+    }
+
+    /// The first `n` records.
+    pub fn prefix(&self, n: usize) -> Dataset {
+        let cut = |v: &Vec<[f32; Action::COUNT]>| v[..n.min(v.len())].to_vec();
+        Dataset {
+            dim: self.dim,
+            obs: self.obs[..n * self.dim].to_vec(),
+            labels: self.labels[..n].to_vec(),
+            targets: cut(&self.targets),
+            values: cut(&self.values),
         }
     }
 
@@ -38,11 +58,13 @@ impl Dataset {
         self.obs.extend_from_slice(&episode.obs);
         self.labels.extend_from_slice(&episode.labels);
         self.targets.extend_from_slice(&episode.targets);
+        self.values.extend_from_slice(&episode.values);
     }
 
     /// Whether the parts agree in length and every record holds values the loss can take (a
     /// file read back): finite observations, labels among the actions, soft targets that are
-    /// distributions. The error names the first record that does not.
+    /// distributions, values on the teacher's scale. The error names the first record that does
+    /// not.
     pub fn check(&self) -> Result<(), DatasetError> {
         let n = self.labels.len();
         if self.dim == 0 || self.obs.len() != n * self.dim {
@@ -58,6 +80,12 @@ impl Dataset {
                 labels: n,
             });
         }
+        if !(self.values.is_empty() || self.values.len() == n) {
+            return Err(DatasetError::ValueCount {
+                found: self.values.len(),
+                labels: n,
+            });
+        }
         for (record, &label) in self.labels.iter().enumerate() {
             if usize::from(label) >= Action::COUNT {
                 return Err(DatasetError::Label { record, label });
@@ -67,6 +95,17 @@ impl Dataset {
                 return Err(DatasetError::Observation {
                     record,
                     index,
+                    value,
+                });
+            }
+            if let Some((action, &value)) = self.values.get(record).and_then(|v| {
+                v.iter()
+                    .enumerate()
+                    .find(|(_, x)| !VALUE_RANGE.contains(*x))
+            }) {
+                return Err(DatasetError::Value {
+                    record,
+                    action,
                     value,
                 });
             }
@@ -109,6 +148,14 @@ pub enum DatasetError {
     },
     #[error("{found} soft targets for {labels} labels")]
     TargetCount { found: usize, labels: usize },
+    #[error("{found} teacher values for {labels} labels")]
+    ValueCount { found: usize, labels: usize },
+    #[error("record {record}: teacher value of action {action} is {value}, values lie in [0, 2]")]
+    Value {
+        record: usize,
+        action: usize,
+        value: f32,
+    },
     #[error(
         "record {record}: label {label} is not one of the {} actions",
         Action::COUNT
@@ -130,12 +177,61 @@ pub enum DatasetError {
     TargetSum { record: usize, sum: f32 },
 }
 
-/// `epochs` passes of minibatch cross-entropy over the first `states` of the data (the
-/// iterations so far); returns the last epoch's mean.
+/// One state's loss and its gradient with respect to the network's outputs `z`.
+///
+/// Cross-entropy against the distribution `target`: L = -sum_a target_a log softmax(z)_a, whose
+/// gradient is softmax(z) - target. Value regression on the teacher's values `target`:
+/// L = 1/2 sum_a (z_a - target_a)^2, whose gradient is z - target.
+pub(super) fn sample_loss(
+    loss: Loss,
+    z: &[f32; Action::COUNT],
+    target: &[f32; Action::COUNT],
+) -> (f64, [f32; Action::COUNT]) {
+    let mut grad = [0.0f32; Action::COUNT];
+    let mut total = 0.0f64;
+    match loss {
+        Loss::CrossEntropy => {
+            let max = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let sum: f32 = z.iter().map(|x| (x - max).exp()).sum();
+            for a in 0..Action::COUNT {
+                let log_p = z[a] - max - sum.ln();
+                total -= f64::from(target[a] * log_p);
+                grad[a] = log_p.exp() - target[a];
+            }
+        }
+        Loss::ValueRegression => {
+            for a in 0..Action::COUNT {
+                let d = z[a] - target[a];
+                total += 0.5 * f64::from(d * d);
+                grad[a] = d;
+            }
+        }
+    }
+    (total, grad)
+}
+
+/// What record `i` is trained towards under `loss`: the teacher's values, the soft distribution
+/// if there is one, else the chosen action.
+fn target_of(data: &Dataset, loss: Loss, i: usize) -> [f32; Action::COUNT] {
+    match (loss, data.targets.get(i)) {
+        (Loss::ValueRegression, _) => data.values[i],
+        (Loss::CrossEntropy, Some(t)) => *t,
+        (Loss::CrossEntropy, None) => {
+            let mut t = [0.0f32; Action::COUNT];
+            t[usize::from(data.labels[i])] = 1.0;
+            t
+        }
+    }
+}
+
+/// `epochs` passes of minibatch `loss` (its mean over the batch) over the first `states` of the
+/// data (the iterations so far); returns the last epoch's mean.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn train(
     net: &mut Mlp,
     adam: &mut Adam,
     data: &Dataset,
+    loss: Loss,
     states: usize,
     epochs: usize,
     batch_size: usize,
@@ -145,7 +241,7 @@ pub(super) fn train(
     let mut ws = Workspace::new(net, b);
     let mut grads = Gradients::new(net);
     let mut input = Mat::<f32>::zeros(data.dim, b);
-    let mut d_logits = Mat::<f32>::zeros(Action::COUNT, b);
+    let mut d_out = Mat::<f32>::zeros(Action::COUNT, b);
     let mut order: Vec<usize> = (0..states).collect();
     let mut last = 0.0;
     for _ in 0..epochs {
@@ -162,34 +258,18 @@ pub(super) fn train(
                 }
             }
             net.forward(input.as_ref().subcols(0, n), &mut ws);
-            let logits = ws.output();
-            // Softmax cross-entropy: dL/dz = (softmax(z) - target) / n.
+            let out = ws.output();
             for (j, &i) in chunk.iter().enumerate() {
-                let max = (0..Action::COUNT)
-                    .map(|a| logits[(a, j)])
-                    .fold(f32::NEG_INFINITY, f32::max);
-                let mut sum = 0.0f32;
-                for a in 0..Action::COUNT {
-                    let e = (logits[(a, j)] - max).exp();
-                    d_logits[(a, j)] = e;
-                    sum += e;
-                }
-                // The target: the soft distribution if there is one, else the chosen action.
-                let y = data.labels[i] as usize;
-                let mut target = [0.0f32; Action::COUNT];
-                match data.targets.get(i) {
-                    Some(t) => target = *t,
-                    None => target[y] = 1.0,
-                }
-                for a in 0..Action::COUNT {
-                    let log_p = logits[(a, j)] - max - sum.ln();
-                    total -= f64::from(target[a] * log_p);
-                    let p = d_logits[(a, j)] / sum;
-                    d_logits[(a, j)] = (p - target[a]) / n as f32;
+                let z: [f32; Action::COUNT] = std::array::from_fn(|a| out[(a, j)]);
+                let (l, g) = sample_loss(loss, &z, &target_of(data, loss, i));
+                total += l;
+                // The batch's mean: each state's gradient over n.
+                for (a, g) in g.iter().enumerate() {
+                    d_out[(a, j)] = g / n as f32;
                 }
             }
             count += n;
-            net.backward(&mut ws, d_logits.as_ref().subcols(0, n), &mut grads);
+            net.backward(&mut ws, d_out.as_ref().subcols(0, n), &mut grads);
             grads.clip_global_norm(10.0);
             adam.step(net, &grads);
         }
@@ -198,17 +278,33 @@ pub(super) fn train(
     last
 }
 
-/// Share of the first `n` states where the network's greedy action is the expert's.
-pub(super) fn agreement(net: &Mlp, data: &Dataset, n: usize) -> f64 {
+/// How often the network's greedy action agrees with the teacher on the first `n` states.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Agreement {
+    /// Share of the states where it is the expert's action (the teacher's best).
+    pub argmax: f64,
+    /// With the teacher's values: share of the states where its value is within `epsilon` of
+    /// the best action's, so that a near-tie counts as agreement.
+    pub within_epsilon: Option<f64>,
+}
+
+/// The network's [`Agreement`] with the labels of the first `n` states.
+pub(super) fn agreement(net: &Mlp, data: &Dataset, n: usize, epsilon: f64) -> Agreement {
     let mut ws = SingleWorkspace::new(net);
-    let hits = data.labels[..n]
-        .iter()
-        .enumerate()
-        .filter(|(i, &y)| {
-            net.argmax(&data.obs[i * data.dim..(i + 1) * data.dim], &mut ws) == y as usize
-        })
-        .count();
-    hits as f64 / n.max(1) as f64
+    let (mut hits, mut near) = (0usize, 0usize);
+    for i in 0..n {
+        let a = net.argmax(&data.obs[i * data.dim..(i + 1) * data.dim], &mut ws);
+        hits += usize::from(a == usize::from(data.labels[i]));
+        if let Some(v) = data.values.get(i) {
+            let best = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            near += usize::from(f64::from(v[a]) >= f64::from(best) - epsilon);
+        }
+    }
+    let share = |k: usize| k as f64 / n.max(1) as f64;
+    Agreement {
+        argmax: share(hits),
+        within_epsilon: (!data.values.is_empty() && data.values.len() >= n).then(|| share(near)),
+    }
 }
 
 #[cfg(test)]
@@ -221,6 +317,7 @@ mod tests {
             obs: vec![1.0, 0.0, 0.0, 1.0],
             labels: vec![3, 1],
             targets: Vec::new(),
+            values: Vec::new(),
         }
     }
 

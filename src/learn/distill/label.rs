@@ -6,7 +6,7 @@ use crate::agents::{ActMode, Agent, Percept};
 use crate::learn::nn::mlp::{Mlp, SingleWorkspace};
 use crate::scenario::Scenario;
 use crate::sim::{Action, Env};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
@@ -15,7 +15,20 @@ pub(super) struct EpisodeLabels {
     pub obs: Vec<f32>,
     pub labels: Vec<u8>,
     pub targets: Vec<[f32; Action::COUNT]>,
+    /// The teacher's value of each action in each state (the teacher only).
+    pub values: Vec<[f32; Action::COUNT]>,
     pub escaped: bool,
+    /// Simulated steps the teacher's searches spent on this episode's labels (the teacher only).
+    pub sim_steps: u64,
+}
+
+/// Who plays an episode while the expert labels it: the expert itself, or in a DAgger round the
+/// mixture of Ross, Gordon and Bagnell (2011), the expert's action with probability `beta` and
+/// the student's greedy one otherwise, drawn afresh in every state.
+#[derive(Clone, Copy)]
+pub(super) enum Player<'a> {
+    Expert,
+    Mixture { student: &'a Mlp, beta: f64 },
 }
 
 /// softmax(score / temperature) over the actions; an action no plan started with (`-inf`) gets 0.
@@ -31,44 +44,51 @@ pub(super) fn soft_target(scores: &[f64; Action::COUNT], temperature: f64) -> [f
 }
 
 /// Plays the episodes of `seeds` on the threads of `pool`, each as [`play_and_label`] does; the
-/// result is in the order of `seeds`, whatever the thread count.
+/// result is in the order of `seeds`, whatever the thread count (each episode's labels are a
+/// function of its seed alone).
 pub(super) fn label_episodes(
     pool: &rayon::ThreadPool,
     scenario: &Scenario,
     config: &DistillConfig,
     expert: &PlannerSettings,
     seeds: &[u64],
-    student: Option<&Mlp>,
+    player: Player<'_>,
 ) -> Vec<EpisodeLabels> {
     pool.install(|| {
         seeds
             .par_iter()
-            .map(|&s| play_and_label(scenario, config, expert, s, student))
+            .map(|&s| play_and_label(scenario, config, expert, s, player))
             .collect()
     })
 }
 
-/// Plays the episode of `episode_seed` (the planner itself, or `student` greedily) and asks a
-/// planner of its own for its choice in every state. A fresh planner per episode, so an episode's
-/// labels do not depend on which episodes the same thread labelled before.
+/// Plays the episode of `episode_seed` (as `player` says) and asks a planner of its own for its
+/// choice in every state. A fresh planner, and a mixture's draws seeded from the episode, so an
+/// episode's labels do not depend on which episodes the same thread labelled before.
 fn play_and_label(
     scenario: &Scenario,
     config: &DistillConfig,
     expert: &PlannerSettings,
     episode_seed: u64,
-    student: Option<&Mlp>,
+    player: Player<'_>,
 ) -> EpisodeLabels {
     let mut env = Env::new(scenario);
     let mut planner = Planner::with_settings(scenario, expert.clone());
-    let mut single = student.map(SingleWorkspace::new);
+    let mut single = match player {
+        Player::Mixture { student, .. } => Some(SingleWorkspace::new(student)),
+        Player::Expert => None,
+    };
     // The planner draws nothing; `act` asks for a generator all the same.
     let mut unused = ChaCha8Rng::seed_from_u64(0);
+    let mut mixing = ChaCha8Rng::seed_from_u64(crate::sim::seeds::mix64(episode_seed));
     let mut obs = vec![0.0f32; scenario.observation_size()];
     let mut out = EpisodeLabels {
         obs: Vec::new(),
         labels: Vec::new(),
         targets: Vec::new(),
+        values: Vec::new(),
         escaped: false,
+        sim_steps: 0,
     };
     env.reset(episode_seed);
     let start = *env.world();
@@ -96,13 +116,22 @@ fn play_and_label(
                     out.targets
                         .push(soft_target(&values.values, config.soft_temperature));
                 }
+                out.values.push(values.values.map(|v| v as f32));
+                out.sim_steps += u64::from(values.cost);
                 values.best()
             }
         };
         out.obs.extend_from_slice(&obs);
         out.labels.push(expert.index() as u8);
-        let action = match (student, single.as_mut()) {
-            (Some(net), Some(ws)) => Action::from_index(net.argmax(&obs, ws)),
+        let action = match (player, single.as_mut()) {
+            // With beta 0 nothing is drawn: the student's own play.
+            (Player::Mixture { student, beta }, Some(ws)) => {
+                if beta > 0.0 && mixing.random::<f64>() < beta {
+                    expert
+                } else {
+                    Action::from_index(student.argmax(&obs, ws))
+                }
+            }
             _ => expert,
         };
         if let Some(outcome) = env.step(action).outcome {

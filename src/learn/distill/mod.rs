@@ -2,15 +2,18 @@
 //! same MLP represent a near-perfect evader? A separate agent, so the pure-RL result stays clean.
 //!
 //! Iteration 0 plays the planner itself and records (observation, planner action) at every state.
-//! Each later iteration plays the current network greedily, still asking the planner what it would
-//! do in every state the network visits, and adds those labels: the data follows the states the
-//! learner reaches, not only the expert's. After every iteration the network is trained on all the
-//! data so far by softmax cross-entropy on its five outputs (read as action logits), with Adam.
-//! Episodes come from the training half of the seed space; the result is an ordinary DQN policy
-//! file (`evasion eval --policy`, `watch --policy`). With a labels file ([`store`]) the labels
-//! outlive the run: a stopped run continues, and a network of another width learns from the
-//! same states. Test episodes, from the held-out half, measure how well the network agrees with
-//! the expert on states it was not trained on.
+//! Each later iteration i plays the current network, mixed with the expert as Ross et al. do
+//! (the expert's action with probability beta_i = `beta_decay`^i, the network's greedy one
+//! otherwise), still asking the planner what it would do in every state visited, and adds those
+//! labels: the data follows the states the learner reaches, not only the expert's. After every
+//! iteration the network is trained on all the data so far, with Adam: by softmax cross-entropy
+//! on its five outputs (read as action logits), or, with the teacher, by regressing them on the
+//! teacher's five values ([`Loss`]). Episodes come from the training half of the seed space; the
+//! result is an ordinary DQN policy file (`evasion eval --policy`, `watch --policy`) whose
+//! settings record the distillation's. With a labels file ([`store`]) the labels outlive the run:
+//! a stopped run continues, and a network of another width or loss starts from the same
+//! iteration 0 and labels its own rounds. Test episodes measure how well the network agrees with
+//! the expert on the expert's states in episodes it was not trained on.
 
 mod fit;
 mod label;
@@ -25,13 +28,14 @@ use crate::learn::nn::mlp::Mlp;
 use crate::scenario::Scenario;
 use crate::sim::seeds;
 use crate::sim::Action;
+pub use fit::Agreement;
 use fit::{agreement, train, Dataset};
-use label::{label_episodes, play_greedy};
+use label::{label_episodes, play_greedy, Player};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use store::{IterationRecord, LabelSource, LabellingStudent, LabelsFile};
+use store::{IterationRecord, LabelSource, LabellingStudent, LabelsFile, StudentRun};
 
 /// Where the labels come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -47,6 +51,18 @@ pub enum Expert {
     /// alone, every drive searched with the same budget and no early stop; the label is the best
     /// drive, a soft target softmax(value / temperature) over the five values.
     Teacher(TeacherConfig),
+}
+
+/// What the network's outputs are trained towards.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Loss {
+    /// Softmax cross-entropy towards the expert's action, or its soft target.
+    #[default]
+    CrossEntropy,
+    /// Squared error towards the teacher's five values (`Planner::action_values`): the outputs
+    /// become the values, their argmax the action (Rusu et al. 2016's regression of Q-values).
+    ValueRegression,
 }
 
 /// Settings of a distillation.
@@ -71,16 +87,29 @@ pub struct DistillConfig {
     /// action gets no weight beside a surviving one; for the teacher they are its values, on a
     /// scale from 0 (a capture now) to 2. 0 trains on the chosen action alone.
     pub soft_temperature: f64,
+    /// What the outputs are trained towards.
+    pub loss: Loss,
+    /// DAgger's mixing schedule (Ross, Gordon and Bagnell 2011): iteration i plays the expert's
+    /// action with probability beta_i = `beta_decay`^i in each state and the network's
+    /// otherwise; iteration 0 is the expert's own episodes, and 0 makes every later round the
+    /// network's own play.
+    pub beta_decay: f64,
+    /// Agreement within epsilon: the network's action counts as the teacher's where its value is
+    /// at most this far below the best one (the teacher's scale, 0 to 2; 0.05 is 7.5 m of a slow
+    /// margin capped at 150 m).
+    pub agreement_epsilon: f64,
     /// The expert: the planner's settings (the default planner unless set).
     pub planner: PlannerConfig,
     /// Threads that play and label an iteration's episodes (the planner's labels are the
     /// expensive part); the data, and so the result, do not depend on it.
     pub threads: usize,
-    /// Held-out episodes the expert plays after training, each of its states labelled, to
-    /// measure the network's agreement with it off the training data (0: none).
+    /// Episodes the expert plays after training, each of its states labelled, to measure the
+    /// network's agreement with it off the training data (0: none).
     pub test_episodes: u64,
-    /// Seed base of the test episodes (the held-out stream `evasion eval --seed-base` plays).
-    pub test_seed_base: u64,
+    /// Seed base of the test episodes in the held-out stream `evasion eval --seed-base` plays;
+    /// none: the validation stream of the training half, after the validation episodes, where
+    /// settings may be chosen.
+    pub test_seed_base: Option<u64>,
     /// Validation episodes (the training half's validation stream of the seed) the network plays
     /// greedily after training: a success measured where settings may be chosen (0: none).
     pub validation_episodes: u64,
@@ -97,10 +126,13 @@ impl Default for DistillConfig {
             learning_rate: 1e-3,
             expert: Expert::Stateful,
             soft_temperature: 0.0,
+            loss: Loss::CrossEntropy,
+            beta_decay: 0.0,
+            agreement_epsilon: 0.05,
             planner: PlannerConfig::default(),
             threads: 1,
             test_episodes: 0,
-            test_seed_base: 0,
+            test_seed_base: None,
             validation_episodes: 0,
         }
     }
@@ -144,6 +176,33 @@ impl DistillConfig {
                 ),
             );
         }
+        if self.loss == Loss::ValueRegression && !matches!(self.expert, Expert::Teacher(_)) {
+            return bad(
+                "loss",
+                "value-regression needs the teacher's values (expert = teacher)".into(),
+            );
+        }
+        if self.loss == Loss::ValueRegression && self.soft_temperature > 0.0 {
+            return bad(
+                "soft_temperature",
+                format!(
+                    "is for the cross-entropy; value-regression trains on the values, got {}",
+                    self.soft_temperature
+                ),
+            );
+        }
+        if !(0.0..1.0).contains(&self.beta_decay) {
+            return bad(
+                "beta_decay",
+                format!("must be in [0, 1), got {}", self.beta_decay),
+            );
+        }
+        if !(self.agreement_epsilon.is_finite() && self.agreement_epsilon >= 0.0) {
+            return bad(
+                "agreement_epsilon",
+                format!("must be finite and >= 0, got {}", self.agreement_epsilon),
+            );
+        }
         if let Expert::Teacher(TeacherConfig { budget: 0, .. }) = self.expert {
             return bad("expert.teacher.budget", "must be >= 1, got 0".into());
         }
@@ -175,22 +234,38 @@ pub struct IterationReport {
     pub labelled_now: bool,
     /// Success of the episodes played in this iteration (the planner's in iteration 0).
     pub play_success: f64,
-    /// Share of the data where the network now picks the planner's action.
-    pub agreement: f64,
-    /// Mean cross-entropy of the last epoch.
+    /// The network's agreement with the expert on all the data so far, after training.
+    pub agreement: Agreement,
+    /// Mean loss of the last epoch.
     pub loss: f64,
 }
 
-/// The network's agreement with the expert on the expert's own states in held-out episodes.
+/// The network's agreement with the expert on the expert's own states in episodes it did not
+/// learn from.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TestReport {
     pub episodes: u64,
-    pub seed_base: u64,
+    /// The held-out stream's seed base, or none: the validation stream.
+    pub seed_base: Option<u64>,
     pub states: usize,
     /// The expert's success on these episodes.
     pub expert_success: f64,
-    /// Share of the states where the network picks the expert's action.
-    pub agreement: f64,
+    pub agreement: Agreement,
+    /// The epsilon of `agreement.within_epsilon`.
+    pub epsilon: f64,
+}
+
+/// What labelling cost in this run (the iterations labelled now, not those read).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct LabellingCost {
+    /// States labelled.
+    pub labels: u64,
+    /// Wall seconds of playing and labelling them.
+    pub seconds: f64,
+    /// Threads that labelled them.
+    pub threads: usize,
+    /// Simulated steps the teacher's searches spent (0 for the planner's own decisions).
+    pub sim_steps: u64,
 }
 
 /// A distillation's result.
@@ -203,11 +278,38 @@ pub struct Distilled {
     pub test: Option<TestReport>,
     /// The network's success on the validation episodes, with `validation_episodes > 0`.
     pub validation_success: Option<f64>,
+    /// Labelling in this run (the test episodes' included).
+    pub labelling: LabellingCost,
+}
+
+/// What a distilled policy file's settings hold: the network, as the DQN reads it (its other
+/// settings at their defaults, none of them used in training), and under `[distill]` the
+/// distillation's settings but its thread count, which the network does not depend on.
+fn settings_text(config: &DistillConfig) -> Result<String, String> {
+    let fail = |e: toml::ser::Error| format!("distill: settings do not serialize: {e}");
+    let mut distill = toml::Table::try_from(config).map_err(fail)?;
+    distill.remove("threads");
+    let mut table = toml::Table::new();
+    table.insert(
+        "hidden".into(),
+        toml::Value::try_from(&config.hidden).map_err(fail)?,
+    );
+    table.insert("distill".into(), toml::Value::Table(distill));
+    toml::to_string(&table).map_err(fail)
+}
+
+/// The episode seeds of one iteration of `episodes` episodes.
+fn iteration_seeds(seed: u64, iteration: usize, episodes: u64) -> Vec<u64> {
+    let first = iteration as u64 * episodes;
+    (first..first + episodes)
+        .map(|e| seeds::train_episode_seed(seed, e))
+        .collect()
 }
 
 /// Distills the planner on `scenario`; `on_iteration` sees each iteration's report. With
-/// `labels`, the iterations the file holds are read instead of labelled, and each newly
-/// labelled iteration is written to it before the network trains on it.
+/// `labels`, the student's iterations the file holds (and another student's iteration 0) are read
+/// instead of labelled, and each newly labelled iteration is written to it before the network
+/// trains on it.
 pub fn distill(
     scenario: &Scenario,
     config: &DistillConfig,
@@ -222,15 +324,14 @@ pub fn distill(
     let source = LabelSource::of(scenario, config, seed);
     let student = LabellingStudent::of(config);
     let opened = match labels {
-        Some(path) => LabelsFile::open(path, &source, &student, config.iterations, dim)?,
+        Some(path) => LabelsFile::open(path, &source, dim)?,
         None => None,
     };
     let mut file = opened.unwrap_or(LabelsFile {
         source,
-        student,
-        iterations: Vec::new(),
-        data: Dataset::new(dim),
+        runs: Vec::new(),
     });
+    let mut run: StudentRun = file.run_for(&student, dim);
     let mut sizes = vec![dim];
     sizes.extend(&config.hidden);
     sizes.push(Action::COUNT);
@@ -247,27 +348,43 @@ pub fn distill(
         .num_threads(config.threads)
         .build()
         .map_err(|e| format!("distill: no thread pool of {}: {e}", config.threads))?;
+    let mut cost = LabellingCost {
+        threads: config.threads,
+        ..LabellingCost::default()
+    };
+    let mut label = |seeds: &[u64], player: Player<'_>| {
+        let t = std::time::Instant::now();
+        let episodes = label_episodes(&pool, scenario, config, &expert, seeds, player);
+        cost.seconds += t.elapsed().as_secs_f64();
+        cost.labels += episodes.iter().map(|e| e.labels.len() as u64).sum::<u64>();
+        cost.sim_steps += episodes.iter().map(|e| e.sim_steps).sum::<u64>();
+        episodes
+    };
     for iteration in 0..config.iterations {
-        let recorded = file.iterations.get(iteration).copied();
+        let recorded = run.iterations.get(iteration).copied();
         let record = match recorded {
             Some(r) => r,
             None => {
-                // Iteration 0 plays the planner; later ones the network as it is now.
-                let student = (iteration > 0).then_some(&net);
-                let first = iteration as u64 * config.episodes;
-                let seeds: Vec<u64> = (first..first + config.episodes)
-                    .map(|e| seeds::train_episode_seed(seed, e))
-                    .collect();
-                let episodes = label_episodes(&pool, scenario, config, &expert, &seeds, student);
+                // Iteration 0 plays the planner; later ones the mixture with the network as
+                // it is now.
+                let player = match iteration {
+                    0 => Player::Expert,
+                    i => Player::Mixture {
+                        student: &net,
+                        beta: config.beta_decay.powi(i as i32),
+                    },
+                };
+                let episodes = label(&iteration_seeds(seed, iteration, config.episodes), player);
                 for e in &episodes {
-                    file.data.push(e);
+                    run.data.push(e);
                 }
                 let record = IterationRecord {
-                    states: file.data.len() as u64,
+                    states: run.data.len() as u64,
                     escaped: episodes.iter().filter(|e| e.escaped).count() as u64,
                 };
-                file.iterations.push(record);
+                run.iterations.push(record);
                 if let Some(path) = labels {
+                    file.put(&run);
                     file.save(path)?;
                 }
                 record
@@ -277,7 +394,8 @@ pub fn distill(
         let loss = train(
             &mut net,
             &mut adam,
-            &file.data,
+            &run.data,
+            config.loss,
             n,
             config.epochs,
             config.batch_size,
@@ -288,16 +406,19 @@ pub fn distill(
             samples: n,
             labelled_now: recorded.is_none(),
             play_success: record.escaped as f64 / config.episodes as f64,
-            agreement: agreement(&net, &file.data, n),
+            agreement: agreement(&net, &run.data, n, config.agreement_epsilon),
             loss,
         });
     }
-    let samples = file.iterations[config.iterations - 1].states as usize;
+    let samples = run.iterations[config.iterations - 1].states as usize;
     let test = (config.test_episodes > 0).then(|| {
         let seeds: Vec<u64> = (0..config.test_episodes)
-            .map(|i| seeds::eval_episode_seed(config.test_seed_base, i))
+            .map(|i| match config.test_seed_base {
+                Some(base) => seeds::eval_episode_seed(base, i),
+                None => seeds::validation_episode_seed(seed, config.validation_episodes + i),
+            })
             .collect();
-        let episodes = label_episodes(&pool, scenario, config, &expert, &seeds, None);
+        let episodes = label(&seeds, Player::Expert);
         let mut states = Dataset::new(dim);
         for e in &episodes {
             states.push(e);
@@ -308,7 +429,8 @@ pub fn distill(
             states: states.len(),
             expert_success: episodes.iter().filter(|e| e.escaped).count() as f64
                 / config.test_episodes as f64,
-            agreement: agreement(&net, &states, states.len()),
+            agreement: agreement(&net, &states, states.len(), config.agreement_epsilon),
+            epsilon: config.agreement_epsilon,
         }
     });
     let validation_success = (config.validation_episodes > 0).then(|| {
@@ -323,14 +445,17 @@ pub fn distill(
         ..DqnConfig::default()
     };
     let learner = Dqn::with_network(dqn_config, net).map_err(|e| e.to_string())?;
+    let mut policy = learner.policy(
+        ScenarioFacts::of(scenario),
+        Provenance::new(command, seed, samples as u64),
+    );
+    policy.settings = settings_text(config)?;
     Ok(Distilled {
-        policy: learner.policy(
-            ScenarioFacts::of(scenario),
-            Provenance::new(command, seed, samples as u64),
-        ),
+        policy,
         samples,
         test,
         validation_success,
+        labelling: cost,
     })
 }
 

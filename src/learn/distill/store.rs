@@ -1,19 +1,21 @@
-//! The labels file (`evasion distill --labels FILE`, `docs/formats.md`): every labelled state of a
-//! distillation so far, iteration by iteration, with everything the labels depend on.
+//! The labels file (`evasion distill --labels FILE`, `docs/formats.md`): every labelled state of
+//! the distillations of one source so far, student by student and iteration by iteration, with
+//! everything the labels depend on.
 //!
 //! Labelling is the expensive part, so the file is written again (atomically) after each
 //! iteration's labels: a run stopped at any point loses at most the iteration in progress, and
-//! the same command continues it. A file's iterations are replayed rather than labelled again;
-//! the network trains on them in the same order as it did, so a continued run ends in the same
-//! bytes as an unbroken one, and a network of another width can be trained on exactly the data
-//! another student's DAgger rounds gathered.
+//! the same command continues it. A student's recorded iterations are replayed rather than
+//! labelled again; the network trains on them in the same order as it did, so a continued run
+//! ends in the same bytes as an unbroken one. Each student's DAgger rounds are its own visits
+//! (Ross, Gordon and Bagnell 2011): a network of another width or loss shares only iteration 0,
+//! the teacher's own episodes, which no student plays, and labels its own rounds after it.
 
 use super::fit::Dataset;
-use super::{DistillConfig, Expert};
+use super::{DistillConfig, Expert, Loss};
 use crate::agents::planner::PlannerConfig;
 use crate::persist::atomic::write_atomic;
 use crate::persist::codec::{self, FrameError};
-use crate::persist::formats::LABELS_V1;
+use crate::persist::formats::LABELS_V2;
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -39,6 +41,9 @@ pub(super) struct LabellingStudent {
     pub epochs: usize,
     pub batch_size: usize,
     pub learning_rate: f32,
+    pub loss: Loss,
+    /// The mixing schedule's decay (`DistillConfig::beta_decay`).
+    pub beta_decay: f64,
 }
 
 /// One finished iteration.
@@ -50,12 +55,18 @@ pub(super) struct IterationRecord {
     pub escaped: u64,
 }
 
+/// One student's iterations: iteration 0 the teacher's own episodes, then the rounds it played.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub(super) struct LabelsFile {
-    pub source: LabelSource,
+pub(super) struct StudentRun {
     pub student: LabellingStudent,
     pub iterations: Vec<IterationRecord>,
     pub data: Dataset,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(super) struct LabelsFile {
+    pub source: LabelSource,
+    pub runs: Vec<StudentRun>,
 }
 
 impl LabelSource {
@@ -98,21 +109,57 @@ impl LabellingStudent {
             epochs: config.epochs,
             batch_size: config.batch_size,
             learning_rate: config.learning_rate,
+            loss: config.loss,
+            beta_decay: config.beta_decay,
         }
+    }
+}
+
+impl StudentRun {
+    /// A student's run with nothing recorded yet.
+    pub fn empty(student: LabellingStudent, dim: usize) -> StudentRun {
+        StudentRun {
+            student,
+            iterations: Vec::new(),
+            data: Dataset::new(dim),
+        }
+    }
+
+    /// Whether the iterations' ends rise to the number of states.
+    fn check(&self) -> Result<(), String> {
+        self.data.check().map_err(|e| e.to_string())?;
+        let mut last = 0;
+        for it in &self.iterations {
+            if it.states < last || it.states > self.data.len() as u64 {
+                return Err(format!(
+                    "iteration ends at state {} outside {last}..={}",
+                    it.states,
+                    self.data.len()
+                ));
+            }
+            last = it.states;
+        }
+        if last != self.data.len() as u64 {
+            return Err(format!(
+                "{} states recorded, the iterations end at {last}",
+                self.data.len()
+            ));
+        }
+        Ok(())
     }
 }
 
 impl LabelsFile {
     pub fn to_bytes(&self) -> Vec<u8> {
         let body = bincode::serialize(self).expect("a labels file always serializes");
-        codec::encode(LABELS_V1.magic, LABELS_V1.version, &body)
+        codec::encode(LABELS_V2.magic, LABELS_V2.version, &body)
     }
 
     pub fn from_bytes(bytes: &[u8]) -> Result<LabelsFile, String> {
         let (_, body) = codec::decode(
             bytes,
-            LABELS_V1.magic,
-            LABELS_V1.version..=LABELS_V1.version,
+            LABELS_V2.magic,
+            LABELS_V2.version..=LABELS_V2.version,
         )
         .map_err(|e| match e {
             FrameError::BadMagic => "not an evasion labels file".to_string(),
@@ -121,7 +168,7 @@ impl LabelsFile {
             }
             FrameError::Version { found } => format!(
                 "labels format version {found}; this build reads version {}",
-                LABELS_V1.version
+                LABELS_V2.version
             ),
             FrameError::Truncated { expected, found } => {
                 format!("truncated: {found} of {expected} body bytes")
@@ -130,34 +177,17 @@ impl LabelsFile {
         })?;
         let file: LabelsFile =
             bincode::deserialize(body).map_err(|e| format!("unreadable body: {e}"))?;
-        file.data.check().map_err(|e| e.to_string())?;
-        let mut last = 0;
-        for it in &file.iterations {
-            if it.states < last || it.states > file.data.len() as u64 {
-                return Err(format!(
-                    "iteration ends at state {} outside {last}..={}",
-                    it.states,
-                    file.data.len()
-                ));
-            }
-            last = it.states;
-        }
-        if last != file.data.len() as u64 {
-            return Err(format!(
-                "{} states recorded, the iterations end at {last}",
-                file.data.len()
-            ));
+        for run in &file.runs {
+            run.check()?;
         }
         Ok(file)
     }
 
-    /// Reads `path`, if it exists, for a distillation asking `source` and `student` for
-    /// `iterations` iterations; the error names the file and what does not match.
+    /// Reads `path`, if it exists, for a distillation asking `source` on observations of `dim`
+    /// values; the error names the file and what does not match.
     pub fn open(
         path: &Path,
         source: &LabelSource,
-        student: &LabellingStudent,
-        iterations: usize,
         dim: usize,
     ) -> Result<Option<LabelsFile>, String> {
         let bytes = match std::fs::read(path) {
@@ -173,28 +203,37 @@ impl LabelsFile {
                 path.display()
             ));
         }
-        if file.data.dim != dim {
+        if let Some(run) = file.runs.iter().find(|r| r.data.dim != dim) {
             return Err(format!(
                 "labels {}: observations of {} values, the scenario's have {dim}",
                 path.display(),
-                file.data.dim
-            ));
-        }
-        // More iterations than recorded means playing the recorded student's next rounds.
-        if iterations > file.iterations.len() && file.student != *student {
-            return Err(format!(
-                "labels {}: its {} iterations followed a student {:?} (epochs {}, batch {}, step size {}); \
-                 to label more iterations ask for that student, or ask for at most {} iterations",
-                path.display(),
-                file.iterations.len(),
-                file.student.hidden,
-                file.student.epochs,
-                file.student.batch_size,
-                file.student.learning_rate,
-                file.iterations.len()
+                run.data.dim
             ));
         }
         Ok(Some(file))
+    }
+
+    /// `student`'s run: the one recorded, or a new one that starts from iteration 0 of another
+    /// (the teacher's own episodes, the same for every student), or an empty one.
+    pub fn run_for(&self, student: &LabellingStudent, dim: usize) -> StudentRun {
+        if let Some(own) = self.runs.iter().find(|r| r.student == *student) {
+            return own.clone();
+        }
+        let mut run = StudentRun::empty(student.clone(), dim);
+        if let Some(other) = self.runs.iter().find(|r| !r.iterations.is_empty()) {
+            let first = other.iterations[0];
+            run.data = other.data.prefix(first.states as usize);
+            run.iterations.push(first);
+        }
+        run
+    }
+
+    /// Records `run` in place of the same student's.
+    pub fn put(&mut self, run: &StudentRun) {
+        match self.runs.iter_mut().find(|r| r.student == run.student) {
+            Some(own) => *own = run.clone(),
+            None => self.runs.push(run.clone()),
+        }
     }
 
     /// Writes the file atomically: a stop mid-write leaves the previous one.

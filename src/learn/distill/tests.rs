@@ -32,7 +32,7 @@ fn a_short_distillation_learns_to_agree_with_the_planner_whatever_the_thread_cou
     assert_eq!(a.samples, reports[1].samples);
     assert!(reports.iter().all(|r| r.labelled_now));
     // Five actions: chance agreement is about 0.2.
-    assert!(reports[1].agreement > 0.4, "{reports:?}");
+    assert!(reports[1].agreement.argmax > 0.4, "{reports:?}");
     // Replayed on two threads: the same labels in the same order, so the same bytes.
     let two = DistillConfig {
         threads: 2,
@@ -66,7 +66,7 @@ fn learns_and_replays(s: &Scenario, config: &DistillConfig) {
     let mut reports = Vec::new();
     let a = distill(s, config, 3, "test", None, |r| reports.push(*r)).unwrap();
     assert!(reports[1].samples > reports[0].samples);
-    assert!(reports[1].agreement > 0.3, "{reports:?}");
+    assert!(reports[1].agreement.argmax > 0.3, "{reports:?}");
     let b = distill(s, config, 3, "test", None, |_| {}).unwrap();
     assert_eq!(a.policy.to_bytes(), b.policy.to_bytes());
 }
@@ -92,7 +92,7 @@ fn a_stateless_soft_distillation_learns_and_is_deterministic() {
 
 /// A run stopped after its first iteration and started again with the same labels file ends
 /// in the bytes of an unbroken run, labelling only the second iteration; a wider network
-/// learns from the recorded iterations, but cannot extend them; a file labelled otherwise,
+/// starts from the recorded iteration 0 and labels its own rounds; a file labelled otherwise,
 /// or damaged, is refused by name.
 #[test]
 fn a_labels_file_continues_a_run_and_teaches_another_width() {
@@ -119,21 +119,35 @@ fn a_labels_file_continues_a_run_and_teaches_another_width() {
     assert_eq!(continued.policy.to_bytes(), unbroken.policy.to_bytes());
     assert!(std::fs::read(&path).unwrap().len() > one_iteration.len());
 
-    // Another width: trained on both recorded iterations, labelling nothing.
+    // Another width shares iteration 0, the expert's own episodes, and labels its own round
+    // (DAgger on its own visits); the first student's run is kept beside it.
     let wide = DistillConfig {
         hidden: vec![16, 16],
         ..config.clone()
     };
+    let alone = distill(&s, &wide, 5, "test", None, |_| {}).unwrap();
     let mut reports = Vec::new();
     let w = distill(&s, &wide, 5, "test", Some(&path), |r| reports.push(*r)).unwrap();
+    assert_eq!(
+        reports.iter().map(|r| r.labelled_now).collect::<Vec<_>>(),
+        [false, true]
+    );
+    assert_eq!(w.policy.to_bytes(), alone.policy.to_bytes());
+    let file = LabelsFile::from_bytes(&std::fs::read(&path).unwrap()).unwrap();
+    assert_eq!(file.runs.len(), 2);
+    let (narrow_run, wide_run) = (&file.runs[0], &file.runs[1]);
+    assert_eq!(narrow_run.iterations[0], wide_run.iterations[0]);
+    let first = narrow_run.iterations[0].states as usize;
+    assert_eq!(
+        narrow_run.data.prefix(first),
+        wide_run.data.prefix(first),
+        "iteration 0 shared"
+    );
+    assert_ne!(narrow_run.data, wide_run.data, "each student's own round");
+    let mut reports = Vec::new();
+    let again = distill(&s, &config, 5, "test", Some(&path), |r| reports.push(*r)).unwrap();
     assert!(reports.iter().all(|r| !r.labelled_now));
-    assert_eq!(w.samples, continued.samples);
-    let more = DistillConfig {
-        iterations: 3,
-        ..wide.clone()
-    };
-    let err = distill(&s, &more, 5, "test", Some(&path), |_| {}).unwrap_err();
-    assert!(err.contains("followed a student [64, 64]"), "{err}");
+    assert_eq!(again.policy.to_bytes(), unbroken.policy.to_bytes());
 
     let err = distill(&s, &config, 6, "test", Some(&path), |_| {}).unwrap_err();
     assert!(err.contains("recorded with another seed"), "{err}");
@@ -171,12 +185,13 @@ fn a_labels_file_continues_a_run_and_teaches_another_width() {
 
     // Well-formed files (re-framed after the edit) holding a value no labelling writes.
     let recorded = LabelsFile::from_bytes(&bytes).unwrap();
-    let n = recorded.data.len();
+    let data = &recorded.runs[0].data;
+    let n = data.len();
     let mut nan = recorded.clone();
-    nan.data.obs[recorded.data.dim + 3] = f32::NAN;
+    nan.runs[0].data.obs[data.dim + 3] = f32::NAN;
     let mut soft = recorded.clone();
-    soft.data.targets = vec![[0.2; Action::COUNT]; n];
-    soft.data.targets[n - 1] = [0.5, 0.5, 0.5, 0.0, 0.0];
+    soft.runs[0].data.targets = vec![[0.2; Action::COUNT]; n];
+    soft.runs[0].data.targets[n - 1] = [0.5, 0.5, 0.5, 0.0, 0.0];
     for (file, expected) in [
         (
             nan,
@@ -205,16 +220,16 @@ fn test_episodes_measure_agreement_off_the_training_data() {
         iterations: 1,
         episodes: 2,
         test_episodes: 2,
-        test_seed_base: 2_000_000,
+        test_seed_base: Some(2_000_000),
         validation_episodes: 4,
         ..short(Expert::Stateless)
     };
     let d = distill(&s, &config, 3, "test", None, |_| {}).unwrap();
     let t = d.test.expect("asked for test episodes");
-    assert_eq!((t.episodes, t.seed_base), (2, 2_000_000));
+    assert_eq!((t.episodes, t.seed_base), (2, Some(2_000_000)));
     assert!(t.states > 2);
     assert!(
-        (0.0..=1.0).contains(&t.agreement) && t.agreement > 0.2,
+        (0.0..=1.0).contains(&t.agreement.argmax) && t.agreement.argmax > 0.2,
         "{t:?}"
     );
     assert!([0.0, 0.5, 1.0].contains(&t.expert_success), "{t:?}");

@@ -178,9 +178,14 @@ impl std::ops::Deref for DqnSettings {
 }
 
 impl DqnSettings {
-    /// Parses and checks a policy file's settings text.
+    /// Parses and checks a policy file's settings text. A distilled network's file
+    /// (`learn::distill`) records how it was trained under `[distill]`: not a DQN setting, so
+    /// not read here.
     pub fn from_toml(text: &str) -> Result<DqnSettings, String> {
-        let config: DqnConfig = toml::from_str(text).map_err(|e| e.message().replace('\n', " "))?;
+        let message = |e: toml::de::Error| e.message().replace('\n', " ");
+        let mut table: toml::Table = toml::from_str(text).map_err(message)?;
+        table.remove("distill");
+        let config: DqnConfig = table.try_into().map_err(message)?;
         config.check().map_err(|e| e.to_string())
     }
 
