@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # What a network can hold of the planner (docs/study.md, "Distilling the planner"): per scenario,
 # the stateless expert labels at least 1M states, from its own episodes and from DAgger rounds on
-# a 64-64 student's states (`evasion distill --labels`); a 256-256 student then learns from the
-# same labelled states on the same schedule. Each student is measured by its agreement with the
+# a 64-64 student's states (`evasion distill --labels`); a 256-256 student then starts from the
+# same iteration 0 (the expert's own episodes, read from the labels file) and labels its own
+# DAgger rounds, as many iterations as the 64-64 one. (The results in
+# data/study/results/distill-study/ predate this: there the 256-256 student relearned the 64-64
+# student's states.) Each student is measured by its agreement with the
 # expert on the expert's states in 100 held-out episodes, by its success on 1000 held-out episodes
 # (`evasion eval`, seed base 2000000, beside the shipped DQN and flee), and on 500 validation
 # episodes of the training half, which alone chooses the one shipped as
@@ -76,7 +79,7 @@ print(max(1, -(-(int(sys.argv[2]) - n[-1]) // last)))' "$work/$s/$width.log" "$M
       done
       echo "$iterations" > "$work/$s/iterations"
     else
-      # The 256-256 student learns from the same iterations, labelling nothing.
+      # The 256-256 student: the same iteration 0, then its own DAgger rounds.
       distill "$(cat "$work/$s/iterations")"
     fi
     eval_json=$("$bin" eval --policy "$policy" --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json)
@@ -124,7 +127,7 @@ print(json.dumps({
     "code_version": version,
     "selected_by": "the 64-64 or 256-256 student with the higher success on 500 validation episodes of the training half",
     "validation_success": d["validation_success"],
-    "test_agreement": d["test"]["agreement"],
+    "test_agreement": d["test"]["agreement"]["argmax"] if isinstance(d["test"]["agreement"], dict) else d["test"]["agreement"],
     "evaluation": d["evaluation"],
 }, indent=2))
 PY

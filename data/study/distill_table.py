@@ -23,9 +23,11 @@ def main():
         for width in (64, 256):
             d = json.load(open(f"{results}/{s}-{width}.json"))
             t = d["test"]
+            # Results from before the teacher's values record agreement as one number.
+            argmax = t["agreement"]["argmax"] if isinstance(t["agreement"], dict) else t["agreement"]
             print(
                 f"| {s} | {planner['success_rate']:.2f} | {t['expert_success']:.2f} | {width}-{width} | {d['samples']:,} "
-                f"| {d['train_agreement']:.3f} | {t['agreement']:.3f} ({t['states']:,} states) "
+                f"| {d['train_agreement']:.3f} | {argmax:.3f} ({t['states']:,} states) "
                 f"| {d['validation_success']:.3f} | {rate(d['evaluation'])} | {rate(dqn)} | {rate(flee)} |"
             )
 

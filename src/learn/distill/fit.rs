@@ -384,4 +384,86 @@ mod tests {
             assert_eq!(err, expected);
         }
     }
+
+    /// Both losses worked by hand, and their gradients against central differences.
+    #[test]
+    fn losses_and_gradients_by_hand() {
+        // Cross-entropy of equal logits towards action 3: ln 5; gradient 1/5 - [a = 3].
+        let (l, g) = sample_loss(Loss::CrossEntropy, &[0.0; 5], &[0.0, 0.0, 0.0, 1.0, 0.0]);
+        assert!((l - 5f64.ln()).abs() < 1e-6, "{l}");
+        for (a, g) in g.iter().enumerate() {
+            let expected = if a == 3 { -0.8 } else { 0.2 };
+            assert!((g - expected).abs() < 1e-6, "{a}: {g}");
+        }
+        // Value regression: 1/2 (0.5^2 + 1^2) = 0.625; gradient z - v.
+        let z = [1.0, 0.0, 0.0, 0.0, 0.5];
+        let v = [0.5, 0.0, 0.0, 0.0, 1.5];
+        let (l, g) = sample_loss(Loss::ValueRegression, &z, &v);
+        assert!((l - 0.625).abs() < 1e-9, "{l}");
+        assert_eq!(g, [0.5, 0.0, 0.0, 0.0, -1.0]);
+        let z = [0.3f32, -1.2, 0.7, 2.0, -0.4];
+        for (loss, target) in [
+            (Loss::CrossEntropy, [0.1, 0.2, 0.3, 0.4, 0.0]),
+            (Loss::ValueRegression, [1.9, 0.2, 1.0, 0.6, 1.4]),
+        ] {
+            let (_, g) = sample_loss(loss, &z, &target);
+            for a in 0..Action::COUNT {
+                let h = 1e-2f32;
+                let (mut up, mut down) = (z, z);
+                up[a] += h;
+                down[a] -= h;
+                let numeric = (sample_loss(loss, &up, &target).0
+                    - sample_loss(loss, &down, &target).0)
+                    / f64::from(2.0 * h);
+                assert!(
+                    (numeric - f64::from(g[a])).abs() < 1e-3,
+                    "{loss:?} action {a}: {numeric} against {}",
+                    g[a]
+                );
+            }
+        }
+    }
+
+    /// Three states built around the network's own choices: in the first its action is the
+    /// teacher's best, in the second 0.03 below the best, in the third 0.1 below. With epsilon
+    /// 0.05 the argmax agreement is 1/3 and the agreement within epsilon 2/3.
+    #[test]
+    fn agreement_within_epsilon_by_hand() {
+        let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(4);
+        let net = Mlp::new(&[2, 8, Action::COUNT], &mut rng).unwrap();
+        let mut ws = SingleWorkspace::new(&net);
+        let obs = vec![1.0, 0.0, 0.0, 1.0, -1.0, 0.5];
+        let mut data = Dataset {
+            dim: 2,
+            obs: obs.clone(),
+            labels: Vec::new(),
+            targets: Vec::new(),
+            values: Vec::new(),
+        };
+        for (i, below) in [0.0f32, 0.03, 0.1].into_iter().enumerate() {
+            let chosen = net.argmax(&obs[2 * i..2 * i + 2], &mut ws);
+            let other = (chosen + 1) % Action::COUNT;
+            let mut v = [0.5f32; Action::COUNT];
+            v[chosen] = 1.5 - below;
+            let mut best = chosen;
+            if below > 0.0 {
+                v[other] = 1.5;
+                best = other;
+            }
+            data.labels.push(best as u8);
+            data.values.push(v);
+        }
+        let a = agreement(&net, &data, 3, 0.05);
+        assert_eq!(a.argmax, 1.0 / 3.0);
+        assert_eq!(a.within_epsilon, Some(2.0 / 3.0));
+        data.values.clear();
+        assert_eq!(agreement(&net, &data, 3, 0.05).within_epsilon, None);
+        // A value off the teacher's scale is refused by record.
+        let mut bad = two_states();
+        bad.values = vec![[1.0; 5], [1.0, 2.5, 0.0, 0.0, 0.0]];
+        assert_eq!(
+            bad.check().unwrap_err().to_string(),
+            "record 1: teacher value of action 1 is 2.5, values lie in [0, 2]"
+        );
+    }
 }

@@ -276,3 +276,110 @@ fn a_teacher_distillation_learns_and_is_deterministic() {
     .to_string();
     assert!(err.contains("distill.expert.teacher.budget"), "{err}");
 }
+
+/// Regressing the teacher's values with DAgger's mixture: a short run gives the same bytes on
+/// a rerun and on two threads (the teacher's labels are spread over games, each a function of
+/// its seed), agrees within epsilon at least as often as by argmax, counts what its labels cost,
+/// and writes a policy the DQN's player reads whose settings are the distillation's.
+#[test]
+fn a_value_regression_distillation_replays_on_any_thread_count_and_records_its_settings() {
+    let s = Scenario::load("slow-3").unwrap();
+    let teacher = crate::agents::planner::TeacherConfig {
+        budget: 300,
+        aligned: true,
+    };
+    let config = DistillConfig {
+        episodes: 2,
+        loss: Loss::ValueRegression,
+        beta_decay: 0.5,
+        test_episodes: 1,
+        ..short(Expert::Teacher(teacher))
+    };
+    let mut reports = Vec::new();
+    let a = distill(&s, &config, 3, "test", None, |r| reports.push(*r)).unwrap();
+    for r in &reports {
+        let within = r.agreement.within_epsilon.expect("the teacher's values");
+        assert!(within >= r.agreement.argmax, "{r:?}");
+    }
+    let t = a.test.expect("asked for a test episode");
+    assert_eq!(t.seed_base, None);
+    assert!(t.agreement.within_epsilon.is_some());
+    let c = a.labelling;
+    assert_eq!(c.labels as usize, a.samples + t.states);
+    assert!(c.sim_steps >= c.labels * 5 * 300, "{c:?}");
+    let two = DistillConfig {
+        threads: 2,
+        ..config.clone()
+    };
+    let b = distill(&s, &two, 3, "test", None, |_| {}).unwrap();
+    assert!(a.policy.to_bytes() == b.policy.to_bytes(), "two threads");
+    let again = distill(&s, &config, 3, "test", None, |_| {}).unwrap();
+    assert!(a.policy.to_bytes() == again.policy.to_bytes(), "a rerun");
+    // The mixture is part of the play: without it the second round's states differ.
+    let own = DistillConfig {
+        beta_decay: 0.0,
+        ..config.clone()
+    };
+    let o = distill(&s, &own, 3, "test", None, |_| {}).unwrap();
+    assert!(o.policy.to_bytes() != a.policy.to_bytes());
+
+    let settings = &a.policy.settings;
+    for line in [
+        "hidden = [64, 64]",
+        "[distill]",
+        "loss = \"value-regression\"",
+        "beta_decay = 0.5",
+        "[distill.expert.teacher]",
+        "budget = 300",
+    ] {
+        assert!(settings.contains(line), "{line} in {settings}");
+    }
+    assert!(!settings.contains("threads"), "{settings}");
+    assert!(
+        !settings.contains("epsilon_start"),
+        "no DQN training keys: {settings}"
+    );
+    crate::learn::dqn::agent::GreedyDqn::from_policy(&a.policy, &s, "test").unwrap();
+}
+
+/// Each rule of the new settings is refused by key.
+#[test]
+fn value_regression_and_mixing_settings_are_checked() {
+    let teacher = Expert::Teacher(crate::agents::planner::TeacherConfig::default());
+    for (config, key) in [
+        (
+            DistillConfig {
+                loss: Loss::ValueRegression,
+                expert: Expert::Stateless,
+                ..DistillConfig::default()
+            },
+            "distill.loss value-regression needs the teacher's values",
+        ),
+        (
+            DistillConfig {
+                loss: Loss::ValueRegression,
+                expert: teacher,
+                soft_temperature: 0.05,
+                ..DistillConfig::default()
+            },
+            "distill.soft_temperature is for the cross-entropy",
+        ),
+        (
+            DistillConfig {
+                beta_decay: 1.0,
+                ..DistillConfig::default()
+            },
+            "distill.beta_decay must be in [0, 1), got 1",
+        ),
+        (
+            DistillConfig {
+                agreement_epsilon: -0.1,
+                ..DistillConfig::default()
+            },
+            "distill.agreement_epsilon must be finite and >= 0",
+        ),
+    ] {
+        let err = config.check().unwrap_err().to_string();
+        assert!(err.starts_with(key), "{err}");
+    }
+}

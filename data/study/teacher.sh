@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# Students shown the teacher (docs/study.md, "The planner as a teacher"): on a scenario with the
+# elapsed time and the start margins observable, each width regresses the teacher's five values
+# (`evasion distill --teacher BUDGET --value-regression`) with DAgger on its own visits: iteration 0
+# the teacher's own episodes (labelled once, shared by every width through the labels file), then
+# rounds that play the student mixed with the teacher (beta_i = BETA_DECAY^i). Everything is on the
+# training half of the seed space: agreement (argmax and within epsilon) on the teacher's states in
+# TEST validation-stream episodes, success on VALIDATION other validation-stream episodes.
+#
+#   data/study/teacher.sh                              # slow-3, widths 64 and 256
+#   SCENARIO=slow-4 WIDTHS="64" data/study/teacher.sh
+#
+# One distill process at a time, one thread (RAYON_NUM_THREADS=1, --threads 1). A stopped run
+# continues from its labels file (data/runs/teacher-study/<scenario>/labels.bin, git-ignored).
+# Writes data/study/results/teacher-study/<scenario>-<width>.json and prints a table row each.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+SCENARIO=${SCENARIO:-slow-3}
+WIDTHS=${WIDTHS:-"64 256"}
+BUDGET=${BUDGET:-2000}    # per drive: the teacher survives every slow-3 training episode at it
+SEED=1                    # fixed in advance
+ITERATIONS=${ITERATIONS:-5}
+EPISODES=${EPISODES:-25}  # per iteration (a slow episode lasts 400 steps)
+EPOCHS=${EPOCHS:-8}
+BETA_DECAY=0.5
+EPSILON=0.05
+TEST=${TEST:-6}
+VALIDATION=${VALIDATION:-200}
+work=data/runs/teacher-study/$SCENARIO
+out=data/study/results/teacher-study
+mkdir -p "$work" "$out"
+# The scenario with the elapsed time and each pursuer's start margin in the observation.
+scenario=$work/$SCENARIO-timed.toml
+sed -e "s/^name = \"$SCENARIO\"/name = \"$SCENARIO-timed\"/" \
+    -e 's/^time_aware = false/time_aware = true\nstart_margin = true/' \
+    "data/scenarios/$SCENARIO.toml" > "$scenario"
+cargo build --release --locked
+bin=target/release/evasion
+export RAYON_NUM_THREADS=1
+for width in $WIDTHS; do
+  report=$out/$SCENARIO-$width.json
+  [ -f "$report" ] && continue
+  t0=$(date +%s)
+  "$bin" distill --scenario "$scenario" --seed "$SEED" --teacher "$BUDGET" --value-regression \
+    --beta-decay "$BETA_DECAY" --epsilon "$EPSILON" --hidden "$width,$width" \
+    --iterations "$ITERATIONS" --episodes "$EPISODES" --epochs "$EPOCHS" \
+    --labels "$work/labels.bin" --test-episodes "$TEST" --validation-episodes "$VALIDATION" \
+    --threads 1 --json --out "$work/$width-$width.bin" \
+    > "$work/$width.json" 2> "$work/$width.log"
+  python3 - "$work/$width.json" "$work/$width.log" "$(( $(date +%s) - t0 ))" "$SCENARIO" "$width" > "$report" <<'PY'
+import json, re, sys
+d = json.load(open(sys.argv[1]))
+lines = [l for l in open(sys.argv[2]) if "labelled states" in l]
+d["iterations"] = [l.strip() for l in lines]
+d["wall_s"] = int(sys.argv[3])
+d["scenario"], d["width"] = sys.argv[4], int(sys.argv[5])
+print(json.dumps(d))
+PY
+done
+echo "| scenario | student | labelled states | success (validation, $VALIDATION) | teacher success (test) | agreement argmax | within $EPSILON | thread-ms / label | wall s |"
+echo "|---|---|---|---|---|---|---|---|---|"
+for width in $WIDTHS; do
+  python3 - "$out/$SCENARIO-$width.json" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+t, c = d["test"], d["labelling"]
+ms = c["seconds"] * 1e3 * c["threads"] / max(1, c["labels"])
+print(f'| {d["scenario"]} (time-aware, start margins) | {d["width"]}-{d["width"]} | {d["samples"]:,} | '
+      f'{d["validation_success"]:.3f} | {t["expert_success"]:.3f} ({t["episodes"]} ep.) | '
+      f'{t["agreement"]["argmax"]:.3f} | {t["agreement"]["within_epsilon"]:.3f} | {ms:.1f} | {d["wall_s"]} |')
+PY
+done
