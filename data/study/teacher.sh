@@ -9,6 +9,12 @@
 #
 #   data/study/teacher.sh                              # slow-3, widths 64 and 256
 #   SCENARIO=slow-4 WIDTHS="64" data/study/teacher.sh
+#   LOSS=soft WIDTHS=64 data/study/teacher.sh          # cross-entropy towards softmax(value / 0.05)
+#   ITERATIONS=1 EPOCHS=200 SUFFIX=-fit data/study/teacher.sh   # iteration 0 alone, trained longer
+#
+# LOSS=soft trains the same way by cross-entropy towards the teacher's soft targets at temperature
+# 0.05 instead; its labels file is its own (the soft targets are made when labelling), so it
+# labels its own iteration 0.
 #
 # One distill process at a time, one thread (RAYON_NUM_THREADS=1, --threads 1). A stopped run
 # continues from its labels file (data/runs/teacher-study/<scenario>/labels.bin, git-ignored).
@@ -25,6 +31,13 @@ EPISODES=${EPISODES:-25}  # per iteration (a slow episode lasts 400 steps)
 EPOCHS=${EPOCHS:-8}
 BETA_DECAY=0.5
 EPSILON=0.05
+LOSS=${LOSS:-values}
+case $LOSS in
+  values) loss_args=(--value-regression); labels=labels.bin; tag="" ;;
+  soft) loss_args=(--soft-temperature 0.05); labels=labels-soft.bin; tag="-soft" ;;
+  *) echo "LOSS is values or soft, got $LOSS" >&2; exit 2 ;;
+esac
+tag="$tag${SUFFIX:-}"   # names the results of runs with other ITERATIONS or EPOCHS
 TEST=${TEST:-6}
 VALIDATION=${VALIDATION:-200}
 work=data/runs/teacher-study/$SCENARIO
@@ -39,34 +52,36 @@ cargo build --release --locked
 bin=target/release/evasion
 export RAYON_NUM_THREADS=1
 for width in $WIDTHS; do
-  report=$out/$SCENARIO-$width.json
+  report=$out/$SCENARIO-$width$tag.json
   [ -f "$report" ] && continue
   t0=$(date +%s)
-  "$bin" distill --scenario "$scenario" --seed "$SEED" --teacher "$BUDGET" --value-regression \
+  "$bin" distill --scenario "$scenario" --seed "$SEED" --teacher "$BUDGET" "${loss_args[@]}" \
     --beta-decay "$BETA_DECAY" --epsilon "$EPSILON" --hidden "$width,$width" \
     --iterations "$ITERATIONS" --episodes "$EPISODES" --epochs "$EPOCHS" \
-    --labels "$work/labels.bin" --test-episodes "$TEST" --validation-episodes "$VALIDATION" \
-    --threads 1 --json --out "$work/$width-$width.bin" \
-    > "$work/$width.json" 2> "$work/$width.log"
-  python3 - "$work/$width.json" "$work/$width.log" "$(( $(date +%s) - t0 ))" "$SCENARIO" "$width" > "$report" <<'PY'
+    --labels "$work/$labels" --test-episodes "$TEST" --validation-episodes "$VALIDATION" \
+    --threads 1 --json --out "$work/$width-$width$tag.bin" \
+    > "$work/$width$tag.json" 2> "$work/$width$tag.log"
+  python3 - "$work/$width$tag.json" "$work/$width$tag.log" "$(( $(date +%s) - t0 ))" "$SCENARIO" "$width" "$LOSS" "$EPOCHS" "$ITERATIONS" > "$report" <<'PY'
 import json, re, sys
 d = json.load(open(sys.argv[1]))
 lines = [l for l in open(sys.argv[2]) if "labelled states" in l]
 d["iterations"] = [l.strip() for l in lines]
 d["wall_s"] = int(sys.argv[3])
-d["scenario"], d["width"] = sys.argv[4], int(sys.argv[5])
+d["scenario"], d["width"], d["loss"] = sys.argv[4], int(sys.argv[5]), sys.argv[6]
+d["epochs"], d["iteration_count"] = int(sys.argv[7]), int(sys.argv[8])
 print(json.dumps(d))
 PY
 done
-echo "| scenario | student | labelled states | success (validation, $VALIDATION) | teacher success (test) | agreement argmax | within $EPSILON | thread-ms / label | wall s |"
-echo "|---|---|---|---|---|---|---|---|---|"
+echo "| scenario | student | loss | iterations x epochs | labelled states | success (validation, $VALIDATION) | teacher success (test) | agreement argmax | within $EPSILON | thread-ms / label | wall s |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|"
 for width in $WIDTHS; do
-  python3 - "$out/$SCENARIO-$width.json" <<'PY'
+  python3 - "$out/$SCENARIO-$width$tag.json" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))
 t, c = d["test"], d["labelling"]
 ms = c["seconds"] * 1e3 * c["threads"] / max(1, c["labels"])
-print(f'| {d["scenario"]} (time-aware, start margins) | {d["width"]}-{d["width"]} | {d["samples"]:,} | '
+loss = {"values": "value regression", "soft": "soft cross-entropy, T 0.05"}[d.get("loss", "values")]
+print(f'| {d["scenario"]} (time-aware, start margins) | {d["width"]}-{d["width"]} | {loss} | {d.get("iteration_count", 5)} x {d.get("epochs", 8)} | {d["samples"]:,} | '
       f'{d["validation_success"]:.3f} | {t["expert_success"]:.3f} ({t["episodes"]} ep.) | '
       f'{t["agreement"]["argmax"]:.3f} | {t["agreement"]["within_epsilon"]:.3f} | {ms:.1f} | {d["wall_s"]} |')
 PY
