@@ -11,6 +11,7 @@
 #   SCENARIO=slow-4 WIDTHS="64" data/study/teacher.sh
 #   LOSS=soft WIDTHS=64 data/study/teacher.sh          # cross-entropy towards softmax(value / 0.05)
 #   ITERATIONS=1 EPOCHS=200 SUFFIX=-fit data/study/teacher.sh   # iteration 0 alone, trained longer
+#   ITERATIONS=1 EPOCHS=0 WIDTHS=64 SUFFIX=-untrained data/study/teacher.sh   # the floors
 #
 # LOSS=soft trains the same way by cross-entropy towards the teacher's soft targets at temperature
 # 0.05 instead; its labels file is its own (the soft targets are made when labelling), so it
@@ -72,17 +73,19 @@ d["epochs"], d["iteration_count"] = int(sys.argv[7]), int(sys.argv[8])
 print(json.dumps(d))
 PY
 done
-echo "| scenario | student | loss | iterations x epochs | labelled states | success (validation, $VALIDATION) | teacher success (test) | agreement argmax | within $EPSILON | thread-ms / label | wall s |"
-echo "|---|---|---|---|---|---|---|---|---|---|---|"
+echo "| scenario | student | loss | iterations x epochs | labelled states | success (validation, $VALIDATION) | teacher success (test) | agreement argmax | within $EPSILON | within $EPSILON by chance | thread-ms / label | wall s |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|"
 for width in $WIDTHS; do
   python3 - "$out/$SCENARIO-$width$tag.json" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))
 t, c = d["test"], d["labelling"]
 ms = c["seconds"] * 1e3 * c["threads"] / max(1, c["labels"])
+chance = t["agreement"].get("chance_within_epsilon")
+chance = "-" if chance is None else f"{chance:.3f}"
 loss = {"values": "value regression", "soft": "soft cross-entropy, T 0.05"}[d.get("loss", "values")]
 print(f'| {d["scenario"]} (time-aware, start margins) | {d["width"]}-{d["width"]} | {loss} | {d.get("iteration_count", 5)} x {d.get("epochs", 8)} | {d["samples"]:,} | '
       f'{d["validation_success"]:.3f} | {t["expert_success"]:.3f} ({t["episodes"]} ep.) | '
-      f'{t["agreement"]["argmax"]:.3f} | {t["agreement"]["within_epsilon"]:.3f} | {ms:.1f} | {d["wall_s"]} |')
+      f'{t["agreement"]["argmax"]:.3f} | {t["agreement"]["within_epsilon"]:.3f} | {chance} | {ms:.1f} | {d["wall_s"]} |')
 PY
 done

@@ -196,10 +196,10 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
     Ok(())
 }
 
-/// "0.712", or with the teacher's values "0.712 (0.850 within epsilon)".
+/// "0.712", or with the teacher's values "0.712 (0.850 within epsilon, 0.610 by chance)".
 fn agreement_text(a: &Agreement) -> String {
-    match a.within_epsilon {
-        Some(w) => format!("{:.3} ({w:.3} within epsilon)", a.argmax),
-        None => format!("{:.3}", a.argmax),
+    match (a.within_epsilon, a.chance_within_epsilon) {
+        (Some(w), Some(c)) => format!("{:.3} ({w:.3} within epsilon, {c:.3} by chance)", a.argmax),
+        _ => format!("{:.3}", a.argmax),
     }
 }

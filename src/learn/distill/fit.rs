@@ -286,24 +286,32 @@ pub struct Agreement {
     /// With the teacher's values: share of the states where its value is within `epsilon` of
     /// the best action's, so that a near-tie counts as agreement.
     pub within_epsilon: Option<f64>,
+    /// With the teacher's values: what `within_epsilon` would be for an action drawn uniformly,
+    /// the mean share of the actions within `epsilon` of the best (the floor it is read against;
+    /// the argmax's is 1/5).
+    pub chance_within_epsilon: Option<f64>,
 }
 
 /// The network's [`Agreement`] with the labels of the first `n` states.
 pub(super) fn agreement(net: &Mlp, data: &Dataset, n: usize, epsilon: f64) -> Agreement {
     let mut ws = SingleWorkspace::new(net);
-    let (mut hits, mut near) = (0usize, 0usize);
+    let (mut hits, mut near, mut ties) = (0usize, 0usize, 0usize);
     for i in 0..n {
         let a = net.argmax(&data.obs[i * data.dim..(i + 1) * data.dim], &mut ws);
         hits += usize::from(a == usize::from(data.labels[i]));
         if let Some(v) = data.values.get(i) {
             let best = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-            near += usize::from(f64::from(v[a]) >= f64::from(best) - epsilon);
+            let close = |x: f32| f64::from(x) >= f64::from(best) - epsilon;
+            near += usize::from(close(v[a]));
+            ties += v.iter().filter(|&&x| close(x)).count();
         }
     }
     let share = |k: usize| k as f64 / n.max(1) as f64;
+    let valued = !data.values.is_empty() && data.values.len() >= n;
     Agreement {
         argmax: share(hits),
-        within_epsilon: (!data.values.is_empty() && data.values.len() >= n).then(|| share(near)),
+        within_epsilon: valued.then(|| share(near)),
+        chance_within_epsilon: valued.then(|| share(ties) / Action::COUNT as f64),
     }
 }
 
@@ -456,6 +464,8 @@ mod tests {
         let a = agreement(&net, &data, 3, 0.05);
         assert_eq!(a.argmax, 1.0 / 3.0);
         assert_eq!(a.within_epsilon, Some(2.0 / 3.0));
+        // Actions within 0.05 of the best: 1, 2 and 1 of the five.
+        assert_eq!(a.chance_within_epsilon, Some(4.0 / 15.0));
         data.values.clear();
         assert_eq!(agreement(&net, &data, 3, 0.05).within_epsilon, None);
         // A value off the teacher's scale is refused by record.
