@@ -19,7 +19,8 @@
 #
 # One distill process at a time, one thread (RAYON_NUM_THREADS=1, --threads 1). A stopped run
 # continues from its labels file (data/runs/teacher-study/<scenario>/labels.bin, git-ignored).
-# Writes data/study/results/teacher-study/<scenario>-<width>.json and prints a table row each.
+# Writes data/study/results/teacher-study/<scenario>-<width><tag>.json and prints the table of all
+# of them (data/study/teacher_table.py).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -73,19 +74,4 @@ d["epochs"], d["iteration_count"] = int(sys.argv[7]), int(sys.argv[8])
 print(json.dumps(d))
 PY
 done
-echo "| scenario | student | loss | iterations x epochs | labelled states | success (validation, $VALIDATION) | teacher success (test) | agreement argmax | within $EPSILON | within $EPSILON by chance | thread-ms / label | wall s |"
-echo "|---|---|---|---|---|---|---|---|---|---|---|---|"
-for width in $WIDTHS; do
-  python3 - "$out/$SCENARIO-$width$tag.json" <<'PY'
-import json, sys
-d = json.load(open(sys.argv[1]))
-t, c = d["test"], d["labelling"]
-ms = c["seconds"] * 1e3 * c["threads"] / max(1, c["labels"])
-chance = t["agreement"].get("chance_within_epsilon")
-chance = "-" if chance is None else f"{chance:.3f}"
-loss = {"values": "value regression", "soft": "soft cross-entropy, T 0.05"}[d.get("loss", "values")]
-print(f'| {d["scenario"]} (time-aware, start margins) | {d["width"]}-{d["width"]} | {loss} | {d.get("iteration_count", 5)} x {d.get("epochs", 8)} | {d["samples"]:,} | '
-      f'{d["validation_success"]:.3f} | {t["expert_success"]:.3f} ({t["episodes"]} ep.) | '
-      f'{t["agreement"]["argmax"]:.3f} | {t["agreement"]["within_epsilon"]:.3f} | {chance} | {ms:.1f} | {d["wall_s"]} |')
-PY
-done
+python3 data/study/teacher_table.py "$out"
