@@ -74,4 +74,5 @@ d["epochs"], d["iteration_count"] = int(sys.argv[7]), int(sys.argv[8])
 print(json.dumps(d))
 PY
 done
-python3 data/study/teacher_table.py "$out"
+python3 data/study/teacher_table.py "$out" > "$out/table.md"
+cat "$out/table.md"
