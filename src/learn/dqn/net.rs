@@ -375,4 +375,35 @@ mod tests {
         };
         assert_eq!(bytes, bincode::serialize(p).unwrap());
     }
+
+    /// A column's outputs do not depend on the batch it is forwarded in: every subset of 8
+    /// observations, gathered into a batch of its own (1 to 8 columns), gives each of its
+    /// columns the bits the whole batch gave it, for the plain and the LayerNorm network at
+    /// 64-64 and 256-256. The DQN's batched acting forwards only the games that decide.
+    #[test]
+    fn a_column_forwards_alike_in_any_batch() {
+        use rand::Rng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for (width, layer_norm) in [(64, false), (64, true), (256, false), (256, true)] {
+            let net = QNet::new(&[18, width, width, 5], layer_norm, &mut rng).unwrap();
+            let obs = faer::Mat::<f32>::from_fn(18, 8, |_, _| rng.random_range(-2.0..2.0));
+            let mut all = QWorkspace::new(&net, 8);
+            net.forward(obs.as_ref(), &mut all);
+            let mut some = QWorkspace::new(&net, 8);
+            for mask in 1u32..256 {
+                let cols: Vec<usize> = (0..8).filter(|j| mask >> j & 1 == 1).collect();
+                let gathered = faer::Mat::<f32>::from_fn(18, cols.len(), |i, k| obs[(i, cols[k])]);
+                net.forward(gathered.as_ref(), &mut some);
+                for (k, &j) in cols.iter().enumerate() {
+                    for i in 0..5 {
+                        assert_eq!(
+                            some.output()[(i, k)].to_bits(),
+                            all.output()[(i, j)].to_bits(),
+                            "width {width}, layer_norm {layer_norm}, columns {cols:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
 }

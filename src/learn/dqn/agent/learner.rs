@@ -204,26 +204,41 @@ impl Learner for Dqn {
     }
 
     fn act_envs(&mut self, observations: &[f32], actions: &mut [Action], rng: &mut dyn RngCore) {
-        // One forward pass over every environment's observation (one per column, as the
-        // training batches are), then each environment's epsilon-greedy draw in turn, the same
-        // draws `act` makes for one.
+        // Each environment's epsilon-greedy draw in turn, the same draws `act` makes for one;
+        // then one forward pass over the observations of those that play greedily, gathered one
+        // per column as the training batches are. Environments replaying a held decision or
+        // exploring need no Q-values, and a column's outputs are the same bits in any batch
+        // (`net.rs`, `a_column_forwards_alike_in_any_batch`), so the actions are those of a
+        // pass over every environment.
         let inputs = self.online.n_inputs();
-        let envs = actions.len();
-        let input = faer::MatRef::from_column_major_slice(observations, inputs, envs);
-        self.online.forward(input, &mut self.envs_ws);
         let epsilon = self.current_epsilon();
-        let raw = self.envs_ws.output();
+        self.deciding.clear();
         for (j, action) in actions.iter_mut().enumerate() {
             if let Some(a) = self.held[j].replay() {
                 *action = Action::from_index(a as usize);
-                continue;
-            }
-            *action = if rng.random::<f64>() < epsilon {
-                Action::from_index(rng.random_range(0..Action::COUNT))
+            } else if rng.random::<f64>() < epsilon {
+                *action = Action::from_index(rng.random_range(0..Action::COUNT));
             } else {
-                let column = raw.col(j).try_as_col_major().expect("unit row stride");
-                Action::from_index(self.head.greedy(column.as_slice()))
-            };
+                let observation = &observations[j * inputs..(j + 1) * inputs];
+                let column = self.deciding.len();
+                self.envs_obs
+                    .col_mut(column)
+                    .try_as_col_major_mut()
+                    .expect("unit row stride")
+                    .as_slice_mut()
+                    .copy_from_slice(observation);
+                self.deciding.push(j);
+            }
+        }
+        if self.deciding.is_empty() {
+            return;
+        }
+        let input = self.envs_obs.as_ref().subcols(0, self.deciding.len());
+        self.online.forward(input, &mut self.envs_ws);
+        let raw = self.envs_ws.output();
+        for (column, &j) in self.deciding.iter().enumerate() {
+            let q = raw.col(column).try_as_col_major().expect("unit row stride");
+            actions[j] = Action::from_index(self.head.greedy(q.as_slice()));
         }
     }
 

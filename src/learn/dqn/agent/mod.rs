@@ -100,8 +100,12 @@ pub struct Dqn {
     q_online_next: Mat<f32>,
     d_output: Mat<f32>,
     output_single: Vec<f32>,
-    /// The batched forward pass of [`Learner::act_envs`], one column per environment.
+    /// The batched forward pass of [`Learner::act_envs`], one column per environment that
+    /// plays greedily this round: their observations gathered in `envs_obs`, their indices in
+    /// `deciding`.
     envs_ws: QWorkspace,
+    envs_obs: Mat<f32>,
+    deciding: Vec<usize>,
     /// Each environment's n-step window, environment 0 first.
     pending: Vec<NStepWindow>,
     /// Each environment's decision in progress (used when `decision_interval` > 1).
@@ -184,6 +188,8 @@ impl Dqn {
             d_output: Mat::zeros(online.n_outputs(), b),
             output_single: vec![0.0; online.n_outputs()],
             envs_ws: QWorkspace::new(&online, config.envs),
+            envs_obs: Mat::zeros(inputs, config.envs),
+            deciding: Vec::with_capacity(config.envs),
             head: config.head(),
             pending: vec![NStepWindow::new(config.n_step, inputs); config.envs],
             held: vec![open_decision(inputs); config.envs],
