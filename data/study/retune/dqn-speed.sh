@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Wall time per env step of the DQN at the replay ratios of data/study/retune/dqn-*.toml (updates
 # per env step = 1 / train_every, each of batch_size transitions): each cell trains SCENARIO
-# (slow-3) from seed 1 for STEPS env steps (1M) with the tuned preset and the cell's [dqn] table,
+# (slow-3) from seed 1 for STEPS env steps (200k) with the tuned preset and the cell's [dqn] table,
 # validation out of the way (one 10-episode check at the end), REPEATS (3) times, one run at a
 # time on one thread, interleaved (every cell once, then again) so that the machine's load falls
 # on all of them alike.
@@ -15,8 +15,8 @@ set -euo pipefail
 cd "$(dirname "$0")/../../.."
 s=${SCENARIO:-slow-3}
 here=data/study/retune
-CELLS=${CELLS:-"tuned w256 w256-te16 w256-te32 w256-te32-b128 w256-te64-b256 w256-ln-te32-b128 w256-ln-te32-b128-envs8"}
-STEPS=${STEPS:-1000000}
+CELLS=${CELLS:-"tuned w256 w256-te16 w256-te32 w256-ln-te32 w256-te32-b128 w256-te64-b256 w256-ln-te32-b128 w256-ln-te32-b128-envs8"}
+STEPS=${STEPS:-200000}
 REPEATS=${REPEATS:-3}
 work=data/runs/retune-dqn/speed
 out=data/study/results/retune/dqn-speed-$s
@@ -35,7 +35,7 @@ for r in $(seq "$REPEATS"); do
   done
 done | tee "$out/runs.txt"
 python3 - "$here" "$out/runs.txt" "$STEPS" > "$out/table.md" <<'PY'
-import re, statistics, sys
+import re, statistics, sys, tomllib
 here, runs, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
 seconds = {}
 for line in open(runs):
@@ -46,13 +46,17 @@ def what(cell):
         return "the tuned preset (64-64, an update of 64 every 4 env steps)"
     first = open(f"{here}/dqn-{cell}.toml").readline()
     return re.sub(r"^# DQN tuned with (.*)\.$", r"\1", first.strip())
+def samples(cell):
+    # Replayed transitions per env step, batch_size / train_every (the tuned preset's 64 / 4).
+    dqn = {} if cell == "tuned" else tomllib.load(open(f"{here}/dqn-{cell}.toml", "rb")).get("dqn", {})
+    return dqn.get("batch_size", 64) / dqn.get("train_every", 4)
 base = statistics.median(seconds["tuned"]) if "tuned" in seconds else None
-print("| cell | setting | training seconds per run | median | env steps/s (median) | against tuned |")
-print("|---|---|---|---|---|---|")
+print("| cell | setting | replayed transitions per env step | training seconds per run | median | env steps/s (median) | against tuned |")
+print("|---|---|---|---|---|---|---|")
 for cell, s in seconds.items():
     m = statistics.median(s)
     ratio = f"{m / base:.2f}x" if base else ""
-    print(f"| {cell} | {what(cell)} | {' / '.join('%.1f' % x for x in s)} | {m:.1f} | {steps / m:,.0f} | {ratio} |")
+    print(f"| {cell} | {what(cell)} | {samples(cell):g} | {' / '.join('%.1f' % x for x in s)} | {m:.1f} | {steps / m:,.0f} | {ratio} |")
 PY
 {
   echo
