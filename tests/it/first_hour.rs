@@ -1,4 +1,4 @@
-//! What a researcher meets in a first hour (issue 43): a policy plays the scenario it learned and
+//! What a researcher meets in a first hour: a policy plays the scenario it learned and
 //! refuses another unless asked, shipped policies resolve by name from any directory, `info`
 //! says what a file holds, and natural mistakes get errors that say what to do.
 
