@@ -373,7 +373,8 @@ fn a_run_plots_its_own_learning_curves() {
 
 /// `evasion draw` turns recorded episodes into pictures: a folder from `eval --record` gives each
 /// episode its SVG and PNG beside its CSV, one CSV with `--gif` an animation a GIF decoder reads
-/// (one frame a state for a short episode), and a CSV without its sidecar is refused in one line.
+/// (every k-th state and the last, at most 150 frames), and a CSV without its sidecar is refused
+/// in one line.
 #[test]
 fn recorded_episodes_are_drawn_as_pictures_and_animations() {
     let tmp = tempfile::tempdir().unwrap();

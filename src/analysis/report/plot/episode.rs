@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{ensure_font, series_colour, with_appended_extension, write_figure_sized, Figure};
+use super::{prepare, series_colour, with_appended_extension, write_figure_sized, Figure};
 use super::{PlotError, FONT_FAMILY};
 
 /// Side of the still picture, pixels (and SVG user units): a square, like the arena.
@@ -230,13 +230,7 @@ pub fn episode_picture(stem: &Path, picture: &EpisodePicture) -> Result<(), Plot
 /// As [`episode_picture`].
 pub fn episode_animation(stem: &Path, picture: &EpisodePicture) -> Result<PathBuf, PlotError> {
     picture.check(stem)?;
-    ensure_font(stem)?;
-    if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| PlotError::CreateDir {
-            path: dir.to_path_buf(),
-            source,
-        })?;
-    }
+    prepare(stem)?;
     let frames = picture.frame_states();
     let stride = frames.get(1).map_or(1, |f| f - frames[0]);
     let delay_ms = ((stride as f64 * picture.dt * 1000.0).round() as u32).max(MIN_FRAME_DELAY_MS);

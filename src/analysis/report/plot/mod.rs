@@ -85,6 +85,18 @@ trait Figure {
     ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>;
 }
 
+/// Registers the font and makes the folder `stem`'s files go into.
+fn prepare(stem: &Path) -> Result<(), PlotError> {
+    ensure_font(stem)?;
+    if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| PlotError::CreateDir {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    }
+    Ok(())
+}
+
 /// Renders `figure` to `STEM.svg` and `STEM.png`.
 fn write_figure(stem: &Path, figure: &impl Figure) -> Result<(), PlotError> {
     write_figure_sized(stem, figure, (PLOT_WIDTH, PLOT_HEIGHT))
@@ -96,13 +108,7 @@ fn write_figure_sized(
     figure: &impl Figure,
     size: (u32, u32),
 ) -> Result<(), PlotError> {
-    ensure_font(stem)?;
-    if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| PlotError::CreateDir {
-            path: dir.to_path_buf(),
-            source,
-        })?;
-    }
+    prepare(stem)?;
 
     let svg_path = with_appended_extension(stem, "svg");
     let draw_err = |path: &Path, e: &dyn std::fmt::Display| PlotError::Draw {
