@@ -48,6 +48,20 @@ impl Default for TeacherConfig {
     }
 }
 
+impl TeacherConfig {
+    /// The one check of these settings: a search needs at least one simulated step. The error's
+    /// key is the setting's own name (`budget`); callers name where it lives.
+    pub fn check(&self) -> Result<(), super::PlannerConfigError> {
+        if self.budget == 0 {
+            return Err(super::PlannerConfigError {
+                key: "budget",
+                message: "must be >= 1, got 0".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// Per-drive values of one state ([`Planner::action_values`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActionValues {
@@ -156,12 +170,10 @@ impl Teacher {
         planner: PlannerConfig,
         config: TeacherConfig,
     ) -> Result<Teacher, super::PlannerConfigError> {
-        if config.budget == 0 {
-            return Err(super::PlannerConfigError {
-                key: "teacher budget",
-                message: "must be >= 1, got 0".into(),
-            });
-        }
+        config.check().map_err(|e| super::PlannerConfigError {
+            key: "teacher budget",
+            ..e
+        })?;
         Ok(Teacher {
             planner: Planner::new(scenario, planner)?,
             config,
@@ -324,5 +336,26 @@ mod tests {
             let flee_value = value(s.regime, &flee, &planner.settings, remaining);
             assert!(first.values[flee_first.index()] >= flee_value, "{name}");
         }
+    }
+
+    /// A budget of 0 is refused by the one check, which both the agent and the distillation's
+    /// settings call.
+    #[test]
+    fn a_budget_of_zero_is_refused_by_the_one_check() {
+        let zero = TeacherConfig {
+            budget: 0,
+            ..TeacherConfig::default()
+        };
+        let e = zero.check().unwrap_err();
+        assert_eq!(
+            (e.key, e.message.as_str()),
+            ("budget", "must be >= 1, got 0")
+        );
+        assert!(TeacherConfig::default().check().is_ok());
+        let s = Scenario::load("slow-3").unwrap();
+        let e = Teacher::new(&s, PlannerConfig::default(), zero)
+            .err()
+            .unwrap();
+        assert_eq!(e.key, "teacher budget");
     }
 }

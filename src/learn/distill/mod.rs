@@ -203,8 +203,15 @@ impl DistillConfig {
                 format!("must be finite and >= 0, got {}", self.agreement_epsilon),
             );
         }
-        if let Expert::Teacher(TeacherConfig { budget: 0, .. }) = self.expert {
-            return bad("expert.teacher.budget", "must be >= 1, got 0".into());
+        if let Expert::Teacher(teacher) = &self.expert {
+            if let Err(e) = teacher.check() {
+                // The teacher's own key, under where it lives in the distillation's settings.
+                let key = match e.key {
+                    "budget" => "expert.teacher.budget",
+                    _ => "expert.teacher",
+                };
+                return bad(key, e.message);
+            }
         }
         if self.hidden.contains(&0) {
             return bad(
