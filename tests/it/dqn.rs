@@ -15,6 +15,7 @@ use evasion::sim::{Action, Env, World};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::support::greedy_alike::greedy_player_and_learner_agree;
 use crate::support::held_play;
 
 /// A world for percepts where the learner only reads the observation.
@@ -353,35 +354,10 @@ fn a_dueling_policy_round_trips_and_old_settings_read_as_before() {
         .learner
         .policy(ScenarioFacts::of(&s), Provenance::default());
     assert!(file.settings.contains("dueling = true"));
-    let mut player =
-        evasion::learn::dqn::agent::GreedyDqn::from_policy(&file, &s, "p.bin").unwrap();
-    let mut learner = Dqn::from_policy(&file, &s, "p.bin").unwrap();
-    let mut env = Env::new(&s);
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut obs = vec![0.0f32; env.observation_size()];
-    let (mut q_player, mut q_learner) = ([0.0f32; 5], [0.0f32; 5]);
-    let mut distinct = std::collections::BTreeSet::new();
-    for episode in 0..3 {
-        env.reset(eval_episode_seed(1000, episode));
-        for _ in 0..200 {
-            env.observe(&mut obs);
-            let percept = Percept {
-                observation: &obs,
-                world: env.world(),
-            };
-            let a = player.act(&percept, ActMode::Greedy, &mut rng);
-            assert_eq!(a, learner.act(&percept, ActMode::Greedy, &mut rng));
-            player.q_values(&obs, &mut q_player);
-            learner.q_values(&obs, &mut q_learner);
-            assert_eq!(q_player, q_learner);
-            // The greedy action is the largest Q-value (V + A - mean A), not the largest output.
-            assert_eq!(a.index(), evasion::learn::nn::mlp::argmax(&q_player));
-            distinct.insert(a.index());
-            if env.step(a).terminated {
-                break;
-            }
-        }
-    }
+    let distinct = greedy_player_and_learner_agree(&file, &s, 3, 200, |_, a, q, _| {
+        // The greedy action is the largest Q-value (V + A - mean A), not the largest output.
+        assert_eq!(a.index(), evasion::learn::nn::mlp::argmax(q));
+    });
     assert!(!distinct.is_empty());
     let plain = toml::to_string(&DqnConfig::default()).unwrap();
     assert!(

@@ -3,7 +3,7 @@
 //! policy plays the same from every loader; impossible settings and mismatched files are refused.
 
 use evasion::agents::policy::{LearnerKind, PolicyFile, Provenance, ScenarioFacts};
-use evasion::agents::{ActMode, Agent, Learner, Percept, Transition};
+use evasion::agents::{ActMode, Agent, Learner, Transition};
 use evasion::learn::dqn::agent::{Dqn, DqnConfig, GreedyDqn};
 use evasion::learn::dqn::loss::TdLoss;
 use evasion::learn::dqn::net::{QNet, QNetParams};
@@ -11,13 +11,13 @@ use evasion::learn::nn::adam::{Adam, AdamConfig};
 use evasion::learn::nn::norm_mlp::{NormGradients, NormMlp, NormMlpParams, NormWorkspace};
 use evasion::learn::presets::{LearnerConfig, Preset};
 use evasion::scenario::Scenario;
-use evasion::sim::seeds::eval_episode_seed;
-use evasion::sim::{Action, Env};
+use evasion::sim::Action;
 use faer::Mat;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::dqn::continues_bit_identically_from;
+use crate::support::greedy_alike::greedy_player_and_learner_agree;
 
 /// A 2-3-5 LayerNorm network with gains and shifts away from their start (1 and 0).
 fn small_norm_net() -> NormMlp {
@@ -171,34 +171,10 @@ fn a_layer_norm_policy_plays_the_same_from_every_loader() {
     let params: NormMlpParams = bincode::deserialize(&file.payload).unwrap();
     assert!(params.norm[0].iter().any(|&g| g != 1.0), "gains untrained");
 
-    let mut player = GreedyDqn::from_policy(&file, &s, "p.bin").unwrap();
-    let mut loaded = Dqn::from_policy(&file, &s, "p.bin").unwrap();
     let mut agent = evasion::learn::registry::agent_from_policy(&file, &s, "p.bin").unwrap();
-    let mut env = Env::new(&s);
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut obs = vec![0.0f32; env.observation_size()];
-    let (mut q_player, mut q_loaded) = ([0.0f32; 5], [0.0f32; 5]);
-    let mut distinct = std::collections::BTreeSet::new();
-    for episode in 0..4 {
-        env.reset(eval_episode_seed(1000, episode));
-        for _ in 0..150 {
-            env.observe(&mut obs);
-            let percept = Percept {
-                observation: &obs,
-                world: env.world(),
-            };
-            let a = player.act(&percept, ActMode::Greedy, &mut rng);
-            assert_eq!(a, loaded.act(&percept, ActMode::Greedy, &mut rng));
-            assert_eq!(a, agent.act(&percept, ActMode::Greedy, &mut rng));
-            player.q_values(&obs, &mut q_player);
-            loaded.q_values(&obs, &mut q_loaded);
-            assert_eq!(q_player, q_loaded);
-            distinct.insert(a.index());
-            if env.step(a).terminated {
-                break;
-            }
-        }
-    }
+    let distinct = greedy_player_and_learner_agree(&file, &s, 4, 150, |percept, a, _, rng| {
+        assert_eq!(a, agent.act(percept, ActMode::Greedy, rng));
+    });
     assert!(distinct.len() >= 2, "one action only: {distinct:?}");
 
     let mut flipped = file.clone();
