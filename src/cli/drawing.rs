@@ -2,7 +2,7 @@
 
 use crate::experiment::{draw, progress};
 use anyhow::{bail, Result};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -29,19 +29,8 @@ pub fn run(args: DrawArgs) -> Result<()> {
         );
     }
     // An animation takes seconds an episode: show how far a folder has got.
-    let bar = if progress::use_bar(false) && (episodes.len() > 1 || args.gif) {
-        let bar = ProgressBar::with_draw_target(
-            Some(episodes.len() as u64),
-            ProgressDrawTarget::stderr(),
-        );
-        bar.set_style(
-            ProgressStyle::with_template(
-                "draw [{bar:30.cyan/blue}] {pos}/{len} episodes, {elapsed} so far, ETA {eta}",
-            )
-            .expect("a valid template")
-            .progress_chars("=> "),
-        );
-        bar
+    let bar = if episodes.len() > 1 || args.gif {
+        progress::count_bar("draw", episodes.len() as u64, "episodes")
     } else {
         ProgressBar::hidden()
     };

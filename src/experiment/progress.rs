@@ -198,14 +198,19 @@ pub fn for_single_run(label: &str, quiet: bool) -> Box<dyn RunObserver> {
 /// far (ticking between rounds) and an ETA; elsewhere it is hidden, and [`ProgressBar::println`]
 /// on a hidden bar prints nothing, so callers print their lines with [`round_line`].
 pub fn rounds_bar(label: &str, total: u64) -> ProgressBar {
+    count_bar(label, total, "iterations")
+}
+
+/// [`rounds_bar`] counting `total` of `unit` (`evasion draw`'s episodes).
+pub fn count_bar(label: &str, total: u64, unit: &str) -> ProgressBar {
     if !use_bar(false) {
         return ProgressBar::hidden();
     }
     let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
     bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {prefix} [{bar:30.cyan/blue}] {pos}/{len} iterations, {elapsed} so far, ETA {eta}",
-        )
+        ProgressStyle::with_template(&format!(
+            "{{spinner}} {{prefix}} [{{bar:30.cyan/blue}}] {{pos}}/{{len}} {unit}, {{elapsed}} so far, ETA {{eta}}"
+        ))
         .expect("a valid template")
         .progress_chars("=> "),
     );
