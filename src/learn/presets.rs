@@ -218,10 +218,17 @@ impl LearnerConfig {
         // against 0.370) and the reference's 64-64 stays.
         c.pqn.epsilon_decay_steps = 2_000_000;
         c.pqn.learning_rate_decay_steps = 30_000_000;
+        // In the slow regime the DQN takes PQN's LayerNorm network at 256-256 with an update
+        // every 32 env steps instead of 4, which costs about the 64-64 network's time per env step
+        // (`docs/study.md`, "Width and the replay ratio in the DQN": best validation at 5M env
+        // steps 0.839 against 0.706, slow-3, 3 seeds; without LayerNorm 0.737).
         if regime == Regime::Slow {
             c.dqn.discount = 0.999;
             c.dqn.n_step = 3;
             c.dqn.decision_interval = 4;
+            c.dqn.hidden = vec![256, 256];
+            c.dqn.layer_norm = true;
+            c.dqn.train_every = 32;
             c.qtable.decision_interval = 4;
             c.pqn.discount = 0.99;
             c.pqn.decision_interval = 4;
@@ -361,6 +368,9 @@ mod tests {
         assert_eq!(tuned.dqn.decision_interval, 4);
         assert_eq!(tuned.qtable.decision_interval, 4);
         assert_eq!(tuned.pqn.hidden, [256, 256]);
+        assert_eq!(tuned.dqn.hidden, [256, 256]);
+        assert!(tuned.dqn.layer_norm);
+        assert_eq!(tuned.dqn.train_every, 32);
         let fast_pqn = LearnerConfig::preset(Preset::Tuned, Regime::Fast).pqn;
         assert_eq!(fast_pqn.hidden, LearnerConfig::default().pqn.hidden);
         let fast_table = LearnerConfig::preset(Preset::Tuned, Regime::Fast).qtable;
