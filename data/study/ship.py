@@ -70,6 +70,7 @@ class Run:
     steps: int
     config: str | None  # a --config TOML under the repository, or none
     shipped: bool  # copied to policies/<scenario>-<learner>.bin with a sidecar
+    init: str | None = None  # the name of the learner's run whose policy this one starts from (--init)
 
     @property
     def name(self):
@@ -117,8 +118,13 @@ def pqn_runs():
     # preset's 256-256 network with the 1000-episode selection, the protocol of the retune cells
     # that chose the width (docs/study.md, "The learners retuned"); the fast ones 100M with the
     # decay stretched to match and the same selection, chosen on training seeds (docs/study.md, "PQN").
-    return [Run(s, "tuned", 30_000_000, SELECT_1000, True) if s.startswith("slow-")
-            else Run(s, "tuned", 100_000_000, "data/study/pqn-fast-100m.toml", True) for s in SCENARIOS]
+    # slow-4 is a curriculum: it starts from the slow-3 run's policy, grown to the fourth pursuer
+    # (best validation 0.914 against 0.866 from nothing, training seeds 1-3, docs/study.md "A
+    # curriculum from 3 to 4 pursuers").
+    return [Run("slow-3", "tuned", 30_000_000, SELECT_1000, True),
+            Run("slow-4", "tuned", 30_000_000, SELECT_1000, True, init="slow-3-tuned"),
+            Run("fast-3", "tuned", 100_000_000, "data/study/pqn-fast-100m.toml", True),
+            Run("fast-4", "tuned", 100_000_000, "data/study/pqn-fast-100m.toml", True)]
 
 
 QTABLE_SELECTED_BY = ("discretizer and budget chosen on training seeds 1-3 (data/study/qtable-budget.sh); "
@@ -130,6 +136,11 @@ LEARNERS = [
     Learner("pqn", "pqn", pqn_runs()),
 ]
 BY_NAME = {learner.name: learner for learner in LEARNERS}
+
+
+def run_named(learner, name):
+    """The run of `learner` called `name`."""
+    return next(run for run in learner.runs if run.name == name)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -153,22 +164,33 @@ def code_version(*args):
     return subprocess.run([script, *args], check=True, capture_output=True, text=True).stdout.strip()
 
 
-def run_key(command, run, code_digest):
-    """What a run depends on, each part named; its "digest" is what a reuse compares."""
+def run_key(command, run, code_digest, init_policy=None):
+    """What a run depends on, each part named; its "digest" is what a reuse compares. A run that
+    starts from another's policy depends on that policy's bytes too."""
     parts = {
         "command": command,
         "config_sha256": sha256_file(os.path.join(REPO, run.config)) if run.config else None,
         "scenario_sha256": sha256_file(scenario_file(run.scenario)),
         "code": code_digest,
     }
+    if init_policy:
+        parts["init_sha256"] = sha256_file(init_policy)
     parts["digest"] = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
     return parts
 
 
+def work_folder(learner):
+    """The learner's run folders, relative to the ship's root."""
+    return os.path.join("data", "runs", "ship", learner.name)
+
+
 def train_command(learner, run, steps):
-    """`evasion train` of `run` without its binary and --out: the part the key covers."""
+    """`evasion train` of `run` without its binary and --out: the part the key covers. A
+    curriculum's --init names the policy of the run it starts from relative to the ship's root."""
     command = ["train", "--scenario", run.scenario, "--agent", learner.agent, "--preset", run.preset,
                "--seed", str(SEED), "--steps", str(steps)]
+    if run.init:
+        command += ["--init", os.path.join(work_folder(learner), run.init, "policy.bin")]
     return command + (["--config", run.config] if run.config else [])
 
 
@@ -182,12 +204,15 @@ def reusable(folder, key):
     return os.path.exists(os.path.join(folder, "policy.bin")) and stored.get("digest") == key["digest"]
 
 
-def train_or_reuse(binary, folder, command, key):
+def train_or_reuse(binary, root, folder, command, key):
     """Trains into `folder` unless it holds a finished run with this key; True when it trained."""
     if reusable(folder, key):
         return False
     shutil.rmtree(folder, ignore_errors=True)
-    subprocess.run([binary, *command, "--out", folder, "--quiet"], check=True, cwd=REPO,
+    # The command's config is relative to the repository (the working directory), its --init to
+    # the ship's root.
+    argv = [os.path.join(root, a) if i and command[i - 1] == "--init" else a for i, a in enumerate(command)]
+    subprocess.run([binary, *argv, "--out", folder, "--quiet"], check=True, cwd=REPO,
                    stdout=subprocess.DEVNULL)
     # Written last: a run stopped before it finished has no key and is trained again.
     with open(os.path.join(folder, "ship-key"), "w") as f:
@@ -217,15 +242,27 @@ def evaluate(binary, policy, scenario, episodes):
 def ship_learner(learner, binary, root, version, code_digest, steps=None, episodes=EPISODES):
     """Trains (or reuses) every run of `learner`, evaluates them and its baselines, and returns the
     record its table and sidecars are rendered from."""
-    work = os.path.join(root, "data", "runs", "ship", learner.name)
+    work = os.path.join(root, work_folder(learner))
     os.makedirs(work, exist_ok=True)
     start = time.time()
-    jobs = []
+    names = {run.name for run in learner.runs}
     for run in learner.runs:
-        command = train_command(learner, run, steps or run.steps)
-        jobs.append((run, command, run_key(command, run, code_digest), os.path.join(work, run.name)))
-    with ThreadPoolExecutor(JOBS) as pool:
-        trained = list(pool.map(lambda j: train_or_reuse(binary, j[3], j[1], j[2]), jobs))
+        if run.init and (run.init not in names or run_named(learner, run.init).init):
+            sys.exit(f"ship.py: {learner.name} run {run.name} starts from {run.init}, which is not one of its "
+                     "runs trained from nothing")
+    jobs, trained = [], []
+    # Two waves: the runs from nothing, then the curricula, whose keys need their start's policy.
+    for wave in (False, True):
+        batch = []
+        for run in (r for r in learner.runs if bool(r.init) == wave):
+            command = train_command(learner, run, steps or run.steps)
+            init = os.path.join(work, run.init, "policy.bin") if run.init else None
+            batch.append((run, command, run_key(command, run, code_digest, init), os.path.join(work, run.name)))
+        with ThreadPoolExecutor(JOBS) as pool:
+            trained += list(pool.map(lambda j: train_or_reuse(binary, root, j[3], j[1], j[2]), batch))
+        jobs += batch
+    order = {run.name: i for i, run in enumerate(learner.runs)}
+    jobs, trained = zip(*sorted(zip(jobs, trained), key=lambda jt: order[jt[0][0].name])) if jobs else ((), ())
     train_s = int(time.time() - start)
     runs = []
     for (run, command, key, folder), fresh in zip(jobs, trained):

@@ -91,5 +91,45 @@ class Reuse(unittest.TestCase):
         self.assertTrue(self.ship())
 
 
+@unittest.skipUnless(BINARY, "EVASION_BIN names no binary")
+class Curriculum(unittest.TestCase):
+    """A run that starts from another run's policy (`Run.init`): PQN for 20k env steps a run."""
+
+    def setUp(self):
+        self.root = tempfile.mkdtemp()
+        self.learner = ship.Learner("pqn", "pqn", [
+            ship.Run("slow-4", "tuned", 20000, None, True, init="slow-3-tuned"),
+            ship.Run("slow-3", "tuned", 20000, None, True),
+        ])
+        self.code = ship.code_version("--digest")
+
+    def tearDown(self):
+        shutil.rmtree(self.root)
+
+    def ship(self):
+        record = ship.ship_learner(self.learner, BINARY, self.root, "test", self.code, episodes=5)
+        return {run["name"]: run for run in record["runs"]}
+
+    def test_a_curriculum_starts_from_its_first_stage_and_follows_its_changes(self):
+        runs = self.ship()
+        self.assertEqual([r.name for r in self.learner.runs], list(runs))  # the record keeps the order
+        self.assertTrue(runs["slow-3-tuned"]["trained_now"] and runs["slow-4-tuned"]["trained_now"])
+        self.assertIn("--init data/runs/ship/pqn/slow-3-tuned/policy.bin", runs["slow-4-tuned"]["command"])
+        log = read(os.path.join(self.root, "data/runs/ship/pqn/slow-4-tuned/log.txt"))
+        self.assertIn(os.path.join(self.root, "data/runs/ship/pqn/slow-3-tuned/policy.bin"), log)
+        runs = self.ship()
+        self.assertFalse(runs["slow-3-tuned"]["trained_now"] or runs["slow-4-tuned"]["trained_now"])
+        # Another first stage: another policy to start from, so the curriculum trains again.
+        self.learner.runs[1].steps = 30000
+        runs = self.ship()
+        self.assertTrue(runs["slow-3-tuned"]["trained_now"] and runs["slow-4-tuned"]["trained_now"])
+
+    def test_a_curriculum_from_a_run_it_does_not_have_is_refused(self):
+        self.learner.runs[0].init = "slow-2-tuned"
+        with self.assertRaises(SystemExit) as refused:
+            self.ship()
+        self.assertIn("starts from slow-2-tuned", str(refused.exception))
+
+
 if __name__ == "__main__":
     unittest.main()

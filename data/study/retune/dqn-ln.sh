@@ -23,7 +23,7 @@ out="data/study/results/retune/dqn-$s${SUFFIX:-}"
 cells=()
 for c in $CELLS; do
   case $c in
-    tuned) cells+=("$s|$s|the tuned preset") ;;
+    tuned) cells+=("$s|$s|the tuned preset on 64-64, an update every 4 env steps") ;;
     *) cells+=("$s|$s|tuned, $(sed -n 's/^# DQN tuned with \(.*\)\.$/\1/p' "$here/dqn-$c.toml")|$here/dqn-$c.toml") ;;
   esac
 done

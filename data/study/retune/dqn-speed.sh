@@ -25,8 +25,8 @@ mkdir -p "$work" "$out"
 for r in $(seq "$REPEATS"); do
   for c in $CELLS; do
     config=$work/$c.toml
-    # The cell's [dqn] table (none for `tuned`), then a selection that stays out of the way.
-    { [ "$c" = tuned ] || sed '/^\[selection\]/,$d' "$here/dqn-$c.toml"
+    # The cell's [dqn] table, then a selection that stays out of the way.
+    { sed '/^\[selection\]/,$d' "$here/dqn-$c.toml"
       printf '[selection]\nevery = 1000000000\nepisodes = 10\n'; } > "$config"
     rm -rf "$work/$c-$r"
     RAYON_NUM_THREADS=1 target/release/evasion train --scenario "$s" --agent dqn --preset tuned \
@@ -43,12 +43,12 @@ for line in open(runs):
     seconds.setdefault(cell, []).append(float(s))
 def what(cell):
     if cell == "tuned":
-        return "the tuned preset (64-64, an update of 64 every 4 env steps)"
+        return "the tuned preset on 64-64, an update of 64 every 4 env steps"
     first = open(f"{here}/dqn-{cell}.toml").readline()
     return re.sub(r"^# DQN tuned with (.*)\.$", r"\1", first.strip())
 def samples(cell):
-    # Replayed transitions per env step, batch_size / train_every (the tuned preset's 64 / 4).
-    dqn = {} if cell == "tuned" else tomllib.load(open(f"{here}/dqn-{cell}.toml", "rb")).get("dqn", {})
+    # Replayed transitions per env step, batch_size / train_every (every cell names train_every; batch 64 unless it says).
+    dqn = tomllib.load(open(f"{here}/dqn-{cell}.toml", "rb")).get("dqn", {})
     return dqn.get("batch_size", 64) / dqn.get("train_every", 4)
 base = statistics.median(seconds["tuned"]) if "tuned" in seconds else None
 print("| cell | setting | replayed transitions per env step | training seconds per run | median | env steps/s (median) | against tuned |")
