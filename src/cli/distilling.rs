@@ -1,7 +1,7 @@
 //! `evasion distill`: the planner distilled into the DQN's network.
 
 use super::planning::planner_config;
-use crate::agents::planner::TeacherConfig;
+use crate::agents::planner::{ActionSet, TeacherConfig};
 use crate::learn::distill::{distill, Agreement, DistillConfig, Expert, Loss};
 use crate::scenario::Scenario;
 use anyhow::Result;
@@ -41,8 +41,13 @@ pub struct DistillArgs {
     /// from 0 to 2); 0: the chosen action alone.
     #[arg(long, default_value_t = 0.0)]
     pub soft_temperature: f64,
-    /// Regress the network's five outputs on the teacher's per-action values (needs --teacher)
-    /// instead of the cross-entropy towards its action.
+    /// The network chooses among `flee` and N world headings, each held by the planner's
+    /// tracker, instead of eq. 20's five drives (needs --teacher; N divides the planner's 32
+    /// candidate headings).
+    #[arg(long, value_name = "N", requires = "teacher")]
+    pub headings: Option<u32>,
+    /// Regress the network's outputs on the teacher's per-choice values (needs --teacher)
+    /// instead of the cross-entropy towards its choice.
     #[arg(long, requires = "teacher")]
     pub value_regression: bool,
     /// DAgger's mixing: iteration i plays the expert's action with probability DECAY^i in each
@@ -108,6 +113,7 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
             (None, true) => Expert::Stateless,
             (None, false) => Expert::Stateful,
         },
+        actions: args.headings.map_or(ActionSet::Drives, ActionSet::Headings),
         soft_temperature: args.soft_temperature,
         loss: if args.value_regression {
             Loss::ValueRegression

@@ -2,8 +2,10 @@
 //! The one place the CLI, the experiment engine, the dashboard and the Python package get a
 //! learner, a baseline or a trained policy from.
 
-use crate::agents::policy::{LearnerKind, PolicyFile};
+use crate::agents::planner::ActionSet;
+use crate::agents::policy::{LearnerKind, PolicyError, PolicyFile};
 use crate::agents::{Agent, BaselineKind, Learner};
+use crate::learn::distill::{recorded_action_set, TrackedStudent};
 use crate::learn::dqn::agent::{Dqn, GreedyDqn};
 use crate::learn::pqn::{GreedyPqn, Pqn};
 use crate::learn::presets::{LearnerConfig, LearnerError};
@@ -36,6 +38,9 @@ pub fn agent_from_policy(
     origin: &str,
 ) -> Result<Box<dyn Agent>, LearnerError> {
     Ok(match file.learner {
+        LearnerKind::Dqn if recorded_action_set(file, origin)? != ActionSet::Drives => {
+            Box::new(TrackedStudent::from_policy(file, scenario, origin)?)
+        }
         LearnerKind::Dqn => Box::new(GreedyDqn::from_policy(file, scenario, origin)?),
         LearnerKind::Pqn => Box::new(GreedyPqn::from_policy(file, scenario, origin)?),
         // The table itself is what a greedy player needs; there is nothing lighter to load.
@@ -100,6 +105,17 @@ impl ObservationPolicy {
         scenario: &Scenario,
         origin: &str,
     ) -> Result<ObservationPolicy, LearnerError> {
+        let set = recorded_action_set(file, origin)?;
+        if set != ActionSet::Drives {
+            return Err(PolicyError::Decode {
+                path: origin.to_string(),
+                message: format!(
+                    "a student of {set} steers from the evader's state, which an observation \
+                     alone does not give; play it with `evasion eval` or `evasion watch`"
+                ),
+            }
+            .into());
+        }
         let agent = agent_from_policy(file, scenario, origin)?;
         // At step 0 a held decision is always taken afresh.
         let world = crate::sim::Env::new(scenario).world().to_owned();

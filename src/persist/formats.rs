@@ -41,14 +41,15 @@ pub const CHECKPOINT_V3_ROUND: FormatVersion = FormatVersion {
     version: 3,
 };
 
-/// A distillation's labels file (`evasion distill --labels`), version 2: what the labels depend
-/// on (the scenario's TOML, seed, expert and planner settings, episodes per iteration), then one
-/// run per student, each with the student whose play its DAgger rounds followed, each finished
-/// iteration's end and escapes, and every labelled state (observation, action, soft target,
-/// teacher values). Version 1 (one student's iterations) is no longer read.
-pub const LABELS_V2: FormatVersion = FormatVersion {
+/// A distillation's labels file (`evasion distill --labels`), version 3: what the labels depend
+/// on (the scenario's TOML, seed, expert, the student's action set and the planner settings,
+/// episodes per iteration), then one run per student, each with the student whose play its
+/// DAgger rounds followed, each finished iteration's end and escapes, and every labelled state
+/// (observation, choice, and per choice the soft target and the teacher's value). Versions 1 (one
+/// student's iterations) and 2 (the five drives only) are no longer read.
+pub const LABELS_V3: FormatVersion = FormatVersion {
     magic: b"EVASIONL",
-    version: 2,
+    version: 3,
 };
 
 /// The learner section of a PQN run's checkpoint (inside `CHECKPOINT_V2_ENVS`, or version 1 for

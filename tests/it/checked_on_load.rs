@@ -453,7 +453,9 @@ fn optimiser_state_in_checkpoints_is_checked() {
 fn dqn_checkpoint_target_network_sizes_are_checked() {
     use evasion::learn::nn::mlp::MlpParams;
     let s = Scenario::load("slow-3").unwrap();
-    let config = LearnerConfig::preset(Preset::Tuned, s.regime);
+    // The plain network, whose checkpoint holds bare MLP parameters.
+    let mut config = LearnerConfig::preset(Preset::Tuned, s.regime);
+    config.dqn.layer_norm = false;
     let mut learner = evasion::build_learner(LearnerKind::Dqn, &config, &s, 1).unwrap();
     let bytes = learner.checkpoint();
     let mut rest = bytes.as_slice();

@@ -84,6 +84,46 @@ pub(crate) fn search(s: &mut Search<'_>, c: &CandidateConfig, headings: &[Vec2],
     }
 }
 
+/// The candidates whose first segment holds heading `i` (`choices`): its single segments, then
+/// its two-segment plans with every other heading second, coarse to fine, until the search is
+/// done.
+pub(crate) fn search_from(
+    s: &mut Search<'_>,
+    c: &CandidateConfig,
+    headings: &[Vec2],
+    aligned: bool,
+    i: usize,
+) {
+    let now = s.now.step;
+    let all = headings.len();
+    let first = |k: u32| hold(aligned, now, k);
+    let heading = Move::Heading(headings[i]);
+    for &k in &c.hold_steps {
+        if s.consider(Plan::flee().then(now, heading, first(k)))
+            .is_none()
+        {
+            return;
+        }
+    }
+    for level in levels(all) {
+        for j in (0..all).filter(|&j| j != i && joins_at(j, all, level)) {
+            for &after in &c.second_after {
+                for &second in &c.second_hold_steps {
+                    let k = first(after);
+                    let plan = Plan::flee().then(now, heading, k).then(
+                        now,
+                        Move::Heading(headings[j]),
+                        hold(aligned, now + k, second),
+                    );
+                    if s.consider(plan).is_none() {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -22,12 +22,14 @@
 //! private `Env`, whose step allocates nothing.
 
 mod candidates;
+mod choices;
 mod config;
 mod rollout;
 mod search;
 mod shooting;
 mod teacher;
 
+pub use choices::{ActionSet, Tracker};
 pub use config::{
     CandidateConfig, PlannerConfig, PlannerConfigError, PlannerSettings, SearchFamily,
     ShootingConfig, MAX_SEGMENTS,
@@ -83,13 +85,9 @@ impl Planner {
 
     /// A planner for `scenario` with settings checked before.
     pub fn with_settings(scenario: &Scenario, settings: PlannerSettings) -> Planner {
-        let n = settings.candidates.headings;
-        let headings = (0..n)
-            .map(|i| Vec2::from_angle(std::f64::consts::TAU * f64::from(i) / f64::from(n)))
-            .collect();
         Planner {
             sim: Simulator::new(scenario),
-            headings,
+            headings: choices::unit_headings(settings.candidates.headings),
             shooting: Shooting::new(&settings.shooting),
             start: None,
             last_step: None,

@@ -51,6 +51,12 @@ impl<'a> Search<'a> {
         self
     }
 
+    /// The same search spending its whole budget, each plan played as it is (`choices`).
+    pub fn exhaustive(mut self) -> Search<'a> {
+        self.stop_early = false;
+        self
+    }
+
     /// Decisions each rollout looks ahead.
     pub fn horizon(&self) -> u32 {
         self.config.horizon

@@ -1,36 +1,40 @@
-//! Fitting the network to the labels, with Adam: softmax cross-entropy on its five outputs read
-//! as action logits, or a regression of the five outputs on the teacher's per-action values
-//! (Rusu et al. 2016), whose argmax is the action played.
+//! Fitting the network to the labels, with Adam: softmax cross-entropy on its outputs read as
+//! logits of the student's choices (eq. 20's five drives or tracked headings,
+//! `agents::planner::ActionSet`), or a regression of the outputs on the teacher's per-choice
+//! values (Rusu et al. 2016), whose argmax is the choice played.
 
 use super::label::EpisodeLabels;
 use super::Loss;
 use crate::learn::nn::adam::Adam;
 use crate::learn::nn::mlp::{Gradients, Mlp, SingleWorkspace, Workspace};
-use crate::sim::Action;
 use faer::Mat;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-/// The labelled data: observations one after another, the expert's action for each, with soft
-/// targets the distribution each is trained towards, and with the teacher each action's value.
+/// The labelled data: observations one after another, the expert's choice for each, with soft
+/// targets the distribution each is trained towards, and with the teacher each choice's value;
+/// targets and values hold `actions` numbers per state.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(super) struct Dataset {
     pub dim: usize,
+    /// Choices per state, the network's outputs (`ActionSet::len`).
+    pub actions: usize,
     pub obs: Vec<f32>,
     pub labels: Vec<u8>,
-    pub targets: Vec<[f32; Action::COUNT]>,
-    /// The teacher's value of each action (`Planner::action_values`), or none.
-    pub values: Vec<[f32; Action::COUNT]>,
+    pub targets: Vec<f32>,
+    /// The teacher's value of each choice (`Planner::choice_values`), or none.
+    pub values: Vec<f32>,
 }
 
 /// The teacher's values lie on its bounded scale (`agents::planner::teacher`).
 const VALUE_RANGE: std::ops::RangeInclusive<f32> = 0.0..=2.0;
 
 impl Dataset {
-    pub fn new(dim: usize) -> Dataset {
+    pub fn new(dim: usize, actions: usize) -> Dataset {
         Dataset {
             dim,
+            actions,
             obs: Vec::new(),
             labels: Vec::new(),
             targets: Vec::new(),
@@ -40,9 +44,10 @@ impl Dataset {
 
     /// The first `n` records.
     pub fn prefix(&self, n: usize) -> Dataset {
-        let cut = |v: &Vec<[f32; Action::COUNT]>| v[..n.min(v.len())].to_vec();
+        let cut = |v: &Vec<f32>| v[..(n * self.actions).min(v.len())].to_vec();
         Dataset {
             dim: self.dim,
+            actions: self.actions,
             obs: self.obs[..n * self.dim].to_vec(),
             labels: self.labels[..n].to_vec(),
             targets: cut(&self.targets),
@@ -52,6 +57,16 @@ impl Dataset {
 
     pub fn len(&self) -> usize {
         self.labels.len()
+    }
+
+    /// Record `i`'s soft target, if the data has them.
+    pub fn target(&self, i: usize) -> Option<&[f32]> {
+        self.targets.get(i * self.actions..(i + 1) * self.actions)
+    }
+
+    /// The teacher's values of record `i`, if the data has them.
+    pub fn value(&self, i: usize) -> Option<&[f32]> {
+        self.values.get(i * self.actions..(i + 1) * self.actions)
     }
 
     pub fn push(&mut self, episode: &EpisodeLabels) {
@@ -67,6 +82,11 @@ impl Dataset {
     /// not.
     pub fn check(&self) -> Result<(), DatasetError> {
         let n = self.labels.len();
+        if self.actions == 0 || self.actions > usize::from(u8::MAX) {
+            return Err(DatasetError::Actions {
+                found: self.actions,
+            });
+        }
         if self.dim == 0 || self.obs.len() != n * self.dim {
             return Err(DatasetError::ObservationCount {
                 found: self.obs.len(),
@@ -74,21 +94,28 @@ impl Dataset {
                 dim: self.dim,
             });
         }
-        if !(self.targets.is_empty() || self.targets.len() == n) {
+        let a = self.actions;
+        if !(self.targets.is_empty() || self.targets.len() == n * a) {
             return Err(DatasetError::TargetCount {
                 found: self.targets.len(),
                 labels: n,
+                actions: a,
             });
         }
-        if !(self.values.is_empty() || self.values.len() == n) {
+        if !(self.values.is_empty() || self.values.len() == n * a) {
             return Err(DatasetError::ValueCount {
                 found: self.values.len(),
                 labels: n,
+                actions: a,
             });
         }
         for (record, &label) in self.labels.iter().enumerate() {
-            if usize::from(label) >= Action::COUNT {
-                return Err(DatasetError::Label { record, label });
+            if usize::from(label) >= a {
+                return Err(DatasetError::Label {
+                    record,
+                    label,
+                    actions: a,
+                });
             }
             let obs = &self.obs[record * self.dim..(record + 1) * self.dim];
             if let Some((index, &value)) = obs.iter().enumerate().find(|(_, v)| !v.is_finite()) {
@@ -98,7 +125,7 @@ impl Dataset {
                     value,
                 });
             }
-            if let Some((action, &value)) = self.values.get(record).and_then(|v| {
+            if let Some((action, &value)) = self.value(record).and_then(|v| {
                 v.iter()
                     .enumerate()
                     .find(|(_, x)| !VALUE_RANGE.contains(*x))
@@ -109,7 +136,7 @@ impl Dataset {
                     value,
                 });
             }
-            let Some(target) = self.targets.get(record) else {
+            let Some(target) = self.target(record) else {
                 continue;
             };
             if let Some((action, &value)) = target
@@ -132,7 +159,7 @@ impl Dataset {
     }
 }
 
-/// How far from 1 a soft target's probabilities may sum: softmax in f64 rounded to five f32
+/// How far from 1 a soft target's probabilities may sum: softmax in f64 rounded to a few f32
 /// values is off by a few ulps, a damaged or foreign distribution by far more.
 const TARGET_SUM_TOLERANCE: f32 = 1e-4;
 
@@ -140,27 +167,38 @@ const TARGET_SUM_TOLERANCE: f32 = 1e-4;
 /// state, counted from 0) holding a value the cross-entropy cannot take.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DatasetError {
+    #[error("{found} choices per state; a network has 1 to 255")]
+    Actions { found: usize },
     #[error("{found} observation values for {labels} labels of dimension {dim}")]
     ObservationCount {
         found: usize,
         labels: usize,
         dim: usize,
     },
-    #[error("{found} soft targets for {labels} labels")]
-    TargetCount { found: usize, labels: usize },
-    #[error("{found} teacher values for {labels} labels")]
-    ValueCount { found: usize, labels: usize },
+    #[error("{found} soft target values for {labels} labels of {actions} choices")]
+    TargetCount {
+        found: usize,
+        labels: usize,
+        actions: usize,
+    },
+    #[error("{found} teacher values for {labels} labels of {actions} choices")]
+    ValueCount {
+        found: usize,
+        labels: usize,
+        actions: usize,
+    },
     #[error("record {record}: teacher value of action {action} is {value}, values lie in [0, 2]")]
     Value {
         record: usize,
         action: usize,
         value: f32,
     },
-    #[error(
-        "record {record}: label {label} is not one of the {} actions",
-        Action::COUNT
-    )]
-    Label { record: usize, label: u8 },
+    #[error("record {record}: label {label} is not one of the {actions} choices")]
+    Label {
+        record: usize,
+        label: u8,
+        actions: usize,
+    },
     #[error("record {record}: observation value {index} is {value}, observations must be finite")]
     Observation {
         record: usize,
@@ -177,49 +215,48 @@ pub enum DatasetError {
     TargetSum { record: usize, sum: f32 },
 }
 
-/// One state's loss and its gradient with respect to the network's outputs `z`.
+/// One state's loss, its gradient with respect to the network's outputs `z` written into `grad`
+/// (one per output).
 ///
 /// Cross-entropy against the distribution `target`: L = -sum_a target_a log softmax(z)_a, whose
 /// gradient is softmax(z) - target. Value regression on the teacher's values `target`:
 /// L = 1/2 sum_a (z_a - target_a)^2, whose gradient is z - target.
-pub(super) fn sample_loss(
-    loss: Loss,
-    z: &[f32; Action::COUNT],
-    target: &[f32; Action::COUNT],
-) -> (f64, [f32; Action::COUNT]) {
-    let mut grad = [0.0f32; Action::COUNT];
+pub(super) fn sample_loss(loss: Loss, z: &[f32], target: &[f32], grad: &mut [f32]) -> f64 {
+    assert!(
+        z.len() == target.len() && z.len() == grad.len(),
+        "one per output"
+    );
     let mut total = 0.0f64;
     match loss {
         Loss::CrossEntropy => {
             let max = z.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             let sum: f32 = z.iter().map(|x| (x - max).exp()).sum();
-            for a in 0..Action::COUNT {
+            for a in 0..z.len() {
                 let log_p = z[a] - max - sum.ln();
                 total -= f64::from(target[a] * log_p);
                 grad[a] = log_p.exp() - target[a];
             }
         }
         Loss::ValueRegression => {
-            for a in 0..Action::COUNT {
+            for a in 0..z.len() {
                 let d = z[a] - target[a];
                 total += 0.5 * f64::from(d * d);
                 grad[a] = d;
             }
         }
     }
-    (total, grad)
+    total
 }
 
-/// What record `i` is trained towards under `loss`: the teacher's values, the soft distribution
-/// if there is one, else the chosen action.
-fn target_of(data: &Dataset, loss: Loss, i: usize) -> [f32; Action::COUNT] {
-    match (loss, data.targets.get(i)) {
-        (Loss::ValueRegression, _) => data.values[i],
-        (Loss::CrossEntropy, Some(t)) => *t,
+/// What record `i` is trained towards under `loss`, written into `out`: the teacher's values, the
+/// soft distribution if there is one, else the chosen action.
+fn target_of(data: &Dataset, loss: Loss, i: usize, out: &mut [f32]) {
+    match (loss, data.target(i)) {
+        (Loss::ValueRegression, _) => out.copy_from_slice(data.value(i).expect("checked")),
+        (Loss::CrossEntropy, Some(t)) => out.copy_from_slice(t),
         (Loss::CrossEntropy, None) => {
-            let mut t = [0.0f32; Action::COUNT];
-            t[usize::from(data.labels[i])] = 1.0;
-            t
+            out.fill(0.0);
+            out[usize::from(data.labels[i])] = 1.0;
         }
     }
 }
@@ -241,7 +278,9 @@ pub(super) fn train(
     let mut ws = Workspace::new(net, b);
     let mut grads = Gradients::new(net);
     let mut input = Mat::<f32>::zeros(data.dim, b);
-    let mut d_out = Mat::<f32>::zeros(Action::COUNT, b);
+    let a = data.actions;
+    let mut d_out = Mat::<f32>::zeros(a, b);
+    let (mut z, mut target, mut g) = (vec![0.0f32; a], vec![0.0f32; a], vec![0.0f32; a]);
     let mut order: Vec<usize> = (0..states).collect();
     let mut last = 0.0;
     for _ in 0..epochs {
@@ -260,12 +299,14 @@ pub(super) fn train(
             net.forward(input.as_ref().subcols(0, n), &mut ws);
             let out = ws.output();
             for (j, &i) in chunk.iter().enumerate() {
-                let z: [f32; Action::COUNT] = std::array::from_fn(|a| out[(a, j)]);
-                let (l, g) = sample_loss(loss, &z, &target_of(data, loss, i));
-                total += l;
+                for (k, z) in z.iter_mut().enumerate() {
+                    *z = out[(k, j)];
+                }
+                target_of(data, loss, i, &mut target);
+                total += sample_loss(loss, &z, &target, &mut g);
                 // The batch's mean: each state's gradient over n.
-                for (a, g) in g.iter().enumerate() {
-                    d_out[(a, j)] = g / n as f32;
+                for (k, g) in g.iter().enumerate() {
+                    d_out[(k, j)] = g / n as f32;
                 }
             }
             count += n;
@@ -288,7 +329,7 @@ pub struct Agreement {
     pub within_epsilon: Option<f64>,
     /// With the teacher's values: what `within_epsilon` would be for an action drawn uniformly,
     /// the mean share of the actions within `epsilon` of the best (the floor it is read against;
-    /// the argmax's is 1/5).
+    /// the argmax's is one over the number of choices).
     pub chance_within_epsilon: Option<f64>,
 }
 
@@ -299,7 +340,7 @@ pub(super) fn agreement(net: &Mlp, data: &Dataset, n: usize, epsilon: f64) -> Ag
     for i in 0..n {
         let a = net.argmax(&data.obs[i * data.dim..(i + 1) * data.dim], &mut ws);
         hits += usize::from(a == usize::from(data.labels[i]));
-        if let Some(v) = data.values.get(i) {
+        if let Some(v) = data.value(i) {
             let best = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             let close = |x: f32| f64::from(x) >= f64::from(best) - epsilon;
             near += usize::from(close(v[a]));
@@ -307,21 +348,23 @@ pub(super) fn agreement(net: &Mlp, data: &Dataset, n: usize, epsilon: f64) -> Ag
         }
     }
     let share = |k: usize| k as f64 / n.max(1) as f64;
-    let valued = !data.values.is_empty() && data.values.len() >= n;
+    let valued = !data.values.is_empty() && data.values.len() >= n * data.actions;
     Agreement {
         argmax: share(hits),
         within_epsilon: valued.then(|| share(near)),
-        chance_within_epsilon: valued.then(|| share(ties) / Action::COUNT as f64),
+        chance_within_epsilon: valued.then(|| share(ties) / data.actions as f64),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::Action;
 
     fn two_states() -> Dataset {
         Dataset {
             dim: 2,
+            actions: Action::COUNT,
             obs: vec![1.0, 0.0, 0.0, 1.0],
             labels: vec![3, 1],
             targets: Vec::new(),
@@ -331,7 +374,7 @@ mod tests {
 
     fn soft(targets: Vec<[f32; Action::COUNT]>) -> Dataset {
         Dataset {
-            targets,
+            targets: targets.concat(),
             ..two_states()
         }
     }
@@ -346,10 +389,16 @@ mod tests {
             "3 observation values for 2 labels of dimension 2"
         );
         let mut bad = two_states();
-        bad.targets = vec![[0.2; 5]];
+        bad.targets = vec![0.2; 5];
         assert_eq!(
             bad.check().unwrap_err().to_string(),
-            "1 soft targets for 2 labels"
+            "5 soft target values for 2 labels of 5 choices"
+        );
+        let mut bad = two_states();
+        bad.actions = 0;
+        assert_eq!(
+            bad.check().unwrap_err().to_string(),
+            "0 choices per state; a network has 1 to 255"
         );
     }
 
@@ -365,7 +414,7 @@ mod tests {
         let mut inf_obs = two_states();
         inf_obs.obs[1] = f32::INFINITY;
         for (bad, expected) in [
-            (bad_label, "record 1: label 5 is not one of the 5 actions"),
+            (bad_label, "record 1: label 5 is not one of the 5 choices"),
             (
                 nan_obs,
                 "record 1: observation value 0 is NaN, observations must be finite",
@@ -397,7 +446,13 @@ mod tests {
     #[test]
     fn losses_and_gradients_by_hand() {
         // Cross-entropy of equal logits towards action 3: ln 5; gradient 1/5 - [a = 3].
-        let (l, g) = sample_loss(Loss::CrossEntropy, &[0.0; 5], &[0.0, 0.0, 0.0, 1.0, 0.0]);
+        let mut g = [0.0f32; 5];
+        let l = sample_loss(
+            Loss::CrossEntropy,
+            &[0.0; 5],
+            &[0.0, 0.0, 0.0, 1.0, 0.0],
+            &mut g,
+        );
         assert!((l - 5f64.ln()).abs() < 1e-6, "{l}");
         for (a, g) in g.iter().enumerate() {
             let expected = if a == 3 { -0.8 } else { 0.2 };
@@ -406,7 +461,7 @@ mod tests {
         // Value regression: 1/2 (0.5^2 + 1^2) = 0.625; gradient z - v.
         let z = [1.0, 0.0, 0.0, 0.0, 0.5];
         let v = [0.5, 0.0, 0.0, 0.0, 1.5];
-        let (l, g) = sample_loss(Loss::ValueRegression, &z, &v);
+        let l = sample_loss(Loss::ValueRegression, &z, &v, &mut g);
         assert!((l - 0.625).abs() < 1e-9, "{l}");
         assert_eq!(g, [0.5, 0.0, 0.0, 0.0, -1.0]);
         let z = [0.3f32, -1.2, 0.7, 2.0, -0.4];
@@ -414,14 +469,15 @@ mod tests {
             (Loss::CrossEntropy, [0.1, 0.2, 0.3, 0.4, 0.0]),
             (Loss::ValueRegression, [1.9, 0.2, 1.0, 0.6, 1.4]),
         ] {
-            let (_, g) = sample_loss(loss, &z, &target);
+            sample_loss(loss, &z, &target, &mut g);
+            let mut unused = [0.0f32; 5];
             for a in 0..Action::COUNT {
                 let h = 1e-2f32;
                 let (mut up, mut down) = (z, z);
                 up[a] += h;
                 down[a] -= h;
-                let numeric = (sample_loss(loss, &up, &target).0
-                    - sample_loss(loss, &down, &target).0)
+                let numeric = (sample_loss(loss, &up, &target, &mut unused)
+                    - sample_loss(loss, &down, &target, &mut unused))
                     / f64::from(2.0 * h);
                 assert!(
                     (numeric - f64::from(g[a])).abs() < 1e-3,
@@ -443,6 +499,7 @@ mod tests {
         let obs = vec![1.0, 0.0, 0.0, 1.0, -1.0, 0.5];
         let mut data = Dataset {
             dim: 2,
+            actions: Action::COUNT,
             obs: obs.clone(),
             labels: Vec::new(),
             targets: Vec::new(),
@@ -459,7 +516,7 @@ mod tests {
                 best = other;
             }
             data.labels.push(best as u8);
-            data.values.push(v);
+            data.values.extend_from_slice(&v);
         }
         let a = agreement(&net, &data, 3, 0.05);
         assert_eq!(a.argmax, 1.0 / 3.0);
@@ -470,7 +527,7 @@ mod tests {
         assert_eq!(agreement(&net, &data, 3, 0.05).within_epsilon, None);
         // A value off the teacher's scale is refused by record.
         let mut bad = two_states();
-        bad.values = vec![[1.0; 5], [1.0, 2.5, 0.0, 0.0, 0.0]];
+        bad.values = [[1.0; 5], [1.0, 2.5, 0.0, 0.0, 0.0]].concat();
         assert_eq!(
             bad.check().unwrap_err().to_string(),
             "record 1: teacher value of action 1 is 2.5, values lie in [0, 2]"

@@ -1,22 +1,23 @@
 //! Playing episodes and asking the expert: the expensive part of a distillation.
 
 use super::{DistillConfig, Expert};
-use crate::agents::planner::{Planner, PlannerSettings};
+use crate::agents::planner::{ActionSet, Planner, PlannerSettings, Tracker};
 use crate::agents::{ActMode, Agent, Percept};
 use crate::learn::nn::mlp::{Mlp, SingleWorkspace};
 use crate::scenario::Scenario;
-use crate::sim::{Action, Env};
+use crate::sim::Env;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-/// One episode's labelled states, in the order they were visited.
+/// One episode's labelled states, in the order they were visited; targets and values hold one
+/// number per choice of the student's action set per state.
 pub(super) struct EpisodeLabels {
     pub obs: Vec<f32>,
     pub labels: Vec<u8>,
-    pub targets: Vec<[f32; Action::COUNT]>,
-    /// The teacher's value of each action in each state (the teacher only).
-    pub values: Vec<[f32; Action::COUNT]>,
+    pub targets: Vec<f32>,
+    /// The teacher's value of each choice in each state (the teacher only).
+    pub values: Vec<f32>,
     pub escaped: bool,
     /// Simulated steps the teacher's searches spent on this episode's labels (the teacher only).
     pub sim_steps: u64,
@@ -31,16 +32,24 @@ pub(super) enum Player<'a> {
     Mixture { student: &'a Mlp, beta: f64 },
 }
 
-/// softmax(score / temperature) over the actions; an action no plan started with (`-inf`) gets 0.
-pub(super) fn soft_target(scores: &[f64; Action::COUNT], temperature: f64) -> [f32; Action::COUNT] {
+/// softmax(score / temperature) over the choices, appended to `out`; a choice no plan started
+/// with (`-inf`) gets 0.
+pub(super) fn soft_target(scores: &[f64], temperature: f64, out: &mut Vec<f32>) {
     let best = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let mut out = [0.0f32; Action::COUNT];
-    let weights = scores.map(|x| ((x - best) / temperature).exp());
-    let sum: f64 = weights.iter().sum();
-    for (o, w) in out.iter_mut().zip(weights) {
-        *o = (w / sum) as f32;
+    let weight = |x: f64| ((x - best) / temperature).exp();
+    let sum: f64 = scores.iter().map(|&x| weight(x)).sum();
+    out.extend(scores.iter().map(|&x| (weight(x) / sum) as f32));
+}
+
+/// The index of the largest of `values` (the lower among equals).
+fn best_of(values: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &v) in values.iter().enumerate() {
+        if v > values[best] {
+            best = i;
+        }
     }
-    out
+    best
 }
 
 /// Plays the episodes of `seeds` on the threads of `pool`, each as [`play_and_label`] does; the
@@ -74,6 +83,8 @@ fn play_and_label(
 ) -> EpisodeLabels {
     let mut env = Env::new(scenario);
     let mut planner = Planner::with_settings(scenario, expert.clone());
+    let mut tracker = Tracker::new(scenario, config.actions);
+    let mut values = vec![0.0f64; config.actions.len()];
     let mut single = match player {
         Player::Mixture { student, .. } => Some(SingleWorkspace::new(student)),
         Player::Expert => None,
@@ -99,41 +110,43 @@ fn play_and_label(
             world: env.world(),
         };
         // The planner is asked in every state (it keeps its own start state and re-plans when
-        // the world is not the one it predicted).
-        let expert = match config.expert {
-            Expert::Stateful => planner.act(&percept, ActMode::Greedy, &mut unused),
+        // the world is not the one it predicted). Only the teacher labels tracked headings
+        // (`DistillConfig::check`); the others' choice is a drive.
+        let choice = match config.expert {
+            Expert::Stateful => planner.act(&percept, ActMode::Greedy, &mut unused).index(),
             Expert::Stateless => {
                 let decision = planner.decide_afresh(env.world(), &start);
                 if config.soft_temperature > 0.0 {
-                    out.targets
-                        .push(soft_target(&decision.scores, config.soft_temperature));
+                    soft_target(&decision.scores, config.soft_temperature, &mut out.targets);
                 }
-                decision.action
+                decision.action.index()
             }
             Expert::Teacher(teacher) => {
-                let values = planner.action_values(env.world(), &start, &teacher);
+                let world = *env.world();
+                let cost =
+                    planner.choice_values(&world, &start, &teacher, config.actions, &mut values);
                 if config.soft_temperature > 0.0 {
-                    out.targets
-                        .push(soft_target(&values.values, config.soft_temperature));
+                    soft_target(&values, config.soft_temperature, &mut out.targets);
                 }
-                out.values.push(values.values.map(|v| v as f32));
-                out.sim_steps += u64::from(values.cost);
-                values.best()
+                out.values.extend(values.iter().map(|&v| v as f32));
+                out.sim_steps += u64::from(cost);
+                best_of(&values)
             }
         };
         out.obs.extend_from_slice(&obs);
-        out.labels.push(expert.index() as u8);
-        let action = match (player, single.as_mut()) {
+        out.labels.push(choice as u8);
+        let played = match (player, single.as_mut()) {
             // With beta 0 nothing is drawn: the student's own play.
             (Player::Mixture { student, beta }, Some(ws)) => {
                 if beta > 0.0 && mixing.random::<f64>() < beta {
-                    expert
+                    choice
                 } else {
-                    Action::from_index(student.argmax(&obs, ws))
+                    student.argmax(&obs, ws)
                 }
             }
-            _ => expert,
+            _ => choice,
         };
+        let action = tracker.drive(played, env.world());
         if let Some(outcome) = env.step(action).outcome {
             out.escaped = outcome.is_success();
             return out;
@@ -141,12 +154,13 @@ fn play_and_label(
     }
 }
 
-/// Whether `net`, playing greedily, escapes in each episode of `seeds` (no expert asked), in the
-/// order of `seeds`.
+/// Whether `net`, playing greedily among the choices of `actions`, escapes in each episode of
+/// `seeds` (no expert asked), in the order of `seeds`.
 pub(super) fn play_greedy(
     pool: &rayon::ThreadPool,
     scenario: &Scenario,
     net: &Mlp,
+    actions: ActionSet,
     seeds: &[u64],
 ) -> Vec<bool> {
     pool.install(|| {
@@ -154,12 +168,13 @@ pub(super) fn play_greedy(
             .par_iter()
             .map(|&seed| {
                 let mut env = Env::new(scenario);
+                let mut tracker = Tracker::new(scenario, actions);
                 let mut ws = SingleWorkspace::new(net);
                 let mut obs = vec![0.0f32; scenario.observation_size()];
                 env.reset(seed);
                 loop {
                     env.observe(&mut obs);
-                    let action = Action::from_index(net.argmax(&obs, &mut ws));
+                    let action = tracker.drive(net.argmax(&obs, &mut ws), env.world());
                     if let Some(outcome) = env.step(action).outcome {
                         return outcome.is_success();
                     }
@@ -177,7 +192,8 @@ mod tests {
     #[test]
     fn soft_targets_weigh_actions_by_their_scores() {
         let ninf = f64::NEG_INFINITY;
-        let t = soft_target(&[0.0, -10.0, ninf, ninf, -1e9], 10.0);
+        let mut t = Vec::new();
+        soft_target(&[0.0, -10.0, ninf, ninf, -1e9], 10.0, &mut t);
         let e = (-1.0f64).exp();
         assert!((f64::from(t[0]) - 1.0 / (1.0 + e)).abs() < 1e-6, "{t:?}");
         assert!((f64::from(t[1]) - e / (1.0 + e)).abs() < 1e-6, "{t:?}");

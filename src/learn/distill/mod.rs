@@ -18,8 +18,9 @@
 mod fit;
 mod label;
 mod store;
+mod student;
 
-use crate::agents::planner::{PlannerConfig, TeacherConfig};
+use crate::agents::planner::{ActionSet, PlannerConfig, TeacherConfig};
 use crate::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::Learner;
 use crate::learn::dqn::agent::{Dqn, DqnConfig};
@@ -27,7 +28,6 @@ use crate::learn::nn::adam::{Adam, AdamConfig};
 use crate::learn::nn::mlp::Mlp;
 use crate::scenario::Scenario;
 use crate::sim::seeds;
-use crate::sim::Action;
 pub use fit::Agreement;
 use fit::{agreement, train, Dataset};
 use label::{label_episodes, play_greedy, Player};
@@ -36,6 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use store::{IterationRecord, LabelSource, LabellingStudent, LabelsFile, StudentRun};
+pub use student::{recorded_action_set, TrackedStudent};
 
 /// Where the labels come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -81,6 +82,11 @@ pub struct DistillConfig {
     pub learning_rate: f32,
     /// Who labels the states.
     pub expert: Expert,
+    /// What the network's outputs choose among: eq. 20's five drives, or `flee` and headings
+    /// held by the planner's tracker (the teacher only). Written only when not the drives, so a
+    /// distilled policy of the drives reads as it always did.
+    #[serde(skip_serializing_if = "ActionSet::is_drives")]
+    pub actions: ActionSet,
     /// Soft targets (stateless expert and teacher): each state's target is
     /// softmax(score / temperature) over the best score of a plan starting with each action. For
     /// the stateless planner the scores are in metres within a tier, tiers 1e9 apart, so a failing
@@ -125,6 +131,7 @@ impl Default for DistillConfig {
             batch_size: 256,
             learning_rate: 1e-3,
             expert: Expert::Stateful,
+            actions: ActionSet::Drives,
             soft_temperature: 0.0,
             loss: Loss::CrossEntropy,
             beta_decay: 0.0,
@@ -212,6 +219,18 @@ impl DistillConfig {
                 };
                 return bad(key, e.message);
             }
+        }
+        if self.actions != ActionSet::Drives && !matches!(self.expert, Expert::Teacher(_)) {
+            return bad(
+                "actions",
+                format!(
+                    "{} need the teacher's values of each choice (expert = teacher)",
+                    self.actions
+                ),
+            );
+        }
+        if let Err(e) = self.actions.check(&self.planner) {
+            return bad("actions", format!("{}: {e}", self.actions));
         }
         if self.hidden.contains(&0) {
             return bad(
@@ -338,10 +357,10 @@ pub fn distill(
         source,
         runs: Vec::new(),
     });
-    let mut run: StudentRun = file.run_for(&student, dim);
+    let mut run: StudentRun = file.run_for(&student, dim, config.actions.len());
     let mut sizes = vec![dim];
     sizes.extend(&config.hidden);
-    sizes.push(Action::COUNT);
+    sizes.push(config.actions.len());
     let mut rng = ChaCha8Rng::seed_from_u64(seeds::agent_seed(seed));
     let mut net = Mlp::new(&sizes, &mut rng).map_err(|e| e.to_string())?;
     let mut adam = Adam::new(
@@ -426,7 +445,7 @@ pub fn distill(
             })
             .collect();
         let episodes = label(&seeds, Player::Expert);
-        let mut states = Dataset::new(dim);
+        let mut states = Dataset::new(dim, config.actions.len());
         for e in &episodes {
             states.push(e);
         }
@@ -444,7 +463,7 @@ pub fn distill(
         let seeds: Vec<u64> = (0..config.validation_episodes)
             .map(|i| seeds::validation_episode_seed(seed, i))
             .collect();
-        let escaped = play_greedy(&pool, scenario, &net, &seeds);
+        let escaped = play_greedy(&pool, scenario, &net, config.actions, &seeds);
         escaped.iter().filter(|&&e| e).count() as f64 / config.validation_episodes as f64
     });
     let dqn_config = DqnConfig {

@@ -12,10 +12,10 @@
 
 use super::fit::Dataset;
 use super::{DistillConfig, Expert, Loss};
-use crate::agents::planner::PlannerConfig;
+use crate::agents::planner::{ActionSet, PlannerConfig};
 use crate::persist::atomic::write_atomic;
 use crate::persist::codec::{self, FrameError};
-use crate::persist::formats::LABELS_V2;
+use crate::persist::formats::LABELS_V3;
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -27,6 +27,8 @@ pub(super) struct LabelSource {
     pub scenario: String,
     pub seed: u64,
     pub expert: Expert,
+    /// What the labels choose among.
+    pub actions: ActionSet,
     pub soft_temperature: f64,
     pub planner: PlannerConfig,
     /// Episodes per iteration.
@@ -75,6 +77,7 @@ impl LabelSource {
             scenario: scenario.to_toml(),
             seed,
             expert: config.expert,
+            actions: config.actions,
             soft_temperature: config.soft_temperature,
             planner: config.planner.clone(),
             episodes: config.episodes,
@@ -87,6 +90,7 @@ impl LabelSource {
             ("scenario", self.scenario != asked.scenario),
             ("seed", self.seed != asked.seed),
             ("expert", self.expert != asked.expert),
+            ("action set", self.actions != asked.actions),
             (
                 "soft temperature",
                 self.soft_temperature != asked.soft_temperature,
@@ -117,11 +121,11 @@ impl LabellingStudent {
 
 impl StudentRun {
     /// A student's run with nothing recorded yet.
-    pub fn empty(student: LabellingStudent, dim: usize) -> StudentRun {
+    pub fn empty(student: LabellingStudent, dim: usize, actions: usize) -> StudentRun {
         StudentRun {
             student,
             iterations: Vec::new(),
-            data: Dataset::new(dim),
+            data: Dataset::new(dim, actions),
         }
     }
 
@@ -152,14 +156,14 @@ impl StudentRun {
 impl LabelsFile {
     pub fn to_bytes(&self) -> Vec<u8> {
         let body = bincode::serialize(self).expect("a labels file always serializes");
-        codec::encode(LABELS_V2.magic, LABELS_V2.version, &body)
+        codec::encode(LABELS_V3.magic, LABELS_V3.version, &body)
     }
 
     pub fn from_bytes(bytes: &[u8]) -> Result<LabelsFile, String> {
         let (_, body) = codec::decode(
             bytes,
-            LABELS_V2.magic,
-            LABELS_V2.version..=LABELS_V2.version,
+            LABELS_V3.magic,
+            LABELS_V3.version..=LABELS_V3.version,
         )
         .map_err(|e| match e {
             FrameError::BadMagic => "not an evasion labels file".to_string(),
@@ -168,7 +172,7 @@ impl LabelsFile {
             }
             FrameError::Version { found } => format!(
                 "labels format version {found}; this build reads version {}",
-                LABELS_V2.version
+                LABELS_V3.version
             ),
             FrameError::Truncated { expected, found } => {
                 format!("truncated: {found} of {expected} body bytes")
@@ -215,11 +219,11 @@ impl LabelsFile {
 
     /// `student`'s run: the one recorded, or a new one that starts from iteration 0 of another
     /// (the teacher's own episodes, the same for every student), or an empty one.
-    pub fn run_for(&self, student: &LabellingStudent, dim: usize) -> StudentRun {
+    pub fn run_for(&self, student: &LabellingStudent, dim: usize, actions: usize) -> StudentRun {
         if let Some(own) = self.runs.iter().find(|r| r.student == *student) {
             return own.clone();
         }
-        let mut run = StudentRun::empty(student.clone(), dim);
+        let mut run = StudentRun::empty(student.clone(), dim, actions);
         if let Some(other) = self.runs.iter().find(|r| !r.iterations.is_empty()) {
             let first = other.iterations[0];
             run.data = other.data.prefix(first.states as usize);

@@ -190,8 +190,8 @@ fn a_labels_file_continues_a_run_and_teaches_another_width() {
     let mut nan = recorded.clone();
     nan.runs[0].data.obs[data.dim + 3] = f32::NAN;
     let mut soft = recorded.clone();
-    soft.runs[0].data.targets = vec![[0.2; Action::COUNT]; n];
-    soft.runs[0].data.targets[n - 1] = [0.5, 0.5, 0.5, 0.0, 0.0];
+    soft.runs[0].data.targets = vec![0.2; 5 * n];
+    soft.runs[0].data.targets[5 * (n - 1)..].copy_from_slice(&[0.5, 0.5, 0.5, 0.0, 0.0]);
     for (file, expected) in [
         (
             nan,
@@ -380,6 +380,96 @@ fn value_regression_and_mixing_settings_are_checked() {
         ),
     ] {
         let err = config.check().unwrap_err().to_string();
+        assert!(err.starts_with(key), "{err}");
+    }
+}
+
+/// A student of tracked headings: the teacher labels each of its choices, a rerun and two
+/// threads give the same bytes, and the policy file plays through the registry as the
+/// distillation's own validation played it (the same successes on the same episodes); an
+/// observation alone cannot play it, and the set is refused where it cannot work.
+#[test]
+fn a_student_of_tracked_headings_plays_as_its_distillation_measured_it() {
+    use crate::agents::planner::{ActionSet, TeacherConfig};
+    let s = Scenario::load("slow-3").unwrap();
+    let teacher = TeacherConfig {
+        budget: 300,
+        aligned: true,
+    };
+    let config = DistillConfig {
+        episodes: 1,
+        actions: ActionSet::Headings(4),
+        loss: Loss::ValueRegression,
+        validation_episodes: 3,
+        ..short(Expert::Teacher(teacher))
+    };
+    let a = distill(&s, &config, 5, "test", None, |_| {}).unwrap();
+    // Five choices (flee and four headings), each searched at the budget or more but flee's.
+    assert!(a.labelling.sim_steps >= a.labelling.labels * 4 * 300);
+    assert!(
+        a.policy
+            .settings
+            .contains("[distill.actions]\nheadings = 4"),
+        "{}",
+        a.policy.settings
+    );
+    let two = DistillConfig {
+        threads: 2,
+        ..config.clone()
+    };
+    let b = distill(&s, &two, 5, "test", None, |_| {}).unwrap();
+    assert!(a.policy.to_bytes() == b.policy.to_bytes(), "two threads");
+
+    assert_eq!(
+        recorded_action_set(&a.policy, "test").unwrap(),
+        ActionSet::Headings(4)
+    );
+    let mut escaped = 0;
+    for i in 0..3 {
+        let mut player = crate::learn::registry::agent_from_policy(&a.policy, &s, "test").unwrap();
+        assert_eq!(player.name(), "distilled");
+        let mut env = crate::sim::Env::new(&s);
+        env.reset(seeds::validation_episode_seed(5, i));
+        let mut obs = vec![0.0f32; s.observation_size()];
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let outcome = loop {
+            env.observe(&mut obs);
+            let percept = crate::agents::Percept {
+                observation: &obs,
+                world: env.world(),
+            };
+            let action = player.act(&percept, crate::agents::ActMode::Greedy, &mut rng);
+            if let Some(o) = env.step(action).outcome {
+                break o;
+            }
+        };
+        escaped += usize::from(outcome.is_success());
+    }
+    assert_eq!(Some(escaped as f64 / 3.0), a.validation_success);
+    let err = crate::learn::registry::ObservationPolicy::new(&a.policy, &s, "p.bin")
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("steers from the evader's state"), "{err}");
+
+    for (bad, key) in [
+        (
+            DistillConfig {
+                actions: ActionSet::Headings(4),
+                expert: Expert::Stateless,
+                ..DistillConfig::default()
+            },
+            "distill.actions flee and 4 tracked headings need the teacher's values",
+        ),
+        (
+            DistillConfig {
+                actions: ActionSet::Headings(5),
+                ..config.clone()
+            },
+            "distill.actions flee and 5 tracked headings: planner.candidates.headings is 32",
+        ),
+    ] {
+        let err = bad.check().unwrap_err().to_string();
         assert!(err.starts_with(key), "{err}");
     }
 }

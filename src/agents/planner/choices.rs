@@ -1,0 +1,288 @@
+//! What a student of the planner chooses among: eq. 20's five drives, or `flee` and a set of
+//! world headings that the planner's tracker holds (`docs/study.md`, "Students shown the
+//! teacher").
+//!
+//! Why headings: the planner's plans hold a heading, and the tracker holds one between two axis
+//! drives by alternating them as the cross-track velocity changes sign
+//! (`Motion::best_action_holding`), so "the first drive of the best plan" flips between
+//! near-identical states. A student that chooses the heading and leaves the alternation to the
+//! tracker has a target that changes only where the best plan's heading does.
+
+use super::candidates;
+use super::config::{PlannerConfig, PlannerConfigError};
+use super::rollout::Plan;
+use super::search::Search;
+use super::teacher::{value, TeacherConfig};
+use super::Planner;
+use crate::agents::baselines::{FleeEvader, Motion};
+use crate::agents::{ActMode, Agent, Percept};
+use crate::scenario::Scenario;
+use crate::sim::{Action, Vec2, World};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// The choices a student's outputs stand for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionSet {
+    /// The five drives of eq. 20, played as they are.
+    #[default]
+    Drives,
+    /// Choice 0 plays `flee`; choice `k` in `1..=n` holds the world heading at angle
+    /// `2 pi (k - 1) / n` with the tracker.
+    Headings(u32),
+}
+
+impl ActionSet {
+    /// How many choices there are (the student's outputs).
+    pub fn len(self) -> usize {
+        match self {
+            ActionSet::Drives => Action::COUNT,
+            ActionSet::Headings(n) => 1 + n as usize,
+        }
+    }
+
+    /// Whether this is eq. 20's own set.
+    pub fn is_drives(&self) -> bool {
+        *self == ActionSet::Drives
+    }
+
+    /// Always false: every set has at least one choice.
+    pub fn is_empty(self) -> bool {
+        false
+    }
+
+    /// A heading set is a subset of the planner's candidate headings, so that the teacher's value
+    /// of a heading is a search over plans the planner itself would try; a choice is stored in a
+    /// byte.
+    pub fn check(self, planner: &PlannerConfig) -> Result<(), PlannerConfigError> {
+        let ActionSet::Headings(n) = self else {
+            return Ok(());
+        };
+        let all = planner.candidates.headings;
+        if n == 0 || n > 254 || !all.is_multiple_of(n) {
+            return Err(PlannerConfigError {
+                key: "candidates.headings",
+                message: format!(
+                    "is {all}; a student's {n} headings must be a divisor of it (1 to 254)"
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Display for ActionSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ActionSet::Drives => write!(f, "the five drives"),
+            ActionSet::Headings(n) => write!(f, "flee and {n} tracked headings"),
+        }
+    }
+}
+
+/// Turns a student's choice into the drive it plays now.
+pub struct Tracker {
+    set: ActionSet,
+    motion: Motion,
+    flee: FleeEvader,
+    headings: Vec<Vec2>,
+    /// Flee's act wants an RNG; it never draws from it.
+    rng: ChaCha8Rng,
+}
+
+impl Tracker {
+    pub fn new(scenario: &Scenario, set: ActionSet) -> Tracker {
+        let n = match set {
+            ActionSet::Drives => 0,
+            ActionSet::Headings(n) => n,
+        };
+        Tracker {
+            set,
+            motion: Motion::of(scenario),
+            flee: FleeEvader::new(scenario),
+            headings: unit_headings(n),
+            rng: ChaCha8Rng::seed_from_u64(0),
+        }
+    }
+
+    /// The drive choice `choice` plays in `world`.
+    ///
+    /// # Panics
+    /// If `choice` is not one of the set's.
+    pub fn drive(&mut self, choice: usize, world: &World) -> Action {
+        match self.set {
+            ActionSet::Drives => Action::from_index(choice),
+            ActionSet::Headings(_) if choice == 0 => {
+                let percept = Percept {
+                    observation: &[],
+                    world,
+                };
+                self.flee.act(&percept, ActMode::Greedy, &mut self.rng)
+            }
+            ActionSet::Headings(_) => self
+                .motion
+                .best_action_holding(&world.evader, self.headings[choice - 1]),
+        }
+    }
+}
+
+/// `n` unit vectors at angles `2 pi i / n`, the planner's own convention.
+pub(super) fn unit_headings(n: u32) -> Vec<Vec2> {
+    (0..n)
+        .map(|i| Vec2::from_angle(std::f64::consts::TAU * f64::from(i) / f64::from(n)))
+        .collect()
+}
+
+impl Planner {
+    /// For each choice of `set`, the teacher's value of the best plan that starts with it
+    /// (`Planner::action_values` for the drives), written into `out` (one per choice); returns
+    /// the simulated steps spent. A heading's search spends the teacher's budget on the plans
+    /// whose first segment holds that heading, in the candidate list's order and with no early
+    /// stop; `flee`'s value is the rollout of `flee` alone.
+    ///
+    /// # Panics
+    /// If `out` does not hold one value per choice, or the set did not pass [`ActionSet::check`]
+    /// for this planner's settings.
+    pub fn choice_values(
+        &mut self,
+        now: &World,
+        start: &World,
+        teacher: &TeacherConfig,
+        set: ActionSet,
+        out: &mut [f64],
+    ) -> u32 {
+        assert_eq!(out.len(), set.len(), "one value per choice");
+        let n = match set {
+            ActionSet::Drives => {
+                let v = self.action_values(now, start, teacher);
+                out.copy_from_slice(&v.values);
+                return v.cost;
+            }
+            ActionSet::Headings(n) => n as usize,
+        };
+        let all = self.headings.len();
+        assert!(all.is_multiple_of(n), "{n} headings do not divide {all}");
+        self.sim.begin(start);
+        self.expected = None;
+        let remaining = self.sim.last_step.saturating_sub(now.step);
+        let mut cost = 0;
+        for (k, v) in out.iter_mut().enumerate() {
+            let mut s =
+                Search::new(&mut self.sim, &self.settings, *now, teacher.budget).exhaustive();
+            if k == 0 {
+                s.force(Plan::flee());
+            } else {
+                let c = &self.settings.candidates;
+                let first = (k - 1) * (all / n);
+                candidates::search_from(&mut s, c, &self.headings, teacher.aligned, first);
+            }
+            let (_, best) = s
+                .best
+                .expect("a heading's single segments are rolled out first");
+            cost += s.cost;
+            *v = value(self.sim.regime, &best.measured, &self.settings, remaining);
+        }
+        cost
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::Env;
+
+    #[test]
+    fn a_heading_set_divides_the_planners_headings() {
+        let planner = PlannerConfig::default(); // 32 headings
+        assert!(ActionSet::Headings(8).check(&planner).is_ok());
+        assert!(ActionSet::Drives.check(&planner).is_ok());
+        for bad in [0, 3, 64] {
+            let err = ActionSet::Headings(bad).check(&planner).unwrap_err();
+            assert_eq!(
+                err.to_string(),
+                format!(
+                    "planner.candidates.headings is 32; a student's {bad} headings must be a divisor of it (1 to 254)"
+                )
+            );
+        }
+        assert_eq!(ActionSet::Headings(8).len(), 9);
+        assert_eq!(ActionSet::Drives.len(), Action::COUNT);
+    }
+
+    /// Choice 0 is `flee`'s own action, a heading is the tracker's, and the drives are played as
+    /// they are.
+    #[test]
+    fn choices_play_flee_the_tracker_or_the_drive() {
+        let s = Scenario::load("slow-3").unwrap();
+        let mut env = Env::new(&s);
+        env.reset(7);
+        let world = *env.world();
+        let mut tracker = Tracker::new(&s, ActionSet::Headings(4));
+        let mut flee = FleeEvader::new(&s);
+        let percept = Percept {
+            observation: &[],
+            world: &world,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        assert_eq!(
+            tracker.drive(0, &world),
+            flee.act(&percept, ActMode::Greedy, &mut rng)
+        );
+        let motion = Motion::of(&s);
+        for k in 1..=4 {
+            let heading = Vec2::from_angle(std::f64::consts::TAU * (k - 1) as f64 / 4.0);
+            assert_eq!(
+                tracker.drive(k, &world),
+                motion.best_action_holding(&world.evader, heading)
+            );
+        }
+        let mut drives = Tracker::new(&s, ActionSet::Drives);
+        for a in 0..Action::COUNT {
+            assert_eq!(drives.drive(a, &world), Action::from_index(a));
+        }
+    }
+
+    /// The teacher's heading values: `flee`'s is its rollout's value; every value is on the
+    /// bounded scale; and the same state gives the same values (nothing is carried over).
+    #[test]
+    fn heading_values_are_a_function_of_the_state() {
+        let s = Scenario::load("slow-3").unwrap();
+        let mut env = Env::new(&s);
+        env.reset(3);
+        let start = *env.world();
+        for _ in 0..30 {
+            env.step(Action::Idle);
+        }
+        let now = *env.world();
+        let teacher = TeacherConfig {
+            budget: 1500,
+            aligned: true,
+        };
+        let set = ActionSet::Headings(4);
+        let mut planner = Planner::with_defaults(&s);
+        let mut a = vec![0.0; 5];
+        let cost = planner.choice_values(&now, &start, &teacher, set, &mut a);
+        assert!(a.iter().all(|v| (0.0..=2.0).contains(v)), "{a:?}");
+        // Each heading's search spends at least its budget; flee's is one rollout.
+        assert!(cost >= 4 * 1500, "{cost}");
+        let mut b = vec![0.0; 5];
+        let mut other = Planner::with_defaults(&s);
+        other.choice_values(&now, &start, &teacher, set, &mut b);
+        assert_eq!(a, b);
+        // flee's value is that of the flee plan's rollout alone.
+        let mut search = Search::new(&mut planner.sim, &planner.settings, now, 1).exhaustive();
+        let flee = search.force(Plan::flee());
+        let remaining = planner.sim.last_step - now.step;
+        assert_eq!(
+            a[0],
+            value(
+                planner.sim.regime,
+                &flee.measured,
+                &planner.settings,
+                remaining
+            )
+        );
+    }
+}
