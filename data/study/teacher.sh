@@ -12,6 +12,8 @@
 #   LOSS=soft WIDTHS=64 data/study/teacher.sh          # cross-entropy towards softmax(value / 0.05)
 #   ITERATIONS=1 EPOCHS=200 SUFFIX=-fit data/study/teacher.sh   # iteration 0 alone, trained longer
 #   ITERATIONS=1 EPOCHS=0 WIDTHS=64 SUFFIX=-untrained data/study/teacher.sh   # the floors
+#   HEADINGS=8 LOSS=soft WIDTHS=64 data/study/teacher.sh   # students choosing among flee and 8
+#       world headings held by the planner's tracker (`distill --headings`), not the five drives
 #
 # LOSS=soft trains the same way by cross-entropy towards the teacher's soft targets at temperature
 # 0.05 instead; its labels file is its own (the soft targets are made when labelling), so it
@@ -39,6 +41,11 @@ case $LOSS in
   soft) loss_args=(--soft-temperature 0.05); labels=labels-soft.bin; tag="-soft" ;;
   *) echo "LOSS is values or soft, got $LOSS" >&2; exit 2 ;;
 esac
+HEADINGS=${HEADINGS:-0}   # 0: the five drives of eq. 20
+heading_args=()
+if [ "$HEADINGS" != 0 ]; then
+  heading_args=(--headings "$HEADINGS"); labels=${labels%.bin}-h$HEADINGS.bin; tag="$tag-h$HEADINGS"
+fi
 tag="$tag${SUFFIX:-}"   # names the results of runs with other ITERATIONS or EPOCHS
 TEST=${TEST:-6}
 VALIDATION=${VALIDATION:-200}
@@ -58,19 +65,20 @@ for width in $WIDTHS; do
   [ -f "$report" ] && continue
   t0=$(date +%s)
   "$bin" distill --scenario "$scenario" --seed "$SEED" --teacher "$BUDGET" "${loss_args[@]}" \
+    ${heading_args[@]+"${heading_args[@]}"} \
     --beta-decay "$BETA_DECAY" --epsilon "$EPSILON" --hidden "$width,$width" \
     --iterations "$ITERATIONS" --episodes "$EPISODES" --epochs "$EPOCHS" \
     --labels "$work/$labels" --test-episodes "$TEST" --validation-episodes "$VALIDATION" \
     --threads 1 --json --out "$work/$width-$width$tag.bin" \
     > "$work/$width$tag.json" 2> "$work/$width$tag.log"
-  python3 - "$work/$width$tag.json" "$work/$width$tag.log" "$(( $(date +%s) - t0 ))" "$SCENARIO" "$width" "$LOSS" "$EPOCHS" "$ITERATIONS" > "$report" <<'PY'
+  python3 - "$work/$width$tag.json" "$work/$width$tag.log" "$(( $(date +%s) - t0 ))" "$SCENARIO" "$width" "$LOSS" "$EPOCHS" "$ITERATIONS" "$HEADINGS" > "$report" <<'PY'
 import json, re, sys
 d = json.load(open(sys.argv[1]))
 lines = [l for l in open(sys.argv[2]) if "labelled states" in l]
 d["iterations"] = [l.strip() for l in lines]
 d["wall_s"] = int(sys.argv[3])
 d["scenario"], d["width"], d["loss"] = sys.argv[4], int(sys.argv[5]), sys.argv[6]
-d["epochs"], d["iteration_count"] = int(sys.argv[7]), int(sys.argv[8])
+d["epochs"], d["iteration_count"], d["headings"] = int(sys.argv[7]), int(sys.argv[8]), int(sys.argv[9])
 print(json.dumps(d))
 PY
 done

@@ -10,13 +10,18 @@ import sys
 LOSS = {"values": "value regression", "soft": "soft cross-entropy, T 0.05"}
 
 
+def choices(headings):
+    return "5 drives" if headings == 0 else f"flee + {headings} headings"
+
+
 def row(d):
     t, c = d["test"], d["labelling"]
     a = t["agreement"]
     ms = c["seconds"] * 1e3 * c["threads"] / max(1, c["labels"])
     chance = a.get("chance_within_epsilon")
     return (
-        f'| {d["scenario"]} | {d["width"]}-{d["width"]} | {LOSS[d.get("loss", "values")]} '
+        f'| {d["scenario"]} | {d["width"]}-{d["width"]} | {choices(d.get("headings", 0))} '
+        f'| {LOSS[d.get("loss", "values")]} '
         f'| {d.get("iteration_count", 5)} x {d.get("epochs", 8)} | {d["samples"]:,} '
         f'| {d["validation_success"]:.3f} | {t["expert_success"]:.3f} ({t["episodes"]}) '
         f'| {a["argmax"]:.3f} | {a["within_epsilon"]:.3f} | {"-" if chance is None else f"{chance:.3f}"} '
@@ -27,11 +32,12 @@ def row(d):
 def main():
     results = pathlib.Path(sys.argv[1])
     runs = [json.load(open(p)) for p in sorted(results.glob("*.json"))]
-    runs.sort(key=lambda d: (d["scenario"], d.get("loss", "values"), d.get("epochs", 8), d.get("iteration_count", 5), d["width"]))
-    print("| scenario | student | loss | iterations x epochs | labelled states | success, 200 validation episodes "
+    runs.sort(key=lambda d: (d["scenario"], d.get("headings", 0), d.get("loss", "values"), d.get("epochs", 8),
+                             d.get("iteration_count", 5), d["width"]))
+    print("| scenario | student | choices | loss | iterations x epochs | labelled states | success, 200 validation episodes "
           "| teacher's success (test episodes) | agreement, argmax | within 0.05 | within 0.05 by chance "
           "| labels made | thread-ms / label | wall s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for d in runs:
         print(row(d))
 
