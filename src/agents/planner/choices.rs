@@ -128,6 +128,17 @@ impl Tracker {
     }
 }
 
+/// The index of the largest of `values`, the lower among equals: the teacher's choice and label.
+pub fn best_choice(values: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &v) in values.iter().enumerate() {
+        if v > values[best] {
+            best = i;
+        }
+    }
+    best
+}
+
 /// `n` unit vectors at angles `2 pi i / n`, the planner's own convention.
 pub(super) fn unit_headings(n: u32) -> Vec<Vec2> {
     (0..n)

@@ -29,7 +29,7 @@ mod search;
 mod shooting;
 mod teacher;
 
-pub use choices::{ActionSet, Tracker};
+pub use choices::{best_choice, ActionSet, Tracker};
 pub use config::{
     CandidateConfig, PlannerConfig, PlannerConfigError, PlannerSettings, SearchFamily,
     ShootingConfig, MAX_SEGMENTS,

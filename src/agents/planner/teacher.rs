@@ -13,6 +13,7 @@
 //! regime, how early the escape came.
 
 use super::candidates;
+use super::choices::{best_choice, ActionSet, Tracker};
 use super::config::PlannerConfig;
 use super::rollout::{Measured, Plan};
 use super::search::Search;
@@ -74,13 +75,7 @@ pub struct ActionValues {
 impl ActionValues {
     /// The drive of highest value (the lower index among equals).
     pub fn best(&self) -> Action {
-        let mut best = 0;
-        for (i, &v) in self.values.iter().enumerate() {
-            if v > self.values[best] {
-                best = i;
-            }
-        }
-        Action::from_index(best)
+        Action::from_index(best_choice(&self.values))
     }
 }
 
@@ -150,11 +145,16 @@ impl Planner {
     }
 }
 
-/// The teacher as an evader: in every state it plays the drive of highest value, decided from
-/// the state alone (nothing is committed between decisions), with a fixed budget per drive.
+/// The teacher as an evader: in every state it plays the choice of highest value among its
+/// action set's (a drive, or `flee` or a tracked heading), decided from the state alone (nothing
+/// is committed between decisions), with a fixed budget per choice.
 pub struct Teacher {
     planner: Planner,
     config: TeacherConfig,
+    actions: ActionSet,
+    tracker: Tracker,
+    /// The last decision's value of each choice.
+    values: Vec<f64>,
     /// The start state of the episode being played (the fast regime's reference distances).
     start: Option<World>,
     last_step: Option<u32>,
@@ -163,20 +163,25 @@ pub struct Teacher {
 }
 
 impl Teacher {
-    /// A teacher on `scenario` searching as `config` says with the candidate list and scoring of
-    /// `planner`'s settings (checked).
+    /// A teacher on `scenario` choosing among `actions`, searching as `config` says with the
+    /// candidate list and scoring of `planner`'s settings (checked).
     pub fn new(
         scenario: &Scenario,
         planner: PlannerConfig,
         config: TeacherConfig,
+        actions: ActionSet,
     ) -> Result<Teacher, super::PlannerConfigError> {
         config.check().map_err(|e| super::PlannerConfigError {
             key: "teacher budget",
             ..e
         })?;
+        actions.check(&planner)?;
         Ok(Teacher {
             planner: Planner::new(scenario, planner)?,
             config,
+            actions,
+            tracker: Tracker::new(scenario, actions),
+            values: vec![0.0; actions.len()],
             start: None,
             last_step: None,
             last_cost: 0,
@@ -188,7 +193,7 @@ impl Teacher {
         self.last_cost
     }
 
-    /// The values of `now` in the episode that started in `start`.
+    /// The values of each drive in `now` in the episode that started in `start`.
     pub fn values(&mut self, now: &World, start: &World) -> ActionValues {
         let v = self.planner.action_values(now, start, &self.config);
         self.last_cost = v.cost;
@@ -209,7 +214,10 @@ impl Agent for Teacher {
         }
         self.last_step = Some(now.step);
         let start = self.start.unwrap_or(now);
-        self.values(&now, &start).best()
+        self.last_cost =
+            self.planner
+                .choice_values(&now, &start, &self.config, self.actions, &mut self.values);
+        self.tracker.drive(best_choice(&self.values), percept.world)
     }
 }
 
@@ -303,7 +311,8 @@ mod tests {
                 budget,
                 aligned: true,
             };
-            let mut fresh = Teacher::new(&s, PlannerConfig::default(), config).unwrap();
+            let mut fresh =
+                Teacher::new(&s, PlannerConfig::default(), config, ActionSet::Drives).unwrap();
             let first = fresh.values(&state, &start);
             assert!(
                 first.values.iter().all(|v| (0.0..=2.0).contains(v)),
@@ -314,7 +323,8 @@ mod tests {
                 "{name}: {} < 5 x {budget}",
                 first.cost
             );
-            let mut used = Teacher::new(&s, PlannerConfig::default(), config).unwrap();
+            let mut used =
+                Teacher::new(&s, PlannerConfig::default(), config, ActionSet::Drives).unwrap();
             let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
             let mut other = Env::new(&s);
             other.reset(train_episode_seed(7, 3));
@@ -353,7 +363,7 @@ mod tests {
         );
         assert!(TeacherConfig::default().check().is_ok());
         let s = Scenario::load("slow-3").unwrap();
-        let e = Teacher::new(&s, PlannerConfig::default(), zero)
+        let e = Teacher::new(&s, PlannerConfig::default(), zero, ActionSet::Drives)
             .err()
             .unwrap();
         assert_eq!(e.key, "teacher budget");

@@ -1,7 +1,7 @@
 //! Playing episodes and asking the expert: the expensive part of a distillation.
 
 use super::{DistillConfig, Expert};
-use crate::agents::planner::{ActionSet, Planner, PlannerSettings, Tracker};
+use crate::agents::planner::{best_choice, ActionSet, Planner, PlannerSettings, Tracker};
 use crate::agents::{ActMode, Agent, Percept};
 use crate::learn::nn::mlp::{Mlp, SingleWorkspace};
 use crate::scenario::Scenario;
@@ -39,17 +39,6 @@ pub(super) fn soft_target(scores: &[f64], temperature: f64, out: &mut Vec<f32>) 
     let weight = |x: f64| ((x - best) / temperature).exp();
     let sum: f64 = scores.iter().map(|&x| weight(x)).sum();
     out.extend(scores.iter().map(|&x| (weight(x) / sum) as f32));
-}
-
-/// The index of the largest of `values` (the lower among equals).
-fn best_of(values: &[f64]) -> usize {
-    let mut best = 0;
-    for (i, &v) in values.iter().enumerate() {
-        if v > values[best] {
-            best = i;
-        }
-    }
-    best
 }
 
 /// Plays the episodes of `seeds` on the threads of `pool`, each as [`play_and_label`] does; the
@@ -130,7 +119,7 @@ fn play_and_label(
                 }
                 out.values.extend(values.iter().map(|&v| v as f32));
                 out.sim_steps += u64::from(cost);
-                best_of(&values)
+                best_choice(&values)
             }
         };
         out.obs.extend_from_slice(&obs);
