@@ -4,13 +4,15 @@
 //! `cargo run --release --example teacher -- SCENARIO EPISODES AGENT... [--train SEED | --seed-base N]`
 //!
 //! AGENT is `planner` (the default planner), `N` (the teacher searching N simulated steps per
-//! drive, five searches per decision, segments aligned) or `N-unaligned`. Episodes come from the
+//! drive, five searches per decision, segments aligned), `N-unaligned`, or `N-hK` (the teacher
+//! choosing among flee and K headings held by the planner's tracker, N per choice: the target of
+//! `evasion distill --headings K`). Episodes come from the
 //! training stream of run seed SEED (`--train`, where settings may be chosen) or the held-out
 //! stream of `--seed-base` (default 0, what `evasion eval` plays). One line per agent as it
 //! finishes; docs/study.md "The planner as a teacher" quotes these lines.
 
 use evasion::agents::episode::play_episode;
-use evasion::agents::planner::{Planner, PlannerConfig, Teacher, TeacherConfig};
+use evasion::agents::planner::{ActionSet, Planner, PlannerConfig, Teacher, TeacherConfig};
 use evasion::agents::{ActMode, Agent};
 use evasion::analysis::stats::{wilson_interval, Z_95};
 use evasion::sim::seeds::{eval_episode_seed, train_episode_seed};
@@ -22,7 +24,11 @@ use std::time::Instant;
 
 enum Who {
     Planner,
-    Teacher { budget: u32, aligned: bool },
+    Teacher {
+        budget: u32,
+        aligned: bool,
+        actions: ActionSet,
+    },
 }
 
 impl Who {
@@ -30,23 +36,38 @@ impl Who {
         if s == "planner" {
             return Ok(Who::Planner);
         }
-        let (n, aligned) = match s.strip_suffix("-unaligned") {
-            Some(n) => (n, false),
-            None => (s, true),
+        let bad =
+            || format!("agent `{s}`: `planner`, a budget per drive, BUDGET-unaligned or BUDGET-hK");
+        let (n, aligned, actions) = match (s.strip_suffix("-unaligned"), s.split_once("-h")) {
+            (Some(n), _) => (n, false, ActionSet::Drives),
+            (None, Some((n, k))) => (n, true, ActionSet::Headings(k.parse().map_err(|_| bad())?)),
+            (None, None) => (s, true, ActionSet::Drives),
         };
-        let budget = n.parse().map_err(|_| {
-            format!("agent `{s}`: `planner`, a budget per drive, or BUDGET-unaligned")
-        })?;
-        Ok(Who::Teacher { budget, aligned })
+        let budget = n.parse().map_err(|_| bad())?;
+        actions
+            .check(&PlannerConfig::default())
+            .map_err(|e| format!("agent `{s}`: {e}"))?;
+        Ok(Who::Teacher {
+            budget,
+            aligned,
+            actions,
+        })
     }
 
     fn label(&self) -> String {
         match self {
             Who::Planner => "planner (default)".into(),
-            Who::Teacher { budget, aligned } => format!(
+            Who::Teacher {
+                budget,
+                aligned,
+                actions: ActionSet::Drives,
+            } => format!(
                 "teacher, {budget} per drive{}",
                 if *aligned { "" } else { ", unaligned" }
             ),
+            Who::Teacher {
+                budget, actions, ..
+            } => format!("teacher, {budget} per choice, {actions}"),
         }
     }
 }
@@ -62,14 +83,18 @@ fn episode(who: &Who, scenario: &Scenario, seed: u64) -> (bool, u64, u64) {
             steps: &mut steps,
             cost: Planner::last_cost,
         }),
-        Who::Teacher { budget, aligned } => {
+        Who::Teacher {
+            budget,
+            aligned,
+            actions,
+        } => {
             let config = TeacherConfig {
                 budget: *budget,
                 aligned: *aligned,
             };
             Box::new(Counting {
-                agent: Teacher::new(scenario, PlannerConfig::default(), config)
-                    .expect("a budget >= 1"),
+                agent: Teacher::new(scenario, PlannerConfig::default(), config, *actions)
+                    .expect("a budget >= 1 and headings dividing the planner's"),
                 steps: &mut steps,
                 cost: Teacher::last_cost,
             })

@@ -1,7 +1,7 @@
 //! `evasion planner-budget`: one planner setting on training-stream episodes.
 
-use crate::agents::planner::{ActionSet, PlannerConfig, TeacherConfig};
-use crate::experiment::planner_budget::{measure, Searcher};
+use crate::agents::planner::PlannerConfig;
+use crate::experiment::planner_budget::measure;
 use crate::scenario::Scenario;
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
@@ -20,13 +20,6 @@ pub struct PlannerBudgetArgs {
     /// Override the budget of the heavy searches early in the episode.
     #[arg(long)]
     pub heavy_budget: Option<u32>,
-    /// Play the planner as a teacher instead, searching this many simulated steps per choice
-    /// with no early stop, on the candidates and scoring of the settings above.
-    #[arg(long, value_name = "BUDGET")]
-    pub teacher: Option<u32>,
-    /// The teacher chooses among flee and N tracked headings (`evasion distill --headings`).
-    #[arg(long, value_name = "N", requires = "teacher")]
-    pub headings: Option<u32>,
     /// Training episodes to play (training stream of --seed; never held-out ones).
     #[arg(long, default_value_t = 200)]
     pub episodes: u64,
@@ -66,30 +59,14 @@ pub fn planner_config(
 pub fn planner_budget(args: PlannerBudgetArgs) -> Result<()> {
     let scenario = Scenario::load(&args.scenario)?;
     let config = planner_config(args.config.as_deref(), args.budget, args.heavy_budget)?;
-    let searcher = match args.teacher {
-        Some(budget) => Searcher::Teacher {
-            config: TeacherConfig {
-                budget,
-                ..TeacherConfig::default()
-            },
-            actions: args.headings.map_or(ActionSet::Drives, ActionSet::Headings),
-        },
-        None => Searcher::Planner,
-    };
-    let p = measure(&scenario, &config, searcher, args.seed, args.episodes)?;
+    let p = measure(&scenario, &config, args.seed, args.episodes)?;
     if args.json {
         println!("{}", serde_json::to_string(&p)?);
     } else {
-        match args.teacher {
-            Some(_) => println!(
-                "{} on {}: {} training episodes (seed {})",
-                p.evader, p.scenario, p.episodes, args.seed
-            ),
-            None => println!(
-                "{} planner on {}, budget {} (heavy {}): {} training episodes (seed {})",
-                p.family, p.scenario, p.budget, p.heavy_budget, p.episodes, args.seed
-            ),
-        }
+        println!(
+            "{} planner on {}, budget {} (heavy {}): {} training episodes (seed {})",
+            p.family, p.scenario, p.budget, p.heavy_budget, p.episodes, args.seed
+        );
         println!(
             "success {:.3}: {} escaped, {} captured; {:.0} simulated steps and {:.2} ms per decision, {:.2} s per episode",
             p.success, p.escaped, p.captured, p.steps_per_decision, p.ms_per_decision, p.s_per_episode
