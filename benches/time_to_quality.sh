@@ -1,29 +1,55 @@
 #!/usr/bin/env bash
 # Time to quality (issue 42, docs/performance.md): wall seconds from a run's start until its
 # validation success first reaches 0.60 / 0.75 / 0.85 / 0.90, for evasion's learners, each with
-# the tuned preset, one run at a time in one sitting. Validation is on EPISODES (1000) episodes
-# of the training half every EVERY (250k) env steps, so a threshold is not crossed by the noise of
-# a small validation; the seconds are read from each run's log.txt (one-second timestamps, from
-# its `started` line to the `validation at env step N` line) and include the validations' own
-# time, as a user waiting for a good policy spends it.
+# the tuned preset, and for outside learners on evasion's envs, one run at a time in one sitting.
+# Validation is on EPISODES (1000) episodes of the training half every EVERY (250k) env steps, so a
+# threshold is not crossed by the noise of a small validation; the seconds include the
+# validations' own time, as a user waiting for a good policy spends it. Evasion's are read from
+# each run's log.txt (one-second timestamps, from its `started` line to the `validation at env
+# step N` line).
+#
+# Outside learners (LEARNERS may name them): sb3-dqn and sb3-ppo (Stable-Baselines3, defaults, on
+# the Gymnasium env) and cleanrl-ppo (CleanRL-style PPO on evasion.VectorEnv), run by
+# benches/peers/time_to_quality.py in the venv of `scripts/py-binding-env.sh sb3` (made beforehand;
+# without it their rows are skipped with a one-line error) with the extension built in release.
+# They get WALL_OUTSIDE (900) wall seconds each instead of a step budget, and are validated on the
+# same episodes (evasion.validation_seeds of SEED), greedily, with the same action repeat as the
+# tuned preset (4 env steps in the slow regime, 1 in the fast); their "env steps" column is the
+# steps reached in the budget, "training s" the wall seconds less the validations'.
 #
 #   benches/time_to_quality.sh                                   # slow-3 and fast-3, all three
 #   SCENARIOS=slow-3 LEARNERS="dqn pqn" benches/time_to_quality.sh
+#   LEARNERS="sb3-dqn sb3-ppo cleanrl-ppo" WALL_OUTSIDE=600 benches/time_to_quality.sh
 #   STEPS_DQN=300000 EVERY=100000 EPISODES=100 benches/time_to_quality.sh   # a smoke run
 #
-# Budgets per learner: STEPS_QTABLE (30M), STEPS_DQN (10M), STEPS_PQN (30M); SEED (1, a
-# training seed). Runs go to OUT (data/runs/time-to-quality, git-ignored), rerun every time;
-# the table is printed and written to OUT/table.md. Outside learners (SB3, CleanRL-style PPO on
-# the peer virtualenv of benches/peers/) are not part of this script yet.
+# Budgets per learner: STEPS_QTABLE (30M), STEPS_DQN (10M), STEPS_PQN (30M), WALL_OUTSIDE (900 s);
+# SEED (1, a training seed); BUILD=0 uses the release binaries already built. Runs go to OUT (data/runs/time-to-quality, git-ignored), rerun every
+# time; the table is printed and written to OUT/table.md, every validation of every row to
+# OUT/curves.csv (scenario, learner, wall_s, env_steps, success_rate), which
+# benches/peers/time_to_quality_plot.py draws.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SCENARIOS=${SCENARIOS:-"slow-3 fast-3"}
 LEARNERS=${LEARNERS:-"qtable dqn pqn"}
 EVERY=${EVERY:-250000} EPISODES=${EPISODES:-1000} SEED=${SEED:-1}
+WALL_OUTSIDE=${WALL_OUTSIDE:-900}
 OUT=${OUT:-data/runs/time-to-quality}
-cargo build --release --locked
+[ "${BUILD:-1}" = 0 ] || cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$OUT"
+outside=""
+case " $LEARNERS " in *" sb3-"* | *" cleanrl-"*)
+  if outside=$(scripts/py-binding-env.sh --existing sb3); then
+    # The extension in release beside the package's Python files (as tests/it/python_binding.rs
+    # puts the debug one there).
+    [ "${BUILD:-1}" = 0 ] || cargo build --release --locked -p evasion-python
+    cp target/release/lib_core.so python/evasion/_core.abi3.so.part
+    mv python/evasion/_core.abi3.so.part python/evasion/_core.abi3.so
+  else
+    echo "time_to_quality.sh: no sb3 venv, so no rows for the outside learners (make it with scripts/py-binding-env.sh sb3)" >&2
+    outside=""
+  fi ;;
+esac
 config=$OUT/selection.toml
 printf '[selection]\nevery = %s\nepisodes = %s\n' "$EVERY" "$EPISODES" > "$config"
 load_before=$(cut -d' ' -f1-3 /proc/loadavg)
@@ -34,6 +60,16 @@ for sc in $SCENARIOS; do
       qtable) steps=${STEPS_QTABLE:-30000000} ;;
       dqn) steps=${STEPS_DQN:-10000000} ;;
       pqn) steps=${STEPS_PQN:-30000000} ;;
+      sb3-dqn | sb3-ppo | cleanrl-ppo)
+        [ -n "$outside" ] || continue
+        dir=$OUT/$sc-$a
+        rm -rf "$dir"
+        OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONPATH=python "$outside/bin/python" \
+          benches/peers/time_to_quality.py --learner "$a" --scenario "$sc" --seed "$SEED" \
+          --wall-seconds "$WALL_OUTSIDE" --every "$EVERY" --episodes "$EPISODES" --out "$dir" \
+          --quiet
+        rows+=("$sc $a wall $dir")
+        continue ;;
       *) echo "unknown learner $a" >&2; exit 2 ;;
     esac
     dir=$OUT/$sc-$a
@@ -43,35 +79,52 @@ for sc in $SCENARIOS; do
     rows+=("$sc $a $steps $dir")
   done
 done
-python3 - "$OUT/table.md" "$EPISODES" "$EVERY" "$SEED" "$load_before" "${rows[@]}" <<'PY'
-import datetime, re, subprocess, sys
+python3 - "$OUT" "$EPISODES" "$EVERY" "$SEED" "$load_before" "${rows[@]}" <<'PY'
+import csv, datetime, json, re, subprocess, sys
 out, episodes, every, seed, load_before, rows = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5], sys.argv[6:]
 thresholds = (0.60, 0.75, 0.85, 0.90)
 stamp = lambda s: datetime.datetime.strptime(s, "%Y%m%dT%H%M%SZ")
 lines = ["| scenario | learner | env steps | " + " | ".join(f"s to {t:.2f}" for t in thresholds)
          + " | best validation (env step) | training s |",
          "|---|---|---|" + "---|" * len(thresholds) + "---|---|"]
+curves = []
+outside_budget = None
 for row in rows:
     sc, learner, steps, folder = row.split()
-    log = open(f"{folder}/log.txt").read().splitlines()
-    start = stamp(log[0].split()[0])
-    checks = []
-    for line in log:
-        m = re.match(r"(\S+) validation at env step (\d+): success ([0-9.]+)", line)
-        if m:
-            checks.append(((stamp(m[1]) - start).total_seconds(), int(m[2]), float(m[3])))
+    checks = []  # (wall s, env step, success)
+    if steps == "wall":  # an outside learner: benches/peers/time_to_quality.py's files
+        for r in csv.DictReader(open(f"{folder}/validation.csv")):
+            checks.append((float(r["wall_s"]), int(r["env_steps"]), float(r["success_rate"])))
+        info = json.load(open(f"{folder}/run.json"))
+        steps, trained = info["env_steps"], f"{info['training_s']:.1f}"
+        outside_budget = info["wall_seconds_budget"]
+    else:
+        log = open(f"{folder}/log.txt").read().splitlines()
+        start = stamp(log[0].split()[0])
+        for line in log:
+            m = re.match(r"(\S+) validation at env step (\d+): success ([0-9.]+)", line)
+            if m:
+                checks.append(((stamp(m[1]) - start).total_seconds(), int(m[2]), float(m[3])))
+        trained = next(re.search(r"([0-9.]+) s of training", l)[1] for l in log if " finished: " in l)
+    curves += [(sc, learner, *c) for c in checks]
     first = [next((f"{s:.0f}" for s, _, r in checks if r >= t), "never") for t in thresholds]
     best = max(checks, key=lambda c: c[2])
-    trained = next(re.search(r"([0-9.]+) s of training", l)[1] for l in log if " finished: " in l)
-    lines.append(f"| {sc} | {learner} | {int(steps) / 1e6:g}M | " + " | ".join(first)
-                 + f" | {best[2]:.3f} ({best[1] / 1e6:g}M) | {trained} |")
+    lines.append(f"| {sc} | {learner} | {int(steps) / 1e6:.3g}M | " + " | ".join(first)
+                 + f" | {best[2]:.3f} ({best[1] / 1e6:.3g}M) | {trained} |")
+with open(f"{out}/curves.csv", "w", newline="") as f:
+    w = csv.writer(f)
+    w.writerow(["scenario", "learner", "wall_s", "env_steps", "success_rate"])
+    w.writerows(curves)
 cpu = next((l.split(":", 1)[1].strip() for l in subprocess.run(["lscpu"], capture_output=True, text=True).stdout.splitlines() if l.startswith("Model name")), "unknown CPU")
 nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
 commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
 load_after = open("/proc/loadavg").read().split()[:3]
+outside = ("" if outside_budget is None else
+           f" Outside learners: {outside_budget:g} wall seconds each, library defaults, the same "
+           "validation episodes and action repeat; their training s excludes validation.")
 lines += ["", f"The tuned preset, training seed {seed}, {episodes} validation episodes (training half) every "
           f"{int(every) / 1e6:g}M env steps, one run at a time; {cpu}, {nproc} cores, load average "
-          f"{load_before} before and {' '.join(load_after)} after; code {commit}."]
-open(out, "w").write("\n".join(lines) + "\n")
+          f"{load_before} before and {' '.join(load_after)} after; code {commit}.{outside}"]
+open(f"{out}/table.md", "w").write("\n".join(lines) + "\n")
 print("\n".join(lines))
 PY

@@ -9,11 +9,13 @@
 Seeds: ``reset(seed=s)`` plays the start state ``s`` of the Rust engine (``evasion rollout --seed
 s``), and each later ``reset()`` the next episode of that stream, ``episode_seed(s, k)``. Env ``i`` of
 a :class:`VectorEnv` reset with seed ``s`` is :func:`make` reset with seed ``s + i``.
+:func:`validation_seeds` ``(run_seed, n)`` are the start seeds of the validation episodes evasion's
+own learners are selected on (reset a :class:`VectorEnv` with them to play the same episodes).
 """
 
 from __future__ import annotations
 
-from ._core import episode_seed, scenarios
+from ._core import episode_seed, scenarios, validation_seeds
 from .policy import Policy, evaluate
 from .env import EvasionEnv, make
 from .vector import VectorEnv
@@ -28,6 +30,7 @@ __all__ = [
     "make",
     "parallel_env",
     "scenarios",
+    "validation_seeds",
 ]
 __version__ = "0.1.0"
 

@@ -11,6 +11,10 @@ def scenarios() -> list[str]:
 def episode_seed(seed: int, episode: int) -> int:
     """Start-state seed of episode ``episode`` of the stream seeded ``seed`` (episode 0 is ``seed``)."""
 
+def validation_seeds(run_seed: int, episodes: int) -> npt.NDArray[np.uint64]:
+    """Start-state seeds of validation episodes ``0..episodes`` of the run seeded ``run_seed``: the
+    episodes evasion's snapshot selection plays (``evasion::sim::seeds::validation_episode_seed``)."""
+
 class Game:
     """One game; the evader and/or the pursuers controlled from Python."""
 

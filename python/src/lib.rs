@@ -13,7 +13,7 @@ use evasion::experiment::two_sided::TwoSidedGame;
 use evasion::learn::registry::ObservationPolicy;
 use evasion::scenario::{Scenario, BUILTIN};
 use evasion::sim::batch::{BatchEnv, BatchOutput};
-use evasion::sim::seeds::stream_episode_seed;
+use evasion::sim::seeds::{stream_episode_seed, validation_episode_seed};
 use evasion::sim::{Action, StepResult};
 use numpy::{
     PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods,
@@ -85,6 +85,17 @@ fn scenarios() -> Vec<&'static str> {
 #[pyfunction]
 fn episode_seed(seed: u64, episode: u64) -> u64 {
     stream_episode_seed(seed, episode)
+}
+
+/// Start-state seeds of validation episodes `0..episodes` of the run seeded `run_seed`, as uint64:
+/// the episodes evasion's snapshot selection plays (`evasion::sim::seeds::validation_episode_seed`,
+/// the training half of the seed space). Env `i` of a vector env reset with them plays episode `i`.
+#[pyfunction]
+fn validation_seeds(py: Python<'_>, run_seed: u64, episodes: u64) -> Bound<'_, PyArray1<u64>> {
+    let seeds: Vec<u64> = (0..episodes)
+        .map(|i| validation_episode_seed(run_seed, i))
+        .collect();
+    PyArray1::from_vec(py, seeds)
 }
 
 /// `evasion eval --json` from Python: `player` (a baseline name, a policy file, a run folder or
@@ -625,6 +636,7 @@ impl Policy {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(validation_seeds, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_class::<Game>()?;
     m.add_class::<Batch>()?;
