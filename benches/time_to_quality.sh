@@ -52,6 +52,9 @@ case " $LEARNERS " in *" sb3-"* | *" cleanrl-"*)
 esac
 config=$OUT/selection.toml
 printf '[selection]\nevery = %s\nepisodes = %s\n' "$EVERY" "$EPISODES" > "$config"
+# EXTRA_CONFIG: a TOML file appended to the runs' config (keys of the tuned preset a binary built
+# before them lacks, say).
+[ -z "${EXTRA_CONFIG:-}" ] || cat "$EXTRA_CONFIG" >> "$config"
 load_before=$(cut -d' ' -f1-3 /proc/loadavg)
 rows=()
 for sc in $SCENARIOS; do

@@ -12,7 +12,7 @@ import sys
 from collections import defaultdict
 
 COLORS = {
-    "qtable": "#7f7f7f", "dqn": "#1f77b4", "pqn": "#2ca02c",
+    "qtable": "#7f7f7f", "dqn": "#1f77b4", "dqn 64-64": "#17becf", "dqn 256-256 LN": "#1f77b4", "pqn": "#2ca02c",
     "sb3-dqn": "#d62728", "sb3-ppo": "#ff7f0e", "cleanrl-ppo": "#9467bd",
 }
 THRESHOLDS = (0.60, 0.75, 0.85, 0.90)
