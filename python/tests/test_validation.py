@@ -37,16 +37,16 @@ def test_a_rust_runs_validation_is_replayed_on_the_exposed_seeds(tmp_path, evasi
     import subprocess
 
     config = tmp_path / "selection.toml"
-    config.write_text("[selection]\nevery = 20000\nepisodes = 50\n")
+    config.write_text("[selection]\nevery = 5000\nepisodes = 50\n")
     run = tmp_path / "run"
     subprocess.run(
-        [evasion_bin, "train", "--scenario", scenario, "--agent", "dqn", "--seed", "1", "--steps", "20000",
+        [evasion_bin, "train", "--scenario", scenario, "--agent", "dqn", "--seed", "1", "--steps", "5000",
          "--config", str(config), "--out", str(run), "--quiet"],
         check=True,
         capture_output=True,
     )
     rows = list(csv.DictReader(open(run / "validation.csv")))
-    assert [int(r["env_steps"]) for r in rows] == [20000]
+    assert [int(r["env_steps"]) for r in rows] == [5000]
     policy = evasion.Policy.load(str(run / "policy.bin"))
     validate = bench_module().Validator(scenario, evasion.validation_seeds(1, 50), policy.decision_interval)
     success, survival = validate(policy.act)
