@@ -221,8 +221,11 @@ class HeldVector:
     """``evasion.VectorEnv`` with each decision held ``repeat`` env steps, as the training side
     of CleanRL-style PPO sees it: same-step autoreset at the decision level (a decision in which
     an env's episode ended reports done with the summed reward of that episode's steps; the next
-    decision starts the new episode). A new episode's first env steps may still play the ended
-    decision's action (up to repeat - 2 of them, none without repeat): training only."""
+    decision starts the new episode). With a repeat, a new episode's first env steps may still
+    play the ended decision's action (up to repeat - 2 of them), and an episode ended on a
+    decision's last step has the next decision chosen on its last observation, that decision's
+    first step being the reset (the vector env's next-step autoreset): training only, once per
+    episode; validation plays exact decisions. Without a repeat it is CleanRL's own loop."""
 
     def __init__(self, scenario: str, num_envs: int, repeat: int, run: Run) -> None:
         self.envs = evasion.VectorEnv(scenario, num_envs=num_envs)
