@@ -221,11 +221,13 @@ class HeldVector:
     """``evasion.VectorEnv`` with each decision held ``repeat`` env steps, as the training side
     of CleanRL-style PPO sees it: same-step autoreset at the decision level (a decision in which
     an env's episode ended reports done with the summed reward of that episode's steps; the next
-    decision starts the new episode). With a repeat, a new episode's first env steps may still
-    play the ended decision's action (up to repeat - 2 of them), and an episode ended on a
-    decision's last step has the next decision chosen on its last observation, that decision's
-    first step being the reset (the vector env's next-step autoreset): training only, once per
-    episode; validation plays exact decisions. Without a repeat it is CleanRL's own loop."""
+    decision starts the new episode). An episode ended on a decision's last step has its reset
+    (the vector env's next-step autoreset) in the next decision, which was chosen on the last
+    observation: that decision is returned as not ``valid`` and left out of the loss, as
+    python/examples/cleanrl_ppo_vector.py masks reset steps (without a repeat that is all there
+    is). With a repeat, a new episode's first env steps may still play the ended decision's
+    action (up to repeat - 2 of them): training only, once per episode at most; validation plays
+    exact decisions."""
 
     def __init__(self, scenario: str, num_envs: int, repeat: int, run: Run) -> None:
         self.envs = evasion.VectorEnv(scenario, num_envs=num_envs)
@@ -238,6 +240,7 @@ class HeldVector:
         return obs.copy()
 
     def step(self, actions: np.ndarray):
+        valid = ~self.resetting
         total = np.zeros(self.n)
         ended = np.zeros(self.n, bool)
         for _ in range(self.repeat):
@@ -248,7 +251,7 @@ class HeldVector:
             ended |= done
             self.resetting = done.copy()
         self.run.decisions += self.n
-        return obs.copy(), total, ended
+        return obs.copy(), total, ended, valid
 
 
 def train_cleanrl(args, run: Run, repeat: int) -> dict:
@@ -276,7 +279,7 @@ def train_cleanrl(args, run: Run, repeat: int) -> dict:
 
     T, N = num_steps, num_envs
     obs_b, act_b, logp_b = torch.zeros(T, N, size), torch.zeros(T, N, dtype=torch.long), torch.zeros(T, N)
-    rew_b, done_b, val_b = torch.zeros(T, N), torch.zeros(T, N), torch.zeros(T, N)
+    rew_b, done_b, val_b, valid_b = torch.zeros(T, N), torch.zeros(T, N), torch.zeros(T, N), torch.zeros(T, N)
     next_obs = torch.tensor(envs.reset(seed=args.seed))
     while not run.out_of_time():
         for t in range(T):
@@ -285,29 +288,33 @@ def train_cleanrl(args, run: Run, repeat: int) -> dict:
                 dist = torch.distributions.Categorical(logits=actor(next_obs))
                 act_b[t] = dist.sample()
                 logp_b[t], val_b[t] = dist.log_prob(act_b[t]), critic(next_obs).squeeze(-1)
-            obs, rew, done = envs.step(act_b[t].numpy())
+            obs, rew, done, valid = envs.step(act_b[t].numpy())
             rew_b[t], done_b[t] = torch.tensor(rew), torch.tensor(done, dtype=torch.float32)
+            valid_b[t] = torch.tensor(valid, dtype=torch.float32)
             next_obs = torch.tensor(obs)
             run.maybe_check(act)
-        with torch.no_grad():  # GAE; a done decision does not bootstrap
+        with torch.no_grad():  # GAE; a done decision does not bootstrap, an invalid one carries nothing
             adv, last = torch.zeros(T, N), torch.zeros(N)
             next_val = critic(next_obs).squeeze(-1)
             for t in reversed(range(T)):
                 nonterminal = 1 - done_b[t]
                 delta = rew_b[t] + gamma * next_val * nonterminal - val_b[t]
-                last = delta + gamma * lam * nonterminal * last
+                last = (delta + gamma * lam * nonterminal * last) * valid_b[t]
                 adv[t], next_val = last, val_b[t]
             ret = adv + val_b
         flat = lambda x: x.reshape(T * N, *x.shape[2:])  # noqa: E731
-        b_obs, b_act, b_logp, b_adv, b_ret = map(flat, (obs_b, act_b, logp_b, adv, ret))
+        b_obs, b_act, b_logp, b_adv, b_ret, b_valid = map(flat, (obs_b, act_b, logp_b, adv, ret, valid_b))
         for _ in range(epochs):
             for idx in torch.randperm(T * N).chunk(minibatches):
                 dist = torch.distributions.Categorical(logits=actor(b_obs[idx]))
                 ratio = (dist.log_prob(b_act[idx]) - b_logp[idx]).exp()
-                ad = (b_adv[idx] - b_adv[idx].mean()) / (b_adv[idx].std() + 1e-8)
-                pg = -torch.min(ratio * ad, ratio.clamp(1 - clip, 1 + clip) * ad).mean()
-                v = 0.5 * ((critic(b_obs[idx]).squeeze(-1) - b_ret[idx]) ** 2).mean()
-                loss = pg + 0.5 * v - 0.01 * dist.entropy().mean()
+                m = b_valid[idx]
+                mean = (b_adv[idx] * m).sum() / m.sum()
+                std = (((b_adv[idx] - mean) ** 2 * m).sum() / m.sum()).sqrt()
+                ad = (b_adv[idx] - mean) / (std + 1e-8)
+                pg = -torch.min(ratio * ad, ratio.clamp(1 - clip, 1 + clip) * ad)
+                v = 0.5 * (critic(b_obs[idx]).squeeze(-1) - b_ret[idx]) ** 2
+                loss = ((pg + 0.5 * v - 0.01 * dist.entropy()) * m).sum() / m.sum()
                 opt.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(params, 0.5)

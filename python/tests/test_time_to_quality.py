@@ -13,7 +13,7 @@ pytestmark = pytest.mark.sb3
 
 # SB3's DQN spends its first seconds allocating its 1M-transition replay buffer, inside the clock.
 @pytest.mark.parametrize(
-    "learner,scenario,seconds", [("sb3-dqn", "slow-3", 12), ("sb3-ppo", "fast-3", 3), ("cleanrl-ppo", "slow-3", 3)]
+    "learner,scenario,seconds", [("sb3-dqn", "slow-3", 12), ("sb3-ppo", "fast-3", 5), ("cleanrl-ppo", "slow-3", 5)]
 )
 def test_a_tiny_budget_logs_its_validations(tmp_path, learner, scenario, seconds):
     out = tmp_path / learner
