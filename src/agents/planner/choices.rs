@@ -8,12 +8,7 @@
 //! near-identical states. A student that chooses the heading and leaves the alternation to the
 //! tracker has a target that changes only where the best plan's heading does.
 
-use super::candidates;
 use super::config::{PlannerConfig, PlannerConfigError};
-use super::rollout::Plan;
-use super::search::Search;
-use super::teacher::{value, TeacherConfig};
-use super::Planner;
 use crate::agents::baselines::{FleeEvader, Motion};
 use crate::agents::{ActMode, Agent, Percept};
 use crate::scenario::Scenario;
@@ -146,59 +141,6 @@ pub(super) fn unit_headings(n: u32) -> Vec<Vec2> {
         .collect()
 }
 
-impl Planner {
-    /// For each choice of `set`, the teacher's value of the best plan that starts with it
-    /// (`Planner::action_values` for the drives), written into `out` (one per choice); returns
-    /// the simulated steps spent. A heading's search spends the teacher's budget on the plans
-    /// whose first segment holds that heading, in the candidate list's order and with no early
-    /// stop; `flee`'s value is the rollout of `flee` alone.
-    ///
-    /// # Panics
-    /// If `out` does not hold one value per choice, or the set did not pass [`ActionSet::check`]
-    /// for this planner's settings.
-    pub fn choice_values(
-        &mut self,
-        now: &World,
-        start: &World,
-        teacher: &TeacherConfig,
-        set: ActionSet,
-        out: &mut [f64],
-    ) -> u32 {
-        assert_eq!(out.len(), set.len(), "one value per choice");
-        let n = match set {
-            ActionSet::Drives => {
-                let v = self.action_values(now, start, teacher);
-                out.copy_from_slice(&v.values);
-                return v.cost;
-            }
-            ActionSet::Headings(n) => n as usize,
-        };
-        let all = self.headings.len();
-        assert!(all.is_multiple_of(n), "{n} headings do not divide {all}");
-        self.sim.begin(start);
-        self.expected = None;
-        let remaining = self.sim.last_step.saturating_sub(now.step);
-        let mut cost = 0;
-        for (k, v) in out.iter_mut().enumerate() {
-            let mut s =
-                Search::new(&mut self.sim, &self.settings, *now, teacher.budget).exhaustive();
-            if k == 0 {
-                s.force(Plan::flee());
-            } else {
-                let c = &self.settings.candidates;
-                let first = (k - 1) * (all / n);
-                candidates::search_from(&mut s, c, &self.headings, teacher.aligned, first);
-            }
-            let (_, best) = s
-                .best
-                .expect("a heading's single segments are rolled out first");
-            cost += s.cost;
-            *v = value(self.sim.regime, &best.measured, &self.settings, remaining);
-        }
-        cost
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -253,47 +195,5 @@ mod tests {
         for a in 0..Action::COUNT {
             assert_eq!(drives.drive(a, &world), Action::from_index(a));
         }
-    }
-
-    /// The teacher's heading values: `flee`'s is its rollout's value; every value is on the
-    /// bounded scale; and the same state gives the same values (nothing is carried over).
-    #[test]
-    fn heading_values_are_a_function_of_the_state() {
-        let s = Scenario::load("slow-3").unwrap();
-        let mut env = Env::new(&s);
-        env.reset(3);
-        let start = *env.world();
-        for _ in 0..30 {
-            env.step(Action::Idle);
-        }
-        let now = *env.world();
-        let teacher = TeacherConfig {
-            budget: 1500,
-            aligned: true,
-        };
-        let set = ActionSet::Headings(4);
-        let mut planner = Planner::with_defaults(&s);
-        let mut a = vec![0.0; 5];
-        let cost = planner.choice_values(&now, &start, &teacher, set, &mut a);
-        assert!(a.iter().all(|v| (0.0..=2.0).contains(v)), "{a:?}");
-        // Each heading's search spends at least its budget; flee's is one rollout.
-        assert!(cost >= 4 * 1500, "{cost}");
-        let mut b = vec![0.0; 5];
-        let mut other = Planner::with_defaults(&s);
-        other.choice_values(&now, &start, &teacher, set, &mut b);
-        assert_eq!(a, b);
-        // flee's value is that of the flee plan's rollout alone.
-        let mut search = Search::new(&mut planner.sim, &planner.settings, now, 1).exhaustive();
-        let flee = search.force(Plan::flee());
-        let remaining = planner.sim.last_step - now.step;
-        assert_eq!(
-            a[0],
-            value(
-                planner.sim.regime,
-                &flee.measured,
-                &planner.settings,
-                remaining
-            )
-        );
     }
 }
