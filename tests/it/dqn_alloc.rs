@@ -9,6 +9,7 @@ use crate::support::counting_alloc;
 use counting_alloc::count_allocations;
 use evasion::agents::{ActMode, Agent, Percept, Transition};
 use evasion::learn::dqn::agent::{Dqn, DqnConfig};
+use evasion::learn::dqn::munchausen::MunchausenConfig;
 use evasion::learn::dqn::prioritized::PrioritizedConfig;
 use evasion::learn::train::Trainer;
 use evasion::scenario::Scenario;
@@ -19,8 +20,13 @@ use rand_chacha::ChaCha8Rng;
 #[test]
 fn acting_and_learning_allocate_nothing() {
     // Uniform replay with the plain head; then Double DQN with Polyak targets, a dueling head,
-    // prioritized replay, 3-step returns and the LayerNorm network with an averaged policy.
-    for (double_dqn, polyak_tau, extras) in [(false, None, false), (true, Some(0.01), true)] {
+    // prioritized replay, 3-step returns and the LayerNorm network with an averaged policy; then
+    // those extras with Munchausen targets in place of Double DQN's.
+    for (double_dqn, polyak_tau, extras, munchausen) in [
+        (false, None, false, false),
+        (true, Some(0.01), true, false),
+        (false, None, true, true),
+    ] {
         let s = Scenario::load("slow-3").unwrap();
         let config = DqnConfig {
             learning_starts: 100,
@@ -33,6 +39,7 @@ fn acting_and_learning_allocate_nothing() {
             n_step: if extras { 3 } else { 1 },
             layer_norm: extras,
             policy_average: extras.then_some(0.01),
+            munchausen: munchausen.then(MunchausenConfig::default),
             ..DqnConfig::default()
         };
         let mut dqn = Dqn::new(config, s.observation_size(), 1).unwrap();

@@ -15,6 +15,7 @@ mod docs_tables;
 mod dqn;
 mod dqn_alloc;
 mod dqn_layer_norm;
+mod dqn_munchausen;
 mod experiment_cli;
 mod experiment_resume;
 mod first_hour;

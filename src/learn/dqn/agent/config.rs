@@ -4,6 +4,7 @@
 
 use super::super::head::QHead;
 use super::super::loss::TdLoss;
+use super::super::munchausen::MunchausenConfig;
 use super::super::prioritized::PrioritizedConfig;
 use crate::learn::held::MAX_DECISION_INTERVAL;
 use crate::learn::nn::{MAX_HIDDEN_LAYERS, MAX_WIDTH};
@@ -100,6 +101,10 @@ pub struct DqnConfig {
     /// here it is measured on top of one (`docs/study.md`, "LayerNorm in the DQN").
     #[serde(default, skip_serializing_if = "is_false")]
     pub layer_norm: bool,
+    /// If set, Munchausen targets ([`super::super::munchausen`]): the target network's soft
+    /// value in place of eq. 14's max, and a bonus for the action taken by its log-policy.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub munchausen: Option<MunchausenConfig>,
 }
 
 // Defaults of the optional settings: a policy file that does not name one means this value, and
@@ -154,6 +159,7 @@ impl Default for DqnConfig {
             decision_interval: 1,
             policy_average: None,
             layer_norm: false,
+            munchausen: None,
         }
     }
 }
@@ -299,6 +305,17 @@ impl DqnConfig {
         }
         if let Some((key, message)) = self.prioritized.as_ref().and_then(|p| p.problem()) {
             return bad(key, message);
+        }
+        if let Some((key, message)) = self.munchausen.as_ref().and_then(|m| m.problem()) {
+            return bad(key, message);
+        }
+        if self.munchausen.is_some() && self.double_dqn {
+            // Munchausen's bootstrap is the target policy's soft value: no action is picked, so
+            // there is nothing for Double DQN's online network to pick.
+            return bad(
+                "double_dqn",
+                "cannot be combined with dqn.munchausen (its bootstrap picks no action)".into(),
+            );
         }
         if !(1..=MAX_ENVS).contains(&self.envs) {
             return bad(

@@ -7,6 +7,7 @@
 
 use super::head::QHead;
 use super::loss::{td_loss, td_targets};
+use super::munchausen::munchausen_targets;
 use super::net::{QAdam, QGradients, QNet, QSingle, QWorkspace};
 use super::prioritized::{Priorities, PrioritizedConfig};
 use super::replay::{Batch, ReplayBuffer};
@@ -90,6 +91,8 @@ pub struct Dqn {
     online_ws: QWorkspace,
     target_ws: QWorkspace,
     online_next_ws: QWorkspace,
+    /// The target network on the batch's observations (`munchausen`: its log-policy there).
+    target_now_ws: Option<QWorkspace>,
     single_ws: QSingle,
     grads: QGradients,
     targets: Vec<f32>,
@@ -98,6 +101,7 @@ pub struct Dqn {
     q_online: Mat<f32>,
     q_target: Mat<f32>,
     q_online_next: Mat<f32>,
+    q_target_now: Mat<f32>,
     d_output: Mat<f32>,
     output_single: Vec<f32>,
     /// The batched forward pass of [`Learner::act_envs`], one column per environment that
@@ -178,6 +182,10 @@ impl Dqn {
             online_ws: QWorkspace::new(&online, b),
             target_ws: QWorkspace::new(&online, b),
             online_next_ws: QWorkspace::new(&online, b),
+            target_now_ws: config
+                .munchausen
+                .as_ref()
+                .map(|_| QWorkspace::new(&online, b)),
             single_ws: QSingle::new(&online),
             grads: QGradients::new(&online),
             targets: vec![0.0; b],
@@ -185,6 +193,7 @@ impl Dqn {
             q_online: Mat::zeros(Action::COUNT, b),
             q_target: Mat::zeros(Action::COUNT, b),
             q_online_next: Mat::zeros(Action::COUNT, b),
+            q_target_now: Mat::zeros(Action::COUNT, b),
             d_output: Mat::zeros(online.n_outputs(), b),
             output_single: vec![0.0; online.n_outputs()],
             envs_ws: QWorkspace::new(&online, config.envs),
@@ -414,14 +423,30 @@ impl Dqn {
         } else {
             None
         };
-        td_targets(
-            next_q_target,
-            online_next,
-            self.batch.rewards(),
-            self.batch.terminated(),
-            bootstrap_discount(&self.config),
-            &mut self.targets,
-        );
+        match (&self.config.munchausen, &mut self.target_now_ws) {
+            (Some(m), Some(now_ws)) => {
+                self.target.forward(self.batch.obs(), now_ws);
+                let q_now = self.head.q_batch(now_ws.output(), &mut self.q_target_now);
+                munchausen_targets(
+                    m,
+                    q_now,
+                    next_q_target,
+                    self.batch.actions(),
+                    self.batch.rewards(),
+                    self.batch.terminated(),
+                    bootstrap_discount(&self.config),
+                    &mut self.targets,
+                );
+            }
+            _ => td_targets(
+                next_q_target,
+                online_next,
+                self.batch.rewards(),
+                self.batch.terminated(),
+                bootstrap_discount(&self.config),
+                &mut self.targets,
+            ),
+        }
 
         // L(theta) and dL/dQ on the taken actions, then backpropagate, clip, and step Adam.
         self.online.forward(self.batch.obs(), &mut self.online_ws);
