@@ -3,6 +3,7 @@
 //! the planner, the registry that turns a name or a policy file into a player, and the warm start
 //! of a learner from a policy.
 
+pub mod demonstrations;
 pub mod distill;
 pub mod dqn;
 pub(crate) mod held;

@@ -2,6 +2,7 @@
 //! the named presets (`paper`, `tuned`) its keys override.
 
 use crate::agents::policy::PolicyError;
+use crate::learn::demonstrations::DemonstrationConfig;
 use crate::learn::dqn::agent::{DqnConfig, DqnConfigError};
 use crate::learn::pqn::{PqnConfig, PqnConfigError};
 use crate::learn::qtable::{DiscretizerConfig, QTableConfig, QTableError};
@@ -108,6 +109,9 @@ pub struct LearnerConfig {
         skip_serializing_if = "SelectionConfig::is_off"
     )]
     pub selection: SelectionConfig,
+    /// The first training episodes played by the planner's teacher (off unless set).
+    #[serde(skip_serializing_if = "DemonstrationConfig::is_off")]
+    pub demonstrations: DemonstrationConfig,
 }
 
 /// [`LearnerConfig`] checked: every table in range. Read through `Deref`; deserializing one (a run
@@ -149,6 +153,9 @@ pub enum LearnerError {
     Pqn(#[from] PqnConfigError),
     #[error("config: {0}")]
     Selection(#[from] SelectionError),
+    /// A `[demonstrations]` setting out of range.
+    #[error("config: {key} {message}")]
+    Demonstrations { key: &'static str, message: String },
     #[error(transparent)]
     Policy(#[from] PolicyError),
     #[error("cannot start from policy {path}: {message}")]
@@ -172,6 +179,7 @@ impl LearnerError {
             LearnerError::Dqn(e) => e.to_string(),
             LearnerError::Pqn(e) => e.to_string(),
             LearnerError::Selection(e) => e.to_string(),
+            LearnerError::Demonstrations { key, message } => format!("{key} {message}"),
             LearnerError::Parse { origin: o, message } if o == "config" => message.clone(),
             _ => return self,
         };
@@ -289,6 +297,9 @@ impl LearnerConfig {
         self.dqn.check()?;
         self.pqn.check()?;
         self.selection.check()?;
+        if let Some((key, message)) = self.demonstrations.problem() {
+            return Err(LearnerError::Demonstrations { key, message });
+        }
         Ok(LearnerSettings(self.clone()))
     }
 

@@ -10,6 +10,7 @@ mod compare_shards;
 mod compat;
 mod concurrent_writers;
 mod damaged_inputs;
+mod demonstrations;
 mod determinism;
 mod docs_tables;
 mod dqn;

@@ -62,8 +62,12 @@ pub fn extend(dir: &Path, steps: u64) -> Result<Extension, ExperimentError> {
     if let Some(mut ck) = Checkpoint::load(dir)? {
         // The checkpoint is rewritten before the config: stopped in between, the run resumes
         // to its old budget (and finishes it again, with the same rows).
-        if ck.complete {
+        let was_finished = ck.complete;
+        if was_finished {
             untruncate(dir, &mut ck)?;
+        }
+        refuse_inside_demonstrations(dir, &config.learner, &ck)?;
+        if was_finished {
             extension.was_finished = true;
             if config.learner.selection.is_on()
                 && !from.is_multiple_of(config.learner.selection.every)

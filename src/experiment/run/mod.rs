@@ -33,6 +33,7 @@ use super::selection::Selection;
 use super::ExperimentError;
 use crate::agents::policy::{PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::analysis::stats::RollingRate;
+use crate::learn::demonstrations::Demonstrator;
 pub use crate::learn::presets::{agent_label, DiscretizerKind};
 use crate::learn::presets::{LearnerConfig, LearnerError, LearnerKind, LearnerSettings, Preset};
 use crate::learn::registry::build_learner;
@@ -359,6 +360,27 @@ pub struct RunSummary {
     pub already_finished: bool,
 }
 
+/// A run stopped inside its demonstrations (`[demonstrations]`) cannot go on: the teacher's
+/// decision in progress and its episode's start are not checkpointed. Checked before any of the
+/// run's files is touched.
+fn refuse_inside_demonstrations(
+    dir: &Path,
+    learner: &LearnerConfig,
+    checkpoint: &Checkpoint,
+) -> Result<(), ExperimentError> {
+    let demonstrated = learner.demonstrations.episodes;
+    if checkpoint.trainer.episodes >= demonstrated {
+        return Ok(());
+    }
+    Err(ExperimentError::BadRunFile {
+        path: dir.join(CHECKPOINT_FILE).display().to_string(),
+        message: format!(
+            "stopped at episode {} of the {demonstrated} the teacher demonstrates, which do not resume; train the run afresh",
+            checkpoint.trainer.episodes
+        ),
+    })
+}
+
 /// Trains the run in folder `dir` to its budget: from its last checkpoint if it has one, else from
 /// the start. Stops early, writing a checkpoint, once `stop` is set.
 pub fn train(
@@ -393,6 +415,25 @@ pub fn train(
         }
         _ => build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?,
     };
+    let demonstrator = Demonstrator::new(
+        scenario,
+        &config.learner.demonstrations,
+        learner.decision_interval(),
+    );
+    if let Some(d) = &demonstrator {
+        if learner.envs() > 1 {
+            return Err(ExperimentError::Invalid {
+                key: "demonstrations.episodes",
+                message: format!(
+                    "needs a learner of one environment, these settings collect from {}",
+                    learner.envs()
+                ),
+            });
+        }
+        if let Some(ck) = &checkpoint {
+            refuse_inside_demonstrations(dir, &config.learner, ck)?;
+        }
+    }
     let checkpoint_every = config
         .run
         .checkpoint_every
@@ -459,6 +500,19 @@ pub fn train(
             (trainer, files, 0.0, false)
         }
     };
+    if let Some(d) = demonstrator {
+        let line = format!(
+            "the first {} episodes are played by the planner's teacher ({} simulated steps per drive and decision)",
+            d.episodes(),
+            config.learner.demonstrations.budget
+        );
+        trainer
+            .demonstrated_by(d)
+            .expect("one environment, checked above");
+        if trainer.state.env_steps == 0 {
+            files.log(&line)?;
+        }
+    }
     if let Some(holder) = stale_lock {
         files.log(&format!(
             "took over the lock of {holder}, which was stopped without releasing it"

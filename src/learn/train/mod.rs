@@ -43,6 +43,7 @@ pub use records::{EnvEpisode, EpisodeEnd, EpisodeRecord};
 pub use round::RoundAhead;
 
 use crate::agents::{ActMode, Learner, Percept, Transition};
+use crate::learn::demonstrations::Demonstrator;
 use crate::scenario::Scenario;
 use crate::sim::seeds::{agent_seed, train_episode_seed};
 use crate::sim::{Action, Outcome, World};
@@ -110,6 +111,8 @@ pub struct Trainer {
     /// the round's last step swaps in whole: no row is copied per step.
     obs: Vec<f32>,
     next_obs: Vec<f32>,
+    /// The teacher playing the run's first episodes (`[demonstrations]`), if any.
+    demonstrator: Option<Demonstrator>,
 }
 
 impl Trainer {
@@ -177,7 +180,22 @@ impl Trainer {
             state,
             obs,
             next_obs: vec![0.0; n],
+            demonstrator: None,
         }
+    }
+
+    /// Has `demonstrator` play the run's first episodes (those before its count of finished
+    /// ones) in the learner's place; the learner learns from them as from its own. It needs one
+    /// environment: the batched games' actions come from one call of the learner.
+    pub fn demonstrated_by(&mut self, demonstrator: Demonstrator) -> Result<(), String> {
+        if self.state.envs() > 1 {
+            return Err(format!(
+                "demonstrations need a learner of one environment, this one collects from {}",
+                self.state.envs()
+            ));
+        }
+        self.demonstrator = Some(demonstrator);
+        Ok(())
     }
 
     /// Whether a saved `state` (from a checkpoint) can resume on `scenario` with a learner that
@@ -273,14 +291,16 @@ impl Trainer {
         let n = self.next_obs.len();
         let (action, reward, outcome) = match &mut self.games {
             Games::One(env) => {
-                let action = self.learner.act(
-                    &Percept {
-                        observation: &self.obs,
-                        world: env.world(),
-                    },
-                    ActMode::Explore,
-                    &mut self.state.rng,
-                );
+                let percept = Percept {
+                    observation: &self.obs,
+                    world: env.world(),
+                };
+                let action = match &mut self.demonstrator {
+                    Some(d) if d.plays(self.state.episodes) => d.act(&percept, &mut self.state.rng),
+                    _ => self
+                        .learner
+                        .act(&percept, ActMode::Explore, &mut self.state.rng),
+                };
                 let result = env.step(action);
                 env.observe(&mut self.next_obs);
                 (action, result.reward.total, result.outcome)
