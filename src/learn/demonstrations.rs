@@ -8,7 +8,8 @@
 //! The teacher decides on the learner's decision steps (0, k, 2k, .. with the learner's
 //! `decision_interval` k) and holds its drive between them, so that each stored transition is
 //! one held decision of the action it names. It decides from the state alone, with a fixed
-//! budget per drive.
+//! budget per drive, each drive's plans holding it for the k steps it will be played
+//! ([`TeacherConfig::hold`]).
 
 use crate::agents::planner::{ActionSet, PlannerConfig, Teacher, TeacherConfig};
 use crate::agents::{ActMode, Agent, Percept};
@@ -81,8 +82,12 @@ impl Demonstrator {
         if config.episodes == 0 {
             return None;
         }
+        // The teacher values each drive held as the learner holds it: valued for one step and
+        // then held 4, its drives survived 9 of 20 slow-3 training episodes, valued held all 20
+        // (`docs/learners.md`, "Demonstrations").
         let search = TeacherConfig {
             budget: config.budget,
+            hold: decision_interval as u32,
             ..TeacherConfig::default()
         };
         let teacher = Teacher::new(

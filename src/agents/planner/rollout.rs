@@ -214,11 +214,12 @@ impl Simulator {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// Rolls `plan` out from `now` for up to `horizon` steps, its first step replaced by `first`
-    /// if given; returns the measurements and the steps simulated.
+    /// Rolls `plan` out from `now` for up to `horizon` steps, its first `first.1` steps replaced
+    /// by the drive `first.0` if given (a drive held as a learner holds its decision); returns the
+    /// measurements and the steps simulated.
     pub fn rollout(
         &mut self,
-        first: Option<Action>,
+        first: Option<(Action, u32)>,
         plan: &Plan,
         now: &World,
         horizon: u32,
@@ -234,7 +235,7 @@ impl Simulator {
         while m.steps < horizon {
             let world = *self.env.world();
             let action = match first {
-                Some(a) if m.steps == 0 => a,
+                Some((a, held)) if m.steps < held => a,
                 _ => self.plan_action(plan, &world),
             };
             let r = self.env.step(action);

@@ -17,8 +17,9 @@ pub(crate) struct Search<'a> {
     pub best: Option<(Plan, Scored)>,
     /// For each first action, the best score of a plan that starts with it (`-inf`: none tried).
     pub by_first_action: [f64; Action::COUNT],
-    /// Every plan's first step plays this action instead of its own (`teacher`).
-    first: Option<Action>,
+    /// Every plan's first steps play this action instead of their own, for this many steps
+    /// (`teacher`).
+    first: Option<(Action, u32)>,
     /// Whether a settling plan ends the search before the budget does.
     stop_early: bool,
 }
@@ -43,10 +44,11 @@ impl<'a> Search<'a> {
         }
     }
 
-    /// The same search over the plans that start with `first`, spending its whole budget: what
-    /// is found depends on the state and the budget alone, not on when a plan happened to settle.
-    pub fn exhaustive_after(mut self, first: Action) -> Search<'a> {
-        self.first = Some(first);
+    /// The same search over the plans that start with `first` held for `held` (>= 1) steps,
+    /// spending its whole budget: what is found depends on the state and the budget alone, not
+    /// on when a plan happened to settle.
+    pub fn exhaustive_after(mut self, first: Action, held: u32) -> Search<'a> {
+        self.first = Some((first, held.max(1)));
         self.stop_early = false;
         self
     }
@@ -93,7 +95,7 @@ impl<'a> Search<'a> {
             measured: m,
         };
         let first = match self.first {
-            Some(a) => a.index(),
+            Some((a, _)) => a.index(),
             None => self.sim.plan_action(&plan, &now).index(),
         };
         self.by_first_action[first] = self.by_first_action[first].max(scored.score);

@@ -39,6 +39,15 @@ pub struct TeacherConfig {
     /// Candidate segments end on aligned steps (`candidates::search`), so that the plan a search
     /// found is among the next decision's candidates.
     pub aligned: bool,
+    /// Env steps each drive is held before its plan takes over: a learner's decision interval,
+    /// so that a drive's value is that of the decision a learner holding it takes (1: the drive
+    /// for one step, what the distillation study's students play).
+    #[serde(skip_serializing_if = "is_one")]
+    pub hold: u32,
+}
+
+fn is_one(n: &u32) -> bool {
+    *n == 1
 }
 
 impl Default for TeacherConfig {
@@ -46,6 +55,7 @@ impl Default for TeacherConfig {
         TeacherConfig {
             budget: 10_000,
             aligned: true,
+            hold: 1,
         }
     }
 }
@@ -57,6 +67,12 @@ impl TeacherConfig {
         if self.budget == 0 {
             return Err(super::PlannerConfigError {
                 key: "budget",
+                message: "must be >= 1, got 0".into(),
+            });
+        }
+        if self.hold == 0 {
+            return Err(super::PlannerConfigError {
+                key: "hold",
                 message: "must be >= 1, got 0".into(),
             });
         }
@@ -134,7 +150,7 @@ impl Planner {
         };
         for (i, v) in out.values.iter_mut().enumerate() {
             let mut s = Search::new(&mut self.sim, &self.settings, *now, teacher.budget)
-                .exhaustive_after(Action::from_index(i));
+                .exhaustive_after(Action::from_index(i), teacher.hold);
             s.force(Plan::flee());
             let c = &self.settings.candidates;
             candidates::search(&mut s, c, &self.headings, teacher.aligned);
@@ -226,7 +242,11 @@ impl Teacher {
         actions: ActionSet,
     ) -> Result<Teacher, super::PlannerConfigError> {
         config.check().map_err(|e| super::PlannerConfigError {
-            key: "teacher budget",
+            key: if e.key == "hold" {
+                "teacher hold"
+            } else {
+                "teacher budget"
+            },
             ..e
         })?;
         actions.check(&planner)?;
@@ -364,6 +384,7 @@ mod tests {
             let config = TeacherConfig {
                 budget,
                 aligned: true,
+                hold: 1,
             };
             let mut fresh =
                 Teacher::new(&s, PlannerConfig::default(), config, ActionSet::Drives).unwrap();
@@ -438,6 +459,7 @@ mod tests {
         let teacher = TeacherConfig {
             budget: 1500,
             aligned: true,
+            hold: 1,
         };
         let set = ActionSet::Headings(4);
         let mut planner = Planner::with_defaults(&s);
@@ -463,5 +485,57 @@ mod tests {
                 remaining
             )
         );
+    }
+
+    /// A drive held for the whole task leaves no plan anything to choose: each drive's value is
+    /// that of the drive played to the end, stepped here by hand; held one step, some drive's
+    /// value differs (its plan takes over).
+    #[test]
+    fn a_held_drive_is_valued_as_played() {
+        let s = Scenario::load("slow-3").unwrap();
+        let mut env = Env::new(&s);
+        env.reset(train_episode_seed(7, 2));
+        let start = *env.world();
+        for _ in 0..30 {
+            env.step(Action::Idle);
+        }
+        let state = *env.world();
+        let c = PlannerConfig::default();
+        let held = |hold| {
+            let config = TeacherConfig {
+                budget: 600,
+                aligned: true,
+                hold,
+            };
+            Teacher::new(&s, c.clone(), config, ActionSet::Drives)
+                .unwrap()
+                .values(&state, &start)
+        };
+        let whole = held(10_000);
+        let planner = Planner::new(&s, c.clone()).unwrap();
+        let remaining = planner.sim.last_step - state.step;
+        for a in 0..Action::COUNT {
+            let mut game = Env::new(&s);
+            game.restore_mid_episode(state);
+            let mut m = measured(None, 0, f64::INFINITY, 0.0);
+            while m.steps < c.horizon && m.outcome.is_none() {
+                let r = game.step(Action::from_index(a));
+                m.steps += 1;
+                m.closest = m.closest.min(r.min_distance);
+                m.outcome = r.outcome;
+            }
+            assert_eq!(
+                whole.values[a],
+                value(s.regime, &m, &c, remaining),
+                "drive {a}"
+            );
+        }
+        assert_ne!(held(1).values, whole.values);
+        let zero = TeacherConfig {
+            hold: 0,
+            ..TeacherConfig::default()
+        };
+        let e = Teacher::new(&s, c, zero, ActionSet::Drives).err().unwrap();
+        assert_eq!(e.key, "teacher hold");
     }
 }

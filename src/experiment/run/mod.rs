@@ -420,7 +420,7 @@ pub fn train(
         &config.learner.demonstrations,
         learner.decision_interval(),
     );
-    if let Some(d) = &demonstrator {
+    if demonstrator.is_some() {
         if learner.envs() > 1 {
             return Err(ExperimentError::Invalid {
                 key: "demonstrations.episodes",

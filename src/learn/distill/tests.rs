@@ -257,6 +257,7 @@ fn a_teacher_distillation_learns_and_is_deterministic() {
     let teacher = crate::agents::planner::TeacherConfig {
         budget: 300,
         aligned: true,
+        hold: 1,
     };
     let config = DistillConfig {
         episodes: 1,
@@ -268,6 +269,7 @@ fn a_teacher_distillation_learns_and_is_deterministic() {
         expert: Expert::Teacher(crate::agents::planner::TeacherConfig {
             budget: 0,
             aligned: true,
+            hold: 1,
         }),
         ..DistillConfig::default()
     }
@@ -287,6 +289,7 @@ fn a_value_regression_distillation_replays_on_any_thread_count_and_records_its_s
     let teacher = crate::agents::planner::TeacherConfig {
         budget: 300,
         aligned: true,
+        hold: 1,
     };
     let config = DistillConfig {
         episodes: 2,
@@ -395,6 +398,7 @@ fn a_student_of_tracked_headings_plays_as_its_distillation_measured_it() {
     let teacher = TeacherConfig {
         budget: 300,
         aligned: true,
+        hold: 1,
     };
     let config = DistillConfig {
         episodes: 1,
