@@ -8,7 +8,7 @@ use evasion::learn::demonstrations::{DemonstrationConfig, Demonstrator};
 use evasion::learn::dqn::agent::{Dqn, DqnConfig};
 use evasion::learn::presets::LearnerConfig;
 use evasion::learn::train::{EpisodeRecord, Trainer};
-use evasion::scenario::Scenario;
+use evasion::scenario::{Phase, Scenario, SwitchRule};
 use evasion::sim::seeds::train_episode_seed;
 use evasion::sim::{Action, Env};
 use rand::SeedableRng;
@@ -104,6 +104,23 @@ fn the_teacher_plays_the_first_episodes_holding_its_drives() {
     let (again, again_learned) = train(&s, Some(CHEAP), 3);
     assert_eq!(rows, again);
     assert_eq!(learned, again_learned);
+}
+
+/// The reward schedule judges the learner's own play: with its dense phase one episode long, the
+/// two demonstrated episodes and the learner's first are dense and the fourth sparse; without
+/// the teacher the second is already sparse.
+#[test]
+fn demonstrated_episodes_do_not_move_the_reward_schedule() {
+    let mut spec = Scenario::load("slow-3").unwrap().to_spec();
+    spec.reward.schedule.rule = SwitchRule::AfterEpisodes { episodes: 1 };
+    let s = spec.check("test").unwrap();
+    let phases = |demonstrations| {
+        let (rows, _) = train(&s, demonstrations, 4);
+        rows.iter().map(|r| r.phase).collect::<Vec<_>>()
+    };
+    use Phase::{Dense, Sparse};
+    assert_eq!(phases(Some(CHEAP)), [Dense, Dense, Dense, Sparse]);
+    assert_eq!(phases(None), [Dense, Sparse, Sparse, Sparse]);
 }
 
 /// Settings that cannot work are named: a zero budget, an unknown key; a learner of several

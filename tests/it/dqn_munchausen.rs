@@ -62,8 +62,9 @@ fn one_update_is_the_munchausen_target_by_hand() {
     let q_now: Vec<f64> = (0..5).map(|a| -0.1 * a as f64).collect();
     let q_next: Vec<f64> = (0..5).map(|a| 0.2 * a as f64).collect();
     let log_pi = |a: usize| q_now[a] - soft_max(&q_now, tau);
+    let floor = -1.0;
     for (action, bonus) in [
-        (Action::from_index(2), 0.9 * tau * -1.0),
+        (Action::from_index(2), 0.9 * tau * floor),
         (Action::from_index(0), 0.9 * log_pi(0)),
     ] {
         assert!(log_pi(2) < -tau && log_pi(0) > -tau, "the two cases differ");

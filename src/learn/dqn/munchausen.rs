@@ -170,7 +170,9 @@ mod tests {
         // Next state: pi = (1/4, 3/4), soft value = 1/4 (1 - tau ln 1/4) + 3/4 (1 + gap - tau ln 3/4).
         let soft = 0.25 * (1.0 - tau * 0.25f32.ln()) + 0.75 * (1.0 + gap - tau * 0.75f32.ln());
         let bonus0 = 0.9 * tau * 0.75f32.ln();
-        let bonus1 = 0.9 * tau * -1.0;
+        // Clipped at the floor l0 = -1: alpha tau l0.
+        let floor = -1.0;
+        let bonus1 = 0.9 * tau * floor;
         let want = [
             0.5 + bonus0 + 0.9 * soft,
             -1.0 + bonus1 + 0.9 * soft,

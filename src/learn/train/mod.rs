@@ -362,11 +362,19 @@ impl Trainer {
         if let Some(outcome) = outcome {
             self.learner.end_episode();
             event.final_world = Some(self.games.world(i));
+            // The reward schedule judges the learner's own play: a demonstrated episode neither
+            // counts towards the dense phase nor moves its completion rate.
+            let demonstrated = self
+                .demonstrator
+                .as_ref()
+                .is_some_and(|d| d.plays(self.state.episodes));
             let record = self.finish_episode(i, outcome.into());
-            event.phase_switch = self
-                .state
-                .schedule
-                .on_episode_end(outcome != Outcome::Captured);
+            if !demonstrated {
+                event.phase_switch = self
+                    .state
+                    .schedule
+                    .on_episode_end(outcome != Outcome::Captured);
+            }
             self.games.set_weights(self.state.schedule.weights());
             event.episode_end = Some(record);
             self.start_episode(i);
