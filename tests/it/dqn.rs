@@ -41,6 +41,24 @@ fn transition<'a>(
     }
 }
 
+/// Settings under which each transition observed is one update by hand: a ring of one, a batch of
+/// one, an update every step from the first, the target held still, MSE and no clipping in effect.
+pub(crate) fn one_sample_updates(hidden: Vec<usize>) -> DqnConfig {
+    DqnConfig {
+        hidden,
+        learning_rate: 0.01,
+        discount: 0.9,
+        batch_size: 1,
+        buffer_capacity: 1,
+        learning_starts: 1,
+        train_every: 1,
+        target_update_every: 1000,
+        loss: TdLoss::Mse,
+        grad_clip_norm: 1e6,
+        ..DqnConfig::default()
+    }
+}
+
 /// One update on a one-layer net (Q = W s + b, 2 inputs, 5 actions), MSE loss, batch 1, by hand.
 /// Adam's first step moves every parameter with a non-zero gradient by lr * sign(g) (m_hat = g,
 /// v_hat = g^2), and leaves the rest where they were.
@@ -52,19 +70,7 @@ fn one_update_by_hand_on_a_one_layer_net() {
         net.weight_mut(0)[(a, 0)] = a as f32 / 10.0;
         net.weight_mut(0)[(a, 1)] = -(a as f32) / 10.0;
     }
-    let config = DqnConfig {
-        hidden: vec![],
-        learning_rate: 0.01,
-        discount: 0.9,
-        batch_size: 1,
-        buffer_capacity: 1,
-        learning_starts: 1,
-        train_every: 1,
-        target_update_every: 1000,
-        loss: TdLoss::Mse,
-        grad_clip_norm: 1e6,
-        ..DqnConfig::default()
-    };
+    let config = one_sample_updates(vec![]);
     let mut dqn = Dqn::with_network(config, net).unwrap();
     let s = [1.0f32, 2.0];
     let s2 = [3.0f32, 1.0];

@@ -5,7 +5,6 @@
 use evasion::agents::policy::{LearnerKind, PolicyFile, Provenance, ScenarioFacts};
 use evasion::agents::{ActMode, Agent, Learner, Transition};
 use evasion::learn::dqn::agent::{Dqn, DqnConfig, GreedyDqn};
-use evasion::learn::dqn::loss::TdLoss;
 use evasion::learn::dqn::net::{QNet, QNetParams};
 use evasion::learn::nn::adam::{Adam, AdamConfig};
 use evasion::learn::nn::norm_mlp::{NormGradients, NormMlp, NormMlpParams, NormWorkspace};
@@ -16,7 +15,7 @@ use faer::Mat;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::dqn::continues_bit_identically_from;
+use crate::dqn::{continues_bit_identically_from, one_sample_updates};
 use crate::support::greedy_alike::greedy_player_and_learner_agree;
 
 /// A 2-3-5 LayerNorm network with gains and shifts away from their start (1 and 0).
@@ -37,18 +36,8 @@ fn small_norm_net() -> NormMlp {
 fn one_update_is_eq_14_on_the_layer_norm_network() {
     let start = small_norm_net();
     let config = DqnConfig {
-        hidden: vec![3],
         layer_norm: true,
-        learning_rate: 0.01,
-        discount: 0.9,
-        batch_size: 1,
-        buffer_capacity: 1,
-        learning_starts: 1,
-        train_every: 1,
-        target_update_every: 1000,
-        loss: TdLoss::Mse,
-        grad_clip_norm: 1e6,
-        ..DqnConfig::default()
+        ..one_sample_updates(vec![3])
     };
     let mut dqn = Dqn::with_q_network(config, QNet::Norm(start.clone())).unwrap();
     let (s, s2) = ([0.5f32, -1.5], [2.0f32, 0.25]);

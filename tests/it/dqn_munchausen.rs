@@ -4,7 +4,6 @@
 
 use evasion::agents::{Agent, Transition};
 use evasion::learn::dqn::agent::{Dqn, DqnConfig};
-use evasion::learn::dqn::loss::TdLoss;
 use evasion::learn::dqn::munchausen::MunchausenConfig;
 use evasion::learn::nn::mlp::Mlp;
 use evasion::learn::presets::LearnerConfig;
@@ -12,7 +11,7 @@ use evasion::sim::Action;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::dqn::continues_bit_identically_from;
+use crate::dqn::{continues_bit_identically_from, one_sample_updates};
 
 /// A one-layer net (Q = W s, 2 inputs, 5 actions) with row a of W = (a, -a) / 10.
 fn graded_net() -> Mlp {
@@ -26,22 +25,12 @@ fn graded_net() -> Mlp {
 
 fn munchausen(temperature: f32) -> DqnConfig {
     DqnConfig {
-        hidden: vec![],
-        learning_rate: 0.01,
-        discount: 0.9,
-        batch_size: 1,
-        buffer_capacity: 1,
-        learning_starts: 1,
-        train_every: 1,
-        target_update_every: 1000,
-        loss: TdLoss::Mse,
-        grad_clip_norm: 1e6,
         munchausen: Some(MunchausenConfig {
             scale: 0.9,
             temperature,
             log_policy_floor: -1.0,
         }),
-        ..DqnConfig::default()
+        ..one_sample_updates(vec![])
     }
 }
 

@@ -302,6 +302,17 @@ mod tests {
     use crate::sim::seeds::train_episode_seed;
     use crate::sim::Env;
 
+    /// The start of the training episode of seed (7, 2) and its state after 30 idle steps.
+    fn thirty_steps_in(s: &Scenario) -> (World, World) {
+        let mut env = Env::new(s);
+        env.reset(train_episode_seed(7, 2));
+        let start = *env.world();
+        for _ in 0..30 {
+            env.step(Action::Idle);
+        }
+        (start, *env.world())
+    }
+
     /// The tiers worked by hand with `safe_distance` 150 and 200 steps left.
     #[test]
     fn values_by_hand() {
@@ -374,13 +385,7 @@ mod tests {
         for name in ["slow-3", "fast-3"] {
             let s = Scenario::load(name).unwrap();
             let budget = 1500;
-            let mut env = Env::new(&s);
-            env.reset(train_episode_seed(7, 2));
-            let start = *env.world();
-            for _ in 0..30 {
-                env.step(Action::Idle);
-            }
-            let state = *env.world();
+            let (start, state) = thirty_steps_in(&s);
             let config = TeacherConfig {
                 budget,
                 aligned: true,
@@ -493,13 +498,7 @@ mod tests {
     #[test]
     fn a_held_drive_is_valued_as_played() {
         let s = Scenario::load("slow-3").unwrap();
-        let mut env = Env::new(&s);
-        env.reset(train_episode_seed(7, 2));
-        let start = *env.world();
-        for _ in 0..30 {
-            env.step(Action::Idle);
-        }
-        let state = *env.world();
+        let (start, state) = thirty_steps_in(&s);
         let c = PlannerConfig::default();
         let held = |hold| {
             let config = TeacherConfig {
