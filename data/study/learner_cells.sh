@@ -59,10 +59,19 @@ for cell in cells:
 PY
 {
   echo
-  # The selection the config sets, as the footer names it.
+  # The selection the cells' runs used (a cell config keeps its own), as the footer names it.
   selection=$(python3 -c 'import sys, tomllib
-s = tomllib.load(open(sys.argv[1], "rb"))["selection"]
-print("%d validation episodes (training half) per check, every %gM env steps" % (s["episodes"], s["every"] / 1e6))' "$config")
+config, cells = sys.argv[1], sys.argv[2:]
+fields = [c.split("|") for c in cells]
+configs = [f[3] if len(f) > 3 and f[3] != "-" else config for f in fields]
+picks = [tomllib.load(open(path, "rb")).get("selection") for path in configs]
+if None in picks:
+    sys.exit("learner_cells.sh: a cell config without [selection] (the footer would not know its checks)")
+episodes = sorted({s["episodes"] for s in picks})
+every = sorted({s["every"] for s in picks})
+print("%s validation episodes (training half) per check, every %s env steps%s" % (
+    " or ".join(str(e) for e in episodes), " or ".join("%gM" % (e / 1e6) for e in every),
+    ", as each cell'"'"'s config sets" if len(every) > 1 or len(episodes) > 1 else ""))' "$config" "$@")
   echo "$what, $STEPS env steps per run; success on ${selection% per check*}"
   echo "per check${selection#*per check}. Produced in $(( $(date +%s) - start )) s, $JOBS runs at a time on"
   echo "$(nproc) cores, code $(git rev-parse --short HEAD)."

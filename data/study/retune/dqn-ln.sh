@@ -9,7 +9,7 @@
 #   CELLS="tuned ln" STEPS=30000000 SUFFIX=-30m data/study/retune/dqn-ln.sh
 #   CELLS="w256-te32 w256-ln-te32" SUFFIX=-wide data/study/retune/dqn-ln.sh   # 256-256 at an
 #       update every 32 env steps, about the tuned 64-64's time per env step (dqn-speed.sh)
-#   SCENARIO=data/study/retune/slow-3-time.toml CELLS=w256-ln-te32 data/study/retune/dqn-ln.sh
+#   SCENARIO=data/study/retune/slow-3-time-aware.toml CELLS=w256-ln-te32 data/study/retune/dqn-ln.sh
 #
 # Runs go to data/runs/retune-dqn/<scenario><SUFFIX>/ (git-ignored; a file's stem names it); the
 # table to data/study/results/retune/dqn-<scenario><SUFFIX>/table.md, with each cell's training seconds
