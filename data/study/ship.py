@@ -58,6 +58,7 @@ EPISODES = 1000
 SEED_BASE = 2000000
 JOBS = 2  # training runs at a time
 SELECT_1000 = "data/study/select-1000.toml"
+DQN_SLOW = "data/study/dqn-slow-20m.toml"  # the slow DQN's budget and selection
 SELECTED_BY = ("seed fixed in advance; within the run, the best of the snapshots validated on validation "
                "episodes (its validation.csv)")
 
@@ -100,15 +101,15 @@ def qtable_runs():
 
 
 def dqn_runs():
-    # The tuned slow preset kept improving to 10M steps in the sweep (docs/study.md, "The sweep",
-    # cell c15_10M); it gets the budget the ship's wall time affords the DQN's loop (56k env
-    # steps/s, docs/performance.md): 50M, the snapshot chosen on 1000 validation episodes every
-    # 2.5M, so the run's validation.csv says whether the steps after 20M paid. The fast preset
+    # The slow regime: 20M env steps with the step size falling to 1e-5 over them and the snapshot
+    # chosen on 1000 validation episodes every 1M (data/study/dqn-slow-20m.toml, whose header
+    # gives the training-seed figures: 0.878 mean best validation on slow-3 against 0.839 at 5M;
+    # held at 5e-4 the step size lets a run peak by 10M and unlearn after). The fast preset
     # plateaus by 3M (the retune's fast cells); the paper preset, measured beside it, keeps 3M.
     runs = []
     for s in SCENARIOS:
         slow = s.startswith("slow-")
-        runs.append(Run(s, "tuned", 50_000_000 if slow else 3_000_000, SELECT_1000 if slow else None, True))
+        runs.append(Run(s, "tuned", 20_000_000 if slow else 3_000_000, DQN_SLOW if slow else None, True))
         runs.append(Run(s, "paper", 3_000_000, None, False))
     return runs
 
