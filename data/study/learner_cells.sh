@@ -23,6 +23,8 @@ cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$work" "$out"
 start=$(date +%s)
+stamp=$(mktemp)  # run folders whose log.txt is newer were trained by this invocation
+trap 'rm -f "$stamp"' EXIT
 for cell in "$@"; do
   IFS='|' read -r scenario _ _ cell_config from <<<"$cell"
   [ "${cell_config:--}" = - ] && cell_config=$config
@@ -73,7 +75,8 @@ print("%s validation episodes (training half) per check, every %s env steps%s" %
     " or ".join(str(e) for e in episodes), " or ".join("%gM" % (e / 1e6) for e in every),
     ", as each cell'"'"'s config sets" if len(every) > 1 or len(episodes) > 1 else ""))' "$config" "$@")
   echo "$what, $STEPS env steps per run; success on ${selection% per check*}"
-  echo "per check${selection#*per check}. Produced in $(( $(date +%s) - start )) s, $JOBS runs at a time on"
+  trained=$(find "$work" -name log.txt -newer "$stamp" | wc -l)
+  echo "per check${selection#*per check}. Produced in $(( $(date +%s) - start )) s ($trained runs trained, any others kept from earlier), $JOBS runs at a time on"
   echo "$(nproc) cores, code $(git rev-parse --short HEAD)."
 } >> "$out/table.md"
 cat "$out/table.md"
