@@ -91,6 +91,7 @@ fn episode(who: &Who, scenario: &Scenario, seed: u64) -> (bool, u64, u64) {
             let config = TeacherConfig {
                 budget: *budget,
                 aligned: *aligned,
+                ..TeacherConfig::default()
             };
             Box::new(Counting {
                 agent: Teacher::new(scenario, PlannerConfig::default(), config, *actions)
