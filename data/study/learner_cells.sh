@@ -76,7 +76,7 @@ print("%s validation episodes (training half) per check, every %s env steps%s" %
     ", as each cell'"'"'s config sets" if len(every) > 1 or len(episodes) > 1 else ""))' "$config" "$@")
   echo "$what, $STEPS env steps per run; success on ${selection% per check*}"
   trained=$(find "$work" -name log.txt -newer "$stamp" | wc -l)
-  echo "per check${selection#*per check}. Produced in $(( $(date +%s) - start )) s ($trained runs trained, any others kept from earlier), $JOBS runs at a time on"
+  echo "per check${selection#*per check}. Produced in $(( $(date +%s) - start )) s ($trained runs trained, any others kept from earlier), $([ "$JOBS" = 1 ] && echo "one run" || echo "$JOBS runs") at a time on"
   echo "$(nproc) cores, code $(git rev-parse --short HEAD)."
 } >> "$out/table.md"
 cat "$out/table.md"
