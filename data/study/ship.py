@@ -58,7 +58,9 @@ EPISODES = 1000
 SEED_BASE = 2000000
 JOBS = 2  # training runs at a time
 SELECT_1000 = "data/study/select-1000.toml"
-DQN_SLOW = "data/study/dqn-slow-20m.toml"  # the slow DQN's budget and selection
+# The slow DQN's budget and selection, per scenario.
+DQN_SLOW = {"slow-3": (20_000_000, "data/study/dqn-slow-20m.toml"),
+            "slow-4": (40_000_000, "data/study/dqn-slow-4-40m.toml")}
 SELECTED_BY = ("seed fixed in advance; within the run, the best of the snapshots validated on validation "
                "episodes (its validation.csv)")
 
@@ -101,15 +103,17 @@ def qtable_runs():
 
 
 def dqn_runs():
-    # The slow regime: 20M env steps with the step size falling to 1e-5 over them and the snapshot
-    # chosen on 1000 validation episodes every 1M (data/study/dqn-slow-20m.toml, whose header
-    # gives the training-seed figures: 0.878 mean best validation on slow-3 against 0.839 at 5M;
-    # held at 5e-4 the step size lets a run peak by 10M and unlearn after). The fast preset
-    # plateaus by 3M (the retune's fast cells); the paper preset, measured beside it, keeps 3M.
+    # The slow regime: the step size falling to 1e-5 over the budget and the snapshot chosen on
+    # 1000 validation episodes every 1M; 20M env steps on slow-3 (data/study/dqn-slow-20m.toml,
+    # whose header gives the training-seed figures: 0.878 mean best validation against 0.839 at
+    # 5M; held at 5e-4 the step size lets a run peak by 10M and unlearn after), 40M on slow-4,
+    # which was still rising at 20M (data/study/dqn-slow-4-40m.toml: 0.774 against 0.718). The
+    # fast preset plateaus by 3M (the retune's fast cells); the paper preset, measured beside it,
+    # keeps 3M.
     runs = []
     for s in SCENARIOS:
-        slow = s.startswith("slow-")
-        runs.append(Run(s, "tuned", 20_000_000 if slow else 3_000_000, DQN_SLOW if slow else None, True))
+        steps, config = DQN_SLOW.get(s, (3_000_000, None))
+        runs.append(Run(s, "tuned", steps, config, True))
         runs.append(Run(s, "paper", 3_000_000, None, False))
     return runs
 
@@ -370,11 +374,16 @@ def dqn_table(records):
         flee, planner = baseline(rec, s, "flee")["evaluation"], baseline(rec, s, "planner")["evaluation"]
         ratio = "%.2f" % (tuned["success_rate"] / planner["success_rate"]) if planner["success_rate"] else "-"
         lines.append(f"| {s} | {rate(flee)} | {rate(paper)} | {rate(tuned)} | {rate(planner)} | {ratio} |")
-    slow, fast, paper = cell(rec, "slow-3"), cell(rec, "fast-3"), cell(rec, "slow-3", "paper")
+    slow, slow4 = cell(rec, "slow-3"), cell(rec, "slow-4")
+    fast, paper = cell(rec, "fast-3"), cell(rec, "slow-3", "paper")
+    if (slow["steps"], slow["config"]) == (slow4["steps"], slow4["config"]):
+        slow_budget = f"{slow['steps']} env steps in the slow regime with {slow['config']} and"
+    else:
+        slow_budget = (f"{slow['steps']} env steps on slow-3 with {slow['config']}, {slow4['steps']} on "
+                       f"slow-4 with {slow4['config']},")
     return lines + [
         "", held_out(rec),
-        f"training run per cell (seed {SEED}; tuned preset {slow['steps']} env steps in the slow regime with "
-        f"{slow['config']} and",
+        f"training run per cell (seed {SEED}; tuned preset {slow_budget}",
         f"{fast['steps']} in the fast one, paper preset {paper['steps']}). This invocation trained the runs missing",
         f"from {rec['work']} {trained(rec)}"]
 
