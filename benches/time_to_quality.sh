@@ -73,8 +73,9 @@ shipped_run() {  # LEARNER SCENARIO -> "STEPS CONFIG" (CONFIG - for none)
 import sys
 sys.path.insert(0, "data/study")
 import ship
-run = next(r for r in ship.BY_NAME[sys.argv[1]].runs if r.scenario == sys.argv[2] and r.shipped)
-print(run.steps, run.config or "-")
+run = next((r for r in ship.BY_NAME[sys.argv[1]].runs if r.scenario == sys.argv[2] and r.shipped), None)
+if run:
+    print(run.steps, run.config or "-")
 PY
 }
 load_before=$(cut -d' ' -f1-3 /proc/loadavg)
@@ -99,7 +100,8 @@ for sc in $SCENARIOS; do
     esac
     learner_config=${CONFIG:-}
     if [ "${SHIPPED:-0}" = 1 ]; then
-      read -r steps learner_config < <(shipped_run "$a" "$sc")
+      steps="" && read -r steps learner_config < <(shipped_run "$a" "$sc") || true
+      [ -n "$steps" ] || { echo "time_to_quality.sh: data/study/ship.py ships no $a policy on $sc" >&2; exit 2; }
       [ "$learner_config" != - ] || learner_config=""
     fi
     every=$EVERY
