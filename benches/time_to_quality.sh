@@ -100,7 +100,7 @@ for sc in $SCENARIOS; do
     esac
     learner_config=${CONFIG:-}
     if [ "${SHIPPED:-0}" = 1 ]; then
-      steps="" && read -r steps learner_config < <(shipped_run "$a" "$sc") || true
+      read -r steps learner_config < <(shipped_run "$a" "$sc") || true  # empty when none
       [ -n "$steps" ] || { echo "time_to_quality.sh: data/study/ship.py ships no $a policy on $sc" >&2; exit 2; }
       [ "$learner_config" != - ] || learner_config=""
     fi
