@@ -1,6 +1,6 @@
 //! The DQN learner acts and learns (replay push, sampling, forward, backward, Adam, target sync)
 //! without a heap allocation, counted by a global allocator over thousands of steps, with the
-//! plain and the dueling head, uniform and prioritized replay, the plain and the LayerNorm
+//! plain, the dueling and the quantile head, uniform and prioritized replay, the plain and the LayerNorm
 //! network; and the trainer's collection from several environments (one batched forward pass a
 //! round, each environment's step, n-step window and episode ends) allocates nothing either.
 
@@ -11,6 +11,7 @@ use evasion::agents::{ActMode, Agent, Percept, Transition};
 use evasion::learn::dqn::agent::{Dqn, DqnConfig};
 use evasion::learn::dqn::munchausen::MunchausenConfig;
 use evasion::learn::dqn::prioritized::PrioritizedConfig;
+use evasion::learn::dqn::quantile::QuantileConfig;
 use evasion::learn::train::Trainer;
 use evasion::scenario::Scenario;
 use evasion::sim::Env;
@@ -21,11 +22,13 @@ use rand_chacha::ChaCha8Rng;
 fn acting_and_learning_allocate_nothing() {
     // Uniform replay with the plain head; then Double DQN with Polyak targets, a dueling head,
     // prioritized replay, 3-step returns and the LayerNorm network with an averaged policy; then
-    // those extras with Munchausen targets in place of Double DQN's.
-    for (double_dqn, polyak_tau, extras, munchausen) in [
-        (false, None, false, false),
-        (true, Some(0.01), true, false),
-        (false, None, true, true),
+    // those extras with Munchausen targets in place of Double DQN's; then quantile targets with
+    // Double DQN's choice.
+    for (double_dqn, polyak_tau, extras, munchausen, quantile) in [
+        (false, None, false, false, false),
+        (true, Some(0.01), true, false, false),
+        (false, None, true, true, false),
+        (true, None, false, false, true),
     ] {
         let s = Scenario::load("slow-3").unwrap();
         let config = DqnConfig {
@@ -40,6 +43,7 @@ fn acting_and_learning_allocate_nothing() {
             layer_norm: extras,
             policy_average: extras.then_some(0.01),
             munchausen: munchausen.then(MunchausenConfig::default),
+            quantile: quantile.then(QuantileConfig::default),
             ..DqnConfig::default()
         };
         let mut dqn = Dqn::new(config, s.observation_size(), 1).unwrap();

@@ -17,6 +17,7 @@ mod dqn;
 mod dqn_alloc;
 mod dqn_layer_norm;
 mod dqn_munchausen;
+mod dqn_quantile;
 mod experiment_cli;
 mod experiment_resume;
 mod first_hour;

@@ -7,9 +7,14 @@
 //! the action, which in a game where most states are safe whatever the evader does is most of
 //! it. The combination is linear, so its backward pass is exact and cheap:
 //! `dL/dV = sum_a dL/dQ_a` and `dL/dA_a = dL/dQ_a - (1/n) sum_b dL/dQ_b`.
+//!
+//! A quantile head ([`super::quantile`]) outputs `N` quantiles of the return per action, and
+//! `Q(s, a)` is their mean; its loss is written on the quantiles themselves, so it has no
+//! backward map from dL/dQ either.
 
 use faer::{Mat, MatMut, MatRef};
 
+use super::quantile;
 use crate::learn::nn::mlp::argmax;
 
 /// The Q-value head on top of the MLP's linear output layer.
@@ -19,15 +24,18 @@ pub enum QHead {
     Plain,
     /// The output is `[V, A_0, .., A_(n-1)]`, combined into Q as above.
     Dueling,
+    /// The output is this many quantiles of each action in turn (action 0's first), and Q is
+    /// each action's mean.
+    Quantile(usize),
 }
 
 impl QHead {
-    /// The head a setting asks for.
-    pub fn new(dueling: bool) -> QHead {
-        if dueling {
-            QHead::Dueling
-        } else {
-            QHead::Plain
+    /// The head the settings ask for (a setting has at most one of the two).
+    pub fn new(dueling: bool, quantiles: Option<usize>) -> QHead {
+        match (dueling, quantiles) {
+            (_, Some(n)) => QHead::Quantile(n),
+            (true, None) => QHead::Dueling,
+            (false, None) => QHead::Plain,
         }
     }
 
@@ -36,11 +44,12 @@ impl QHead {
         match self {
             QHead::Plain => n_actions,
             QHead::Dueling => n_actions + 1,
+            QHead::Quantile(n) => n_actions * n,
         }
     }
 
     /// Q-values of a batch (`n_actions x B`) from the network's output (`outputs x B`). The plain
-    /// head returns the output itself; the dueling head writes into `buf` and returns it.
+    /// head returns the output itself; the others write into `buf` and return it.
     ///
     /// # Panics
     /// If the shapes disagree.
@@ -57,6 +66,11 @@ impl QHead {
                         buf[(a, j)] = col[0] + col[a + 1] - mean_a;
                     }
                 }
+                buf.as_ref().subcols(0, b)
+            }
+            QHead::Quantile(n) => {
+                let b = raw.ncols();
+                quantile::means_into(raw, n, buf);
                 buf.as_ref().subcols(0, b)
             }
         }
@@ -95,15 +109,31 @@ impl QHead {
                     out[a] = raw[0] + raw[a + 1] - mean_a;
                 }
             }
+            QHead::Quantile(n) => {
+                for (a, q) in out.iter_mut().enumerate() {
+                    *q = quantile::action_mean(raw, n, a);
+                }
+            }
         }
     }
 
     /// The greedy action from the network's output: the largest Q, which for the dueling head is
-    /// the largest advantage (V and the mean are the same for every action).
+    /// the largest advantage (V and the mean are the same for every action), and for the
+    /// quantile head the largest mean (lowest among ties, as [`argmax`]).
     pub fn greedy(self, raw: &[f32]) -> usize {
         match self {
             QHead::Plain => argmax(raw),
             QHead::Dueling => argmax(&raw[1..]),
+            QHead::Quantile(n) => {
+                let mut best = (0, f32::NEG_INFINITY);
+                for a in 0..raw.len() / n {
+                    let q = quantile::action_mean(raw, n, a);
+                    if q > best.1 {
+                        best = (a, q);
+                    }
+                }
+                best.0
+            }
         }
     }
 }
@@ -124,6 +154,25 @@ mod tests {
         assert_eq!(single, [2.0, 4.0, 0.0]);
         assert_eq!(QHead::Dueling.greedy(&[2.0, 1.0, 3.0, -1.0]), 1);
         assert_eq!(QHead::Plain.greedy(&[2.0, 1.0, 3.0, -1.0]), 2);
+    }
+
+    #[test]
+    fn quantile_q_is_each_actions_mean() {
+        // Two actions of two quantiles: action 0 (1, 5) has mean 3, action 1 (4, 0) mean 2, so
+        // the largest single output (5) and the greedy action (0) disagree with a plain reading.
+        let raw = [1.0, 5.0, 4.0, 0.0];
+        let head = QHead::Quantile(2);
+        assert_eq!(head.outputs(2), 4);
+        let mut single = [0.0; 2];
+        head.q_single(&raw, &mut single);
+        assert_eq!(single, [3.0, 2.0]);
+        assert_eq!(head.greedy(&raw), 0);
+        let batch = Mat::from_fn(4, 1, |i, _| raw[i]);
+        let mut buf = Mat::zeros(2, 1);
+        let q = head.q_batch(batch.as_ref(), &mut buf);
+        assert_eq!([q[(0, 0)], q[(1, 0)]], [3.0, 2.0]);
+        // Ties go to the lower action, as the plain head's argmax.
+        assert_eq!(head.greedy(&[1.0, 1.0, 0.0, 2.0]), 0);
     }
 
     #[test]

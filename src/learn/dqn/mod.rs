@@ -1,6 +1,6 @@
 //! Numeric core of the DQN on the shared network ([`crate::learn::nn`]): the TD loss of the
-//! paper's eq. 14 (and its Munchausen variant), the Q-value head (plain or dueling) and the replay
-//! buffer.
+//! paper's eq. 14 (and its Munchausen and quantile variants), the Q-value head (plain, dueling or
+//! quantile) and the replay buffer.
 //!
 //! Like the network's buffers, a [`replay::Batch`] is allocated once so that acting and learning
 //! allocate nothing per step. Samples are laid out one per
@@ -15,4 +15,5 @@ pub mod loss;
 pub mod munchausen;
 pub mod net;
 pub mod prioritized;
+pub mod quantile;
 pub mod replay;

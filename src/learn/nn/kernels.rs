@@ -186,6 +186,50 @@ fn sum_squares_generic(xs: &[f32]) -> f64 {
     acc.iter().sum::<f64>() + tail
 }
 
+/// The quantile Huber loss's sums over one sample's targets for one quantile (QR-DQN,
+/// `learn::dqn::quantile`): `(sum_k w(u_k) L(u_k), sum_k w(u_k) L'(u_k))` with `u_k = T_k -
+/// theta`, `w = |tau - 1{u < 0}|` and `L` the Huber loss of threshold `kappa` (before the
+/// division by kappa). It runs `N^2` times a sample, the hottest loop of a quantile update.
+pub(crate) fn quantile_pair_sums(targets: &[f32], theta: f32, tau: f32, kappa: f32) -> (f32, f32) {
+    dispatch!(
+        quantile_pair_sums_avx2,
+        quantile_pair_sums_generic(targets, theta, tau, kappa)
+    )
+}
+
+avx2_instance!(quantile_pair_sums_avx2 = quantile_pair_sums_generic(targets: &[f32], theta: f32, tau: f32, kappa: f32) -> (f32, f32));
+
+#[inline(always)]
+fn quantile_pair_sums_generic(targets: &[f32], theta: f32, tau: f32, kappa: f32) -> (f32, f32) {
+    // Branch-free (a clamp's panic path or a branch on the sign would stop the loop from
+    // vectorising), in eight lanes added in a fixed order.
+    const LANES: usize = 8;
+    let term = |t: f32| {
+        let u = t - theta;
+        let below = f32::from(u < 0.0);
+        let weight = tau + below * (1.0 - 2.0 * tau);
+        let clamped = u.max(-kappa).min(kappa);
+        // Huber: u^2 / 2 inside the threshold, kappa (|u| - kappa / 2) outside.
+        (weight * clamped * (u - 0.5 * clamped), weight * clamped)
+    };
+    let (mut loss, mut grad) = ([0.0f32; LANES], [0.0f32; LANES]);
+    let chunks = targets.chunks_exact(LANES);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for lane in 0..LANES {
+            let (l, g) = term(chunk[lane]);
+            loss[lane] += l;
+            grad[lane] += g;
+        }
+    }
+    for (lane, &t) in rest.iter().enumerate() {
+        let (l, g) = term(t);
+        loss[lane] += l;
+        grad[lane] += g;
+    }
+    (loss.iter().sum(), grad.iter().sum())
+}
+
 /// Multiplies every entry by `factor`.
 pub(crate) fn scale(xs: &mut [f32], factor: f32) {
     dispatch!(scale_avx2, scale_generic(xs, factor))
@@ -295,6 +339,17 @@ mod tests {
             dense_single_generic(&w, &bias, &x, &mut y2, true);
             assert_eq!(y1, y2);
             assert!(y1.iter().any(|&y| y > 0.0) && y1.contains(&0.0));
+
+            // 37 targets: four chunks of eight and a tail; both Huber branches, both signs.
+            for (theta, tau) in [(0.3f32, 0.1f32), (-2.0, 0.9), (5.0, 0.5)] {
+                // SAFETY: as above.
+                let fast = unsafe { quantile_pair_sums_avx2(&xs[..37], theta, tau, 0.7) };
+                let plain = quantile_pair_sums_generic(&xs[..37], theta, tau, 0.7);
+                assert_eq!(
+                    (fast.0.to_bits(), fast.1.to_bits()),
+                    (plain.0.to_bits(), plain.1.to_bits())
+                );
+            }
         }
     }
 

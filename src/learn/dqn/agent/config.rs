@@ -6,6 +6,7 @@ use super::super::head::QHead;
 use super::super::loss::TdLoss;
 use super::super::munchausen::MunchausenConfig;
 use super::super::prioritized::PrioritizedConfig;
+use super::super::quantile::QuantileConfig;
 use crate::learn::held::MAX_DECISION_INTERVAL;
 use crate::learn::nn::{MAX_HIDDEN_LAYERS, MAX_WIDTH};
 use crate::sim::Action;
@@ -105,6 +106,11 @@ pub struct DqnConfig {
     /// value in place of eq. 14's max, and a bonus for the action taken by its log-policy.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub munchausen: Option<MunchausenConfig>,
+    /// If set, quantile targets ([`super::super::quantile`], QR-DQN): the network outputs
+    /// `count` quantiles of the return per action, Q is their mean, and eq. 14's squared error
+    /// becomes the quantile Huber loss against the target network's quantiles.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quantile: Option<QuantileConfig>,
 }
 
 // Defaults of the optional settings: a policy file that does not name one means this value, and
@@ -160,6 +166,7 @@ impl Default for DqnConfig {
             policy_average: None,
             layer_norm: false,
             munchausen: None,
+            quantile: None,
         }
     }
 }
@@ -317,6 +324,22 @@ impl DqnConfig {
                 "cannot be combined with dqn.munchausen (its bootstrap picks no action)".into(),
             );
         }
+        if let Some(quantile) = &self.quantile {
+            if let Some((key, message)) = quantile.problem() {
+                return bad(key, message);
+            }
+            // The quantile loss is written on the quantiles of the taken action: a dueling split,
+            // Munchausen's soft bootstrap and a priority from one TD error have no meaning there.
+            for (key, on) in [
+                ("dueling", self.dueling),
+                ("munchausen", self.munchausen.is_some()),
+                ("prioritized", self.prioritized.is_some()),
+            ] {
+                if on {
+                    return bad(key, "cannot be combined with dqn.quantile".into());
+                }
+            }
+        }
         if !(1..=MAX_ENVS).contains(&self.envs) {
             return bad(
                 "envs",
@@ -358,6 +381,6 @@ impl DqnConfig {
 
     /// The Q-value head these settings ask for.
     pub fn head(&self) -> QHead {
-        QHead::new(self.dueling)
+        QHead::new(self.dueling, self.quantile.as_ref().map(|q| q.count))
     }
 }

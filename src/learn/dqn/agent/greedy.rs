@@ -85,7 +85,7 @@ pub(super) fn greedy_action(
 ) -> usize {
     match head {
         QHead::Plain => online.argmax(observation, single_ws),
-        QHead::Dueling => {
+        QHead::Dueling | QHead::Quantile(_) => {
             online.q_values(observation, single_ws, output);
             head.greedy(output)
         }

@@ -1,6 +1,6 @@
 //! The DQN evader (paper eq. 14): an online and a target MLP, a replay buffer, epsilon-greedy
 //! exploration from the paper's 0.5, Adam on the TD loss with gradient-norm clipping, hard or
-//! Polyak target sync, and Double DQN as an option. Reads top to bottom: construction, acting,
+//! Polyak target sync, and Double DQN, Munchausen and quantile targets as options. Reads top to bottom: construction, acting,
 //! learning (the one update function). Its settings are `config`, each environment's n-step
 //! window `window`, its policy file and checkpoint `learner` (what a checkpoint must satisfy,
 //! `restore`), and the player of a saved policy `greedy`.
@@ -10,6 +10,7 @@ use super::loss::{td_loss, td_targets};
 use super::munchausen::munchausen_targets;
 use super::net::{QAdam, QGradients, QNet, QSingle, QWorkspace};
 use super::prioritized::{Priorities, PrioritizedConfig};
+use super::quantile::{quantile_loss, quantile_targets};
 use super::replay::{Batch, ReplayBuffer};
 use crate::agents::policy::{LearnerKind, PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::{
@@ -103,6 +104,8 @@ pub struct Dqn {
     q_online_next: Mat<f32>,
     q_target_now: Mat<f32>,
     d_output: Mat<f32>,
+    /// The quantile head's target samples, `count x B` (empty for the other heads).
+    quantile_targets: Mat<f32>,
     output_single: Vec<f32>,
     /// The batched forward pass of [`Learner::act_envs`], one column per environment that
     /// plays greedily this round: their observations gathered in `envs_obs`, their indices in
@@ -161,6 +164,24 @@ impl Dqn {
                 ),
             });
         }
+        let outputs = config.head().outputs(Action::COUNT);
+        if online.n_outputs() != outputs {
+            let (key, per_action) = match config.head() {
+                QHead::Quantile(n) => ("quantile", format!(" ({} actions of {n})", Action::COUNT)),
+                QHead::Dueling => (
+                    "dueling",
+                    format!(" ({} actions and a value)", Action::COUNT),
+                ),
+                QHead::Plain => ("hidden", String::new()),
+            };
+            return Err(DqnConfigError {
+                key,
+                message: format!(
+                    "needs a network of {outputs} outputs{per_action}, got {}",
+                    online.n_outputs()
+                ),
+            });
+        }
         Ok(Dqn::from_network(config, online))
     }
 
@@ -195,6 +216,10 @@ impl Dqn {
             q_online_next: Mat::zeros(Action::COUNT, b),
             q_target_now: Mat::zeros(Action::COUNT, b),
             d_output: Mat::zeros(online.n_outputs(), b),
+            quantile_targets: match config.head() {
+                QHead::Quantile(n) => Mat::zeros(n, b),
+                QHead::Plain | QHead::Dueling => Mat::zeros(0, 0),
+            },
             output_single: vec![0.0; online.n_outputs()],
             envs_ws: QWorkspace::new(&online, config.envs),
             envs_obs: Mat::zeros(inputs, config.envs),
@@ -404,25 +429,56 @@ impl Dqn {
                 self.replay.gather_into(&per.slots, &mut self.batch);
             }
         }
+        self.target
+            .forward(self.batch.next_obs(), &mut self.target_ws);
+        if self.config.double_dqn {
+            self.online
+                .forward(self.batch.next_obs(), &mut self.online_next_ws);
+        }
+        let (loss, q_mean) = match self.head {
+            QHead::Quantile(_) => self.quantile_loss_and_gradient(),
+            QHead::Plain | QHead::Dueling => self.td_loss_and_gradient(),
+        };
+        let d_output = match self.head {
+            QHead::Plain => self.d_q.as_ref(),
+            QHead::Dueling | QHead::Quantile(_) => self.d_output.as_ref(),
+        };
+        self.online
+            .backward(&mut self.online_ws, d_output, &mut self.grads);
+        self.grads.clip_global_norm(self.config.grad_clip_norm);
+        self.adam.set_learning_rate(self.current_learning_rate());
+        self.adam.step(&mut self.online, &self.grads);
+        self.updates += 1;
+        if let (Some(tau), Some(avg)) = (self.config.policy_average, &mut self.averaged) {
+            avg.polyak_from(&self.online, tau);
+        }
 
+        // lambda^- follows theta: Polyak every update, or a hard copy every C updates.
+        match self.config.polyak_tau {
+            Some(tau) => self.target.polyak_from(&self.online, tau),
+            None if self.updates.is_multiple_of(self.config.target_update_every) => {
+                self.target.copy_from(&self.online)
+            }
+            None => {}
+        }
+        (loss as f64, q_mean)
+    }
+
+    /// Eq. 14 on the sampled batch, whose next observations the target network (and with Double
+    /// DQN the online one) has just run on: the loss, the mean Q of the taken actions, and
+    /// dL/d(output) in `d_q` (the plain head) or `d_output` (the dueling one).
+    fn td_loss_and_gradient(&mut self) -> (f32, f64) {
+        let b = self.config.batch_size;
         // Q_target = r + omega * max_a' Q(s', a'; lambda^-), no bootstrap past `terminated`; with
         // n-step returns of held decisions r is the n-step return and the bootstrap is discounted
         // by omega^(n k) (`Dqn::bootstrap_discount`).
-        self.target
-            .forward(self.batch.next_obs(), &mut self.target_ws);
         let next_q_target = self
             .head
             .q_batch(self.target_ws.output(), &mut self.q_target);
-        let online_next = if self.config.double_dqn {
-            self.online
-                .forward(self.batch.next_obs(), &mut self.online_next_ws);
-            Some(
-                self.head
-                    .q_batch(self.online_next_ws.output(), &mut self.q_online_next),
-            )
-        } else {
-            None
-        };
+        let online_next = self.config.double_dqn.then(|| {
+            self.head
+                .q_batch(self.online_next_ws.output(), &mut self.q_online_next)
+        });
         match (&self.config.munchausen, &mut self.target_now_ws) {
             (Some(m), Some(now_ws)) => {
                 self.target.forward(self.batch.obs(), now_ws);
@@ -448,7 +504,7 @@ impl Dqn {
             ),
         }
 
-        // L(theta) and dL/dQ on the taken actions, then backpropagate, clip, and step Adam.
+        // L(theta) and dL/dQ on the taken actions.
         self.online.forward(self.batch.obs(), &mut self.online_ws);
         let q = self
             .head
@@ -475,33 +531,55 @@ impl Dqn {
                     .update(per.slots[j], per.config.priority(delta));
             }
         }
-        let d_output = match self.head {
-            QHead::Plain => self.d_q.as_ref(),
-            QHead::Dueling => {
-                self.head
-                    .backward(self.d_q.as_ref(), self.d_output.as_mut());
-                self.d_output.as_ref()
-            }
-        };
-        self.online
-            .backward(&mut self.online_ws, d_output, &mut self.grads);
-        self.grads.clip_global_norm(self.config.grad_clip_norm);
-        self.adam.set_learning_rate(self.current_learning_rate());
-        self.adam.step(&mut self.online, &self.grads);
-        self.updates += 1;
-        if let (Some(tau), Some(avg)) = (self.config.policy_average, &mut self.averaged) {
-            avg.polyak_from(&self.online, tau);
+        if self.head == QHead::Dueling {
+            self.head
+                .backward(self.d_q.as_ref(), self.d_output.as_mut());
         }
+        (loss, q_mean)
+    }
 
-        // lambda^- follows theta: Polyak every update, or a hard copy every C updates.
-        match self.config.polyak_tau {
-            Some(tau) => self.target.polyak_from(&self.online, tau),
-            None if self.updates.is_multiple_of(self.config.target_update_every) => {
-                self.target.copy_from(&self.online)
-            }
-            None => {}
-        }
-        (loss as f64, q_mean)
+    /// The quantile form of eq. 14 ([`super::quantile`]) on the sampled batch, as
+    /// [`Dqn::td_loss_and_gradient`]: `a*` is the best mean of the target network's quantiles
+    /// (of the online network's with Double DQN), and dL/d(output) goes to `d_output`.
+    fn quantile_loss_and_gradient(&mut self) -> (f32, f64) {
+        let b = self.config.batch_size;
+        let kappa = self
+            .config
+            .quantile
+            .as_ref()
+            .expect("a quantile head has quantile settings")
+            .kappa;
+        let choice = if self.config.double_dqn {
+            self.head
+                .q_batch(self.online_next_ws.output(), &mut self.q_online_next)
+        } else {
+            self.head
+                .q_batch(self.target_ws.output(), &mut self.q_target)
+        };
+        quantile_targets(
+            self.target_ws.output(),
+            choice,
+            self.batch.rewards(),
+            self.batch.terminated(),
+            bootstrap_discount(&self.config),
+            self.quantile_targets.as_mut(),
+        );
+        self.online.forward(self.batch.obs(), &mut self.online_ws);
+        let loss = quantile_loss(
+            kappa,
+            self.online_ws.output(),
+            self.batch.actions(),
+            self.quantile_targets.as_ref(),
+            self.d_output.as_mut(),
+        );
+        let q = self
+            .head
+            .q_batch(self.online_ws.output(), &mut self.q_online);
+        let q_mean = (0..b)
+            .map(|j| q[(self.batch.actions()[j] as usize, j)] as f64)
+            .sum::<f64>()
+            / b as f64;
+        (loss, q_mean)
     }
 }
 
