@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """One-seed screens of DQN cells: each run's validation curve side by side, to choose which cells
-earn their three seeds (docs/study.md, "Levers on the wide DQN"). A screen is not a result: the
-table says seed 1 only, and a cell the docs conclude on has its three-seed table beside it.
+earn their three seeds (docs/study.md, "Levers on the wide DQN"). A screen is not a result: each
+row is one seed (named in its command), and a cell the docs conclude on has its three-seed table
+beside it.
 
     data/study/retune/screen_table.py OUT [RUN_FOLDER ...]
 
@@ -49,11 +50,11 @@ def main():
     for run in sys.argv[2:]:
         keep(out, run)
     runs = sorted(d for d in os.listdir(out) if os.path.isdir(os.path.join(out, d)))
-    lines = ["| run (seed 1) | validated every | validation success, in order | best (env step) | last (env step) |",
+    lines = ["| run (its seed in its command) | validated every | validation success, in order | best (env step) | last (env step) |",
              "|---|---|---|---|---|"]
     lines += [row(os.path.join(out, d)) for d in runs]
-    lines += ["", "One-seed screens on 1000 validation episodes of the training half per check "
-              "(data/study/retune/screen_table.py)."]
+    lines += ["", "Screens of one seed a run on 1000 validation episodes of the training half per "
+              "check (data/study/retune/screen_table.py)."]
     with open(os.path.join(out, "table.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines))
