@@ -43,6 +43,7 @@ cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$work" "$out"
 start=$(date +%s)
+made=0  # reports written by this invocation
 for s in $SCENARIOS; do
   mkdir -p "$work/$s"
   [ -f "$out/$s-flee.json" ] || "$bin" eval --policy flee --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json > "$out/$s-flee.json"
@@ -52,6 +53,7 @@ for s in $SCENARIOS; do
     policy="$work/$s/$width-$width.bin"
     report="$out/$s-$width.json"
     [ -f "$report" ] && continue
+    made=1
     t0=$(date +%s)
     distill() {
       "$bin" distill --scenario "$s" --seed "$SEED" --stateless --budget "$BUDGET" --heavy-budget "$HEAVY" \
@@ -96,6 +98,8 @@ print(json.dumps(d))
 PY
   done
 done
+# With every report kept, the table (and its footer's times and code) stays the one that made them.
+if [ "$made" = 1 ] || [ ! -f "$out/table.md" ]; then
 python3 data/study/distill_table.py "$out" $SCENARIOS > "$out/table.md"
 {
   echo
@@ -106,9 +110,16 @@ python3 data/study/distill_table.py "$out" $SCENARIOS > "$out/table.md"
   echo "Produced by data/study/distill.sh: the students' runs took $walls s in all (each one's wall_s in its JSON; up to three"
   echo "processes shared $(nproc) cores), this invocation $(( $(date +%s) - start )) s; code $version."
 } >> "$out/table.md"
+fi
 # Ship the student that did better on the validation episodes (ties: the smaller).
 for s in $SCENARIOS; do
   best=$(python3 -c 'import json,sys; a,b=(json.load(open(f)) for f in sys.argv[1:]); print(256 if b["validation_success"] > a["validation_success"] else 64)' "$out/$s-64.json" "$out/$s-256.json")
+  if [ ! -f "$work/$s/$best-$best.bin" ]; then
+    # Every report was kept, but its students' run folder is on another machine: the shipped
+    # student and its sidecar are the ones those reports describe, so they stay as they are.
+    echo "distill.sh: $s: $work/$s/$best-$best.bin is not here; policies/$s-distilled.bin kept" >&2
+    continue
+  fi
   cp "$work/$s/$best-$best.bin" "policies/$s-distilled.bin"
   python3 - "$out/$s-$best.json" "$s" "$best" "$BUDGET" "$HEAVY" "$SEED" "$(cat "$work/$s/iterations")" "$(episodes_of "$s")" "$EPOCHS" > "policies/$s-distilled.json" <<'PY'
 import json, sys
