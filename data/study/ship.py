@@ -59,8 +59,8 @@ SEED_BASE = 2000000
 JOBS = 2  # training runs at a time
 SELECT_1000 = "data/study/select-1000.toml"
 # The slow DQN's budget and selection, per scenario.
-DQN_SLOW = {"slow-3": (20_000_000, "data/study/dqn-slow-20m.toml"),
-            "slow-4": (40_000_000, "data/study/dqn-slow-4-40m.toml")}
+DQN_SLOW = {"slow-3": (20_000_000, "data/study/dqn-slow-3-quantile-20m.toml"),
+            "slow-4": (40_000_000, "data/study/dqn-slow-4-quantile-40m.toml")}
 SELECTED_BY = ("seed fixed in advance; within the run, the best of the snapshots validated on validation "
                "episodes (its validation.csv)")
 
@@ -103,13 +103,11 @@ def qtable_runs():
 
 
 def dqn_runs():
-    # The slow regime: the step size falling to 1e-5 over the budget and the snapshot chosen on
-    # 1000 validation episodes every 1M; 20M env steps on slow-3 (data/study/dqn-slow-20m.toml,
-    # whose header gives the training-seed figures: 0.878 mean best validation against 0.839 at
-    # 5M; held at 5e-4 the step size lets a run peak by 10M and unlearn after), 40M on slow-4,
-    # which was still rising at 20M (data/study/dqn-slow-4-40m.toml: 0.774 against 0.718). The
-    # fast preset plateaus by 3M (the retune's fast cells); the paper preset, measured beside it,
-    # keeps 3M.
+    # The slow regime: quantile targets (QR-DQN), the step size falling to 1e-5 over the budget
+    # and the snapshot chosen on 1000 validation episodes every 1M; 20M env steps on slow-3, 40M on
+    # slow-4 (data/study/dqn-slow-{3-quantile-20m,4-quantile-40m}.toml; the training-seed figures
+    # that chose them are in docs/study.md, "Levers on the wide DQN"). The fast preset plateaus by
+    # 3M (the retune's fast cells); the paper preset, measured beside it, keeps 3M.
     runs = []
     for s in SCENARIOS:
         steps, config = DQN_SLOW.get(s, (3_000_000, None))
