@@ -1,5 +1,5 @@
-//! DQN numeric hot paths: one full update step, greedy action latency and
-//! replay sampling.
+//! DQN numeric hot paths: one full update step (the plain head, and the quantile head of
+//! `[dqn.quantile]`), greedy action latency and replay sampling.
 //!
 //! Run: `cargo bench --bench dqn_update -- --warm-up-time 1 --measurement-time 3`
 
@@ -7,6 +7,7 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use evasion::learn::dqn::loss::{td_loss, td_targets, TdLoss};
+use evasion::learn::dqn::quantile::{means_into, quantile_loss, quantile_targets};
 use evasion::learn::dqn::replay::{Batch, ReplayBuffer};
 use evasion::learn::nn::adam::{Adam, AdamConfig};
 use evasion::learn::nn::mlp::{argmax, Gradients, Mlp, SingleWorkspace, Workspace};
@@ -71,6 +72,57 @@ fn bench_update(c: &mut Criterion) {
             })
         });
     }
+    // The quantile head (`[dqn.quantile]`, QR-DQN): 32 quantiles of each of the 5 actions out of
+    // the same hidden layers, the targets' choice by the quantiles' means, the quantile Huber
+    // loss (N^2 terms a sample) and its gradient on the 160 outputs.
+    let (n, sizes) = (32, [20, 256, 256, 160]);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut online = Mlp::new(&sizes, &mut rng).unwrap();
+    let target = online.clone();
+    let obs = random_mat(20, BATCH, &mut rng);
+    let next_obs = random_mat(20, BATCH, &mut rng);
+    let actions: Vec<u32> = (0..BATCH).map(|_| rng.random_range(0..5)).collect();
+    let rewards: Vec<f32> = (0..BATCH).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let terminated: Vec<bool> = (0..BATCH).map(|_| rng.random_bool(0.05)).collect();
+    let mut ws = Workspace::new(&online, BATCH);
+    let mut target_ws = Workspace::new(&target, BATCH);
+    let mut grads = Gradients::new(&online);
+    let mut adam = Adam::new(
+        &online,
+        AdamConfig {
+            learning_rate: 1e-6,
+            ..AdamConfig::default()
+        },
+    );
+    let (mut means, mut samples, mut d_raw) = (
+        Mat::zeros(5, BATCH),
+        Mat::zeros(n, BATCH),
+        Mat::zeros(5 * n, BATCH),
+    );
+    group.bench_function(
+        BenchmarkId::from_parameter("20-256-256-5x32-quantile"),
+        |b| {
+            b.iter(|| {
+                target.forward(next_obs.as_ref(), &mut target_ws);
+                means_into(target_ws.output(), n, &mut means);
+                quantile_targets(
+                    target_ws.output(),
+                    means.as_ref(),
+                    &rewards,
+                    &terminated,
+                    0.9,
+                    samples.as_mut(),
+                );
+                online.forward(obs.as_ref(), &mut ws);
+                let loss =
+                    quantile_loss(1.0, ws.output(), &actions, samples.as_ref(), d_raw.as_mut());
+                online.backward(&mut ws, d_raw.as_ref(), &mut grads);
+                grads.clip_global_norm(10.0);
+                adam.step(&mut online, &grads);
+                black_box(loss)
+            })
+        },
+    );
     group.finish();
 }
 
