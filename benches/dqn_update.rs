@@ -21,25 +21,35 @@ fn random_mat(rows: usize, cols: usize, rng: &mut impl Rng) -> Mat<f32> {
     Mat::from_fn(rows, cols, |_, _| rng.random_range(-1.0..1.0))
 }
 
-/// One update on a fixed minibatch: target-network forward on the next
-/// observations, TD targets (eq. 14), online forward, Huber loss, backward,
-/// global-norm clip and an Adam step.
-fn bench_update(c: &mut Criterion) {
-    let mut group = c.benchmark_group("update_batch64");
-    for sizes in [[20, 64, 64, 5], [20, 256, 256, 5]] {
-        let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let mut online = Mlp::new(&sizes, &mut rng).unwrap();
-        let target = online.clone();
-        let obs = random_mat(20, BATCH, &mut rng);
-        let next_obs = random_mat(20, BATCH, &mut rng);
-        let actions: Vec<u32> = (0..BATCH).map(|_| rng.random_range(0..5)).collect();
-        let rewards: Vec<f32> = (0..BATCH).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let terminated: Vec<bool> = (0..BATCH).map(|_| rng.random_bool(0.05)).collect();
+/// A network of `sizes`, its target copy, a fixed minibatch and the buffers one update uses.
+struct Fixture {
+    online: Mlp,
+    target: Mlp,
+    obs: Mat<f32>,
+    next_obs: Mat<f32>,
+    actions: Vec<u32>,
+    rewards: Vec<f32>,
+    terminated: Vec<bool>,
+    ws: Workspace,
+    target_ws: Workspace,
+    grads: Gradients,
+    adam: Adam,
+}
 
-        let mut ws = Workspace::new(&online, BATCH);
-        let mut target_ws = Workspace::new(&target, BATCH);
-        let mut grads = Gradients::new(&online);
-        let mut adam = Adam::new(
+fn fixture(sizes: &[usize]) -> Fixture {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let online = Mlp::new(sizes, &mut rng).unwrap();
+    let target = online.clone();
+    Fixture {
+        obs: random_mat(20, BATCH, &mut rng),
+        next_obs: random_mat(20, BATCH, &mut rng),
+        actions: (0..BATCH).map(|_| rng.random_range(0..5)).collect(),
+        rewards: (0..BATCH).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        terminated: (0..BATCH).map(|_| rng.random_bool(0.05)).collect(),
+        ws: Workspace::new(&online, BATCH),
+        target_ws: Workspace::new(&target, BATCH),
+        grads: Gradients::new(&online),
+        adam: Adam::new(
             &online,
             AdamConfig {
                 // Small steps keep the network in a realistic regime over
@@ -47,53 +57,53 @@ fn bench_update(c: &mut Criterion) {
                 learning_rate: 1e-6,
                 ..AdamConfig::default()
             },
-        );
+        ),
+        online,
+        target,
+    }
+}
+
+/// One update on a fixed minibatch: target-network forward on the next
+/// observations, TD targets (eq. 14), online forward, Huber loss, backward,
+/// global-norm clip and an Adam step; then the same with the quantile head
+/// (`[dqn.quantile]`, QR-DQN): 32 quantiles of each of the 5 actions out of the
+/// same hidden layers, the targets' choice by the quantiles' means, the
+/// quantile Huber loss (N^2 terms a sample) and its gradient on 160 outputs.
+fn bench_update(c: &mut Criterion) {
+    let mut group = c.benchmark_group("update_batch64");
+    for sizes in [[20, 64, 64, 5], [20, 256, 256, 5]] {
+        let mut f = fixture(&sizes);
         let mut d_q = Mat::zeros(5, BATCH);
         let mut targets = vec![0.0f32; BATCH];
-
         let label = sizes.map(|s| s.to_string()).join("-");
         group.bench_function(BenchmarkId::from_parameter(label), |b| {
             b.iter(|| {
-                target.forward(next_obs.as_ref(), &mut target_ws);
+                f.target.forward(f.next_obs.as_ref(), &mut f.target_ws);
                 td_targets(
-                    target_ws.output(),
+                    f.target_ws.output(),
                     None,
-                    &rewards,
-                    &terminated,
+                    &f.rewards,
+                    &f.terminated,
                     0.9,
                     &mut targets,
                 );
-                online.forward(obs.as_ref(), &mut ws);
-                let loss = td_loss(TdLoss::Huber, ws.output(), &actions, &targets, d_q.as_mut());
-                online.backward(&mut ws, d_q.as_ref(), &mut grads);
-                grads.clip_global_norm(10.0);
-                adam.step(&mut online, &grads);
+                f.online.forward(f.obs.as_ref(), &mut f.ws);
+                let loss = td_loss(
+                    TdLoss::Huber,
+                    f.ws.output(),
+                    &f.actions,
+                    &targets,
+                    d_q.as_mut(),
+                );
+                f.online.backward(&mut f.ws, d_q.as_ref(), &mut f.grads);
+                f.grads.clip_global_norm(10.0);
+                f.adam.step(&mut f.online, &f.grads);
                 black_box(loss)
             })
         });
     }
-    // The quantile head (`[dqn.quantile]`, QR-DQN): 32 quantiles of each of the 5 actions out of
-    // the same hidden layers, the targets' choice by the quantiles' means, the quantile Huber
-    // loss (N^2 terms a sample) and its gradient on the 160 outputs.
-    let (n, sizes) = (32, [20, 256, 256, 160]);
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut online = Mlp::new(&sizes, &mut rng).unwrap();
-    let target = online.clone();
-    let obs = random_mat(20, BATCH, &mut rng);
-    let next_obs = random_mat(20, BATCH, &mut rng);
-    let actions: Vec<u32> = (0..BATCH).map(|_| rng.random_range(0..5)).collect();
-    let rewards: Vec<f32> = (0..BATCH).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let terminated: Vec<bool> = (0..BATCH).map(|_| rng.random_bool(0.05)).collect();
-    let mut ws = Workspace::new(&online, BATCH);
-    let mut target_ws = Workspace::new(&target, BATCH);
-    let mut grads = Gradients::new(&online);
-    let mut adam = Adam::new(
-        &online,
-        AdamConfig {
-            learning_rate: 1e-6,
-            ..AdamConfig::default()
-        },
-    );
+    let n = 32;
+    let mut f = fixture(&[20, 256, 256, 5 * n]);
     let (mut means, mut samples, mut d_raw) = (
         Mat::zeros(5, BATCH),
         Mat::zeros(n, BATCH),
@@ -103,22 +113,27 @@ fn bench_update(c: &mut Criterion) {
         BenchmarkId::from_parameter("20-256-256-5x32-quantile"),
         |b| {
             b.iter(|| {
-                target.forward(next_obs.as_ref(), &mut target_ws);
-                means_into(target_ws.output(), n, &mut means);
+                f.target.forward(f.next_obs.as_ref(), &mut f.target_ws);
+                means_into(f.target_ws.output(), n, &mut means);
                 quantile_targets(
-                    target_ws.output(),
+                    f.target_ws.output(),
                     means.as_ref(),
-                    &rewards,
-                    &terminated,
+                    &f.rewards,
+                    &f.terminated,
                     0.9,
                     samples.as_mut(),
                 );
-                online.forward(obs.as_ref(), &mut ws);
-                let loss =
-                    quantile_loss(1.0, ws.output(), &actions, samples.as_ref(), d_raw.as_mut());
-                online.backward(&mut ws, d_raw.as_ref(), &mut grads);
-                grads.clip_global_norm(10.0);
-                adam.step(&mut online, &grads);
+                f.online.forward(f.obs.as_ref(), &mut f.ws);
+                let loss = quantile_loss(
+                    1.0,
+                    f.ws.output(),
+                    &f.actions,
+                    samples.as_ref(),
+                    d_raw.as_mut(),
+                );
+                f.online.backward(&mut f.ws, d_raw.as_ref(), &mut f.grads);
+                f.grads.clip_global_norm(10.0);
+                f.adam.step(&mut f.online, &f.grads);
                 black_box(loss)
             })
         },

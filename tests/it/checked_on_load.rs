@@ -383,7 +383,9 @@ fn policy_parameters_are_checked() {
     use evasion::learn::nn::mlp::MlpParams;
     use evasion::learn::nn::norm_mlp::NormMlpParams;
     use evasion::learn::qtable::FittedDiscretizer;
-    let err = policy_refusal("policies/slow-3-dqn.bin", |f| {
+    // The fast DQN is the plain network (the slow one the LayerNorm network, whose payload is
+    // the PQN policy's layout, checked below).
+    let err = policy_refusal("policies/fast-3-dqn.bin", |f| {
         let mut params: MlpParams = bincode::deserialize(&f.payload).unwrap();
         params.weights[1][3] = f32::NAN;
         f.payload = bincode::serialize(&params).unwrap();
