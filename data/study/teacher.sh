@@ -14,12 +14,15 @@
 #   ITERATIONS=1 EPOCHS=0 WIDTHS=64 SUFFIX=-untrained data/study/teacher.sh   # the floors
 #   HEADINGS=8 LOSS=soft WIDTHS=64 data/study/teacher.sh   # students choosing among flee and 8
 #       world headings held by the planner's tracker (`distill --headings`), not the five drives
+#   HOLD=4 EPISODES=100 LOSS=soft THREADS=2 data/study/teacher.sh   # decisions held 4 steps, as
+#       the slow learners hold theirs (`distill --decision-interval`), the teacher valuing each
+#       drive held as long; only decision steps are labelled
 #
 # LOSS=soft trains the same way by cross-entropy towards the teacher's soft targets at temperature
 # 0.05 instead; its labels file is its own (the soft targets are made when labelling), so it
 # labels its own iteration 0.
 #
-# One distill process at a time, one thread (RAYON_NUM_THREADS=1, --threads 1). A stopped run
+# One distill process at a time, THREADS threads (1 by default). A stopped run
 # continues from its labels file (data/runs/teacher-study/<scenario>/labels.bin, git-ignored).
 # Writes data/study/results/teacher-study/<scenario>-<width><tag>.json and prints the table of all
 # of them (data/study/teacher_table.py).
@@ -46,6 +49,10 @@ heading_args=()
 if [ "$HEADINGS" != 0 ]; then
   heading_args=(--headings "$HEADINGS"); labels=${labels%.bin}-h$HEADINGS.bin; tag="$tag-h$HEADINGS"
 fi
+HOLD=${HOLD:-1}           # env steps each decision holds; the teacher values drives held as long
+if [ "$HOLD" != 1 ]; then
+  labels=${labels%.bin}-k$HOLD-e$EPISODES.bin; tag="$tag-k$HOLD-e$EPISODES"
+fi
 tag="$tag${SUFFIX:-}"   # names the results of runs with other ITERATIONS or EPOCHS
 TEST=${TEST:-6}
 VALIDATION=${VALIDATION:-200}
@@ -59,19 +66,20 @@ sed -e "s/^name = \"$SCENARIO\"/name = \"$SCENARIO-timed\"/" \
     "data/scenarios/$SCENARIO.toml" > "$scenario"
 cargo build --release --locked
 bin=target/release/evasion
-export RAYON_NUM_THREADS=1
+THREADS=${THREADS:-1}     # the labels and the student do not depend on it
+export RAYON_NUM_THREADS=$THREADS
 for width in $WIDTHS; do
   report=$out/$SCENARIO-$width$tag.json
   [ -f "$report" ] && continue
   t0=$(date +%s)
   "$bin" distill --scenario "$scenario" --seed "$SEED" --teacher "$BUDGET" "${loss_args[@]}" \
-    ${heading_args[@]+"${heading_args[@]}"} \
+    ${heading_args[@]+"${heading_args[@]}"} --decision-interval "$HOLD" \
     --beta-decay "$BETA_DECAY" --epsilon "$EPSILON" --hidden "$width,$width" \
     --iterations "$ITERATIONS" --episodes "$EPISODES" --epochs "$EPOCHS" \
     --labels "$work/$labels" --test-episodes "$TEST" --validation-episodes "$VALIDATION" \
-    --threads 1 --json --out "$work/$width-$width$tag.bin" \
+    --threads "$THREADS" --json --out "$work/$width-$width$tag.bin" \
     > "$work/$width$tag.json" 2> "$work/$width$tag.log"
-  python3 - "$work/$width$tag.json" "$work/$width$tag.log" "$(( $(date +%s) - t0 ))" "$SCENARIO" "$width" "$LOSS" "$EPOCHS" "$ITERATIONS" "$HEADINGS" > "$report" <<'PY'
+  python3 - "$work/$width$tag.json" "$work/$width$tag.log" "$(( $(date +%s) - t0 ))" "$SCENARIO" "$width" "$LOSS" "$EPOCHS" "$ITERATIONS" "$HEADINGS" "$HOLD" > "$report" <<'PY'
 import json, re, sys
 d = json.load(open(sys.argv[1]))
 lines = [l for l in open(sys.argv[2]) if "labelled states" in l]
@@ -79,6 +87,7 @@ d["iterations"] = [l.strip() for l in lines]
 d["wall_s"] = int(sys.argv[3])
 d["scenario"], d["width"], d["loss"] = sys.argv[4], int(sys.argv[5]), sys.argv[6]
 d["epochs"], d["iteration_count"], d["headings"] = int(sys.argv[7]), int(sys.argv[8]), int(sys.argv[9])
+d["decision_interval"] = int(sys.argv[10])
 print(json.dumps(d))
 PY
 done

@@ -46,6 +46,11 @@ pub struct DistillArgs {
     /// candidate headings).
     #[arg(long, value_name = "N", requires = "teacher")]
     pub headings: Option<u32>,
+    /// Env steps each of the network's decisions holds (a learner's `decision_interval`); the
+    /// teacher values each drive held as long and labels only the decision steps (needs
+    /// --teacher; the policy file plays its decisions held).
+    #[arg(long, value_name = "K", requires = "teacher", default_value_t = 1)]
+    pub decision_interval: u32,
     /// Regress the network's outputs on the teacher's per-choice values (needs --teacher)
     /// instead of the cross-entropy towards its choice.
     #[arg(long, requires = "teacher")]
@@ -108,6 +113,7 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
         expert: match (args.teacher, args.stateless) {
             (Some(budget), _) => Expert::Teacher(TeacherConfig {
                 budget,
+                hold: args.decision_interval,
                 ..TeacherConfig::default()
             }),
             (None, true) => Expert::Stateless,

@@ -92,7 +92,19 @@ fn play_and_label(
     };
     env.reset(episode_seed);
     let start = *env.world();
+    let interval = config.decision_interval();
+    let mut played = 0;
     loop {
+        // Decisions at steps 0, k, 2k, .. (`learn::held`): only they are labelled, and the
+        // choice played is held in between, as the distilled policy plays.
+        if !env.world().step.is_multiple_of(interval) {
+            let action = tracker.drive(played, env.world());
+            if let Some(outcome) = env.step(action).outcome {
+                out.escaped = outcome.is_success();
+                return out;
+            }
+            continue;
+        }
         env.observe(&mut obs);
         let percept = Percept {
             observation: &obs,
@@ -124,7 +136,7 @@ fn play_and_label(
         };
         out.obs.extend_from_slice(&obs);
         out.labels.push(choice as u8);
-        let played = match (player, single.as_mut()) {
+        played = match (player, single.as_mut()) {
             // With beta 0 nothing is drawn: the student's own play.
             (Player::Mixture { student, beta }, Some(ws)) => {
                 if beta > 0.0 && mixing.random::<f64>() < beta {
@@ -143,13 +155,15 @@ fn play_and_label(
     }
 }
 
-/// Whether `net`, playing greedily among the choices of `actions`, escapes in each episode of
-/// `seeds` (no expert asked), in the order of `seeds`.
+/// Whether `net`, playing greedily among the choices of `actions` with each decision held for
+/// `interval` steps, escapes in each episode of `seeds` (no expert asked), in the order of
+/// `seeds`.
 pub(super) fn play_greedy(
     pool: &rayon::ThreadPool,
     scenario: &Scenario,
     net: &Mlp,
     actions: ActionSet,
+    interval: u32,
     seeds: &[u64],
 ) -> Vec<bool> {
     pool.install(|| {
@@ -161,9 +175,13 @@ pub(super) fn play_greedy(
                 let mut ws = SingleWorkspace::new(net);
                 let mut obs = vec![0.0f32; scenario.observation_size()];
                 env.reset(seed);
+                let mut choice = 0;
                 loop {
-                    env.observe(&mut obs);
-                    let action = tracker.drive(net.argmax(&obs, &mut ws), env.world());
+                    if env.world().step.is_multiple_of(interval) {
+                        env.observe(&mut obs);
+                        choice = net.argmax(&obs, &mut ws);
+                    }
+                    let action = tracker.drive(choice, env.world());
                     if let Some(outcome) = env.step(action).outcome {
                         return outcome.is_success();
                     }

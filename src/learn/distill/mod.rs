@@ -24,6 +24,7 @@ use crate::agents::planner::{ActionSet, PlannerConfig, TeacherConfig};
 use crate::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::Learner;
 use crate::learn::dqn::agent::{Dqn, DqnConfig};
+use crate::learn::held::MAX_DECISION_INTERVAL;
 use crate::learn::nn::adam::{Adam, AdamConfig};
 use crate::learn::nn::mlp::Mlp;
 use crate::scenario::Scenario;
@@ -146,6 +147,16 @@ impl Default for DistillConfig {
 }
 
 impl DistillConfig {
+    /// Env steps each of the student's decisions holds: the teacher's `hold`, for which it
+    /// values each drive, so that a label is the value of the decision the student takes
+    /// (`learn::held`); 1 for the planner's own decisions.
+    pub fn decision_interval(&self) -> u32 {
+        match self.expert {
+            Expert::Teacher(t) => t.hold,
+            _ => 1,
+        }
+    }
+
     /// Whether these settings can distill; the error names the key and the value.
     pub fn check(&self) -> Result<(), DistillConfigError> {
         let bad = |key: &'static str, message: String| Err(DistillConfigError { key, message });
@@ -215,9 +226,26 @@ impl DistillConfig {
                 // The teacher's own key, under where it lives in the distillation's settings.
                 let key = match e.key {
                     "budget" => "expert.teacher.budget",
+                    "hold" => "expert.teacher.hold",
                     _ => "expert.teacher",
                 };
                 return bad(key, e.message);
+            }
+            // The student's policy holds its decisions as the DQN's does, within its bound.
+            if teacher.hold as usize > MAX_DECISION_INTERVAL {
+                return bad(
+                    "expert.teacher.hold",
+                    format!("must be <= {MAX_DECISION_INTERVAL}, got {}", teacher.hold),
+                );
+            }
+            if teacher.hold > 1 && self.actions != ActionSet::Drives {
+                return bad(
+                    "expert.teacher.hold",
+                    format!(
+                        "held decisions are for a student of the drives, got {} with {}",
+                        teacher.hold, self.actions
+                    ),
+                );
             }
         }
         if self.actions != ActionSet::Drives && !matches!(self.expert, Expert::Teacher(_)) {
@@ -320,6 +348,11 @@ fn settings_text(config: &DistillConfig) -> Result<String, String> {
         "hidden".into(),
         toml::Value::try_from(&config.hidden).map_err(fail)?,
     );
+    // The player (`GreedyDqn`) holds each decision as the student learned to.
+    let interval = config.decision_interval();
+    if interval > 1 {
+        table.insert("decision_interval".into(), i64::from(interval).into());
+    }
     table.insert("distill".into(), toml::Value::Table(distill));
     toml::to_string(&table).map_err(fail)
 }
@@ -463,7 +496,14 @@ pub fn distill(
         let seeds: Vec<u64> = (0..config.validation_episodes)
             .map(|i| seeds::validation_episode_seed(seed, i))
             .collect();
-        let escaped = play_greedy(&pool, scenario, &net, config.actions, &seeds);
+        let escaped = play_greedy(
+            &pool,
+            scenario,
+            &net,
+            config.actions,
+            config.decision_interval(),
+            &seeds,
+        );
         escaped.iter().filter(|&&e| e).count() as f64 / config.validation_episodes as f64
     });
     let dqn_config = DqnConfig {

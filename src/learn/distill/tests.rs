@@ -477,3 +477,88 @@ fn a_student_of_tracked_headings_plays_as_its_distillation_measured_it() {
         assert!(err.starts_with(key), "{err}");
     }
 }
+
+/// A student whose decisions hold 4 steps: only the decision steps are labelled (a surviving
+/// slow-3 teacher episode of 400 steps gives 100 states), the policy file records the interval
+/// and plays through the registry as the distillation's own validation played it, and a hold the
+/// student cannot play is refused by key.
+#[test]
+fn a_student_of_held_decisions_is_labelled_and_plays_on_its_decision_steps() {
+    use crate::agents::planner::{ActionSet, TeacherConfig};
+    let s = Scenario::load("slow-3").unwrap();
+    let teacher = TeacherConfig {
+        budget: 300,
+        aligned: true,
+        hold: 4,
+    };
+    let config = DistillConfig {
+        episodes: 1,
+        soft_temperature: 0.05,
+        validation_episodes: 3,
+        ..short(Expert::Teacher(teacher))
+    };
+    assert_eq!(config.decision_interval(), 4);
+    let mut reports = Vec::new();
+    let a = distill(&s, &config, 5, "test", None, |r| reports.push(*r)).unwrap();
+    assert_eq!(
+        reports[0].play_success, 1.0,
+        "the teacher survives its episode"
+    );
+    assert_eq!(reports[0].samples, 400 / 4);
+    assert!(a.policy.settings.contains("decision_interval = 4"));
+    let two = DistillConfig {
+        threads: 2,
+        ..config.clone()
+    };
+    let b = distill(&s, &two, 5, "test", None, |_| {}).unwrap();
+    assert!(a.policy.to_bytes() == b.policy.to_bytes(), "two threads");
+
+    let mut escaped = 0;
+    for i in 0..3 {
+        let mut player = crate::learn::registry::agent_from_policy(&a.policy, &s, "test").unwrap();
+        assert_eq!(player.decision_interval(), 4);
+        let mut env = crate::sim::Env::new(&s);
+        env.reset(seeds::validation_episode_seed(5, i));
+        let mut obs = vec![0.0f32; s.observation_size()];
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let outcome = loop {
+            env.observe(&mut obs);
+            let percept = crate::agents::Percept {
+                observation: &obs,
+                world: env.world(),
+            };
+            let action = player.act(&percept, crate::agents::ActMode::Greedy, &mut rng);
+            if let Some(o) = env.step(action).outcome {
+                break o;
+            }
+        };
+        escaped += usize::from(outcome.is_success());
+    }
+    assert_eq!(Some(escaped as f64 / 3.0), a.validation_success);
+
+    for (hold, actions, message) in [
+        (
+            4,
+            ActionSet::Headings(4),
+            "distill.expert.teacher.hold held decisions are for a student of the drives",
+        ),
+        (
+            1001,
+            ActionSet::Drives,
+            "distill.expert.teacher.hold must be <= 1000, got 1001",
+        ),
+        (
+            0,
+            ActionSet::Drives,
+            "distill.expert.teacher.hold must be >= 1, got 0",
+        ),
+    ] {
+        let bad = DistillConfig {
+            expert: Expert::Teacher(TeacherConfig { hold, ..teacher }),
+            actions,
+            ..config.clone()
+        };
+        let err = bad.check().unwrap_err().to_string();
+        assert!(err.starts_with(message), "{err}");
+    }
+}
