@@ -14,6 +14,7 @@
 #   ITERATIONS=1 EPOCHS=0 WIDTHS=64 SUFFIX=-untrained data/study/teacher.sh   # the floors
 #   HEADINGS=8 LOSS=soft WIDTHS=64 data/study/teacher.sh   # students choosing among flee and 8
 #       world headings held by the planner's tracker (`distill --headings`), not the five drives
+#   TIMED=0 ...                                        # the scenario's own observation
 #   HOLD=4 EPISODES=100 LOSS=soft THREADS=2 data/study/teacher.sh   # decisions held 4 steps, as
 #       the slow learners hold theirs (`distill --decision-interval`), the teacher valuing each
 #       drive held as long; only decision steps are labelled
@@ -59,11 +60,18 @@ VALIDATION=${VALIDATION:-200}
 work=data/runs/teacher-study/$SCENARIO
 out=data/study/results/teacher-study
 mkdir -p "$work" "$out"
-# The scenario with the elapsed time and each pursuer's start margin in the observation.
-scenario=$work/$SCENARIO-timed.toml
-sed -e "s/^name = \"$SCENARIO\"/name = \"$SCENARIO-timed\"/" \
-    -e 's/^time_aware = false/time_aware = true\nstart_margin = true/' \
-    "data/scenarios/$SCENARIO.toml" > "$scenario"
+# The scenario with the elapsed time and each pursuer's start margin in the observation, or with
+# TIMED=0 the scenario as the learners and the shipped policies see it.
+TIMED=${TIMED:-1}
+if [ "$TIMED" = 1 ]; then
+  scenario=$work/$SCENARIO-timed.toml
+  sed -e "s/^name = \"$SCENARIO\"/name = \"$SCENARIO-timed\"/" \
+      -e 's/^time_aware = false/time_aware = true\nstart_margin = true/' \
+      "data/scenarios/$SCENARIO.toml" > "$scenario"
+else
+  scenario=$SCENARIO
+  labels=${labels%.bin}-untimed.bin; tag="$tag-untimed"
+fi
 cargo build --release --locked
 bin=target/release/evasion
 THREADS=${THREADS:-1}     # the labels and the student do not depend on it
@@ -79,7 +87,7 @@ for width in $WIDTHS; do
     --labels "$work/$labels" --test-episodes "$TEST" --validation-episodes "$VALIDATION" \
     --threads "$THREADS" --json --out "$work/$width-$width$tag.bin" \
     > "$work/$width$tag.json" 2> "$work/$width$tag.log"
-  python3 - "$work/$width$tag.json" "$work/$width$tag.log" "$(( $(date +%s) - t0 ))" "$SCENARIO" "$width" "$LOSS" "$EPOCHS" "$ITERATIONS" "$HEADINGS" "$HOLD" > "$report" <<'PY'
+  python3 - "$work/$width$tag.json" "$work/$width$tag.log" "$(( $(date +%s) - t0 ))" "$SCENARIO" "$width" "$LOSS" "$EPOCHS" "$ITERATIONS" "$HEADINGS" "$HOLD" "$EPISODES" "$TIMED" > "$report" <<'PY'
 import json, re, sys
 d = json.load(open(sys.argv[1]))
 lines = [l for l in open(sys.argv[2]) if "labelled states" in l]
@@ -87,7 +95,8 @@ d["iterations"] = [l.strip() for l in lines]
 d["wall_s"] = int(sys.argv[3])
 d["scenario"], d["width"], d["loss"] = sys.argv[4], int(sys.argv[5]), sys.argv[6]
 d["epochs"], d["iteration_count"], d["headings"] = int(sys.argv[7]), int(sys.argv[8]), int(sys.argv[9])
-d["decision_interval"] = int(sys.argv[10])
+d["decision_interval"], d["episodes"] = int(sys.argv[10]), int(sys.argv[11])
+d["untimed"] = sys.argv[12] == "0"
 print(json.dumps(d))
 PY
 done

@@ -61,7 +61,8 @@ pub(super) fn label_episodes(
 }
 
 /// Plays the episode of `episode_seed` (as `player` says) and asks a planner of its own for its
-/// choice in every state. A fresh planner, and a mixture's draws seeded from the episode, so an
+/// choice in every state where the student decides (every state, or with held decisions steps
+/// 0, k, 2k, ..). A fresh planner, and a mixture's draws seeded from the episode, so an
 /// episode's labels do not depend on which episodes the same thread labelled before.
 fn play_and_label(
     scenario: &Scenario,

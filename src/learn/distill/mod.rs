@@ -13,7 +13,9 @@
 //! settings record the distillation's. With a labels file ([`store`]) the labels outlive the run:
 //! a stopped run continues, and a network of another width or loss starts from the same
 //! iteration 0 and labels its own rounds. Test episodes measure how well the network agrees with
-//! the expert on the expert's states in episodes it was not trained on.
+//! the expert on the expert's states in episodes it was not trained on. With the teacher's `hold`
+//! k > 1 the student's decisions hold k steps, as a learner's `decision_interval` does: only the
+//! decision steps are labelled, each drive valued held for k steps, and the policy file plays so.
 
 mod fit;
 mod label;

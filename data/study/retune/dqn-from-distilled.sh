@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The teacher inside learning, (b) of docs/study.md "The teacher inside learning": the DQN trained
+# on reward from the distilled student's network (`evasion train --init`) against the same cell
+# from nothing, on SCENARIO (slow-3), training seeds 1-3, STEPS env steps (5M), the snapshot chosen
+# on 1000 validation episodes of the training half every 500k. The cell is the tuned preset with
+# the student's network (plain, its width) and its decisions held 16 steps, the interval the
+# student learned (data/study/retune/dqn-w<width>-k16.toml); the student is the shipped
+# policies/<scenario>-distilled.bin (data/study/distill.sh).
+#
+#   data/study/retune/dqn-from-distilled.sh
+#
+# Runs go to data/runs/retune-dqn/<scenario>-distilled/ (git-ignored); the table to
+# data/study/results/retune/dqn-<scenario>-from-distilled/table.md.
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+s=${SCENARIO:-slow-3}
+here=data/study/retune
+export STEPS=${STEPS:-5000000} JOBS=${JOBS:-1} AGENT=dqn
+student=policies/$s-distilled.bin
+width=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["hidden"][0])' "${student%.bin}.json")
+cell=$here/dqn-w$width-k16.toml
+[ -f "$cell" ] || { echo "dqn-from-distilled.sh: no cell for a $width-wide student ($cell)" >&2; exit 2; }
+work=data/runs/retune-dqn/$s-distilled
+mkdir -p "$work"
+# One start for every seed: learner_cells.sh reads FROM-<seed>/policy.bin.
+for seed in 1 2 3; do
+  mkdir -p "$work/student-$seed"
+  cp "$student" "$work/student-$seed/policy.bin"
+done
+data/study/learner_cells.sh "$here/dqn-tuned.toml" "$work" "data/study/results/retune/dqn-$s-from-distilled" start \
+  "The DQN from the distilled student on $s (data/study/retune/dqn-from-distilled.sh)" \
+  "$s|$s|from nothing|$cell" \
+  "$s|$s|from the distilled student ($student)|$cell|$work/student"
