@@ -5,7 +5,7 @@
 # on 1000 validation episodes of the training half every 500k. The cell is the tuned preset with
 # the student's network (plain, its width) and its decisions held 16 steps, the interval the
 # student learned (data/study/retune/dqn-w<width>-k16.toml); the student is the shipped
-# policies/<scenario>-distilled.bin (data/study/distill.sh).
+# policies/<scenario>-distilled.bin (data/study/distill.sh), or STUDENT.
 #
 #   data/study/retune/dqn-from-distilled.sh
 #
@@ -16,8 +16,9 @@ cd "$(dirname "$0")/../../.."
 s=${SCENARIO:-slow-3}
 here=data/study/retune
 export STEPS=${STEPS:-5000000} JOBS=${JOBS:-1} AGENT=dqn
-student=policies/$s-distilled.bin
-width=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["hidden"][0])' "${student%.bin}.json")
+student=${STUDENT:-policies/$s-distilled.bin}
+cargo build --release --locked
+width=$(target/release/evasion info "$student" | sed -n 's/.*hidden layers \([0-9]*\)-.*/\1/p')
 cell=$here/dqn-w$width-k16.toml
 [ -f "$cell" ] || { echo "dqn-from-distilled.sh: no cell for a $width-wide student ($cell)" >&2; exit 2; }
 work=data/runs/retune-dqn/$s-distilled
