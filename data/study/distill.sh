@@ -1,18 +1,19 @@
 #!/usr/bin/env bash
 # What a network can hold of the planner (docs/study.md, "Distilling the planner"): per scenario,
-# the stateless expert labels at least 1M states, from its own episodes and from DAgger rounds on
-# a 64-64 student's states (`evasion distill --labels`); a 256-256 student then starts from the
-# same iteration 0 (the expert's own episodes, read from the labels file) and labels its own
-# DAgger rounds, as many iterations as the 64-64 one. (The results in
-# data/study/results/distill-study/ predate this: there the 256-256 student relearned the 64-64
-# student's states.) Each student is measured by its agreement with the
-# expert on the expert's states in 100 held-out episodes, by its success on 1000 held-out episodes
-# (`evasion eval`, seed base 2000000, beside the shipped DQN and flee), and on 500 validation
-# episodes of the training half, which alone chooses the one shipped as
-# policies/<scenario>-distilled.bin.
+# the planner as a teacher labels at least MIN_LABELS states, from its own episodes and from
+# DAgger rounds on each student's own visits (`evasion distill --teacher --labels`). The teacher
+# values every drive from the state alone (BUDGET simulated steps per drive, no early stop), each
+# drive held for the student's decision interval; the students learn its soft targets
+# (softmax(value / 0.05)) and hold each decision as long, and DAgger mixes in the teacher's action
+# with probability 0.5^i in round i. A 256-256 student starts from the 64-64 one's iteration 0
+# (the teacher's own episodes, read from the labels file) and labels its own rounds, as many
+# iterations as the 64-64 one. Each student is measured by its agreement with the teacher on the
+# teacher's states in 100 held-out episodes, by its success on 1000 held-out episodes (`evasion
+# eval`, seed base 2000000, beside the shipped DQN and flee), and on 500 validation episodes of
+# the training half, which alone chooses the one shipped as policies/<scenario>-distilled.bin.
 #
-#   data/study/distill.sh                         # about 2 h 40 min on 2 cores here (slow-4 alone 45 min)
-#   SCENARIOS="fast-3" data/study/distill.sh      # one scenario
+#   data/study/distill.sh                         # about 2 h on 2 cores here
+#   SCENARIOS="slow-3" data/study/distill.sh      # one scenario
 #
 # A stopped run continues where it stopped (labels are kept after every DAgger iteration in
 # data/runs/distill-study/<scenario>/labels.bin, git-ignored). Writes
@@ -21,21 +22,22 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 SCENARIOS=${SCENARIOS:-"fast-3 fast-4 slow-3 slow-4"}
-# The expert: the candidate search at budget 2,000 (heavy 20,000), 2-3 ms of one core per label
-# here; the default budget costs 12-18 ms, which would make 1M labels per scenario a day's work.
-# Its own success is in the table beside the default planner's.
-BUDGET=${BUDGET:-2000}
-HEAVY=$((BUDGET * 10))
-SEED=1          # fixed in advance
-ITERATIONS=8    # at least: iteration 0 plays the expert, then DAgger rounds until MIN_LABELS
-MIN_LABELS=1000000
-EPOCHS=4        # passes over the data after each iteration
-TEST=100        # held-out episodes whose expert states measure agreement
+BUDGET=${BUDGET:-2000}    # per drive: the teacher survives every slow training episode at it
+TEMPERATURE=0.05          # soft targets, on the teacher's 0-2 scale
+BETA_DECAY=0.5
+SEED=1                    # fixed in advance
+ITERATIONS=6    # at least: iteration 0 plays the teacher, then DAgger rounds until MIN_LABELS
+MIN_LABELS=${MIN_LABELS:-300000}
+EPOCHS=8        # passes over the data after each iteration
+TEST=100        # held-out episodes whose teacher states measure agreement
 VALIDATION=500  # training-half episodes that choose the shipped student
 EVAL=1000
 BASE=2000000
-# Episodes per iteration (a fast episode lasts about 200-250 steps, a slow one up to 400).
-episodes_of() { case $1 in fast-*) echo 520 ;; *) echo 330 ;; esac; }
+# The decision interval, chosen on slow-3 training-half episodes (docs/study.md, "Held
+# decisions"), and episodes per iteration (a slow episode lasts 400 steps, so 25 decisions at 16;
+# a fast one about 200-250 steps).
+hold_of() { case $1 in fast-*) echo "${FAST_HOLD:-8}" ;; *) echo 16 ;; esac; }
+episodes_of() { case $1 in fast-*) echo 1000 ;; *) echo 2000 ;; esac; }
 work=data/runs/distill-study
 out=data/study/results/distill-study
 version=$(data/study/code_version.sh)
@@ -49,6 +51,7 @@ for s in $SCENARIOS; do
   [ -f "$out/$s-flee.json" ] || "$bin" eval --policy flee --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json > "$out/$s-flee.json"
   # The ceiling: the default planner on the test episodes.
   [ -f "$out/$s-planner.json" ] || "$bin" eval --policy planner --scenario "$s" --episodes "$TEST" --seed-base "$BASE" --json > "$out/$s-planner.json"
+  hold=$(hold_of "$s")
   for width in 64 256; do
     policy="$work/$s/$width-$width.bin"
     report="$out/$s-$width.json"
@@ -56,7 +59,8 @@ for s in $SCENARIOS; do
     made=1
     t0=$(date +%s)
     distill() {
-      "$bin" distill --scenario "$s" --seed "$SEED" --stateless --budget "$BUDGET" --heavy-budget "$HEAVY" \
+      "$bin" distill --scenario "$s" --seed "$SEED" --teacher "$BUDGET" --decision-interval "$hold" \
+        --soft-temperature "$TEMPERATURE" --beta-decay "$BETA_DECAY" \
         --hidden "$width,$width" --iterations "$1" --episodes "$(episodes_of "$s")" --epochs "$EPOCHS" \
         --labels "$work/$s/labels.bin" --test-episodes "$TEST" --test-seed-base "$BASE" \
         --validation-episodes "$VALIDATION" --json --out "$policy" \
@@ -64,7 +68,7 @@ for s in $SCENARIOS; do
     }
     samples() { python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["samples"])' "$work/$s/$width.json"; }
     if [ "$width" = 64 ]; then
-      # The 64-64 student's DAgger rounds label; one more iteration until there are 1M labels
+      # The 64-64 student's DAgger rounds label; one more iteration until there are MIN_LABELS
       # (each run reads the iterations the labels file holds and labels only the next).
       iterations=${ITERATIONS}
       [ -f "$work/$s/iterations" ] && iterations=$(cat "$work/$s/iterations")
@@ -85,7 +89,7 @@ print(max(1, -(-(int(sys.argv[2]) - n[-1]) // last)))' "$work/$s/$width.log" "$M
       distill "$(cat "$work/$s/iterations")"
     fi
     eval_json=$("$bin" eval --policy "$policy" --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json)
-    python3 - "$work/$s/$width.json" "$work/$s/$width.log" "$eval_json" "$(( $(date +%s) - t0 ))" "$version" > "$report" <<'PY'
+    python3 - "$work/$s/$width.json" "$work/$s/$width.log" "$eval_json" "$(( $(date +%s) - t0 ))" "$version" "$BUDGET" "$hold" > "$report" <<'PY'
 import json, re, sys
 d = json.load(open(sys.argv[1]))
 last = [l for l in open(sys.argv[2]) if l.startswith("iteration")][-1]
@@ -94,21 +98,27 @@ d["iterations"] = int(re.match(r"iteration (\d+)", last).group(1)) + 1
 d["evaluation"] = json.loads(sys.argv[3])
 d["wall_s"] = int(sys.argv[4])
 d["code_version"] = sys.argv[5]  # the code that trained it, for its sidecar
+d["teacher_budget"], d["decision_interval"] = int(sys.argv[6]), int(sys.argv[7])
 print(json.dumps(d))
 PY
   done
 done
 # With every report kept, the table (and its footer's times and code) stays the one that made them.
 if [ "$made" = 1 ] || [ ! -f "$out/table.md" ]; then
-python3 data/study/distill_table.py "$out" $SCENARIOS > "$out/table.md"
+# Every scenario with reports, whichever this invocation ran.
+ALL="fast-3 fast-4 slow-3 slow-4"
+python3 data/study/distill_table.py "$out" $ALL > "$out/table.md"
 {
   echo
-  echo "Expert: the stateless candidate search at budget $BUDGET (heavy $HEAVY); seed $SEED; DAgger on the 64-64"
-  echo "student until $MIN_LABELS labels (iteration 0 the expert's own episodes), $EPOCHS epochs after each iteration. Agreement on the expert's states in $TEST held-out"
+  echo "Teacher: $BUDGET simulated steps per drive, each drive held for the student's decision interval; soft targets at"
+  echo "$TEMPERATURE; seed $SEED; DAgger (beta $BETA_DECAY^i) on each student's own visits until at least $MIN_LABELS labels (iteration 0 the"
+  echo "teacher's own episodes, shared), $EPOCHS epochs after each iteration. Agreement on the teacher's states in $TEST held-out"
   echo "episodes; success on $EVAL held-out episodes (seed base $BASE); validation on $VALIDATION training-half episodes."
-  walls=$(for s in $SCENARIOS; do for w in 64 256; do python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["wall_s"])' "$out/$s-$w.json"; done; done | python3 -c 'import sys; print(sum(int(x) for x in sys.stdin))')
-  echo "Produced by data/study/distill.sh: the students' runs took $walls s in all (each one's wall_s in its JSON; up to three"
-  echo "processes shared $(nproc) cores), this invocation $(( $(date +%s) - start )) s; code $version."
+  walls=$(for s in $ALL; do for w in 64 256; do python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["wall_s"])' "$out/$s-$w.json"; done; done | python3 -c 'import sys; print(sum(int(x) for x in sys.stdin))')
+  echo "Produced by data/study/distill.sh: the students' runs took $walls s in all (each one's wall_s in its JSON),"
+  echo "this invocation ($SCENARIOS) $(( $(date +%s) - start )) s on $(nproc) cores; code $version. Rows whose expert is the planner"
+  echo "are reports of the protocol before the teacher (data/study/distill.sh before it labelled with the teacher), kept"
+  echo "until their scenario is distilled again."
 } >> "$out/table.md"
 fi
 # Ship the student that did better on the validation episodes (ties: the smaller).
@@ -121,24 +131,24 @@ for s in $SCENARIOS; do
     continue
   fi
   cp "$work/$s/$best-$best.bin" "policies/$s-distilled.bin"
-  python3 - "$out/$s-$best.json" "$s" "$best" "$BUDGET" "$HEAVY" "$SEED" "$(cat "$work/$s/iterations")" "$(episodes_of "$s")" "$EPOCHS" > "policies/$s-distilled.json" <<'PY'
+  python3 - "$out/$s-$best.json" "$s" "$best" "$BUDGET" "$(hold_of "$s")" "$TEMPERATURE" "$BETA_DECAY" "$SEED" "$(cat "$work/$s/iterations")" "$(episodes_of "$s")" "$EPOCHS" > "policies/$s-distilled.json" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))
-s, w, budget, heavy, seed, iterations, episodes, epochs = sys.argv[2:]
-version = d["code_version"]
+s, w, budget, hold, temperature, beta, seed, iterations, episodes, epochs = sys.argv[2:]
 print(json.dumps({
     "policy": f"policies/{s}-distilled.bin",
-    "what": "an imitation of the planner, which knows the pursuers' law, by DAgger: not a learner from reward",
-    "trained_by": f"evasion distill --scenario {s} --seed {seed} --stateless --budget {budget} --heavy-budget {heavy} "
-                  f"--hidden {w},{w} --iterations {iterations} --episodes {episodes} --epochs {epochs} --labels LABELS "
-                  f"(data/study/distill.sh)",
+    "what": "an imitation of the planner as a teacher, which knows the pursuers' law, by DAgger: not a learner from reward",
+    "trained_by": f"evasion distill --scenario {s} --seed {seed} --teacher {budget} --decision-interval {hold} "
+                  f"--soft-temperature {temperature} --beta-decay {beta} --hidden {w},{w} --iterations {iterations} "
+                  f"--episodes {episodes} --epochs {epochs} --labels LABELS (data/study/distill.sh)",
     "scenario_trained_on": s,
     "hidden": [int(w), int(w)],
+    "decision_interval": int(hold),
     "labelled_states": d["samples"],
-    "code_version": version,
+    "code_version": d["code_version"],
     "selected_by": "the 64-64 or 256-256 student with the higher success on 500 validation episodes of the training half",
     "validation_success": d["validation_success"],
-    "test_agreement": d["test"]["agreement"]["argmax"] if isinstance(d["test"]["agreement"], dict) else d["test"]["agreement"],
+    "test_agreement": d["test"]["agreement"]["argmax"],
     "evaluation": d["evaluation"],
 }, indent=2))
 PY
