@@ -4,7 +4,9 @@
 # from nothing, on SCENARIO (slow-3), training seeds 1-3, STEPS env steps (5M), the snapshot chosen
 # on 1000 validation episodes of the training half every 500k. The cell is the tuned preset with
 # the student's network (plain, its width) and its decisions held 16 steps, the interval the
-# student learned (data/study/retune/dqn-w<width>-k16.toml); the student is the shipped
+# student learned (data/study/retune/dqn-w<width>-k16.toml), and from the student two cells that
+# keep its play at the start: exploration at its floor from the first step (-greedy-start), and
+# with it a step size of 1e-4 (-greedy-start-lr-1e-4); the student is the shipped
 # policies/<scenario>-distilled.bin (data/study/distill.sh), or STUDENT.
 #
 #   data/study/retune/dqn-from-distilled.sh
@@ -31,4 +33,6 @@ done
 data/study/learner_cells.sh "$here/dqn-tuned.toml" "$work" "data/study/results/retune/dqn-$s-from-distilled" start \
   "The DQN from the distilled student on $s (data/study/retune/dqn-from-distilled.sh)" \
   "$s|$s|from nothing|$cell" \
-  "$s|$s|from the distilled student ($student)|$cell|$work/student"
+  "$s|$s|from the distilled student ($student)|$cell|$work/student" \
+  "$s|$s|from the student, exploration at its floor (0.02) from the start|${cell%.toml}-greedy-start.toml|$work/student" \
+  "$s|$s|from the student, exploration at its floor and step size 1e-4|${cell%.toml}-greedy-start-lr-1e-4.toml|$work/student"
