@@ -428,28 +428,12 @@ fn a_student_of_tracked_headings_plays_as_its_distillation_measured_it() {
         recorded_action_set(&a.policy, "test").unwrap(),
         ActionSet::Headings(4)
     );
-    let mut escaped = 0;
-    for i in 0..3 {
-        let mut player = crate::learn::registry::agent_from_policy(&a.policy, &s, "test").unwrap();
-        assert_eq!(player.name(), "distilled");
-        let mut env = crate::sim::Env::new(&s);
-        env.reset(seeds::validation_episode_seed(5, i));
-        let mut obs = vec![0.0f32; s.observation_size()];
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let outcome = loop {
-            env.observe(&mut obs);
-            let percept = crate::agents::Percept {
-                observation: &obs,
-                world: env.world(),
-            };
-            let action = player.act(&percept, crate::agents::ActMode::Greedy, &mut rng);
-            if let Some(o) = env.step(action).outcome {
-                break o;
-            }
-        };
-        escaped += usize::from(outcome.is_success());
-    }
-    assert_eq!(Some(escaped as f64 / 3.0), a.validation_success);
+    let player = crate::learn::registry::agent_from_policy(&a.policy, &s, "test").unwrap();
+    assert_eq!(player.name(), "distilled");
+    assert_eq!(
+        Some(registry_success(&a.policy, &s, 5, 3)),
+        a.validation_success
+    );
     let err = crate::learn::registry::ObservationPolicy::new(&a.policy, &s, "p.bin")
         .err()
         .expect("refused")
@@ -513,28 +497,12 @@ fn a_student_of_held_decisions_is_labelled_and_plays_on_its_decision_steps() {
     let b = distill(&s, &two, 5, "test", None, |_| {}).unwrap();
     assert!(a.policy.to_bytes() == b.policy.to_bytes(), "two threads");
 
-    let mut escaped = 0;
-    for i in 0..3 {
-        let mut player = crate::learn::registry::agent_from_policy(&a.policy, &s, "test").unwrap();
-        assert_eq!(player.decision_interval(), 4);
-        let mut env = crate::sim::Env::new(&s);
-        env.reset(seeds::validation_episode_seed(5, i));
-        let mut obs = vec![0.0f32; s.observation_size()];
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let outcome = loop {
-            env.observe(&mut obs);
-            let percept = crate::agents::Percept {
-                observation: &obs,
-                world: env.world(),
-            };
-            let action = player.act(&percept, crate::agents::ActMode::Greedy, &mut rng);
-            if let Some(o) = env.step(action).outcome {
-                break o;
-            }
-        };
-        escaped += usize::from(outcome.is_success());
-    }
-    assert_eq!(Some(escaped as f64 / 3.0), a.validation_success);
+    let player = crate::learn::registry::agent_from_policy(&a.policy, &s, "test").unwrap();
+    assert_eq!(player.decision_interval(), 4);
+    assert_eq!(
+        Some(registry_success(&a.policy, &s, 5, 3)),
+        a.validation_success
+    );
 
     for (hold, actions, message) in [
         (
@@ -561,4 +529,31 @@ fn a_student_of_held_decisions_is_labelled_and_plays_on_its_decision_steps() {
         let err = bad.check().unwrap_err().to_string();
         assert!(err.starts_with(message), "{err}");
     }
+}
+
+/// The success of `policy`, played through the registry's player (as `evasion eval` plays it),
+/// on the first `episodes` validation episodes of `seed`: what a distillation's own validation
+/// reports for the same episodes.
+fn registry_success(policy: &PolicyFile, s: &Scenario, seed: u64, episodes: u64) -> f64 {
+    let mut escaped = 0;
+    for i in 0..episodes {
+        let mut player = crate::learn::registry::agent_from_policy(policy, s, "test").unwrap();
+        let mut env = crate::sim::Env::new(s);
+        env.reset(seeds::validation_episode_seed(seed, i));
+        let mut obs = vec![0.0f32; s.observation_size()];
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let outcome = loop {
+            env.observe(&mut obs);
+            let percept = crate::agents::Percept {
+                observation: &obs,
+                world: env.world(),
+            };
+            let action = player.act(&percept, crate::agents::ActMode::Greedy, &mut rng);
+            if let Some(o) = env.step(action).outcome {
+                break o;
+            }
+        };
+        escaped += usize::from(outcome.is_success());
+    }
+    escaped as f64 / episodes as f64
 }
