@@ -72,7 +72,9 @@ fn decisions_allocate_nothing() {
 }
 
 /// `evasion distill --teacher BUDGET` labels with the teacher and writes a policy the evaluator
-/// plays; a budget of 0 is refused in one line naming the key, and nothing is written.
+/// plays; a budget of 0 is refused in one line naming the key, and nothing is written; with
+/// `--decision-interval K` the policy file records the interval, and a K without the teacher or
+/// past the player's bound is refused.
 #[test]
 fn distill_takes_the_teacher_as_its_expert() {
     use crate::support::cli::{evasion, ok};
@@ -114,4 +116,33 @@ fn distill_takes_the_teacher_as_its_expert() {
         "2",
     ]));
     assert!(played.contains("success"), "{played}");
+
+    // Held decisions need the teacher's values of held drives, and a hold the player can keep.
+    let unheld = evasion(&[&common[..], &["--decision-interval", "4"]].concat());
+    assert!(!unheld.status.success());
+    let err = String::from_utf8_lossy(&unheld.stderr);
+    assert!(err.contains("--teacher"), "{err}");
+    let long = evasion(
+        &[
+            &common[..],
+            &["--teacher", "200", "--decision-interval", "1001"],
+        ]
+        .concat(),
+    );
+    assert!(!long.status.success());
+    let err = String::from_utf8_lossy(&long.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("distill.expert.teacher.hold must be <= 1000, got 1001"),
+        "{err}"
+    );
+    ok(&evasion(
+        &[
+            &common[..],
+            &["--teacher", "200", "--decision-interval", "8"],
+        ]
+        .concat(),
+    ));
+    let info = ok(&evasion(&["info", out_s]));
+    assert!(info.contains("decision_interval = 8"), "{info}");
 }
