@@ -90,9 +90,16 @@ pub fn describe_policy(file: &PolicyFile, path: &Path) -> String {
         let _ = writeln!(t, "  network      {network}");
     }
     let p = &file.provenance;
+    // A distilled network's count is of the states it learned from (`learn::distill`), which it
+    // labelled rather than stepped through.
+    let count = if is_distilled(&file.settings) {
+        "labelled states"
+    } else {
+        "env steps"
+    };
     let _ = writeln!(
         t,
-        "  trained      {} env steps from seed {} (evasion {})",
+        "  trained      {} {count} from seed {} (evasion {})",
         p.env_steps, p.seed, p.code_version
     );
     if !p.command.is_empty() {
@@ -121,6 +128,11 @@ fn single_precision(line: &str) -> String {
         }
         _ => line.to_string(),
     }
+}
+
+/// Whether a policy's settings record a distillation (its `[distill]` table).
+fn is_distilled(settings: &str) -> bool {
+    toml::from_str::<toml::Table>(settings).is_ok_and(|t| t.contains_key("distill"))
 }
 
 /// The hidden layers of a network learner's settings, `None` for the Q-table.

@@ -145,4 +145,5 @@ fn distill_takes_the_teacher_as_its_expert() {
     ));
     let info = ok(&evasion(&["info", out_s]));
     assert!(info.contains("decision_interval = 8"), "{info}");
+    assert!(info.contains(" labelled states from seed 0"), "{info}");
 }
