@@ -114,30 +114,31 @@ pub(crate) fn discount_after(omega: f64, len: usize) -> f64 {
     omega.powi(len as i32)
 }
 
-/// A greedy player's held decision: the action taken at the last decision step.
+/// A greedy player's held decision: what it chose at the last decision step (an action, or a
+/// distilled student's choice, `learn::distill`).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct GreedyHold {
+pub(crate) struct GreedyHold<A = Action> {
     interval: u64,
-    action: Option<Action>,
+    action: Option<A>,
 }
 
-impl GreedyHold {
-    pub(crate) fn new(interval: usize) -> GreedyHold {
+impl<A: Copy> GreedyHold<A> {
+    pub(crate) fn new(interval: usize) -> GreedyHold<A> {
         GreedyHold {
             interval: interval as u64,
             action: None,
         }
     }
 
-    /// The held action at env step `step`, or `None` on a decision step (0, k, 2k, ..), where a
+    /// The held choice at env step `step`, or `None` on a decision step (0, k, 2k, ..), where a
     /// decision is always taken afresh.
-    pub(crate) fn at(&self, step: u32) -> Option<Action> {
+    pub(crate) fn at(&self, step: u32) -> Option<A> {
         self.action
             .filter(|_| !u64::from(step).is_multiple_of(self.interval))
     }
 
     /// Holds `action` until the next decision step, and returns it.
-    pub(crate) fn hold(&mut self, action: Action) -> Action {
+    pub(crate) fn hold(&mut self, action: A) -> A {
         self.action = Some(action);
         action
     }

@@ -3,6 +3,7 @@
 use super::{DistillConfig, Expert};
 use crate::agents::planner::{best_choice, ActionSet, Planner, PlannerSettings, Tracker};
 use crate::agents::{ActMode, Agent, Percept};
+use crate::learn::held::GreedyHold;
 use crate::learn::nn::mlp::{Mlp, SingleWorkspace};
 use crate::scenario::Scenario;
 use crate::sim::Env;
@@ -93,12 +94,11 @@ fn play_and_label(
     };
     env.reset(episode_seed);
     let start = *env.world();
-    let interval = config.decision_interval();
-    let mut played = 0;
+    let mut held = GreedyHold::new(config.decision_interval() as usize);
     loop {
         // Decisions at steps 0, k, 2k, .. (`learn::held`): only they are labelled, and the
         // choice played is held in between, as the distilled policy plays.
-        if !env.world().step.is_multiple_of(interval) {
+        if let Some(played) = held.at(env.world().step) {
             let action = tracker.drive(played, env.world());
             if let Some(outcome) = env.step(action).outcome {
                 out.escaped = outcome.is_success();
@@ -137,7 +137,7 @@ fn play_and_label(
         };
         out.obs.extend_from_slice(&obs);
         out.labels.push(choice as u8);
-        played = match (player, single.as_mut()) {
+        let played = match (player, single.as_mut()) {
             // With beta 0 nothing is drawn: the student's own play.
             (Player::Mixture { student, beta }, Some(ws)) => {
                 if beta > 0.0 && mixing.random::<f64>() < beta {
@@ -148,7 +148,7 @@ fn play_and_label(
             }
             _ => choice,
         };
-        let action = tracker.drive(played, env.world());
+        let action = tracker.drive(held.hold(played), env.world());
         if let Some(outcome) = env.step(action).outcome {
             out.escaped = outcome.is_success();
             return out;
@@ -176,12 +176,13 @@ pub(super) fn play_greedy(
                 let mut ws = SingleWorkspace::new(net);
                 let mut obs = vec![0.0f32; scenario.observation_size()];
                 env.reset(seed);
-                let mut choice = 0;
+                let mut held = GreedyHold::new(interval as usize);
                 loop {
-                    if env.world().step.is_multiple_of(interval) {
+                    let step = env.world().step;
+                    let choice = held.at(step).unwrap_or_else(|| {
                         env.observe(&mut obs);
-                        choice = net.argmax(&obs, &mut ws);
-                    }
+                        held.hold(net.argmax(&obs, &mut ws))
+                    });
                     let action = tracker.drive(choice, env.world());
                     if let Some(outcome) = env.step(action).outcome {
                         return outcome.is_success();
