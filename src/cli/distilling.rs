@@ -51,6 +51,19 @@ pub struct DistillArgs {
     /// --teacher; the policy file plays its decisions held).
     #[arg(long, value_name = "K", requires = "teacher", default_value_t = 1)]
     pub decision_interval: u32,
+    /// The teacher's budget per drive in the episode's opening steps (needs --teacher): the
+    /// default planner searches its first 40 steps with ten times its budget, which is where a
+    /// fast escape is settled.
+    #[arg(long, value_name = "BUDGET", requires = "teacher")]
+    pub teacher_heavy_budget: Option<u32>,
+    /// Steps from the episode's start that --teacher-heavy-budget covers.
+    #[arg(
+        long,
+        value_name = "STEPS",
+        requires = "teacher_heavy_budget",
+        default_value_t = 40
+    )]
+    pub teacher_heavy_until: u32,
     /// Regress the network's outputs on the teacher's per-choice values (needs --teacher)
     /// instead of the cross-entropy towards its choice.
     #[arg(long, requires = "teacher")]
@@ -114,6 +127,10 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
             (Some(budget), _) => Expert::Teacher(TeacherConfig {
                 budget,
                 hold: args.decision_interval,
+                heavy_budget: args.teacher_heavy_budget.unwrap_or(0),
+                heavy_until: args
+                    .teacher_heavy_budget
+                    .map_or(0, |_| args.teacher_heavy_until),
                 ..TeacherConfig::default()
             }),
             (None, true) => Expert::Stateless,

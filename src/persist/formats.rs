@@ -41,15 +41,17 @@ pub const CHECKPOINT_V3_ROUND: FormatVersion = FormatVersion {
     version: 3,
 };
 
-/// A distillation's labels file (`evasion distill --labels`), version 3: what the labels depend
+/// A distillation's labels file (`evasion distill --labels`), version 4: what the labels depend
 /// on (the scenario's TOML, seed, expert, the student's action set and the planner settings,
 /// episodes per iteration), then one run per student, each with the student whose play its
 /// DAgger rounds followed, each finished iteration's end and escapes, and every labelled state
-/// (observation, choice, and per choice the soft target and the teacher's value). Versions 1 (one
-/// student's iterations) and 2 (the five drives only) are no longer read.
-pub const LABELS_V3: FormatVersion = FormatVersion {
+/// (observation, choice, and per choice the soft target and the teacher's value). The teacher's
+/// settings hold every field (its opening budget too). Versions 1 (one student's iterations), 2
+/// (the five drives only) and 3 (the teacher without an opening, and at one step unreadable) are
+/// no longer read.
+pub const LABELS_V4: FormatVersion = FormatVersion {
     magic: b"EVASIONL",
-    version: 3,
+    version: 4,
 };
 
 /// The learner section of a PQN run's checkpoint (inside `CHECKPOINT_V2_ENVS`, or version 1 for

@@ -146,4 +146,44 @@ fn distill_takes_the_teacher_as_its_expert() {
     let info = ok(&evasion(&["info", out_s]));
     assert!(info.contains("decision_interval = 8"), "{info}");
     assert!(info.contains(" labelled states from seed 0"), "{info}");
+
+    // An opening budget needs the teacher, its length needs the budget, and a budget of 0 with a
+    // length is refused by key.
+    let alone = evasion(&[&common[..], &["--teacher-heavy-budget", "400"]].concat());
+    assert!(!alone.status.success());
+    assert!(String::from_utf8_lossy(&alone.stderr).contains("--teacher"));
+    let length = evasion(
+        &[
+            &common[..],
+            &["--teacher", "200", "--teacher-heavy-until", "40"],
+        ]
+        .concat(),
+    );
+    assert!(!length.status.success());
+    let err = String::from_utf8_lossy(&length.stderr);
+    assert!(err.contains("--teacher-heavy-budget"), "{err}");
+    let zero = evasion(
+        &[
+            &common[..],
+            &["--teacher", "200", "--teacher-heavy-budget", "0"],
+        ]
+        .concat(),
+    );
+    assert!(!zero.status.success());
+    let err = String::from_utf8_lossy(&zero.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("distill.expert.teacher.heavy_budget must be >= 1 when heavy_until is set"),
+        "{err}"
+    );
+    ok(&evasion(
+        &[
+            &common[..],
+            &["--teacher", "200", "--teacher-heavy-budget", "400"],
+        ]
+        .concat(),
+    ));
+    let info = ok(&evasion(&["info", out_s]));
+    assert!(info.contains("heavy_budget = 400"), "{info}");
+    assert!(info.contains("heavy_until = 40"), "{info}");
 }

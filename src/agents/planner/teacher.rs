@@ -30,7 +30,9 @@ const CAPTURE_TOP: f64 = 0.4;
 /// The fast regime's timeout tier is (CAPTURE_TOP, TIMEOUT_TOP).
 const TIMEOUT_TOP: f64 = 0.6;
 
-/// How the teacher searches.
+/// How the teacher searches. Every field is always written: the labels file encodes it with
+/// bincode, which has no field names to tell a skipped one by (a missing field is read as the
+/// start of the next one); `default` lets a policy's settings text of fewer fields still parse.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TeacherConfig {
@@ -42,12 +44,15 @@ pub struct TeacherConfig {
     /// Env steps each drive is held before its plan takes over: a learner's decision interval,
     /// so that a drive's value is that of the decision a learner holding it takes (1: the drive
     /// for one step, what the distillation study's students play).
-    #[serde(skip_serializing_if = "is_one")]
     pub hold: u32,
-}
-
-fn is_one(n: &u32) -> bool {
-    *n == 1
+    /// Simulated steps each drive's search spends while the episode is younger than
+    /// `heavy_until` steps (0 with `heavy_until` 0: `budget` throughout). The fast regime's
+    /// escape route is settled in the first steps, which the default planner searches with ten
+    /// times its budget (`PlannerConfig::heavy_budget`); with an opening the values depend on
+    /// the elapsed time, which a student observes with `observation.time_aware`.
+    pub heavy_budget: u32,
+    /// Steps from the episode's start during which `heavy_budget` applies.
+    pub heavy_until: u32,
 }
 
 impl Default for TeacherConfig {
@@ -56,6 +61,8 @@ impl Default for TeacherConfig {
             budget: 10_000,
             aligned: true,
             hold: 1,
+            heavy_budget: 0,
+            heavy_until: 0,
         }
     }
 }
@@ -76,7 +83,28 @@ impl TeacherConfig {
                 message: "must be >= 1, got 0".into(),
             });
         }
+        // An opening needs both its budget and its length; one alone would be silently ignored.
+        if (self.heavy_budget == 0) != (self.heavy_until == 0) {
+            let (key, other) = if self.heavy_budget == 0 {
+                ("heavy_budget", "heavy_until")
+            } else {
+                ("heavy_until", "heavy_budget")
+            };
+            return Err(super::PlannerConfigError {
+                key,
+                message: format!("must be >= 1 when {other} is set, got 0"),
+            });
+        }
         Ok(())
+    }
+
+    /// Simulated steps per drive for a decision `elapsed` steps into the episode.
+    pub fn budget_at(&self, elapsed: u32) -> u32 {
+        if elapsed < self.heavy_until {
+            self.heavy_budget.max(self.budget)
+        } else {
+            self.budget
+        }
     }
 }
 
@@ -144,12 +172,13 @@ impl Planner {
         self.sim.begin(start);
         self.expected = None;
         let remaining = self.sim.last_step.saturating_sub(now.step);
+        let budget = teacher.budget_at(now.step.saturating_sub(start.step));
         let mut out = ActionValues {
             values: [0.0; Action::COUNT],
             cost: 0,
         };
         for (i, v) in out.values.iter_mut().enumerate() {
-            let mut s = Search::new(&mut self.sim, &self.settings, *now, teacher.budget)
+            let mut s = Search::new(&mut self.sim, &self.settings, *now, budget)
                 .exhaustive_after(Action::from_index(i), teacher.hold);
             s.force(Plan::flee());
             let c = &self.settings.candidates;
@@ -194,10 +223,10 @@ impl Planner {
         self.sim.begin(start);
         self.expected = None;
         let remaining = self.sim.last_step.saturating_sub(now.step);
+        let budget = teacher.budget_at(now.step.saturating_sub(start.step));
         let mut cost = 0;
         for (k, v) in out.iter_mut().enumerate() {
-            let mut s =
-                Search::new(&mut self.sim, &self.settings, *now, teacher.budget).exhaustive();
+            let mut s = Search::new(&mut self.sim, &self.settings, *now, budget).exhaustive();
             if k == 0 {
                 s.force(Plan::flee());
             } else {
@@ -242,10 +271,11 @@ impl Teacher {
         actions: ActionSet,
     ) -> Result<Teacher, super::PlannerConfigError> {
         config.check().map_err(|e| super::PlannerConfigError {
-            key: if e.key == "hold" {
-                "teacher hold"
-            } else {
-                "teacher budget"
+            key: match e.key {
+                "hold" => "teacher hold",
+                "heavy_budget" => "teacher heavy_budget",
+                "heavy_until" => "teacher heavy_until",
+                _ => "teacher budget",
             },
             ..e
         })?;
@@ -390,6 +420,7 @@ mod tests {
                 budget,
                 aligned: true,
                 hold: 1,
+                ..TeacherConfig::default()
             };
             let mut fresh =
                 Teacher::new(&s, PlannerConfig::default(), config, ActionSet::Drives).unwrap();
@@ -465,6 +496,7 @@ mod tests {
             budget: 1500,
             aligned: true,
             hold: 1,
+            ..TeacherConfig::default()
         };
         let set = ActionSet::Headings(4);
         let mut planner = Planner::with_defaults(&s);
@@ -505,6 +537,7 @@ mod tests {
                 budget: 600,
                 aligned: true,
                 hold,
+                ..TeacherConfig::default()
             };
             Teacher::new(&s, c.clone(), config, ActionSet::Drives)
                 .unwrap()
@@ -536,5 +569,47 @@ mod tests {
         };
         let e = Teacher::new(&s, c, zero, ActionSet::Drives).err().unwrap();
         assert_eq!(e.key, "teacher hold");
+    }
+
+    /// An opening spends its budget only while the episode is younger than its length: 30
+    /// steps in, a teacher with an opening of 3,000 until step 40 gives the values (and at least
+    /// the cost) of one searching 3,000 throughout, and with an opening until step 20 those of
+    /// one that has none. Half an opening is refused by key.
+    #[test]
+    fn an_opening_budget_applies_before_its_end_alone() {
+        let s = Scenario::load("fast-3").unwrap();
+        let (start, state) = thirty_steps_in(&s);
+        let c = PlannerConfig::default();
+        let teacher = |budget, heavy_budget, heavy_until| {
+            let config = TeacherConfig {
+                budget,
+                heavy_budget,
+                heavy_until,
+                ..TeacherConfig::default()
+            };
+            Teacher::new(&s, c.clone(), config, ActionSet::Drives).unwrap()
+        };
+        let opened = teacher(600, 3000, 40).values(&state, &start);
+        let heavy = teacher(3000, 0, 0).values(&state, &start);
+        let light = teacher(600, 0, 0).values(&state, &start);
+        assert_eq!(opened, heavy);
+        assert!(opened.cost >= 5 * 3000, "{}", opened.cost);
+        assert!(light.cost < opened.cost, "{} {}", light.cost, opened.cost);
+        // Past the opening (30 steps in, an opening of 20): the light teacher's values.
+        assert_eq!(teacher(600, 3000, 20).values(&state, &start), light);
+        for (heavy_budget, heavy_until, key) in [
+            (3000, 0, "teacher heavy_until"),
+            (0, 40, "teacher heavy_budget"),
+        ] {
+            let config = TeacherConfig {
+                heavy_budget,
+                heavy_until,
+                ..TeacherConfig::default()
+            };
+            let e = Teacher::new(&s, c.clone(), config, ActionSet::Drives)
+                .err()
+                .unwrap();
+            assert_eq!(e.key, key);
+        }
     }
 }

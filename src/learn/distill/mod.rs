@@ -229,6 +229,8 @@ impl DistillConfig {
                 let key = match e.key {
                     "budget" => "expert.teacher.budget",
                     "hold" => "expert.teacher.hold",
+                    "heavy_budget" => "expert.teacher.heavy_budget",
+                    "heavy_until" => "expert.teacher.heavy_until",
                     _ => "expert.teacher",
                 };
                 return bad(key, e.message);

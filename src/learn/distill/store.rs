@@ -15,7 +15,7 @@ use super::{DistillConfig, Expert, Loss};
 use crate::agents::planner::{ActionSet, PlannerConfig};
 use crate::persist::atomic::write_atomic;
 use crate::persist::codec::{self, FrameError};
-use crate::persist::formats::LABELS_V3;
+use crate::persist::formats::LABELS_V4;
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -156,14 +156,14 @@ impl StudentRun {
 impl LabelsFile {
     pub fn to_bytes(&self) -> Vec<u8> {
         let body = bincode::serialize(self).expect("a labels file always serializes");
-        codec::encode(LABELS_V3.magic, LABELS_V3.version, &body)
+        codec::encode(LABELS_V4.magic, LABELS_V4.version, &body)
     }
 
     pub fn from_bytes(bytes: &[u8]) -> Result<LabelsFile, String> {
         let (_, body) = codec::decode(
             bytes,
-            LABELS_V3.magic,
-            LABELS_V3.version..=LABELS_V3.version,
+            LABELS_V4.magic,
+            LABELS_V4.version..=LABELS_V4.version,
         )
         .map_err(|e| match e {
             FrameError::BadMagic => "not an evasion labels file".to_string(),
@@ -172,7 +172,7 @@ impl LabelsFile {
             }
             FrameError::Version { found } => format!(
                 "labels format version {found}; this build reads version {}",
-                LABELS_V3.version
+                LABELS_V4.version
             ),
             FrameError::Truncated { expected, found } => {
                 format!("truncated: {found} of {expected} body bytes")

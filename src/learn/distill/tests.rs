@@ -213,6 +213,38 @@ fn a_labels_file_continues_a_run_and_teaches_another_width() {
 
 /// The test episodes: the expert's own held-out states, each labelled, and the network's
 /// agreement on them.
+/// The labels file reads back what it wrote for every expert and teacher setting: bincode has no
+/// field names, so a field left out of the bytes would shift every one after it.
+#[test]
+fn a_labels_file_reads_back_every_expert_it_records() {
+    use super::store::{LabelSource, LabelsFile};
+    use crate::agents::planner::TeacherConfig;
+    let s = Scenario::load("fast-3").unwrap();
+    let teacher = TeacherConfig::default();
+    for expert in [
+        Expert::Stateful,
+        Expert::Stateless,
+        Expert::Teacher(teacher),
+        Expert::Teacher(TeacherConfig { hold: 8, ..teacher }),
+        Expert::Teacher(TeacherConfig {
+            heavy_budget: 40_000,
+            heavy_until: 40,
+            ..teacher
+        }),
+    ] {
+        let config = DistillConfig {
+            expert,
+            ..DistillConfig::default()
+        };
+        let file = LabelsFile {
+            source: LabelSource::of(&s, &config, 3),
+            runs: Vec::new(),
+        };
+        let back = LabelsFile::from_bytes(&file.to_bytes());
+        assert_eq!(back.as_ref(), Ok(&file), "{expert:?}");
+    }
+}
+
 #[test]
 fn test_episodes_measure_agreement_off_the_training_data() {
     let s = Scenario::load("slow-3").unwrap();
@@ -258,6 +290,7 @@ fn a_teacher_distillation_learns_and_is_deterministic() {
         budget: 300,
         aligned: true,
         hold: 1,
+        ..Default::default()
     };
     let config = DistillConfig {
         episodes: 1,
@@ -270,6 +303,7 @@ fn a_teacher_distillation_learns_and_is_deterministic() {
             budget: 0,
             aligned: true,
             hold: 1,
+            ..Default::default()
         }),
         ..DistillConfig::default()
     }
@@ -290,6 +324,7 @@ fn a_value_regression_distillation_replays_on_any_thread_count_and_records_its_s
         budget: 300,
         aligned: true,
         hold: 1,
+        ..Default::default()
     };
     let config = DistillConfig {
         episodes: 2,
@@ -399,6 +434,7 @@ fn a_student_of_tracked_headings_plays_as_its_distillation_measured_it() {
         budget: 300,
         aligned: true,
         hold: 1,
+        ..Default::default()
     };
     let config = DistillConfig {
         episodes: 1,
@@ -474,6 +510,7 @@ fn a_student_of_held_decisions_is_labelled_and_plays_on_its_decision_steps() {
         budget: 300,
         aligned: true,
         hold: 4,
+        ..Default::default()
     };
     let config = DistillConfig {
         episodes: 1,
