@@ -12,7 +12,7 @@
 # eval`, seed base 2000000, beside the shipped DQN and flee), and on 500 validation episodes of
 # the training half, which alone chooses the one shipped as policies/<scenario>-distilled.bin.
 #
-#   data/study/distill.sh                         # about 2 h on 2 cores here
+#   data/study/distill.sh                         # slow-3 and slow-4 from nothing: about 3 h on 2 cores
 #   SCENARIOS="slow-3" data/study/distill.sh      # one scenario
 #
 # A stopped run continues where it stopped (labels are kept after every DAgger iteration in
@@ -27,7 +27,7 @@ TEMPERATURE=0.05          # soft targets, on the teacher's 0-2 scale
 BETA_DECAY=0.5
 SEED=1                    # fixed in advance
 ITERATIONS=6    # at least: iteration 0 plays the teacher, then DAgger rounds until MIN_LABELS
-MIN_LABELS=${MIN_LABELS:-300000}
+MIN_LABELS=${MIN_LABELS:-1000000}
 EPOCHS=8        # passes over the data after each iteration
 TEST=100        # held-out episodes whose teacher states measure agreement
 VALIDATION=500  # training-half episodes that choose the shipped student
