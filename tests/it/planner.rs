@@ -77,7 +77,7 @@ fn decisions_allocate_nothing() {
 /// past the player's bound is refused.
 #[test]
 fn distill_takes_the_teacher_as_its_expert() {
-    use crate::support::cli::{evasion, ok};
+    use crate::support::cli::{evasion, ok, refused};
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("student.bin");
     let out_s = out.to_str().unwrap();
@@ -96,9 +96,7 @@ fn distill_takes_the_teacher_as_its_expert() {
         "--out",
         out_s,
     ];
-    let refused = evasion(&[&common[..], &["--teacher", "0"]].concat());
-    assert!(!refused.status.success());
-    let err = String::from_utf8_lossy(&refused.stderr);
+    let err = refused(&evasion(&[&common[..], &["--teacher", "0"]].concat()));
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(
         err.contains("distill.expert.teacher.budget must be >= 1, got 0"),
@@ -118,19 +116,17 @@ fn distill_takes_the_teacher_as_its_expert() {
     assert!(played.contains("success"), "{played}");
 
     // Held decisions need the teacher's values of held drives, and a hold the player can keep.
-    let unheld = evasion(&[&common[..], &["--decision-interval", "4"]].concat());
-    assert!(!unheld.status.success());
-    let err = String::from_utf8_lossy(&unheld.stderr);
+    let err = refused(&evasion(
+        &[&common[..], &["--decision-interval", "4"]].concat(),
+    ));
     assert!(err.contains("--teacher"), "{err}");
-    let long = evasion(
+    let err = refused(&evasion(
         &[
             &common[..],
             &["--teacher", "200", "--decision-interval", "1001"],
         ]
         .concat(),
-    );
-    assert!(!long.status.success());
-    let err = String::from_utf8_lossy(&long.stderr);
+    ));
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(
         err.contains("distill.expert.teacher.hold must be <= 1000, got 1001"),
@@ -149,28 +145,25 @@ fn distill_takes_the_teacher_as_its_expert() {
 
     // An opening budget needs the teacher, its length needs the budget, and a budget of 0 with a
     // length is refused by key.
-    let alone = evasion(&[&common[..], &["--teacher-heavy-budget", "400"]].concat());
-    assert!(!alone.status.success());
-    assert!(String::from_utf8_lossy(&alone.stderr).contains("--teacher"));
-    let length = evasion(
+    let err = refused(&evasion(
+        &[&common[..], &["--teacher-heavy-budget", "400"]].concat(),
+    ));
+    assert!(err.contains("--teacher"), "{err}");
+    let err = refused(&evasion(
         &[
             &common[..],
             &["--teacher", "200", "--teacher-heavy-until", "40"],
         ]
         .concat(),
-    );
-    assert!(!length.status.success());
-    let err = String::from_utf8_lossy(&length.stderr);
+    ));
     assert!(err.contains("--teacher-heavy-budget"), "{err}");
-    let zero = evasion(
+    let err = refused(&evasion(
         &[
             &common[..],
             &["--teacher", "200", "--teacher-heavy-budget", "0"],
         ]
         .concat(),
-    );
-    assert!(!zero.status.success());
-    let err = String::from_utf8_lossy(&zero.stderr);
+    ));
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(
         err.contains("distill.expert.teacher.heavy_budget must be >= 1 when heavy_until is set"),

@@ -134,6 +134,16 @@ impl Default for ShootingConfig {
     }
 }
 
+/// A search's budget `elapsed` steps into the episode: `heavy` (if larger) while the episode is
+/// younger than `until` steps, `budget` after; the planner's and the teacher's rule.
+pub(crate) fn opening_budget(elapsed: u32, budget: u32, heavy: u32, until: u32) -> u32 {
+    if elapsed < until {
+        heavy.max(budget)
+    } else {
+        budget
+    }
+}
+
 /// A planner setting that cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("planner.{key} {message}")]
@@ -169,11 +179,8 @@ impl PlannerSettings {
 
     /// The search budget of a decision `elapsed` steps into the episode.
     pub fn budget_at(&self, elapsed: u32) -> u32 {
-        if elapsed < self.config.heavy_until {
-            self.config.heavy_budget.max(self.config.budget)
-        } else {
-            self.config.budget
-        }
+        let c = &self.config;
+        opening_budget(elapsed, c.budget, c.heavy_budget, c.heavy_until)
     }
 }
 

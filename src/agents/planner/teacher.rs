@@ -100,11 +100,8 @@ impl TeacherConfig {
 
     /// Simulated steps per drive for a decision `elapsed` steps into the episode.
     pub fn budget_at(&self, elapsed: u32) -> u32 {
-        if elapsed < self.heavy_until {
-            self.heavy_budget.max(self.budget)
-        } else {
-            self.budget
-        }
+        let (budget, heavy, until) = (self.budget, self.heavy_budget, self.heavy_until);
+        super::config::opening_budget(elapsed, budget, heavy, until)
     }
 }
 

@@ -26,6 +26,12 @@ pub fn ok(out: &Output) -> String {
     String::from_utf8(out.stdout.clone()).unwrap()
 }
 
+/// The stderr of a command that must have failed.
+pub fn refused(out: &Output) -> String {
+    assert!(!out.status.success(), "command succeeded");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 /// Runs `evasion args` in `cwd`.
 pub fn evasion_in(cwd: &Path, args: &[&str]) -> Output {
     Command::new(BIN)
