@@ -14,6 +14,11 @@
 #
 #   data/study/distill.sh                         # slow-3 and slow-4 from nothing: about 3 h on 2 cores
 #   SCENARIOS="slow-3" data/study/distill.sh      # one scenario
+#   OBSERVE=timed WIDTHS=256 SCENARIOS="slow-4" data/study/distill.sh
+#       # the students observe the elapsed time and each pursuer's start margin as well
+#       # (`observation.time_aware`, `observation.start_margin`): the same game under the
+#       # scenario's own name, in data/runs/distill-study/<scenario>-timed and
+#       # results/distill-study/<scenario>-timed-<width>.json; not shipped by this script
 #
 # A stopped run continues where it stopped (labels are kept after every DAgger iteration in
 # data/runs/distill-study/<scenario>/labels.bin, git-ignored). Writes
@@ -22,6 +27,8 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 SCENARIOS=${SCENARIOS:-"fast-3 fast-4 slow-3 slow-4"}
+OBSERVE=${OBSERVE:-own}   # own: the scenario's observation; timed: with time and start margins
+WIDTHS=${WIDTHS:-"64 256"}  # the first grows the labels to MIN_LABELS, the rest as many iterations
 BUDGET=${BUDGET:-2000}    # per drive: the teacher survives every slow training episode at it
 TEMPERATURE=0.05          # soft targets, on the teacher's 0-2 scale
 BETA_DECAY=0.5
@@ -46,20 +53,30 @@ bin=target/release/evasion
 mkdir -p "$work" "$out"
 start=$(date +%s)
 made=0  # reports written by this invocation
-for s in $SCENARIOS; do
+for name in $SCENARIOS; do
+  s=$name; scenario=$name
+  if [ "$OBSERVE" = timed ]; then
+    s=$name-timed
+    mkdir -p "$work/$s"
+    scenario=$work/$s/scenario.toml
+    sed -e 's/^time_aware = false/time_aware = true\nstart_margin = true/' \
+      "data/scenarios/$name.toml" > "$scenario"
+    grep -q '^start_margin = true' "$scenario"
+  fi
   mkdir -p "$work/$s"
-  [ -f "$out/$s-flee.json" ] || "$bin" eval --policy flee --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json > "$out/$s-flee.json"
+  [ -f "$out/$s-flee.json" ] || "$bin" eval --policy flee --scenario "$scenario" --episodes "$EVAL" --seed-base "$BASE" --json > "$out/$s-flee.json"
   # The ceiling: the default planner on the test episodes.
-  [ -f "$out/$s-planner.json" ] || "$bin" eval --policy planner --scenario "$s" --episodes "$TEST" --seed-base "$BASE" --json > "$out/$s-planner.json"
+  [ -f "$out/$s-planner.json" ] || "$bin" eval --policy planner --scenario "$scenario" --episodes "$TEST" --seed-base "$BASE" --json > "$out/$s-planner.json"
   hold=$(hold_of "$s")
-  for width in 64 256; do
+  first=${WIDTHS%% *}
+  for width in $WIDTHS; do
     policy="$work/$s/$width-$width.bin"
     report="$out/$s-$width.json"
     [ -f "$report" ] && continue
     made=1
     t0=$(date +%s)
     distill() {
-      "$bin" distill --scenario "$s" --seed "$SEED" --teacher "$BUDGET" --decision-interval "$hold" \
+      "$bin" distill --scenario "$scenario" --seed "$SEED" --teacher "$BUDGET" --decision-interval "$hold" \
         --soft-temperature "$TEMPERATURE" --beta-decay "$BETA_DECAY" \
         --hidden "$width,$width" --iterations "$1" --episodes "$(episodes_of "$s")" --epochs "$EPOCHS" \
         --labels "$work/$s/labels.bin" --test-episodes "$TEST" --test-seed-base "$BASE" \
@@ -67,8 +84,8 @@ for s in $SCENARIOS; do
         > "$work/$s/$width.json" 2> "$work/$s/$width.log"
     }
     samples() { python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["samples"])' "$work/$s/$width.json"; }
-    if [ "$width" = 64 ]; then
-      # The 64-64 student's DAgger rounds label; one more iteration until there are MIN_LABELS
+    if [ "$width" = "$first" ]; then
+      # The first student's DAgger rounds label; one more iteration until there are MIN_LABELS
       # (each run reads the iterations the labels file holds and labels only the next).
       iterations=${ITERATIONS}
       [ -f "$work/$s/iterations" ] && iterations=$(cat "$work/$s/iterations")
@@ -85,10 +102,10 @@ print(max(1, -(-(int(sys.argv[2]) - n[-1]) // last)))' "$work/$s/$width.log" "$M
       done
       echo "$iterations" > "$work/$s/iterations"
     else
-      # The 256-256 student: the same iteration 0, then its own DAgger rounds.
+      # Another width: the same iteration 0, then as many DAgger rounds of its own.
       distill "$(cat "$work/$s/iterations")"
     fi
-    eval_json=$("$bin" eval --policy "$policy" --scenario "$s" --episodes "$EVAL" --seed-base "$BASE" --json)
+    eval_json=$("$bin" eval --policy "$policy" --scenario "$scenario" --episodes "$EVAL" --seed-base "$BASE" --json)
     python3 - "$work/$s/$width.json" "$work/$s/$width.log" "$eval_json" "$(( $(date +%s) - t0 ))" "$version" "$BUDGET" "$hold" > "$report" <<'PY'
 import json, re, sys
 d = json.load(open(sys.argv[1]))
@@ -103,6 +120,8 @@ print(json.dumps(d))
 PY
   done
 done
+# The timed students are a measurement of the observation beside the table's rows, not shipped.
+[ "$OBSERVE" = timed ] && exit 0
 # With every report kept, the table (and its footer's times and code) stays the one that made them.
 if [ "$made" = 1 ] || [ ! -f "$out/table.md" ]; then
 # Every scenario with reports, whichever this invocation ran.

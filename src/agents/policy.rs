@@ -9,7 +9,9 @@
 
 use crate::persist::atomic::write_atomic;
 use crate::persist::codec::{self, FrameError};
-use crate::scenario::{ActionFrame, ObservationLayout, Scenario};
+use crate::scenario::{
+    observation_length, ActionFrame, ObservationLayout, Scenario, ScenarioError,
+};
 use crate::sim::Action;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -149,6 +151,30 @@ impl ScenarioFacts {
             action_count: Action::COUNT,
             action_frame: s.physics.action_frame,
         }
+    }
+
+    /// Whether the observation holds each pursuer's start margin (`observation.start_margin`),
+    /// which the facts record as the entries it adds.
+    pub fn start_margin(&self) -> bool {
+        let with = observation_length(
+            self.observation_layout,
+            self.time_aware,
+            true,
+            self.pursuers,
+        );
+        self.observation_size == with
+    }
+
+    /// `s` observed as this policy observed its game: the elapsed time and the start margins are
+    /// the evader's sensors, not the game's rules (`Scenario::observed_with`), so a policy that
+    /// learned with them plays the built-in scenario of its game, on the same episodes. Anything
+    /// else the network cannot read stays for [`ScenarioFacts::check`] to refuse.
+    pub fn observing(&self, s: &Scenario) -> Result<Scenario, ScenarioError> {
+        let (time, margin) = (self.time_aware, self.start_margin());
+        if (time, margin) == (s.observation.time_aware, s.observation.start_margin) {
+            return Ok(s.clone());
+        }
+        s.observed_with(time, margin)
     }
 
     /// Whether a policy with these facts can act in `s`; the error names the first difference.
@@ -434,6 +460,33 @@ mod tests {
         assert!(p
             .check_trained_on(&Scenario::load("slow-3").unwrap(), "p.bin")
             .is_ok());
+    }
+
+    #[test]
+    fn a_policy_observes_its_game_as_it_learned_it() {
+        let own = Scenario::load("slow-4").unwrap();
+        let timed = own.observed_with(true, true).unwrap();
+        assert_eq!(timed.name, "slow-4");
+        assert_eq!(timed.observation_size(), own.observation_size() + 4 + 1);
+        let facts = ScenarioFacts::of(&timed);
+        assert!(facts.time_aware && facts.start_margin());
+        assert!(facts.check(&own, "p.bin").is_err());
+        let seen = facts.observing(&own).unwrap();
+        assert!(seen.observation.time_aware && seen.observation.start_margin);
+        assert!(facts.check(&seen, "p.bin").is_ok());
+        // Time alone: one entry more, no margins.
+        let time_only = ScenarioFacts::of(&own.observed_with(true, false).unwrap());
+        assert!(time_only.time_aware && !time_only.start_margin());
+        let seen = time_only.observing(&timed).unwrap();
+        assert!(seen.observation.time_aware && !seen.observation.start_margin);
+        // The scenario's own observation: nothing to adopt.
+        let plain = ScenarioFacts::of(&own);
+        assert!(!plain.start_margin());
+        assert_eq!(plain.observing(&own).unwrap().to_toml(), own.to_toml());
+        assert_eq!(
+            plain.observing(&timed).unwrap().observation_size(),
+            own.observation_size()
+        );
     }
 
     #[test]

@@ -102,6 +102,10 @@ pub struct DistillArgs {
     /// reported: where a choice between distilled networks may be made (0: none).
     #[arg(long, default_value_t = 0)]
     pub validation_episodes: u64,
+    /// Passes over all the data after the last iteration, the step size falling linearly from
+    /// the learning rate towards 0 over them (no labelled state depends on it)
+    #[arg(long, default_value_t = 0)]
+    pub final_epochs: usize,
     /// Print the result as one JSON object (labelled states, test and validation reports).
     #[arg(long)]
     pub json: bool,
@@ -123,6 +127,7 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
         iterations: args.iterations,
         episodes: args.episodes,
         epochs: args.epochs,
+        final_epochs: args.final_epochs,
         expert: match (args.teacher, args.stateless) {
             (Some(budget), _) => Expert::Teacher(TeacherConfig {
                 budget,
@@ -186,9 +191,18 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
             "test": result.test,
             "validation_success": result.validation_success,
             "labelling": result.labelling,
+            "final_fit": result.final_fit,
         });
         println!("{report}");
         return Ok(());
+    }
+    if let Some(f) = result.final_fit {
+        println!(
+            "final fit: {} epochs, step size falling to 0, agreement {}, loss {:.4}",
+            f.epochs,
+            agreement_text(&f.agreement),
+            f.loss
+        );
     }
     if let Some(t) = result.test {
         println!(

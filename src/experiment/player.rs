@@ -192,6 +192,8 @@ pub fn resolve(request: &PlayRequest) -> Result<(Player, Scenario), PlayError> {
             }
         }
     };
+    // The game observed as the policy learned it (the time and start margins are sensors).
+    let scenario = file.facts.observing(&scenario)?;
     // What the policy cannot act without first: no flag gets past that.
     agent_from_policy(&file, &scenario, &origin)?;
     if !request.any_scenario {

@@ -184,6 +184,21 @@ impl Scenario {
         s.check(&self.name)
     }
 
+    /// The same game, under the same name, with the elapsed time and the pursuers' start margins
+    /// observed or not: what the evader observes changes neither the dynamics nor the episodes,
+    /// so a policy plays its game with the observation it learned on
+    /// ([`crate::agents::policy::ScenarioFacts::observing`]).
+    pub fn observed_with(
+        &self,
+        time_aware: bool,
+        start_margin: bool,
+    ) -> Result<Scenario, ScenarioError> {
+        let mut s = self.to_spec();
+        s.observation.time_aware = time_aware;
+        s.observation.start_margin = start_margin;
+        s.check(&self.name)
+    }
+
     /// The same game with point-mass agents: a robot scenario's counterpart, or itself.
     pub fn point_mass(&self) -> Scenario {
         let mut s = self.to_spec();

@@ -489,3 +489,73 @@ fn calibrate_plays_the_evaders_it_is_given() {
     );
     assert!(!out.contains("calibration rule"), "{out}");
 }
+
+/// A policy that learned with the elapsed time and the start margins observed plays the built-in
+/// scenario of its game with them, by name and with `--scenario`: the same episodes, the same
+/// outcomes, as on the scenario file it learned on. The sensors travel with the policy; the
+/// game (here the pursuer count) is still checked.
+#[test]
+fn a_policy_brings_the_observation_it_learned_with_to_its_built_in_scenario() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cwd = tmp.path();
+    let own = fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/scenarios/slow-3.toml"),
+    )
+    .unwrap();
+    assert!(own.contains("\ntime_aware = false\n"));
+    let timed = own.replace(
+        "\ntime_aware = false\n",
+        "\ntime_aware = true\nstart_margin = true\n",
+    );
+    fs::write(cwd.join("timed.toml"), timed).unwrap();
+    ok(&evasion_in(
+        cwd,
+        &[
+            "train",
+            "--scenario",
+            "timed.toml",
+            "--agent",
+            "dqn",
+            "--seed",
+            "1",
+            "--steps",
+            "600",
+            "--out",
+            "run",
+            "--quiet",
+        ],
+    ));
+    let info = ok(&evasion_in(cwd, &["info", "run/policy.bin"]));
+    assert!(info.contains("time-aware"), "{info}");
+    let eval = |scenario: Option<&str>| {
+        let mut args = vec![
+            "eval",
+            "--policy",
+            "run/policy.bin",
+            "--episodes",
+            "4",
+            "--json",
+        ];
+        if let Some(s) = scenario {
+            args.extend(["--scenario", s]);
+        }
+        let out: serde_json::Value = serde_json::from_str(&ok(&evasion_in(cwd, &args))).unwrap();
+        out
+    };
+    let learned = eval(Some("timed.toml"));
+    assert_eq!(learned["episodes"], 4, "{learned}");
+    assert_eq!(eval(Some("slow-3")), learned);
+    assert_eq!(eval(None), learned);
+    let err = one_line_error(&evasion_in(
+        cwd,
+        &[
+            "eval",
+            "--policy",
+            "run/policy.bin",
+            "--scenario",
+            "slow-4",
+            "--any-scenario",
+        ],
+    ));
+    assert!(err.contains("pursuer count"), "{err}");
+}

@@ -27,6 +27,7 @@ use crate::agents::policy::{PolicyFile, Provenance, ScenarioFacts};
 use crate::agents::Learner;
 use crate::learn::dqn::agent::{Dqn, DqnConfig};
 use crate::learn::held::MAX_DECISION_INTERVAL;
+use crate::learn::linear::LinearSchedule;
 use crate::learn::nn::adam::{Adam, AdamConfig};
 use crate::learn::nn::mlp::Mlp;
 use crate::scenario::Scenario;
@@ -69,6 +70,10 @@ pub enum Loss {
     ValueRegression,
 }
 
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
+
 /// Settings of a distillation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -81,6 +86,13 @@ pub struct DistillConfig {
     pub episodes: u64,
     /// Passes over the data after each iteration.
     pub epochs: usize,
+    /// Passes over all the data after the last iteration, the step size falling linearly from
+    /// `learning_rate` towards 0 over them (the last at `learning_rate / final_epochs`): DAgger
+    /// trains at a fixed step size between rounds, and a decaying one fits the aggregate closer.
+    /// No labelled state depends on it, so a labels file's run serves every value. Written only
+    /// when set, so a distilled policy without it reads as it always did.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub final_epochs: usize,
     pub batch_size: usize,
     pub learning_rate: f32,
     /// Who labels the states.
@@ -131,6 +143,7 @@ impl Default for DistillConfig {
             iterations: 6,
             episodes: 40,
             epochs: 8,
+            final_epochs: 0,
             batch_size: 256,
             learning_rate: 1e-3,
             expert: Expert::Stateful,
@@ -338,6 +351,18 @@ pub struct Distilled {
     pub validation_success: Option<f64>,
     /// Labelling in this run (the test episodes' included).
     pub labelling: LabellingCost,
+    /// With `final_epochs > 0`.
+    pub final_fit: Option<FinalFit>,
+}
+
+/// The fit of all the data after the last iteration (`DistillConfig::final_epochs`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FinalFit {
+    pub epochs: usize,
+    /// The network's agreement with the labels of all the data, after it.
+    pub agreement: Agreement,
+    /// Mean loss of its last epoch.
+    pub loss: f64,
 }
 
 /// What a distilled policy file's settings hold: the network, as the DQN reads it (its other
@@ -474,6 +499,28 @@ pub fn distill(
         });
     }
     let samples = run.iterations[config.iterations - 1].states as usize;
+    let final_fit = (config.final_epochs > 0).then(|| {
+        let step_size = LinearSchedule::new(config.learning_rate, 0.0, config.final_epochs as u64);
+        let mut loss = 0.0;
+        for epoch in 0..config.final_epochs {
+            adam.config.learning_rate = step_size.at(epoch as u64);
+            loss = train(
+                &mut net,
+                &mut adam,
+                &run.data,
+                config.loss,
+                samples,
+                1,
+                config.batch_size,
+                &mut rng,
+            );
+        }
+        FinalFit {
+            epochs: config.final_epochs,
+            agreement: agreement(&net, &run.data, samples, config.agreement_epsilon),
+            loss,
+        }
+    });
     let test = (config.test_episodes > 0).then(|| {
         let seeds: Vec<u64> = (0..config.test_episodes)
             .map(|i| match config.test_seed_base {
@@ -526,6 +573,7 @@ pub fn distill(
         test,
         validation_success,
         labelling: cost,
+        final_fit,
     })
 }
 

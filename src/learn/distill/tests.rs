@@ -594,3 +594,43 @@ fn registry_success(policy: &PolicyFile, s: &Scenario, seed: u64, episodes: u64)
     }
     escaped as f64 / episodes as f64
 }
+
+/// The final fit runs after the last iteration and labels nothing: a run with it reads every
+/// state from the labels file of a run without it, its network differs, its settings record the
+/// passes (and a run without them records no such key), and it reports the fit it made.
+#[test]
+fn a_final_fit_trains_on_the_recorded_states_alone() {
+    let s = Scenario::load("fast-3").unwrap();
+    let config = DistillConfig {
+        episodes: 1,
+        ..short(Expert::Stateless)
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("labels.bin");
+    let plain = distill(&s, &config, 5, "test", Some(&path), |_| {}).unwrap();
+    assert!(plain.final_fit.is_none());
+    assert!(!plain.policy.settings.contains("final_epochs"));
+    let written = std::fs::read(&path).unwrap();
+    let fitted_config = DistillConfig {
+        final_epochs: 3,
+        ..config.clone()
+    };
+    let mut reports = Vec::new();
+    let fitted = distill(&s, &fitted_config, 5, "test", Some(&path), |r| {
+        reports.push(*r)
+    })
+    .unwrap();
+    assert!(reports.iter().all(|r| !r.labelled_now), "{reports:?}");
+    assert_eq!(fitted.labelling.labels, 0);
+    assert_eq!(std::fs::read(&path).unwrap(), written);
+    assert_eq!(fitted.samples, plain.samples);
+    assert_ne!(fitted.policy.payload, plain.policy.payload);
+    assert!(fitted.policy.settings.contains("final_epochs = 3"));
+    let fit = fitted.final_fit.unwrap();
+    assert_eq!(fit.epochs, 3);
+    assert!(fit.loss.is_finite() && fit.loss > 0.0, "{fit:?}");
+    assert!((0.0..=1.0).contains(&fit.agreement.argmax), "{fit:?}");
+    // The same bytes again: the step sizes are a function of the epoch alone.
+    let again = distill(&s, &fitted_config, 5, "test", Some(&path), |_| {}).unwrap();
+    assert_eq!(again.policy.to_bytes(), fitted.policy.to_bytes());
+}
