@@ -19,6 +19,8 @@
 #       # (`observation.time_aware`, `observation.start_margin`): the same game under the
 #       # scenario's own name, in data/runs/distill-study/<scenario>-timed and
 #       # results/distill-study/<scenario>-timed-<width>.json; not shipped by this script
+#   TEMPERATURE=0.02 WIDTHS=64 SCENARIOS="slow-4" data/study/distill.sh
+#       # sharper soft targets, in <scenario>-t0.02 (and -timed-t0.02 with OBSERVE=timed)
 #
 # A stopped run continues where it stopped (labels are kept after every DAgger iteration in
 # data/runs/distill-study/<scenario>/labels.bin, git-ignored). Writes
@@ -30,7 +32,7 @@ SCENARIOS=${SCENARIOS:-"fast-3 fast-4 slow-3 slow-4"}
 OBSERVE=${OBSERVE:-own}   # own: the scenario's observation; timed: with time and start margins
 WIDTHS=${WIDTHS:-"64 256"}  # the first grows the labels to MIN_LABELS, the rest as many iterations
 BUDGET=${BUDGET:-2000}    # per drive: the teacher survives every slow training episode at it
-TEMPERATURE=0.05          # soft targets, on the teacher's 0-2 scale
+TEMPERATURE=${TEMPERATURE:-0.05}  # soft targets, on the teacher's 0-2 scale
 BETA_DECAY=0.5
 SEED=1                    # fixed in advance
 ITERATIONS=6    # at least: iteration 0 plays the teacher, then DAgger rounds until MIN_LABELS
@@ -63,6 +65,8 @@ for name in $SCENARIOS; do
       "data/scenarios/$name.toml" > "$scenario"
     grep -q '^start_margin = true' "$scenario"
   fi
+  # Another temperature is another set of labels (the soft targets are made while labelling).
+  [ "$TEMPERATURE" = 0.05 ] || s=$s-t$TEMPERATURE
   mkdir -p "$work/$s"
   [ -f "$out/$s-flee.json" ] || "$bin" eval --policy flee --scenario "$scenario" --episodes "$EVAL" --seed-base "$BASE" --json > "$out/$s-flee.json"
   # The ceiling: the default planner on the test episodes.
@@ -120,8 +124,8 @@ print(json.dumps(d))
 PY
   done
 done
-# The timed students are a measurement of the observation beside the table's rows, not shipped.
-[ "$OBSERVE" = timed ] && exit 0
+# The timed students and other temperatures are measurements beside the table's rows, not shipped.
+[ "$OBSERVE" = timed ] || [ "$TEMPERATURE" != 0.05 ] && exit 0
 # With every report kept, the table (and its footer's times and code) stays the one that made them.
 if [ "$made" = 1 ] || [ ! -f "$out/table.md" ]; then
 # Every scenario with reports, whichever this invocation ran.

@@ -171,13 +171,14 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
     let result = distill(&s, &config, args.seed, command, args.labels.as_deref(), |r| {
         bar.inc(1);
         crate::experiment::progress::round_line(&bar, &format!(
-            "iteration {}: {} labelled states{}, episodes played {:.3} success, agreement {}, loss {:.4} ({:.0} s)",
+            "iteration {}: {} labelled states{}, episodes played {:.3} success, agreement {}, loss {:.4}{} ({:.0} s)",
             r.iteration,
             r.samples,
             if r.labelled_now { "" } else { " (read from the labels file)" },
             r.play_success,
             agreement_text(&r.agreement),
             r.loss,
+            floor_text(r.target_entropy),
             start.elapsed().as_secs_f64()
         ))
     })
@@ -198,10 +199,11 @@ pub fn run(args: DistillArgs, command: &str) -> Result<()> {
     }
     if let Some(f) = result.final_fit {
         println!(
-            "final fit: {} epochs, step size falling to 0, agreement {}, loss {:.4}",
+            "final fit: {} epochs, step size falling to 0, agreement {}, loss {:.4}{}",
             f.epochs,
             agreement_text(&f.agreement),
-            f.loss
+            f.loss,
+            floor_text(f.target_entropy)
         );
     }
     if let Some(t) = result.test {
@@ -245,4 +247,10 @@ fn agreement_text(a: &Agreement) -> String {
         (Some(w), Some(c)) => format!("{:.3} ({w:.3} within epsilon, {c:.3} by chance)", a.argmax),
         _ => format!("{:.3}", a.argmax),
     }
+}
+
+/// The loss's floor beside it: the targets' mean entropy, what a network that matched them
+/// would reach.
+fn floor_text(entropy: Option<f64>) -> String {
+    entropy.map_or_else(String::new, |h| format!(" (targets' entropy {h:.4})"))
 }

@@ -69,6 +69,25 @@ impl Dataset {
         self.values.get(i * self.actions..(i + 1) * self.actions)
     }
 
+    /// The mean entropy of the first `n` states' targets under `loss`, in nats: the least the
+    /// cross-entropy can be on them (0 for hard labels), so the loss reads as its distance from
+    /// them (the loss less this is the mean KL divergence from the targets to the network).
+    /// Value regression has no such floor: none.
+    pub fn target_entropy(&self, loss: Loss, n: usize) -> Option<f64> {
+        if loss == Loss::ValueRegression {
+            return None;
+        }
+        let mut total = 0.0f64;
+        for i in 0..n {
+            if let Some(t) = self.target(i) {
+                for &p in t.iter().filter(|&&p| p > 0.0) {
+                    total -= f64::from(p) * f64::from(p).ln();
+                }
+            }
+        }
+        Some(total / n.max(1) as f64)
+    }
+
     pub fn push(&mut self, episode: &EpisodeLabels) {
         self.obs.extend_from_slice(&episode.obs);
         self.labels.extend_from_slice(&episode.labels);
@@ -491,6 +510,23 @@ mod tests {
     /// Three states built around the network's own choices: in the first its action is the
     /// teacher's best, in the second 0.03 below the best, in the third 0.1 below. With epsilon
     /// 0.05 the argmax agreement is 1/3 and the agreement within epsilon 2/3.
+    /// By hand: targets (1/2, 1/2, 0, 0, 0) have entropy ln 2, a hard label 0; their mean over
+    /// both states is ln 2 / 2, over the first alone ln 2; value regression has no floor.
+    #[test]
+    fn target_entropy_by_hand() {
+        let data = soft(vec![[0.5, 0.5, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0, 0.0]]);
+        let ln2 = std::f64::consts::LN_2;
+        let both = data.target_entropy(Loss::CrossEntropy, 2).unwrap();
+        assert!((both - ln2 / 2.0).abs() < 1e-12, "{both}");
+        let first = data.target_entropy(Loss::CrossEntropy, 1).unwrap();
+        assert!((first - ln2).abs() < 1e-12, "{first}");
+        assert_eq!(data.target_entropy(Loss::ValueRegression, 2), None);
+        assert_eq!(
+            two_states().target_entropy(Loss::CrossEntropy, 2),
+            Some(0.0)
+        );
+    }
+
     #[test]
     fn agreement_within_epsilon_by_hand() {
         let mut rng = <ChaCha8Rng as rand::SeedableRng>::seed_from_u64(4);

@@ -309,6 +309,8 @@ pub struct IterationReport {
     pub agreement: Agreement,
     /// Mean loss of the last epoch.
     pub loss: f64,
+    /// The least that loss can be on the data so far (`Dataset::target_entropy`), or none.
+    pub target_entropy: Option<f64>,
 }
 
 /// The network's agreement with the expert on the expert's own states in episodes it did not
@@ -363,6 +365,8 @@ pub struct FinalFit {
     pub agreement: Agreement,
     /// Mean loss of its last epoch.
     pub loss: f64,
+    /// The least that loss can be (`Dataset::target_entropy`), or none.
+    pub target_entropy: Option<f64>,
 }
 
 /// What a distilled policy file's settings hold: the network, as the DQN reads it (its other
@@ -496,6 +500,7 @@ pub fn distill(
             play_success: record.escaped as f64 / config.episodes as f64,
             agreement: agreement(&net, &run.data, n, config.agreement_epsilon),
             loss,
+            target_entropy: run.data.target_entropy(config.loss, n),
         });
     }
     let samples = run.iterations[config.iterations - 1].states as usize;
@@ -519,6 +524,7 @@ pub fn distill(
             epochs: config.final_epochs,
             agreement: agreement(&net, &run.data, samples, config.agreement_epsilon),
             loss,
+            target_entropy: run.data.target_entropy(config.loss, samples),
         }
     });
     let test = (config.test_episodes > 0).then(|| {
