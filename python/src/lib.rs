@@ -540,12 +540,10 @@ impl Policy {
         let file = PolicyFile::load(&resolved).map_err(value_error)?;
         let s = match scenario {
             Some(name) => load_scenario(name, None, false)?,
-            None => load_scenario(
-                &file.facts.scenario,
-                Some(file.facts.pursuers),
-                file.facts.time_aware,
-            )?,
+            None => load_scenario(&file.facts.scenario, Some(file.facts.pursuers), false)?,
         };
+        // The game observed as the policy learned it: the time and start margins are sensors.
+        let s = file.facts.observing(&s).map_err(value_error)?;
         let player = ObservationPolicy::new(&file, &s, path).map_err(value_error)?;
         if !any_scenario {
             file.check_trained_on(&s, path).map_err(|e| {

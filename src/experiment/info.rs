@@ -79,10 +79,15 @@ pub fn describe_policy(file: &PolicyFile, path: &Path) -> String {
     let _ = writeln!(t, "  scenario     {}{game}", f.scenario);
     let _ = writeln!(
         t,
-        "  observation  {} layout, {} values{}; {} actions in the {} frame",
+        "  observation  {} layout, {} values{}{}; {} actions in the {} frame",
         f.observation_layout.as_str(),
         f.observation_size,
         if f.time_aware { ", time-aware" } else { "" },
+        if f.start_margin() {
+            ", start margins"
+        } else {
+            ""
+        },
         f.action_count,
         format!("{:?}", f.action_frame).to_lowercase()
     );

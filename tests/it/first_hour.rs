@@ -526,7 +526,7 @@ fn a_policy_brings_the_observation_it_learned_with_to_its_built_in_scenario() {
         ],
     ));
     let info = ok(&evasion_in(cwd, &["info", "run/policy.bin"]));
-    assert!(info.contains("time-aware"), "{info}");
+    assert!(info.contains("time-aware, start margins"), "{info}");
     let eval = |scenario: Option<&str>| {
         let mut args = vec![
             "eval",

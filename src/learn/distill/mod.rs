@@ -88,7 +88,8 @@ pub struct DistillConfig {
     pub epochs: usize,
     /// Passes over all the data after the last iteration, the step size falling linearly from
     /// `learning_rate` towards 0 over them (the last at `learning_rate / final_epochs`): DAgger
-    /// trains at a fixed step size between rounds, and a decaying one fits the aggregate closer.
+    /// trains at a fixed step size between rounds, and this measures how much closer a falling
+    /// one fits the aggregate (docs/study.md, "Distilling the planner": little).
     /// No labelled state depends on it, so a labels file's run serves every value. Written only
     /// when set, so a distilled policy without it reads as it always did.
     #[serde(skip_serializing_if = "is_zero")]
