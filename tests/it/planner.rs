@@ -96,14 +96,16 @@ fn distill_takes_the_teacher_as_its_expert() {
         "--out",
         out_s,
     ];
-    let err = refused(&evasion(&[&common[..], &["--teacher", "0"]].concat()));
+    // The distillation above with `extra` arguments after its own.
+    let distill = |extra: &[&str]| evasion(&[&common[..], extra].concat());
+    let err = refused(&distill(&["--teacher", "0"]));
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(
         err.contains("distill.expert.teacher.budget must be >= 1, got 0"),
         "{err}"
     );
     assert!(!out.exists());
-    ok(&evasion(&[&common[..], &["--teacher", "200"]].concat()));
+    ok(&distill(&["--teacher", "200"]));
     let played = ok(&evasion(&[
         "eval",
         "--policy",
@@ -116,66 +118,52 @@ fn distill_takes_the_teacher_as_its_expert() {
     assert!(played.contains("success"), "{played}");
 
     // Held decisions need the teacher's values of held drives, and a hold the player can keep.
-    let err = refused(&evasion(
-        &[&common[..], &["--decision-interval", "4"]].concat(),
-    ));
+    let err = refused(&distill(&["--decision-interval", "4"]));
     assert!(err.contains("--teacher"), "{err}");
-    let err = refused(&evasion(
-        &[
-            &common[..],
-            &["--teacher", "200", "--decision-interval", "1001"],
-        ]
-        .concat(),
-    ));
+    let err = refused(&distill(&[
+        "--teacher",
+        "200",
+        "--decision-interval",
+        "1001",
+    ]));
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(
         err.contains("distill.expert.teacher.hold must be <= 1000, got 1001"),
         "{err}"
     );
-    ok(&evasion(
-        &[
-            &common[..],
-            &["--teacher", "200", "--decision-interval", "8"],
-        ]
-        .concat(),
-    ));
+    ok(&distill(&["--teacher", "200", "--decision-interval", "8"]));
     let info = ok(&evasion(&["info", out_s]));
     assert!(info.contains("decision_interval = 8"), "{info}");
     assert!(info.contains(" labelled states from seed 0"), "{info}");
 
     // An opening budget needs the teacher, its length needs the budget, and a budget of 0 with a
     // length is refused by key.
-    let err = refused(&evasion(
-        &[&common[..], &["--teacher-heavy-budget", "400"]].concat(),
-    ));
+    let err = refused(&distill(&["--teacher-heavy-budget", "400"]));
     assert!(err.contains("--teacher"), "{err}");
-    let err = refused(&evasion(
-        &[
-            &common[..],
-            &["--teacher", "200", "--teacher-heavy-until", "40"],
-        ]
-        .concat(),
-    ));
+    let err = refused(&distill(&[
+        "--teacher",
+        "200",
+        "--teacher-heavy-until",
+        "40",
+    ]));
     assert!(err.contains("--teacher-heavy-budget"), "{err}");
-    let err = refused(&evasion(
-        &[
-            &common[..],
-            &["--teacher", "200", "--teacher-heavy-budget", "0"],
-        ]
-        .concat(),
-    ));
+    let err = refused(&distill(&[
+        "--teacher",
+        "200",
+        "--teacher-heavy-budget",
+        "0",
+    ]));
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(
         err.contains("distill.expert.teacher.heavy_budget must be >= 1 when heavy_until is set"),
         "{err}"
     );
-    ok(&evasion(
-        &[
-            &common[..],
-            &["--teacher", "200", "--teacher-heavy-budget", "400"],
-        ]
-        .concat(),
-    ));
+    ok(&distill(&[
+        "--teacher",
+        "200",
+        "--teacher-heavy-budget",
+        "400",
+    ]));
     let info = ok(&evasion(&["info", out_s]));
     assert!(info.contains("heavy_budget = 400"), "{info}");
     assert!(info.contains("heavy_until = 40"), "{info}");
