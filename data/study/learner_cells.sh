@@ -5,12 +5,13 @@
 #
 #   data/study/learner_cells.sh CONFIG WORK OUT COLUMN WHAT CELL...
 #
-# CELL is `SCENARIO|ROW|LABEL[|CELL_CONFIG[|FROM]]` (a scenario name or file, the table row's
-# first cell, the COLUMN cell, a config of the cell's own in place of CONFIG, whose selection it
-# keeps, or `-` for CONFIG; and FROM, a run-folder prefix whose FROM-<seed>/policy.bin each seed's
-# network starts from: `evasion train --init`, a warm start or a curriculum step); a cell's run
-# folders are WORK/<scenario file's stem>[--<cell config's stem>][--from-<FROM's stem>]-<seed>,
-# kept and reused. WHAT opens the table's footer. STEPS (30M), JOBS (2) and AGENT from the
+# CELL is `SCENARIO|ROW|LABEL[|CELL_CONFIG[|FROM[|GUIDE]]]` (a scenario name or file, the table
+# row's first cell, the COLUMN cell, a config of the cell's own in place of CONFIG, whose selection
+# it keeps, or `-` for CONFIG; FROM, a run-folder prefix whose FROM-<seed>/policy.bin each seed's
+# network starts from: `evasion train --init`, a warm start or a curriculum step, or `-`; and GUIDE,
+# a DQN policy file the learner is held towards, `evasion train --guide`); a cell's run folders
+# are WORK/<scenario file's stem>[--<cell config's stem>][--from-<FROM's stem>][--guided-by-<GUIDE's
+# stem>]-<seed>, kept and reused. WHAT opens the table's footer. STEPS (30M), JOBS (2) and AGENT from the
 # environment.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -26,9 +27,9 @@ start=$(date +%s)
 stamp=$(mktemp)  # run folders whose log.txt is newer were trained by this invocation
 trap 'rm -f "$stamp"' EXIT
 for cell in "$@"; do
-  IFS='|' read -r scenario _ _ cell_config from <<<"$cell"
+  IFS='|' read -r scenario _ _ cell_config from guide <<<"$cell"
   [ "${cell_config:--}" = - ] && cell_config=$config
-  for seed in 1 2 3; do echo "$scenario $seed $cell_config ${from:--}"; done
+  for seed in 1 2 3; do echo "$scenario $seed $cell_config ${from:--} ${guide:--}"; done
 done | xargs -P "$JOBS" -L 1 sh -c '
   name=$(basename "$0" .toml)
   [ "$2" = '"$config"' ] || name="$name--$(basename "$2" .toml)"
@@ -36,6 +37,10 @@ done | xargs -P "$JOBS" -L 1 sh -c '
   if [ "$3" != - ]; then
     name="$name--from-$(basename "$3")"
     init="--init $3-$1/policy.bin"
+  fi
+  if [ "$4" != - ]; then
+    name="$name--guided-by-$(basename "$4" .bin)"
+    init="$init --guide $4"
   fi
   dir='"$work"'/$name-$1
   [ -f "$dir/policy.bin" ] && exit 0
@@ -52,6 +57,7 @@ for cell in cells:
     cell_config = rest[0] if rest and rest[0] != "-" else None
     name = stem(scenario) + (f"--{stem(cell_config)}" if cell_config else "")
     name += "".join(f"--from-{os.path.basename(f)}" for f in rest[1:2] if f != "-")
+    name += "".join(f"--guided-by-{stem(g).removesuffix('.bin')}" for g in rest[2:3] if g != "-")
     best, last = [], []
     for seed in (1, 2, 3):
         rates = [float(r["success_rate"]) for r in csv.DictReader(open(f"{work}/{name}-{seed}/validation.csv"))]

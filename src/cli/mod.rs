@@ -119,7 +119,8 @@ pub struct TrainArgs {
     /// Continue the run in this folder from its last checkpoint to its --steps; with --steps,
     /// to that budget instead (a finished run is extended).
     #[arg(long, value_name = "DIR", conflicts_with_all = [
-        "scenario", "agent", "discretizer", "pursuers", "seed", "preset", "config", "init", "out",
+        "scenario", "agent", "discretizer", "pursuers", "seed", "preset", "config", "init", "guide",
+        "out",
     ])]
     pub resume: Option<PathBuf>,
     /// Built-in scenario name or path to a .toml file.
@@ -151,6 +152,10 @@ pub struct TrainArgs {
     /// or fewer pursuers: a warm start, or a curriculum step to more pursuers (docs/learners.md).
     #[arg(long, value_name = "FILE")]
     pub init: Option<PathBuf>,
+    /// Hold the DQN towards this DQN policy's choices (of the same game) by a margin loss whose
+    /// weight falls to 0, as the [dqn.guide] settings say (docs/learners.md).
+    #[arg(long, value_name = "FILE")]
+    pub guide: Option<PathBuf>,
     /// Run folder (default data/runs/<scenario>__<agent>__<seed>__<UTC time>/).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -338,6 +343,7 @@ fn train(args: TrainArgs) -> Result<()> {
                 seed: args.seed.expect("required by clap"),
                 steps: args.steps.expect("required by clap"),
                 init: args.init.clone(),
+                guide: args.guide.clone(),
                 checkpoint_every: args.checkpoint_every,
             };
             let config = request.resolve().map_err(flag_named)?;

@@ -56,15 +56,17 @@ pub enum ExperimentError {
     /// A file of a run folder exists but cannot be used.
     #[error("{path}: {message}")]
     BadRunFile { path: String, message: String },
-    /// The run's warm-start file is not the one it was created with ([`run::RunSettings::init_digest`]).
-    #[error("warm start {path} changed since the run was created (its digest is {found}, the run recorded {recorded}); put the original back or start a new run")]
+    /// A policy file the run reads (its warm start, its guide) is not the one it was created
+    /// with ([`run::RunSettings::init_digest`]); `role` names which.
+    #[error("{role} {path} changed since the run was created (its digest is {found}, the run recorded {recorded}); put the original back or start a new run")]
     InitChanged {
+        role: &'static str,
         path: String,
         recorded: String,
         found: String,
     },
-    #[error("warm start {0} is missing since the run was created; put it back or start a new run")]
-    InitMissing(String),
+    #[error("{role} {path} is missing since the run was created; put it back or start a new run")]
+    InitMissing { role: &'static str, path: String },
     #[error("{0} is not a run folder (it has no config.toml)")]
     NotARun(String),
     #[error("run folder {0} does not exist")]

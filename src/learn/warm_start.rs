@@ -9,9 +9,10 @@
 //! The optimiser's state, the exploration schedule and (for the DQN) the replay buffer start
 //! fresh, as in any run.
 
-use crate::agents::policy::{LearnerKind, PolicyFile};
+use crate::agents::policy::{LearnerKind, PolicyError, PolicyFile};
 use crate::agents::Learner;
 use crate::learn::dqn::agent::{decode_policy as decode_dqn, Dqn};
+use crate::learn::dqn::head::QHead;
 use crate::learn::dqn::net::{QNet, QNetParams};
 use crate::learn::nn::mlp::MlpParams;
 use crate::learn::nn::norm_mlp::NormMlp;
@@ -131,6 +132,33 @@ pub fn build_warm_learner(
         }
         WarmNetwork::Dqn(online) => Box::new(Dqn::with_q_network(config.dqn.clone(), online)?),
     })
+}
+
+/// A DQN for `scenario` held towards the guide `guide` (`learn::dqn::guide`, named `origin` in
+/// errors), its network [`warm_network`]'s of `start` when there is one, else drawn from `seed`.
+pub fn build_guided_dqn(
+    config: &LearnerConfig,
+    scenario: &Scenario,
+    seed: u64,
+    start: Option<(&PolicyFile, &str)>,
+    guide: (QNet, QHead),
+    origin: &str,
+) -> Result<Box<dyn Learner>, LearnerError> {
+    let mut dqn = match start {
+        Some((file, from)) => match warm_network(LearnerKind::Dqn, config, scenario, file, from)? {
+            WarmNetwork::Dqn(online) => Dqn::with_q_network(config.dqn.clone(), online)?,
+            WarmNetwork::Pqn(_) => unreachable!("a dqn warm start is a dqn network"),
+        },
+        None => Dqn::new(config.dqn.clone(), scenario.observation_size(), seed)?,
+    };
+    let (net, head) = guide;
+    dqn.set_guide(net, head).map_err(|message| {
+        LearnerError::Policy(PolicyError::Decode {
+            path: origin.to_string(),
+            message,
+        })
+    })?;
+    Ok(Box::new(dqn))
 }
 
 /// `params` with its first layer reading input `j` through the old input `columns[j]`'s

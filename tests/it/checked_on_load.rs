@@ -123,6 +123,7 @@ fn qtable_run_with(dir: &Path, config: Option<PathBuf>) {
         seed: 3,
         steps: 4000,
         init: None,
+        guide: None,
         checkpoint_every: 500,
     }
     .resolve()
@@ -361,6 +362,7 @@ fn learner_config_values_are_checked() {
         seed: 0,
         steps: 10,
         init: None,
+        guide: None,
         checkpoint_every: 500,
     };
     let err = one_line(request.resolve().unwrap_err().to_string());

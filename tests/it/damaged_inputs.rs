@@ -269,6 +269,7 @@ fn interrupted_run_of(dir: &Path, agent: LearnerKind) {
         seed: 4,
         steps: 4000,
         init: None,
+        guide: None,
         checkpoint_every: 500,
     }
     .resolve()
@@ -480,6 +481,7 @@ fn damaged_learner_configs_are_refused() {
         seed: 0,
         steps,
         init: None,
+        guide: None,
         checkpoint_every: 500,
     };
     let tally = Tally::run(&cases, &path, |bytes| {

@@ -56,6 +56,7 @@ fn request(agent: LearnerKind, steps: u64) -> RunRequest {
         seed: 5,
         steps,
         init: None,
+        guide: None,
         checkpoint_every: 1000,
     }
 }

@@ -82,6 +82,7 @@ pub(super) fn plan(spec: &CompareSpec) -> Result<Vec<Task>, ExperimentError> {
                                 seed,
                                 steps: spec.steps,
                                 init: None,
+                                guide: None,
                                 checkpoint_every: spec.checkpoint_every,
                             }
                             .resolve()?;

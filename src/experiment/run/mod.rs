@@ -34,11 +34,13 @@ use super::ExperimentError;
 use crate::agents::policy::{PolicyError, PolicyFile, Provenance, ScenarioFacts};
 use crate::analysis::stats::RollingRate;
 use crate::learn::demonstrations::Demonstrator;
+use crate::learn::dqn::agent::decode_guide;
+use crate::learn::dqn::guide::GuideConfig;
 pub use crate::learn::presets::{agent_label, DiscretizerKind};
 use crate::learn::presets::{LearnerConfig, LearnerError, LearnerKind, LearnerSettings, Preset};
 use crate::learn::registry::build_learner;
 use crate::learn::train::{EpisodeRecord, Trainer, TrainerState};
-use crate::learn::warm_start::{build_warm_learner, warm_network};
+use crate::learn::warm_start::{build_guided_dqn, build_warm_learner, warm_network};
 use crate::persist::atomic::write_atomic;
 use crate::persist::shell::shell_word;
 use crate::scenario::Scenario;
@@ -91,6 +93,13 @@ pub struct RunSettings {
     /// that did not record it, whose start is then taken as it is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_digest: Option<String>,
+    /// The DQN policy file whose choices the margin loss holds the learner towards
+    /// (`dqn.guide`, `learn::dqn::guide`), read whenever the run starts or resumes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guide: Option<String>,
+    /// The digest of the `guide` file's bytes when the run was created, as `init_digest`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guide_digest: Option<String>,
     /// Env steps of each environment between checkpoints (does not change the results): a
     /// learner of K environments checkpoints every `K * checkpoint_every` env steps in all, so a
     /// batched learner does not spend its time writing checkpoints.
@@ -196,6 +205,17 @@ impl RunConfig {
                 message: "must be >= 1, got 0".into(),
             });
         }
+        let guided = self.run.agent == LearnerKind::Dqn && self.learner.dqn.guide.is_some();
+        if guided != self.run.guide.is_some() {
+            return Err(ExperimentError::Invalid {
+                key: if guided { "dqn.guide" } else { "guide" },
+                message: if guided {
+                    "needs the guide's policy file (evasion train --guide FILE)".into()
+                } else {
+                    "needs the dqn agent and its [dqn.guide] settings".into()
+                },
+            });
+        }
         Ok(self)
     }
 
@@ -227,6 +247,12 @@ impl RunConfig {
         {
             // A folder of a build that recorded no digest is compared without it.
             Some(format!("warm start file digest {x} vs {y}"))
+        } else if a.guide != b.guide || a.guide_digest != b.guide_digest {
+            Some(format!(
+                "guide {} vs {}",
+                a.guide.as_deref().unwrap_or("none"),
+                b.guide.as_deref().unwrap_or("none")
+            ))
         } else if self.scenario != other.scenario {
             Some(format!(
                 "scenario `{}` vs `{}` (or its settings)",
@@ -258,6 +284,8 @@ pub struct RunRequest {
     pub steps: u64,
     /// A policy file to start the learner's network from (a warm start).
     pub init: Option<PathBuf>,
+    /// A DQN policy file whose choices the learner is held towards (`dqn.guide`).
+    pub guide: Option<PathBuf>,
     pub checkpoint_every: u64,
 }
 
@@ -288,15 +316,34 @@ impl RunRequest {
         if let Some(path) = &self.init {
             // Refused now, before a run folder exists, rather than when the run starts.
             let origin = path.display().to_string();
-            let bytes = fs::read(path).map_err(|source| {
-                LearnerError::from(PolicyError::Read {
-                    path: origin.clone(),
-                    source,
-                })
-            })?;
+            let bytes = read_policy_bytes(path)?;
             let file = PolicyFile::from_bytes(&bytes, &origin).map_err(LearnerError::from)?;
             warm_network(self.agent, &learner, &scenario, &file, &origin)?;
             init_digest = Some(self::init_digest(&bytes));
+        }
+        let mut guide_digest = None;
+        match (&self.guide, self.agent) {
+            (Some(path), LearnerKind::Dqn) => {
+                let bytes = read_policy_bytes(path)?;
+                let origin = path.display().to_string();
+                let file = PolicyFile::from_bytes(&bytes, &origin).map_err(LearnerError::from)?;
+                decode_guide(&file, &scenario, &origin).map_err(LearnerError::from)?;
+                guide_digest = Some(self::init_digest(&bytes));
+                if learner.dqn.guide.is_none() {
+                    // The guide's settings are the defaults unless the config names them; the
+                    // run's config.toml records them either way.
+                    let mut config = LearnerConfig::from(learner);
+                    config.dqn.guide = Some(GuideConfig::default());
+                    learner = config.check()?;
+                }
+            }
+            (Some(_), agent) => {
+                return Err(ExperimentError::Invalid {
+                    key: "guide",
+                    message: format!("applies to the dqn agent, not {}", agent.as_str()),
+                })
+            }
+            (None, _) => {}
         }
         let config = RunConfig {
             run: RunSettings {
@@ -305,6 +352,8 @@ impl RunRequest {
                 steps: self.steps,
                 init: self.init.as_ref().map(|p| p.display().to_string()),
                 init_digest,
+                guide: self.guide.as_ref().map(|p| p.display().to_string()),
+                guide_digest,
                 checkpoint_every: self.checkpoint_every,
                 command: self.command(),
                 code_version: env!("CARGO_PKG_VERSION").to_string(),
@@ -327,7 +376,11 @@ impl RunRequest {
         }
         c.push_str(&format!(" --seed {} --steps {}", self.seed, self.steps));
         c.push_str(&format!(" --preset {}", self.preset.as_str()));
-        for (flag, path) in [("config", &self.config), ("init", &self.init)] {
+        for (flag, path) in [
+            ("config", &self.config),
+            ("init", &self.init),
+            ("guide", &self.guide),
+        ] {
             if let Some(p) = path {
                 c.push_str(&format!(
                     " --{flag} {}",
@@ -408,12 +461,42 @@ pub fn train(
     // Building counts as training time: fitting a k-means codebook is part of that learner's cost.
     let session = Instant::now();
     // A warm start matters only to a run that starts now: a checkpoint holds the network.
-    let mut learner = match (&config.run.init, &checkpoint) {
-        (Some(init), None) => {
-            let file = read_init(init, config.run.init_digest.as_deref())?;
-            build_warm_learner(config.run.agent, &config.learner, scenario, &file, init)?
+    let warm = match (&config.run.init, &checkpoint) {
+        (Some(init), None) => Some((
+            read_policy_file("warm start", init, config.run.init_digest.as_deref())?,
+            init.as_str(),
+        )),
+        _ => None,
+    };
+    // The guide is needed for the whole run, so it is read on every start and resume.
+    let guide = match &config.run.guide {
+        Some(path) => {
+            let file = read_policy_file("guide", path, config.run.guide_digest.as_deref())?;
+            Some((
+                decode_guide(&file, scenario, path).map_err(LearnerError::from)?,
+                path,
+            ))
         }
-        _ => build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?,
+        None => None,
+    };
+    let mut learner = match (guide, &warm) {
+        (Some((guide, origin)), warm) => {
+            let start = warm.as_ref().map(|(file, from)| (file, *from));
+            build_guided_dqn(
+                &config.learner,
+                scenario,
+                config.run.seed,
+                start,
+                guide,
+                origin,
+            )?
+        }
+        (None, Some((file, init))) => {
+            build_warm_learner(config.run.agent, &config.learner, scenario, file, init)?
+        }
+        (None, None) => {
+            build_learner(config.run.agent, &config.learner, scenario, config.run.seed)?
+        }
     };
     let demonstrator = Demonstrator::new(
         scenario,
@@ -629,13 +712,31 @@ pub fn init_digest(bytes: &[u8]) -> String {
     format!("fnv1a64:{:016x}", crate::persist::codec::fnv1a64(bytes))
 }
 
-/// The warm-start file `path` of a run starting now, refused if it is gone or its bytes are not
-/// the ones `recorded` when the run was created.
-fn read_init(path: &str, recorded: Option<&str>) -> Result<PolicyFile, ExperimentError> {
+/// The bytes of a policy file a run is being created with (`--init`, `--guide`).
+fn read_policy_bytes(path: &Path) -> Result<Vec<u8>, ExperimentError> {
+    fs::read(path).map_err(|source| {
+        LearnerError::from(PolicyError::Read {
+            path: path.display().to_string(),
+            source,
+        })
+        .into()
+    })
+}
+
+/// The policy file `path` a run reads as its `role` (warm start, guide), refused if it is gone
+/// or its bytes are not the ones `recorded` when the run was created.
+fn read_policy_file(
+    role: &'static str,
+    path: &str,
+    recorded: Option<&str>,
+) -> Result<PolicyFile, ExperimentError> {
     let bytes = match fs::read(path) {
         Ok(bytes) => bytes,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound && recorded.is_some() => {
-            return Err(ExperimentError::InitMissing(path.to_string()))
+            return Err(ExperimentError::InitMissing {
+                role,
+                path: path.to_string(),
+            })
         }
         Err(source) => {
             return Err(LearnerError::from(PolicyError::Read {
@@ -649,6 +750,7 @@ fn read_init(path: &str, recorded: Option<&str>) -> Result<PolicyFile, Experimen
         let found = init_digest(&bytes);
         if found != recorded {
             return Err(ExperimentError::InitChanged {
+                role,
                 path: path.to_string(),
                 recorded: recorded.to_string(),
                 found,
@@ -692,6 +794,7 @@ mod tests {
             seed: 3,
             steps: 1500,
             init: None,
+            guide: None,
             checkpoint_every: 500,
         }
     }

@@ -2,6 +2,7 @@
 //! defaults, and their checked form: a learner is only ever built from [`DqnSettings`], which
 //! [`DqnConfig::check`] alone makes.
 
+use super::super::guide::GuideConfig;
 use super::super::head::QHead;
 use super::super::loss::TdLoss;
 use super::super::munchausen::MunchausenConfig;
@@ -111,6 +112,10 @@ pub struct DqnConfig {
     /// becomes the quantile Huber loss against the target network's quantiles.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub quantile: Option<QuantileConfig>,
+    /// If set, the margin loss towards a guide network's choices ([`super::super::guide`]),
+    /// beside eq. 14's; the guide is the policy file `evasion train --guide` names.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guide: Option<GuideConfig>,
 }
 
 // Defaults of the optional settings: a policy file that does not name one means this value, and
@@ -167,6 +172,7 @@ impl Default for DqnConfig {
             layer_norm: false,
             munchausen: None,
             quantile: None,
+            guide: None,
         }
     }
 }
@@ -338,6 +344,16 @@ impl DqnConfig {
                 if on {
                     return bad(key, "cannot be combined with dqn.quantile".into());
                 }
+            }
+        }
+        if let Some(guide) = &self.guide {
+            if let Some((key, message)) = guide.problem() {
+                return bad(key, message);
+            }
+            // The margin is written on Q; a dueling head's Q is a combination the margin's
+            // gradient would have to be mapped through, which nothing here needs.
+            if self.dueling {
+                return bad("dueling", "cannot be combined with dqn.guide".into());
             }
         }
         if !(1..=MAX_ENVS).contains(&self.envs) {

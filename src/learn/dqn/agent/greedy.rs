@@ -35,6 +35,17 @@ pub(crate) fn decode_policy(
     Ok((config, online))
 }
 
+/// The network of a DQN policy file and the head its outputs are read through, checked against
+/// `scenario`: a guide's (`super::super::guide`).
+pub(crate) fn decode_guide(
+    file: &PolicyFile,
+    scenario: &Scenario,
+    origin: &str,
+) -> Result<(QNet, QHead), PolicyError> {
+    let (config, net) = decode_policy(file, scenario, origin)?;
+    Ok((net, config.head()))
+}
+
 /// A saved DQN policy that only plays: the network and one observation's workspace, without the
 /// target network, optimiser state or replay buffer a learner carries. It acts greedily in every
 /// mode (a saved policy does not explore).

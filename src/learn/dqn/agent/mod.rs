@@ -1,10 +1,11 @@
 //! The DQN evader (paper eq. 14): an online and a target MLP, a replay buffer, epsilon-greedy
 //! exploration from the paper's 0.5, Adam on the TD loss with gradient-norm clipping, hard or
-//! Polyak target sync, and Double DQN, Munchausen and quantile targets as options. Reads top to bottom: construction, acting,
+//! Polyak target sync, and Double DQN, Munchausen and quantile targets and a guide's margin loss as options. Reads top to bottom: construction, acting,
 //! learning (the one update function). Its settings are `config`, each environment's n-step
 //! window `window`, its policy file and checkpoint `learner` (what a checkpoint must satisfy,
 //! `restore`), and the player of a saved policy `greedy`.
 
+use super::guide::{margin_loss, Guide};
 use super::head::QHead;
 use super::loss::{td_loss, td_targets};
 use super::munchausen::munchausen_targets;
@@ -35,9 +36,9 @@ mod restore;
 mod window;
 
 pub use config::*;
-pub(crate) use greedy::decode_policy;
 use greedy::greedy_action;
 pub use greedy::GreedyDqn;
+pub(crate) use greedy::{decode_guide, decode_policy};
 use window::NStepWindow;
 
 /// The decision an environment is holding (`decision_interval` > 1): the observation it was
@@ -122,6 +123,10 @@ pub struct Dqn {
     /// The moving average of the online network that plays greedily (`policy_average`).
     averaged: Option<QNet>,
     prioritized: Option<Prioritized>,
+    /// The network whose choices the margin loss holds the learner towards (`guide`).
+    guide: Option<Guide>,
+    /// The margin loss's gradient on Q before it goes to the quantiles (the quantile head).
+    d_guide: Mat<f32>,
     env_steps: u64,
     updates: u64,
 }
@@ -233,6 +238,8 @@ impl Dqn {
                 .prioritized
                 .clone()
                 .map(|p| Prioritized::new(p, config.buffer_capacity, b)),
+            guide: None,
+            d_guide: Mat::zeros(Action::COUNT, b),
             env_steps: 0,
             updates: 0,
             target,
@@ -439,6 +446,9 @@ impl Dqn {
             QHead::Quantile(_) => self.quantile_loss_and_gradient(),
             QHead::Plain | QHead::Dueling => self.td_loss_and_gradient(),
         };
+        if self.guide.is_some() {
+            self.add_guide_margin();
+        }
         let d_output = match self.head {
             QHead::Plain => self.d_q.as_ref(),
             QHead::Dueling | QHead::Quantile(_) => self.d_output.as_ref(),
@@ -462,6 +472,71 @@ impl Dqn {
             None => {}
         }
         (loss as f64, q_mean)
+    }
+
+    /// The guide (`dqn.guide`): a network of the same game, its outputs read through `head`,
+    /// whose greedy choices the margin loss holds this learner towards from the next update on.
+    pub fn set_guide(&mut self, net: QNet, head: QHead) -> Result<(), String> {
+        let Some(config) = self.config.guide.clone() else {
+            return Err("these settings have no [dqn.guide] table".into());
+        };
+        if net.n_inputs() != self.online.n_inputs()
+            || head.outputs(Action::COUNT) != net.n_outputs()
+        {
+            return Err(format!(
+                "the guide's network is {:?}, this learner observes {} numbers and chooses among {} actions",
+                net.sizes(),
+                self.online.n_inputs(),
+                Action::COUNT
+            ));
+        }
+        self.guide = Some(Guide::new(
+            config,
+            head,
+            net,
+            self.config.batch_size,
+            Action::COUNT,
+        ));
+        Ok(())
+    }
+
+    /// The guide's margin loss (`super::guide`) on the batch the TD loss has just run on, its
+    /// gradient added to dL/d(output): on Q itself for the plain head, spread evenly over an
+    /// action's quantiles for the quantile head (Q is their mean).
+    fn add_guide_margin(&mut self) {
+        let Some(guide) = &mut self.guide else {
+            return;
+        };
+        let weight = guide.config().weight_at(self.env_steps);
+        if weight == 0.0 {
+            return;
+        }
+        let margin = guide.config().margin;
+        let expert = guide.choose(self.batch.obs());
+        let q = self
+            .head
+            .q_batch(self.online_ws.output(), &mut self.q_online);
+        match self.head {
+            QHead::Plain => {
+                margin_loss(q, expert, margin, weight, self.d_q.as_mut());
+            }
+            QHead::Quantile(n) => {
+                self.d_guide.fill(0.0);
+                margin_loss(q, expert, margin, weight, self.d_guide.as_mut());
+                let b = self.d_guide.ncols().min(q.ncols());
+                for j in 0..b {
+                    for a in 0..Action::COUNT {
+                        let d = self.d_guide[(a, j)] / n as f32;
+                        if d != 0.0 {
+                            for i in 0..n {
+                                self.d_output[(a * n + i, j)] += d;
+                            }
+                        }
+                    }
+                }
+            }
+            QHead::Dueling => unreachable!("dqn.guide is refused with a dueling head"),
+        }
     }
 
     /// Eq. 14 on the sampled batch, whose next observations the target network (and with Double
@@ -703,6 +778,97 @@ mod tests {
                 "one action only"
             );
         }
+    }
+
+    /// The guide's margin loss holds the learner's greedy choices to the guide's: trained on the
+    /// same random transitions, a learner guided by a random network (plain and quantile heads)
+    /// agrees with it on most fresh states, one without the guide on few.
+    #[test]
+    fn a_guided_learner_chooses_as_its_guide() {
+        use crate::learn::dqn::guide::GuideConfig;
+        use crate::learn::dqn::quantile::QuantileConfig;
+        let inputs = 6;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let guide_net = QNet::new(&[inputs, 8, Action::COUNT], false, &mut rng).unwrap();
+        let states: Vec<Vec<f32>> = (0..400)
+            .map(|_| (0..inputs).map(|_| rng.random_range(-1.0..1.0)).collect())
+            .collect();
+        let mut ws = QSingle::new(&guide_net);
+        let choice = |obs: &[f32], ws: &mut QSingle| guide_net.argmax(obs, ws);
+        let mut agreement = |quantiles: Option<usize>, guided: bool| {
+            let config = DqnConfig {
+                hidden: vec![32, 32],
+                batch_size: 32,
+                learning_starts: 64,
+                train_every: 1,
+                quantile: quantiles.map(|count| QuantileConfig { count, kappa: 1.0 }),
+                guide: guided.then_some(GuideConfig {
+                    weight: 5.0,
+                    margin: 0.5,
+                    steps: 1_000_000,
+                }),
+                ..DqnConfig::default()
+            };
+            let mut dqn = Dqn::new(config, inputs, 3).unwrap();
+            if guided {
+                dqn.set_guide(guide_net.clone(), QHead::Plain).unwrap();
+            }
+            let mut draw = ChaCha8Rng::seed_from_u64(5);
+            for i in 0..3_000 {
+                let (s, next) = (&states[i % 300], &states[(i + 1) % 300]);
+                dqn.learn(
+                    &Transition {
+                        observation: s,
+                        action: Action::from_index(draw.random_range(0..Action::COUNT)),
+                        reward: draw.random_range(-1.0..1.0),
+                        next_observation: next,
+                        terminated: false,
+                        truncated: false,
+                    },
+                    &mut draw,
+                );
+            }
+            let mut q = [0.0f32; Action::COUNT];
+            let agree = states[..300]
+                .iter()
+                .filter(|obs| {
+                    dqn.q_values(obs, &mut q);
+                    crate::learn::nn::mlp::argmax(&q) == choice(obs, &mut ws)
+                })
+                .count();
+            agree as f64 / 300.0
+        };
+        for quantiles in [None, Some(8)] {
+            let (with, without) = (agreement(quantiles, true), agreement(quantiles, false));
+            assert!(with >= 0.85, "guided {with} ({quantiles:?})");
+            assert!(without <= 0.5, "unguided {without} ({quantiles:?})");
+        }
+    }
+
+    /// A guide is refused unless the settings ask for one and its network fits the learner.
+    #[test]
+    fn a_guide_must_fit_the_learner() {
+        use crate::learn::dqn::guide::GuideConfig;
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let net = |sizes: &[usize], rng: &mut ChaCha8Rng| QNet::new(sizes, false, rng).unwrap();
+        let mut plain = Dqn::new(DqnConfig::default(), 6, 0).unwrap();
+        let e = plain.set_guide(net(&[6, 4, 5], &mut rng), QHead::Plain);
+        assert!(e.unwrap_err().contains("[dqn.guide]"));
+        let guided = DqnConfig {
+            guide: Some(GuideConfig::default()),
+            ..DqnConfig::default()
+        };
+        let mut dqn = Dqn::new(guided.clone(), 6, 0).unwrap();
+        let e = dqn.set_guide(net(&[7, 4, 5], &mut rng), QHead::Plain);
+        assert!(e.unwrap_err().contains("observes 6 numbers"));
+        assert!(dqn
+            .set_guide(net(&[6, 4, 5], &mut rng), QHead::Plain)
+            .is_ok());
+        let dueling = DqnConfig {
+            dueling: true,
+            ..guided
+        };
+        assert_eq!(dueling.check().unwrap_err().key, "dueling");
     }
 
     /// Exploration draws per environment what `act` draws for one: the same actions from the
