@@ -23,15 +23,16 @@ smoke run that ships nothing.
 A run folder is reused only when its `ship-key` (written after the run finished) equals the key of
 the run about to start: a digest of its command line, the bytes of its `--config` file, the
 definition of its scenario (data/scenarios/<name>.toml, which the binary embeds) and the content of
-the code (`data/study/code_version.sh --digest`), so an edited config, scenario or source file
+the code (`data/study/code_version.sh --digest`), and the bytes of the policy a run starts from
+(`--init`) or is guided by (`--guide`), so an edited config, scenario, source or policy file
 retrains exactly the runs that depend on it.
 
 Each learner's runs are recorded in data/study/results/<learner>-ship/runs.json: the command, the
 key, the training seconds (its log.txt) and the evaluation JSON of every run and baseline evader,
 and the invocation's times and code version; its table.md and the sidecars of its shipped policies
-are rendered from that record. After the learners: data/study/distill.sh (the planner distilled,
-policies/<scenario>-distilled.bin), data/study/transfer.sh (docs/robots.md), standing.py (the
-learners against the bar) and sync_tables.py. Each learner is deterministic given its seed, so a
+are rendered from that record. Before the learners: data/study/distill.sh (the planner distilled,
+policies/<scenario>-distilled.bin, which a guided run reads); after them data/study/transfer.sh
+(docs/robots.md), standing.py (the learners against the bar) and sync_tables.py. Each learner is deterministic given its seed, so a
 rerun on the same code writes the same policy bytes. The wall time of each step goes to
 data/study/results/ship/wall.md.
 """
@@ -74,6 +75,7 @@ class Run:
     config: str | None  # a --config TOML under the repository, or none
     shipped: bool  # copied to policies/<scenario>-<learner>.bin with a sidecar
     init: str | None = None  # the name of the learner's run whose policy this one starts from (--init)
+    guide: str | None = None  # a DQN policy file under the repository the run is held towards (--guide)
 
     @property
     def name(self):
@@ -169,7 +171,7 @@ def code_version(*args):
 
 def run_key(command, run, code_digest, init_policy=None):
     """What a run depends on, each part named; its "digest" is what a reuse compares. A run that
-    starts from another's policy depends on that policy's bytes too."""
+    starts from another's policy, or is guided by a policy file, depends on that policy's bytes too."""
     parts = {
         "command": command,
         "config_sha256": sha256_file(os.path.join(REPO, run.config)) if run.config else None,
@@ -178,6 +180,8 @@ def run_key(command, run, code_digest, init_policy=None):
     }
     if init_policy:
         parts["init_sha256"] = sha256_file(init_policy)
+    if run.guide:
+        parts["guide_sha256"] = sha256_file(os.path.join(REPO, run.guide))
     parts["digest"] = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
     return parts
 
@@ -194,6 +198,8 @@ def train_command(learner, run, steps):
                "--seed", str(SEED), "--steps", str(steps)]
     if run.init:
         command += ["--init", os.path.join(work_folder(learner), run.init, "policy.bin")]
+    if run.guide:
+        command += ["--guide", run.guide]
     return command + (["--config", run.config] if run.config else [])
 
 
@@ -212,8 +218,8 @@ def train_or_reuse(binary, root, folder, command, key):
     if reusable(folder, key):
         return False
     shutil.rmtree(folder, ignore_errors=True)
-    # The command's config is relative to the repository (the working directory), its --init to
-    # the ship's root.
+    # The command's config and guide are relative to the repository (the working directory), its
+    # --init to the ship's root.
     argv = [os.path.join(root, a) if i and command[i - 1] == "--init" else a for i, a in enumerate(command)]
     subprocess.run([binary, *argv, "--out", folder, "--quiet"], check=True, cwd=REPO,
                    stdout=subprocess.DEVNULL)
@@ -499,6 +505,15 @@ def main():
 
     start = time.time()
     wall = ["| step | wall s |", "|---|---|"]
+
+    def step(script):
+        t0 = time.time()
+        subprocess.run([f"data/study/{script}"], check=True)
+        wall.append(f"| data/study/{script} | {int(time.time() - t0)} |")
+
+    if not smoke:
+        # First: a learner guided by a distilled student (`Run.guide`) learns from this code's.
+        step("distill.sh")
     records = {}
     for learner in LEARNERS:
         if learner.name not in names:
@@ -520,10 +535,7 @@ def main():
     print("\n".join(open(os.path.join(root, BY_NAME[n].results, "table.md")).read() for n in names))
     if smoke:
         return
-    for step in ["distill.sh", "transfer.sh"]:
-        t0 = time.time()
-        subprocess.run([f"data/study/{step}"], check=True)
-        wall.append(f"| data/study/{step} | {int(time.time() - t0)} |")
+    step("transfer.sh")
     standing.write(records, "data/study/results/ship/standing.md")
     subprocess.run([sys.executable, "data/study/sync_tables.py"], check=True)
     with open("data/study/results/ship/wall.md", "w") as f:

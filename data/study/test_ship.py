@@ -9,6 +9,7 @@ folder; nothing under the repository is written.
 """
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import unittest
@@ -89,6 +90,40 @@ class Reuse(unittest.TestCase):
         self.assertTrue(self.ship())
         os.remove(os.path.join(self.folder(), "ship-key"))
         self.assertTrue(self.ship())
+
+
+@unittest.skipUnless(BINARY, "EVASION_BIN names no binary")
+class Guided(unittest.TestCase):
+    """A DQN run held towards a policy file (`Run.guide`): 20k env steps, guided by a 2k-step DQN."""
+
+    def setUp(self):
+        self.root = tempfile.mkdtemp()
+        self.guide = os.path.join(self.root, "guide.bin")
+        self.train_guide(seed=1)
+        self.learner = ship.Learner("dqn", "dqn", [ship.Run("slow-3", "tuned", 20000, None, True, guide=self.guide)])
+        self.code = ship.code_version("--digest")
+
+    def tearDown(self):
+        shutil.rmtree(self.root)
+
+    def train_guide(self, seed):
+        folder = os.path.join(self.root, f"guide-{seed}")
+        subprocess.run([BINARY, "train", "--scenario", "slow-3", "--agent", "dqn", "--seed", str(seed), "--steps",
+                        "2000", "--out", folder, "--quiet"], check=True, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
+        shutil.copyfile(os.path.join(folder, "policy.bin"), self.guide)
+
+    def ship(self):
+        record = ship.ship_learner(self.learner, BINARY, self.root, "test", self.code, episodes=5)
+        return record["runs"][0]
+
+    def test_a_guided_run_names_its_guide_and_follows_its_changes(self):
+        run = self.ship()
+        self.assertTrue(run["trained_now"])
+        self.assertIn(f"--guide {self.guide}", run["command"])
+        self.assertFalse(self.ship()["trained_now"])
+        self.train_guide(seed=2)
+        self.assertTrue(self.ship()["trained_now"])
 
 
 @unittest.skipUnless(BINARY, "EVASION_BIN names no binary")

@@ -12,7 +12,7 @@ use evasion::learn::presets::LearnerKind;
 use std::fs;
 use std::sync::atomic::AtomicBool;
 
-fn check_resume(request: RunRequest, stops: &[u64]) {
+pub(crate) fn check_resume(request: RunRequest, stops: &[u64]) {
     let tmp = tempfile::tempdir().unwrap();
     let config = request.resolve().unwrap();
     let whole = tmp.path().join("whole");

@@ -15,6 +15,7 @@ mod determinism;
 mod docs_tables;
 mod dqn;
 mod dqn_alloc;
+mod dqn_guide;
 mod dqn_layer_norm;
 mod dqn_munchausen;
 mod dqn_quantile;
