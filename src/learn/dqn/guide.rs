@@ -11,7 +11,8 @@
 //! 14 is unchanged beside it: the values move to the returns' scale while the margin keeps the
 //! guide's ranking, so a learner started from a distilled student does not lose the student's
 //! play to its first updates (`docs/study.md`, "The teacher inside learning"). The weight falls
-//! linearly over `steps` env steps, after which the learner is the DQN alone.
+//! linearly over `steps` env steps to `weight_end`, by default 0: the learner is then the DQN
+//! alone.
 
 use super::head::QHead;
 use super::net::{QNet, QWorkspace};
@@ -29,8 +30,11 @@ pub struct GuideConfig {
     pub weight: f32,
     /// l: how far the guide's choice must lead every other action, in the units of Q.
     pub margin: f32,
-    /// Env steps over which the weight falls linearly to 0.
+    /// Env steps over which the weight falls linearly to `weight_end`.
     pub steps: u64,
+    /// The weight from `steps` on (0: the learner is the DQN alone after them; above 0, held
+    /// towards the guide for the whole run, as DQfD holds it towards its demonstrations).
+    pub weight_end: f32,
 }
 
 impl Default for GuideConfig {
@@ -39,6 +43,7 @@ impl Default for GuideConfig {
             weight: 1.0,
             margin: 0.8, // DQfD's
             steps: 2_000_000,
+            weight_end: 0.0,
         }
     }
 }
@@ -55,12 +60,21 @@ impl GuideConfig {
         if self.steps == 0 {
             return Some(("guide.steps", "must be >= 1, got 0".into()));
         }
+        if !(self.weight_end.is_finite() && (0.0..=self.weight).contains(&self.weight_end)) {
+            return Some((
+                "guide.weight_end",
+                format!(
+                    "must be in [0, weight = {}], got {}",
+                    self.weight, self.weight_end
+                ),
+            ));
+        }
         None
     }
 
     /// lambda_E after `env_steps` env steps.
     pub fn weight_at(&self, env_steps: u64) -> f32 {
-        LinearSchedule::new(self.weight, 0.0, self.steps).at(env_steps)
+        LinearSchedule::new(self.weight, self.weight_end, self.steps).at(env_steps)
     }
 }
 
@@ -211,12 +225,19 @@ mod tests {
             weight: 2.0,
             margin: 0.8,
             steps: 100,
+            weight_end: 0.0,
         };
         assert_eq!(c.weight_at(0), 2.0);
         assert_eq!(c.weight_at(25), 1.5);
         assert_eq!(c.weight_at(100), 0.0);
         assert_eq!(c.weight_at(1_000), 0.0);
         assert_eq!(c.problem(), None);
+        let floor = GuideConfig {
+            weight_end: 0.5,
+            ..c
+        };
+        assert_eq!(floor.weight_at(50), 1.25);
+        assert_eq!(floor.weight_at(1_000), 0.5);
         let bad = |f: fn(&mut GuideConfig)| {
             let mut c = GuideConfig::default();
             f(&mut c);
@@ -225,5 +246,7 @@ mod tests {
         assert_eq!(bad(|c| c.weight = 0.0), Some("guide.weight"));
         assert_eq!(bad(|c| c.margin = f32::NAN), Some("guide.margin"));
         assert_eq!(bad(|c| c.steps = 0), Some("guide.steps"));
+        assert_eq!(bad(|c| c.weight_end = 1.5), Some("guide.weight_end"));
+        assert_eq!(bad(|c| c.weight_end = -0.1), Some("guide.weight_end"));
     }
 }

@@ -806,6 +806,7 @@ mod tests {
                     weight: 5.0,
                     margin: 0.5,
                     steps: 1_000_000,
+                    weight_end: 0.0,
                 }),
                 ..DqnConfig::default()
             };
