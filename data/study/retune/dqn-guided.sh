@@ -20,4 +20,5 @@ data/study/learner_cells.sh "$here/dqn-tuned.toml" data/runs/retune-dqn/slow-3-2
   data/study/results/retune/dqn-slow-3-guided setting \
   "The DQN guided by the distilled student on slow-3 (data/study/retune/dqn-guided.sh)" \
   "slow-3|slow-3|the shipped cell (256-256 LayerNorm, quantile targets, step size falling over 20M)|$here/dqn-w256-ln-te32-quantile-lr-decay-20m.toml" \
-  "slow-3|slow-3|the same, guided by the distilled student ($student), weight 5 falling to 0 over 10M|$here/dqn-w256-ln-te32-quantile-lr-decay-20m-guide-w5-10m.toml|-|$student"
+  "slow-3|slow-3|the same, guided by the distilled student ($student), weight 5 falling to 0 over 10M|$here/dqn-w256-ln-te32-quantile-lr-decay-20m-guide-w5-10m.toml|-|$student" \
+  "slow-3|slow-3|the same, weight 5 falling to 1 over 10M, 1 after|$here/dqn-w256-ln-te32-quantile-lr-decay-20m-guide-w5-10m-floor1.toml|-|$student"
