@@ -91,13 +91,16 @@ pub fn describe_policy(file: &PolicyFile, path: &Path) -> String {
         f.action_count,
         format!("{:?}", f.action_frame).to_lowercase()
     );
-    if let Some(network) = network(&file.settings, file.learner) {
+    // The settings as a table, read once (a policy file's settings were checked when it loaded).
+    let settings: Option<toml::Table> = toml::from_str(&file.settings).ok();
+    if let Some(network) = settings.as_ref().and_then(|t| network(t, file.learner)) {
         let _ = writeln!(t, "  network      {network}");
     }
     let p = &file.provenance;
     // A distilled network's count is of the states it learned from (`learn::distill`), which it
     // labelled rather than stepped through.
-    let count = if is_distilled(&file.settings) {
+    let distilled = settings.as_ref().is_some_and(|t| t.contains_key("distill"));
+    let count = if distilled {
         "labelled states"
     } else {
         "env steps"
@@ -135,22 +138,23 @@ fn single_precision(line: &str) -> String {
     }
 }
 
-/// Whether a policy's settings record a distillation (its `[distill]` table).
-fn is_distilled(settings: &str) -> bool {
-    toml::from_str::<toml::Table>(settings).is_ok_and(|t| t.contains_key("distill"))
-}
-
-/// The hidden layers of a network learner's settings, `None` for the Q-table.
-fn network(settings: &str, learner: LearnerKind) -> Option<String> {
-    let table: toml::Table = toml::from_str(settings).ok()?;
-    let hidden = table.get("hidden")?.as_array()?;
+/// The hidden layers of a network learner's settings, with its LayerNorm and quantile head if it
+/// has them; `None` for the Q-table.
+fn network(settings: &toml::Table, learner: LearnerKind) -> Option<String> {
+    let hidden = settings.get("hidden")?.as_array()?;
     let widths: Vec<String> = hidden.iter().map(|w| w.to_string()).collect();
-    // PQN's network always normalises its layers (docs/learners.md).
-    let layer_norm = learner == LearnerKind::Pqn;
+    // PQN's network always normalises its layers; the DQN's with `layer_norm` (docs/learners.md).
+    let layer_norm = learner == LearnerKind::Pqn
+        || settings.get("layer_norm").and_then(|v| v.as_bool()) == Some(true);
+    let quantiles = settings
+        .get("quantile")
+        .and_then(|q| q.get("count"))
+        .and_then(|n| n.as_integer());
     Some(format!(
-        "MLP, hidden layers {}{}",
+        "MLP, hidden layers {}{}{}",
         widths.join("-"),
-        if layer_norm { ", LayerNorm" } else { "" }
+        if layer_norm { ", LayerNorm" } else { "" },
+        quantiles.map_or(String::new(), |n| format!(", {n} quantiles an action"))
     ))
 }
 

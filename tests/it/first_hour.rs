@@ -216,6 +216,13 @@ fn info_says_what_a_policy_a_run_folder_and_a_checkpoint_hold() {
         pqn.contains("  evaluation   success 0.900 [0.880, 0.917] on 1000 held-out episodes of slow-3 (seed base 2000000)"),
         "{pqn}"
     );
+    // The DQN's network names what its settings add: LayerNorm and a quantile head.
+    let dqn = ok(&evasion_in(cwd, &["info", "slow-3-dqn"]));
+    assert_eq!(
+        dqn.lines().nth(3),
+        Some("  network      MLP, hidden layers 256-256, LayerNorm, 32 quantiles an action"),
+        "{dqn}"
+    );
 
     let train = [
         "train",
