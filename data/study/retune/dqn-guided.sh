@@ -3,8 +3,9 @@
 # shipped slow-3 DQN cell (256-256 LayerNorm, quantile targets, the step size falling over 20M env
 # steps) held towards the distilled student's choices (`evasion train --guide
 # policies/slow-3-distilled.bin`, the margin loss of DQfD on every replayed state, its weight 5
-# falling to 0 over the first 10M env steps), against the same cell without it; training seeds
-# 1-3, the snapshot chosen on 1000 validation episodes of the training half every 1M.
+# falling over the first 10M env steps to 0, or to 1 and staying there), against the same cell
+# without it; training seeds 1-3, the snapshot chosen on 1000 validation episodes of the training
+# half every 1M.
 #
 #   data/study/retune/dqn-guided.sh
 #
