@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Trains cells of one learner (AGENT, default pqn; tuned preset, one config, training seeds 1-3)
+# Trains cells of one learner (AGENT, default pqn; tuned preset, one config, training seeds SEEDS)
 # and tabulates their validation success: the shared body of data/study/bias.sh,
 # data/study/observe.sh and data/study/qtable-budget.sh, which name the cells.
 #
@@ -11,8 +11,8 @@
 # network starts from: `evasion train --init`, a warm start or a curriculum step, or `-`; and GUIDE,
 # a DQN policy file the learner is held towards, `evasion train --guide`); a cell's run folders
 # are WORK/<scenario file's stem>[--<cell config's stem>][--from-<FROM's stem>][--guided-by-<GUIDE's
-# stem>]-<seed>, kept and reused. WHAT opens the table's footer. STEPS (30M), JOBS (2) and AGENT from the
-# environment.
+# stem>]-<seed>, kept and reused. WHAT opens the table's footer. STEPS (30M), JOBS (2), AGENT and
+# SEEDS (the training seeds, "1 2 3") from the environment.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 config=$1 work=$2 out=$3 column=$4 what=$5
@@ -20,6 +20,8 @@ shift 5
 STEPS=${STEPS:-30000000}
 JOBS=${JOBS:-2}
 AGENT=${AGENT:-pqn}
+SEEDS=${SEEDS:-"1 2 3"}
+export SEEDS
 cargo build --release --locked
 bin=target/release/evasion
 mkdir -p "$work" "$out"
@@ -29,7 +31,7 @@ trap 'rm -f "$stamp"' EXIT
 for cell in "$@"; do
   IFS='|' read -r scenario _ _ cell_config from guide <<<"$cell"
   [ "${cell_config:--}" = - ] && cell_config=$config
-  for seed in 1 2 3; do echo "$scenario $seed $cell_config ${from:--} ${guide:--}"; done
+  for seed in $SEEDS; do echo "$scenario $seed $cell_config ${from:--} ${guide:--}"; done
 done | xargs -P "$JOBS" -L 1 sh -c '
   name=$(basename "$0" .toml)
   [ "$2" = '"$config"' ] || name="$name--$(basename "$2" .toml)"
@@ -49,8 +51,9 @@ done | xargs -P "$JOBS" -L 1 sh -c '
 python3 - "$work" "$column" "$@" > "$out/table.md" <<'PY'
 import csv, os, statistics, sys
 work, column, cells = sys.argv[1], sys.argv[2], sys.argv[3:]
+seeds = os.environ["SEEDS"].split()
 stem = lambda path: os.path.basename(path).removesuffix(".toml")
-print(f"| scenario | {column} | best validation, seeds 1 / 2 / 3 | mean best | mean of the last 4 validations |")
+print(f"| scenario | {column} | best validation, seed{'s' if len(seeds) > 1 else ''} {' / '.join(seeds)} | mean best | mean of the last 4 validations |")
 print("|---|---|---|---|---|")
 for cell in cells:
     scenario, row, label, *rest = cell.split("|")
@@ -59,7 +62,7 @@ for cell in cells:
     name += "".join(f"--from-{os.path.basename(f)}" for f in rest[1:2] if f != "-")
     name += "".join(f"--guided-by-{stem(g).removesuffix('.bin')}" for g in rest[2:3] if g != "-")
     best, last = [], []
-    for seed in (1, 2, 3):
+    for seed in seeds:
         rates = [float(r["success_rate"]) for r in csv.DictReader(open(f"{work}/{name}-{seed}/validation.csv"))]
         best.append(max(rates))
         last.append(statistics.mean(rates[-4:]))
