@@ -259,19 +259,17 @@ impl RunRequest {
         if let Some(path) = &self.init {
             // Refused now, before a run folder exists, rather than when the run starts.
             let origin = path.display().to_string();
-            let bytes = read_policy_bytes(path)?;
-            let file = PolicyFile::from_bytes(&bytes, &origin).map_err(LearnerError::from)?;
+            let (file, digest) = policy_and_digest(path)?;
             warm_network(self.agent, &learner, &scenario, &file, &origin)?;
-            init_digest = Some(self::init_digest(&bytes));
+            init_digest = Some(digest);
         }
         let mut guide_digest = None;
         match (&self.guide, self.agent) {
             (Some(path), LearnerKind::Dqn) => {
-                let bytes = read_policy_bytes(path)?;
+                let (file, digest) = policy_and_digest(path)?;
                 let origin = path.display().to_string();
-                let file = PolicyFile::from_bytes(&bytes, &origin).map_err(LearnerError::from)?;
                 decode_guide(&file, &scenario, &origin).map_err(LearnerError::from)?;
-                guide_digest = Some(self::init_digest(&bytes));
+                guide_digest = Some(digest);
                 if learner.dqn.guide.is_none() {
                     // The guide's settings are the defaults unless the config names them; the
                     // run's config.toml records them either way.
@@ -341,15 +339,18 @@ pub fn init_digest(bytes: &[u8]) -> String {
     format!("fnv1a64:{:016x}", crate::persist::codec::fnv1a64(bytes))
 }
 
-/// The bytes of a policy file a run is being created with (`--init`, `--guide`).
-fn read_policy_bytes(path: &Path) -> Result<Vec<u8>, ExperimentError> {
-    fs::read(path).map_err(|source| {
+/// A policy file a run is being created with (`--init`, `--guide`) and the digest of its bytes
+/// the run records ([`init_digest`]).
+fn policy_and_digest(path: &Path) -> Result<(PolicyFile, String), ExperimentError> {
+    let origin = path.display().to_string();
+    let bytes = fs::read(path).map_err(|source| {
         LearnerError::from(PolicyError::Read {
-            path: path.display().to_string(),
+            path: origin.clone(),
             source,
         })
-        .into()
-    })
+    })?;
+    let file = PolicyFile::from_bytes(&bytes, &origin).map_err(LearnerError::from)?;
+    Ok((file, init_digest(&bytes)))
 }
 
 /// The policy file `path` a run reads as its `role` (warm start, guide), refused if it is gone
